@@ -1,0 +1,441 @@
+"""DS controller design (dissertation sections 4.2-4.3).
+
+The AMD with its hydraulic loop transmits F = H_Fu u + H_Fw w to its base. The DS controller
+H_uw makes it transmit what the virtual subsystem would (eq. 4.1):
+
+    H_uw = fix((H_Fw^VS - H_Fw) / H_Fu)                        (eq. 4.10)
+
+``method='tf'`` follows section 4.2.5; ``method='ss'`` builds the controller of eq. 4.16
+(CB != 0) or eq. 4.19 (CB = 0, CAB != 0, with the causal differentiator of eq. 4.18). Both are
+then passed through `fix` and discretised with Tustin at 1/fs.
+
+Numerics: python-control's ``tf()`` of eq. 3.14 carries spurious leading coefficients of order
+1e-13 that make a naive division nonsense. Here every transfer function is kept as zeros, poles
+and gain, taken from the state space (eigenvalues, invariant zeros and the first non-zero Markov
+parameter), and the one subtraction of eq. 4.9 is done on polynomials with cancellation detected
+coefficient by coefficient.
+"""
+import dataclasses
+import math
+
+import control
+import numpy as np
+import scipy.signal
+
+from ds_sim.params import ParameterError, check_positive
+
+__all__ = ['ControllerDesign', 'design_controller', 'fix', 'ss_to_zpk', 'ss_to_tf',
+           'zpk_to_tf', 'matching_error', 'matching_band', 'state_space_controller']
+
+_CANCEL_TOL = 1e-9     # relative size of a polynomial coefficient that is rounding residue
+
+
+def ss_to_zpk(sys):
+    """Zeros, poles and gain of a SISO state-space model without spurious terms.
+
+    Zeros are the invariant zeros; the gain is the first non-zero Markov parameter
+    C A^(r-1) B (plus D), r = number of poles - number of zeros (relative degree).
+    """
+    sys = control.ss(sys)
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise ValueError(f'ss_to_zpk needs a SISO system, got {sys.noutputs}x{sys.ninputs}')
+    poles = np.linalg.eigvals(sys.A) if sys.nstates else np.array([])
+    zeros = sys.zeros() if sys.nstates else np.array([])
+    r = len(poles) - len(zeros)
+    if r == 0:
+        gain = float(np.real(sys.D[0, 0]))
+    else:
+        gain = float(np.real((sys.C @ np.linalg.matrix_power(sys.A, r - 1) @ sys.B)[0, 0]))
+    return _sorted(zeros), _sorted(poles), gain
+
+
+def zpk_to_tf(zeros, poles, gain, dt=None):
+    """`control.TransferFunction` from zeros, poles, gain (real polynomials)."""
+    num = gain * np.real(np.poly(zeros)) if len(zeros) else np.array([gain])
+    den = np.real(np.poly(poles)) if len(poles) else np.array([1.0])
+    return control.tf(num, den) if dt is None else control.tf(num, den, dt)
+
+
+def ss_to_tf(sys):
+    """Clean SISO transfer function of a state-space model (see `ss_to_zpk`)."""
+    return zpk_to_tf(*ss_to_zpk(sys))
+
+
+def _sorted(roots):
+    roots = np.asarray(roots, dtype=complex)
+    # conjugate pairs exactly conjugate, real roots exactly real
+    roots = np.where(np.abs(roots.imag) <= 1e-12 * np.maximum(1.0, np.abs(roots)), roots.real,
+                     roots)
+    return roots[np.lexsort((roots.imag, roots.real))]
+
+
+def _poly_sub(a, b):
+    """a - b for coefficient arrays (highest power first); residues of cancellation are zeroed."""
+    n = max(len(a), len(b))
+    a = np.concatenate([np.zeros(n - len(a)), a])
+    b = np.concatenate([np.zeros(n - len(b)), b])
+    diff = a - b
+    diff[np.abs(diff) <= _CANCEL_TOL * (np.abs(a) + np.abs(b))] = 0.0
+    return np.trim_zeros(diff, 'f')
+
+
+def _roots_with_origin(coeffs):
+    """Roots of a polynomial, trailing zero coefficients giving exact roots at s = 0."""
+    coeffs = np.trim_zeros(np.asarray(coeffs, dtype=float), 'f')
+    stripped = np.trim_zeros(coeffs, 'b')
+    n_origin = len(coeffs) - len(stripped)
+    return np.concatenate([np.zeros(n_origin), np.roots(stripped)]), stripped[0]
+
+
+def _cancel(zeros, poles, tol):
+    """Remove pole/zero pairs closer than tol * max(1 rad/s, |p|); returns removed pairs."""
+    zeros, poles, removed = list(zeros), list(poles), []
+    for z in list(zeros):
+        if not poles:
+            break
+        dist = [abs(z - p) for p in poles]
+        i = int(np.argmin(dist))
+        if dist[i] <= tol * max(1.0, abs(poles[i])):
+            removed.append((z, poles.pop(i)))
+            zeros.remove(z)
+    return _sorted(zeros), _sorted(poles), removed
+
+
+def fix(zeros, poles, gain, fast_pole_hz=1000.0, highpass_hz=0.1, cancel_tol=1e-4,
+        integrator_hz=1e-3):
+    """The "fix" operator of eq. 4.10, on a continuous controller given as zeros/poles/gain.
+
+    1. Near-cancelling pole/zero pairs are removed (minimal realisation, relative `cancel_tol`,
+       as ``minreal(H, 1e-4)`` in section 4.2.5).
+    2. Integrators, poles below `integrator_hz`, are replaced by a high-pass at `highpass_hz`:
+       first order s/(s + w_h) for a single integrator, second order
+       s^2/(s^2 + 1.4 w_h s + w_h^2) (zeta = 0.7) for each pair (section 4.2.4, eq. 4.21).
+    3. An improper controller gets fast first-order poles 1/(s/w_f + 1) at `fast_pole_hz`
+       until it is proper (eq. 4.13).
+
+    Returns
+    -------
+    zeros, poles, gain, fixes
+        The fixed controller and a list of human-readable notes on what was done and why.
+    """
+    fixes = []
+    zeros, poles, removed = _cancel(zeros, poles, cancel_tol)
+    if removed:
+        fixes.append(f'minimal realisation: cancelled {len(removed)} pole/zero pair(s) at '
+                     + ', '.join(_fmt_root(p) for _, p in removed) + ' rad/s '
+                     f'(tolerance {cancel_tol:g} relative)')
+    w_int = 2 * math.pi * integrator_hz
+    integrators = [p for p in poles if abs(p) < w_int]
+    if integrators:
+        w_h = 2 * math.pi * highpass_hz
+        poles = [p for p in poles if abs(p) >= w_int]
+        n = len(integrators)
+        for _ in range(n // 2):
+            poles += list(np.roots([1.0, 1.4 * w_h, w_h ** 2]))
+        if n % 2:
+            poles.append(-w_h)
+        # each integrator 1/s becomes 1/(s + w_h): a high-pass s/(s + w_h) times 1/s
+        kind = {1: 'a single integrator', 2: 'a double integrator'}.get(n, f'{n} integrators')
+        order = ('second-order (zeta = 0.7)' if n == 2 else
+                 'first-order' if n == 1 else 'cascaded second/first-order')
+        fixes.append(f'{kind} (pole(s) at ' + ', '.join(_fmt_root(p) for p in integrators)
+                     + f' rad/s) would make the proof mass drift: added a {order} high-pass '
+                     f'at {highpass_hz:g} Hz')
+        poles = _sorted(poles)
+    excess = len(zeros) - len(poles)
+    if excess > 0:
+        w_f = 2 * math.pi * fast_pole_hz
+        poles = _sorted(list(poles) + [-w_f] * excess)
+        gain *= w_f ** excess
+        fixes.append(f'improper by {excess} (numerator order {len(zeros)} > denominator order '
+                     f'{len(poles) - excess}): added {excess} fast pole(s) at {fast_pole_hz:g} Hz '
+                     f'(-{w_f:.1f} rad/s) for causality')
+    return _sorted(zeros), _sorted(poles), gain, fixes
+
+
+def _fmt_root(r):
+    r = complex(r)
+    if abs(r.imag) < 1e-12:
+        return f'{r.real:.4g}'
+    return f'{r.real:.4g}{r.imag:+.4g}j'
+
+
+def state_space_controller(amd_u, amd_w, vs_ss, alpha=2 * math.pi * 1000.0):
+    """Continuous DS controller of the state-space approach (section 4.3).
+
+    Parameters
+    ----------
+    amd_u, amd_w : control.StateSpace
+        The AMD (eq. 4.14) from ``u`` and from ``w`` to ``force`` (same A and C).
+    vs_ss : control.StateSpace
+        The VS (eq. 4.15) from ``w`` to ``force``.
+    alpha : float
+        Bandwidth [rad/s] of the causal differentiator of eq. 4.18 (used when CB = 0).
+
+    Returns
+    -------
+    control.StateSpace, str
+        Controller from ``w`` to ``u`` and which case applied ('eq. 4.16' or 'eq. 4.19').
+
+    Notes
+    -----
+    Its realisation holds the AMD's zero dynamics and r = 2 eigenvalues at the origin, a
+    multiple eigenvalue whose numerical zeros and poles scatter by ~1e-3 rad/s. For the design
+    of a SISO controller `design_controller` therefore uses the equivalent transfer function:
+    the internal AMD model, driven by this u, has y'' = y_VS'' + (C_bar E_bar - C E)(w_a' - w'),
+    w_a' = alpha s/(s + alpha) w, so from rest
+
+        H_uw = (H_Fw^VS - H_Fw - (C_bar E_bar - C E)/(s + alpha)) / H_Fu.
+
+    In case (i) the same argument gives eq. 4.9 exactly, as the paper remarks.
+    """
+    A, B, C, E = amd_u.A, amd_u.B, amd_u.C, amd_w.B
+    Ab, Eb, Cb = vs_ss.A, vs_ss.B, vs_ss.C
+    CB = C @ B
+    n, nb = A.shape[0], Ab.shape[0]
+    if abs(CB[0, 0]) > 1e-9 * np.linalg.norm(C) * np.linalg.norm(B):
+        G = np.linalg.inv(CB)                                         # eq. 4.16
+        At = np.block([[A - B @ G @ C @ A, B @ G @ Cb @ Ab], [np.zeros((nb, n)), Ab]])
+        Ft = G @ (Cb @ Eb - C @ E)
+        Et = np.vstack([E + B @ Ft, Eb])
+        Ct = np.hstack([-G @ C @ A, G @ Cb @ Ab])
+        return control.ss(At, Et, Ct, Ft), 'eq. 4.16 (CB != 0)'
+    CAB = C @ A @ B
+    if abs(CAB[0, 0]) <= 1e-9 * np.linalg.norm(C) * np.linalg.norm(A @ B):
+        raise ParameterError('amd', 'CB = CAB = 0', 'an AMD model with CB != 0 or CAB != 0 '
+                             '(relative degree 1 or 2 from u to force)')
+    G = np.linalg.inv(CAB)                                            # eq. 4.19
+    D1 = Cb @ Eb - C @ E
+    Ft = G @ ((Cb @ Ab @ Eb - C @ A @ E) + alpha * D1)
+    At = np.block([[A - B @ G @ C @ A @ A, B @ G @ Cb @ Ab @ Ab, B @ G @ D1],
+                   [np.zeros((nb, n)), Ab, np.zeros((nb, 1))],
+                   [np.zeros((1, n + nb)), -alpha * np.ones((1, 1))]])
+    Et = np.vstack([E + B @ Ft, Eb, -alpha ** 2 * np.ones((1, 1))])
+    Ct = np.hstack([-G @ C @ A @ A, G @ Cb @ Ab @ Ab, G @ D1])
+    return control.ss(At, Et, Ct, Ft), 'eq. 4.19 (CB = 0, CAB != 0)'
+
+
+@dataclasses.dataclass
+class ControllerDesign:
+    """Result of `design_controller`.
+
+    Attributes
+    ----------
+    continuous : control.TransferFunction
+        The fixed continuous controller H_uw (w [m/s^2] -> u [m]), e.g. eq. 4.13.
+    raw : control.TransferFunction
+        H_uw before fix, e.g. eq. 4.11, 4.12.
+    discrete : control.StateSpace
+        Tustin discretisation at dt = 1/fs, realised as a cascade of second-order sections.
+    fixes : list of str
+        What fix did and why.
+    """
+
+    continuous: control.TransferFunction
+    raw: control.TransferFunction
+    discrete: control.StateSpace
+    fixes: list
+    method: str
+    fs: float
+    zpk: tuple
+    raw_zpk: tuple
+    amd: control.StateSpace
+    vs: object
+    case: str = ''
+
+    def filter(self):
+        """A fresh real-time filter block running `discrete`."""
+        from .filter import DiscreteFilter
+        return DiscreteFilter(self.discrete)
+
+    def describe(self):
+        """The controller as the paper prints it: polynomials, then zeros/poles/gain."""
+        lines = [f'DS controller H_uw for {self.vs.name} (method {self.method!r}'
+                 + (f', {self.case}' if self.case else '') + ')']
+        lines.append('  before fix:  ' + _tf_text(self.raw))
+        lines.append('  fixed:       ' + _tf_text(self.continuous))
+        z, p, k = self.zpk
+        lines.append(f'  zeros [rad/s]: ' + (', '.join(_fmt_root(x) for x in z) or 'none'))
+        lines.append(f'  poles [rad/s]: ' + ', '.join(_fmt_root(x) for x in p))
+        lines.append(f'  gain: {k:.4g}   (H_uw in s^2 = m per m/s^2, the same in any units)')
+        lines.append('  fixes: ' + ('; '.join(self.fixes) if self.fixes else 'none needed'))
+        lines.append(f'  discrete: Tustin at 1/{self.fs:g} s, {self.discrete.nstates} states')
+        return '\n'.join(lines)
+
+
+def _tf_text(tf):
+    def poly(c):
+        c = np.asarray(c, dtype=float)
+        n = len(c) - 1
+        terms = []
+        for i, a in enumerate(c):
+            if a == 0.0:
+                continue
+            power = n - i
+            s = '' if power == 0 else ('s' if power == 1 else f's^{power}')
+            terms.append(f'{a:+.4g}' + (f' {s}' if s else ''))
+        return ' '.join(terms) or '0'
+    return f'({poly(tf.num[0][0])}) / ({poly(tf.den[0][0])})'
+
+
+def _mode_hz(poles):
+    return max((abs(p) / (2 * math.pi) for p in poles if abs(complex(p).imag) > 0), default=0.0)
+
+
+def _state_space_case(amd_u, amd_w, vs_ss):
+    """Which case of section 4.3 applies; for eq. 4.19 also the mismatch C_bar E_bar - C E."""
+    C, B, A = amd_u.C, amd_u.B, amd_u.A
+    if abs((C @ B)[0, 0]) > 1e-9 * np.linalg.norm(C) * np.linalg.norm(B):
+        return 'eq. 4.16 (CB != 0): identical to the transfer-function approach', None
+    if abs((C @ A @ B)[0, 0]) <= 1e-9 * np.linalg.norm(C) * np.linalg.norm(A @ B):
+        raise ParameterError('amd', 'CB = CAB = 0', 'an AMD model with CB != 0 or CAB != 0 '
+                             '(relative degree 1 or 2 from u to force)')
+    mismatch = float((vs_ss.C @ vs_ss.B)[0, 0] - (C @ amd_w.B)[0, 0])
+    return 'eq. 4.19 (CB = 0, CAB != 0)', mismatch
+
+
+def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, method='tf',
+                      differentiator_hz=1000.0, cancel_tol=1e-4):
+    """Design the DS controller H_uw for an AMD model and a virtual subsystem.
+
+    Parameters
+    ----------
+    amd : control.StateSpace
+        The AMD design model with inputs ``u``, ``w`` and output ``force`` (`amd_linear`).
+    vs : VirtualSubsystem
+    fs : float
+        Sample rate of the real-time filter [Hz]; at least 8x the AMD's highest mode
+        (the oil-column frequency).
+    fast_pole_hz : float
+        Fast pole for causality [Hz]; at least 5x the highest VS natural frequency.
+    highpass_hz : float
+        High-pass frequency replacing integrators [Hz].
+    method : {'tf', 'ss'}
+        Transfer-function approach (4.2.5) or state-space approach (4.16/4.19).
+    differentiator_hz : float
+        alpha/2pi of the causal differentiator of eq. 4.18 (``method='ss'``).
+
+    Returns
+    -------
+    ControllerDesign
+    """
+    fs = check_positive('fs', fs)
+    fast_pole_hz = check_positive('fast_pole_hz', fast_pole_hz)
+    highpass_hz = check_positive('highpass_hz', highpass_hz)
+    check_positive('differentiator_hz', differentiator_hz)
+    if method not in ('tf', 'ss'):
+        raise ParameterError('method', method, "'tf' or 'ss'")
+    for label in ('u', 'w'):
+        if label not in amd.input_labels:
+            raise ParameterError('amd', amd.input_labels, f"a model with input '{label}'")
+    if 'force' not in amd.output_labels:
+        raise ParameterError('amd', amd.output_labels, "a model with output 'force'")
+    f_vs = float(np.max(vs.natural_frequencies()))
+    if fast_pole_hz < 5 * f_vs:
+        raise ParameterError('fast_pole_hz', fast_pole_hz,
+                             f'>= 5x the highest VS frequency ({f_vs:.4g} Hz), i.e. '
+                             f'>= {5 * f_vs:.4g} Hz')
+    iy = amd.output_labels.index('force')
+    amd_u = amd[iy, amd.input_labels.index('u')]
+    amd_w = amd[iy, amd.input_labels.index('w')]
+    f_amd = _mode_hz(np.linalg.eigvals(amd.A))
+    if fs < 8 * f_amd:
+        raise ParameterError('fs', fs, f'>= 8x the AMD oil-column frequency ({f_amd:.4g} Hz), '
+                             f'i.e. >= {8 * f_amd:.4g} Hz')
+    if np.max(np.linalg.eigvals(amd.A).real) >= 0:
+        raise ParameterError('amd', 'unstable', 'a stable AMD model (check the gains)')
+    vs_ss = vs.ss()
+    zu, pu, ku = ss_to_zpk(amd_u)
+    zw, pw, kw = ss_to_zpk(amd_w)
+    zv, pv, kv = ss_to_zpk(vs_ss)
+    if np.max(np.real(zu)) > 0:
+        raise ParameterError('amd', _sorted(zu).tolist(),
+                             'a minimum-phase H_Fu (no zeros in the right half plane)')
+    d_amd, d_vs = np.real(np.poly(pu)), np.real(np.poly(pv))
+    n_fw, n_vs = kw * np.real(np.poly(zw)), kv * np.real(np.poly(zv))
+    num = _poly_sub(np.polymul(n_vs, d_amd), np.polymul(n_fw, d_vs))       # eq. 4.9
+    poles = np.concatenate([pv, zu])
+    case = ''
+    if method == 'ss':
+        case, mismatch = _state_space_case(amd_u, amd_w, vs_ss)
+        if mismatch is not None:
+            # eq. 4.19 in transfer-function form (derivation in `state_space_controller`):
+            # H_uw = (H_VS - H_Fw - (C_bar E_bar - C E) / (s + alpha)) / H_Fu
+            alpha = 2 * math.pi * differentiator_hz
+            num = _poly_sub(np.polymul(num, [1.0, alpha]),
+                            mismatch * np.polymul(d_vs, d_amd))
+            poles = np.concatenate([poles, [-alpha]])
+    z_raw, lead = _roots_with_origin(num)
+    raw = (_sorted(z_raw), _sorted(poles), lead / ku)
+    z, p, k, fixes = fix(*raw, fast_pole_hz=fast_pole_hz, highpass_hz=highpass_hz,
+                         cancel_tol=cancel_tol)
+    if len(p) and np.max(np.real(p)) >= 0:
+        raise ParameterError('vs', vs.name, 'a VS whose designed controller is stable after fix '
+                             f'(poles {[_fmt_root(x) for x in p if x.real >= 0]} rad/s remain)')
+    if len(z) > len(p):
+        raise ParameterError('vs', vs.name, 'a VS whose controller is causal after fix')
+    discrete = _tustin_sos(z, p, k, fs)
+    return ControllerDesign(continuous=zpk_to_tf(z, p, k), raw=zpk_to_tf(*raw),
+                            discrete=discrete, fixes=fixes, method=method, fs=fs,
+                            zpk=(z, p, k), raw_zpk=raw, amd=amd, vs=vs, case=case)
+
+
+def _tustin_sos(z, p, k, fs):
+    """Tustin discretisation at 1/fs, realised as a cascade of second-order sections."""
+    zd, pd, kd = scipy.signal.bilinear_zpk(z, p, k, fs)
+    sos = scipy.signal.zpk2sos(zd, pd, kd)
+    sections = []
+    for b0, b1, b2, _, a1, a2 in sos:
+        if a2 == 0.0 and b2 == 0.0:          # first-order section
+            num, den = [b0, b1], [1.0, a1]
+        else:
+            num, den = [b0, b1, b2], [1.0, a1, a2]
+        sections.append(control.ss(control.tf(num, den, 1.0 / fs)))
+    sys = sections[0]
+    for sec in sections[1:]:
+        sys = control.series(sys, sec)
+    return control.ss(sys.A, sys.B, sys.C, sys.D, 1.0 / fs, inputs=['w'], outputs=['u'],
+                      name='ds_controller')
+
+
+def matching_band(vs, f_max=100.0):
+    """The band [0.5 f_1, min(2 f_N, f_max)] in Hz over which matching is judged."""
+    f = vs.natural_frequencies()
+    return 0.5 * f[0], min(2.0 * f[-1], f_max)
+
+
+def matching_error(design, band=None, sampled=False, plant=None, points=2000):
+    """Normalised complex error e = max|F - V| / max|V| over `band` (Hz).
+
+    F is the AMD plus controller from w to force, V is H_Fw^VS.
+
+    Parameters
+    ----------
+    design : ControllerDesign
+    band : (float, float), optional
+        Default `matching_band` of the design's VS.
+    sampled : bool
+        False: continuous loop with the fixed continuous controller. True: the sampled-data
+        loop at the design's fs, zero-order hold on the program command: F = H_Fw(jw) +
+        H_Fu^zoh(e^{jwT}) H_uw^d(e^{jwT}), exact at the sampling instants.
+    plant : control.StateSpace, optional
+        The AMD the controller runs on (default: the design model), to open the model gap.
+    """
+    plant = design.amd if plant is None else plant
+    lo, hi = matching_band(design.vs) if band is None else band
+    f = np.geomspace(lo, hi, points)
+    w = 2 * math.pi * f
+    iy = plant.output_labels.index('force')
+    p_u = plant[iy, plant.input_labels.index('u')]
+    p_w = plant[iy, plant.input_labels.index('w')]
+    V = design.vs.ss()(1j * w)
+    Fw = p_w(1j * w)
+    if sampled:
+        T = 1.0 / design.fs
+        zz = np.exp(1j * w * T)
+        Fu = control.c2d(p_u, T, 'zoh')(zz) * design.discrete(zz)
+    else:
+        Fu = p_u(1j * w) * design.continuous(1j * w)
+    F = np.squeeze(Fw + Fu)
+    V = np.squeeze(V)
+    return float(np.max(np.abs(F - V)) / np.max(np.abs(V)))
