@@ -7,10 +7,10 @@ amd:
   mid_stroke: 0.0762              # m         x_m = 3 in (dynamic stroke +-3 in)
   oil_column_frequency: 27.0      # Hz        Table 3.6
   oil_column_damping: 0.14        # -         Table 3.6
-  flow_gain: 8.273709e8           # Pa/s/V    d = 12e4 psi/s/V (eq. 3.11)
+  flow_gain: 8.273709e+8           # Pa/s/V    d = 12e+4 psi/s/V (eq. 3.11)
   servovalve_cutoff: 30.0         # Hz        alpha_s = 2*pi*30 rad/s (MTS 252.25, Fig. 3.6)
   valve_saturation: 10.0          # V         servovalve command limit
-  supply_pressure: 2.0684272e7    # Pa        P_S = 3000 psi
+  supply_pressure: 2.0684272e+7    # Pa        P_S = 3000 psi
   return_pressure: 0.0            # Pa        P_R ~ atmospheric
   friction_force: 444.82          # N         ~100 lb (section 3.5.1)
 
@@ -18,10 +18,10 @@ ps:                               # elastomeric-bearing physical subsystem (Tabl
   mass: 1313.451                  # kg        m_PS = 7.50 lb*s^2/in (2890 lb)
   inertia: 205.632                # kg*m^2    I_PS = 1820 lb*s^2*in (eq. 3.20)
   proof_mass_inertia: 117.278     # kg*m^2    I_t = 1038 lb*s^2*in
-  horizontal_stiffness: 1.225888e6    # N/m   K_H = 7000 lb/in (small amplitude; 6000 lb/in = 1.050761e6 under shaking)
+  horizontal_stiffness: 1.225888e+6    # N/m   K_H = 7000 lb/in (small amplitude; 6000 lb/in = 1.050761e+6 under shaking)
   horizontal_damping: 4010.40     # N*s/m     C_H = 22.9 lb*s/in
-  vertical_stiffness_1: 6.304566e7    # N/m   K_1v = 360 000 lb/in
-  vertical_stiffness_2: 6.654820e7    # N/m   K_2v = 380 000 lb/in
+  vertical_stiffness_1: 6.304566e+7    # N/m   K_1v = 360 000 lb/in
+  vertical_stiffness_2: 6.654820e+7    # N/m   K_2v = 380 000 lb/in
   vertical_damping_1: 14202.79    # N*s/m     C_1v = 81.1 lb*s/in
   vertical_damping_2: 14605.58    # N*s/m     C_2v = 83.4 lb*s/in
   bearing_spacing: 0.9144         # m         L = 36 in
@@ -40,5 +40,5 @@ hydraulic:                        # MTS 458 gains (eq. 3.12); knob settings or e
 sensors:                          # calibration factors, Table 3.2 (engineering unit per volt)
   lvdt: 0.01016                   # m/V       0.4 in/V
   accel: 9.80665                  # m/s^2/V   1 g/V
-  delta_p: 3.439105e6             # Pa/V      498.8 psi/V
+  delta_p: 3.439105e+6             # Pa/V      498.8 psi/V
   load_cell: 4448.222             # N/V       1000 lb/V

@@ -14,7 +14,7 @@ import numpy as np
 
 from ds_sim.params import ParameterError, check_nonnegative, check_positive
 
-__all__ = ['VirtualSubsystem']
+__all__ = ['VirtualSubsystem', 'vs_from_config']
 
 
 class VirtualSubsystem:
@@ -162,3 +162,45 @@ class VirtualSubsystem:
         return {'name': self.name, 'M': self.M.tolist(), 'C': self.C.tolist(),
                 'K': self.K.tolist(), 'force_row': self.force_row.tolist(),
                 'natural_frequencies_hz': self.natural_frequencies().tolist()}
+
+
+_VS_TYPES = {
+    'one_dof': ('f_hz', 'zeta', 'mass'),
+    'mck': ('m', 'c', 'k'),
+    'two_dof': ('m1', 'm2', 'k1', 'k2', 'c1', 'c2', 'c3'),
+    'two_dof_realistic': ('f_hz', 'zeta', 'total_mass'),
+    'two_dof_exaggerated': ('f_hz', 'zeta', 'total_mass'),
+    'shear_building': ('M', 'C', 'K'),
+}
+
+
+def vs_from_config(mapping, proof_mass):
+    """A `VirtualSubsystem` from a plain mapping, as in a scenario file.
+
+    ``{'type': 'one_dof', 'f_hz': 5.0, 'zeta': 0.05}``; mass-like keys (``mass``,
+    ``total_mass``) default to the AMD proof mass `proof_mass` [kg], as in the paper, where the
+    VS weight is carried physically by the proof mass (section 4.2.4).
+    """
+    mapping = dict(mapping)
+    kind = mapping.pop('type', 'one_dof')
+    if kind not in _VS_TYPES:
+        raise ParameterError('vs.type', kind, f'one of {sorted(_VS_TYPES)}')
+    keys = _VS_TYPES[kind]
+    unknown = sorted(set(mapping) - set(keys))
+    if unknown:
+        raise ParameterError(f'vs.{unknown[0]}', mapping[unknown[0]],
+                             f'a key of a {kind!r} VS: {list(keys)}')
+    for key in ('mass', 'total_mass'):
+        if key in keys:
+            mapping.setdefault(key, proof_mass)
+    if kind == 'two_dof':
+        mapping.setdefault('c3', 0.0)
+    missing = [k for k in keys if k not in mapping]
+    if missing:
+        raise ParameterError(f'vs.{missing[0]}', None, f'a value (required for a {kind!r} VS)')
+    build = {'one_dof': VirtualSubsystem.one_dof, 'mck': VirtualSubsystem.from_mck,
+             'two_dof': VirtualSubsystem.two_dof,
+             'two_dof_realistic': VirtualSubsystem.two_dof_realistic,
+             'two_dof_exaggerated': VirtualSubsystem.two_dof_exaggerated,
+             'shear_building': VirtualSubsystem.shear_building}[kind]
+    return build(**{k: mapping[k] for k in keys})

@@ -66,13 +66,21 @@ def default_testbed_file():
 
 
 def from_mapping(cls, mapping, section):
-    """Build dataclass `cls` from a mapping, refusing unknown keys by name."""
+    """Build dataclass `cls` (all fields floats) from a mapping, refusing unknown keys and
+    non-numbers by name. Strings such as ``'1e7'`` (a number to YAML 1.2, a string to PyYAML's
+    YAML 1.1) are read as numbers."""
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(mapping) - names)
     if unknown:
         raise ParameterError(f'{section}.{unknown[0]}', mapping[unknown[0]],
                              f'one of {sorted(names)}')
-    return cls(**mapping)
+    values = {}
+    for key, value in mapping.items():
+        try:
+            values[key] = float(value)
+        except (TypeError, ValueError):
+            raise ParameterError(f'{section}.{key}', value, 'a number') from None
+    return cls(**values)
 
 
 def load_section(cls, path, section):

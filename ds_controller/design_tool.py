@@ -1,0 +1,169 @@
+"""``ds-design``: design a DS controller and show it as the paper does (section 4.2).
+
+Prints H_uw (polynomials, zeros/poles/gain, the fixes applied and why), the matching error in
+the continuous loop and in the sampled-data loop, and writes a PNG with the Bode plot of H_uw
+(non-causal, causal, discrete: Fig. 4.4) and of the AMD + controller against the VS (Fig. 4.5).
+
+Examples::
+
+    ds-design                                   # 1-DOF VS 5 Hz, 5 %, m = M_t; testbed gains
+    ds-design --vs-f 20 --ke-knob 1 --kp-knob 9 --method ss
+    ds-design --vs two_dof_exaggerated --vs-f 5 --out /tmp/design
+"""
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ds_sim.amd import AMDParams, amd_linear
+from ds_sim.params import ParameterError, default_testbed_file
+from .design import design_controller, matching_band, matching_error
+from .hydraulic import HydraulicGains
+from .vs import vs_from_config
+
+__all__ = ['main', 'bode_figure']
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog='ds-design', description=__doc__.split('\n\n')[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--testbed', type=Path, default=None,
+                   help='testbed YAML (default config/testbed.yaml)')
+    p.add_argument('--vs', default='one_dof',
+                   choices=['one_dof', 'two_dof_realistic', 'two_dof_exaggerated'],
+                   help='VS preset (default one_dof)')
+    p.add_argument('--vs-file', type=Path, help="YAML with a 'vs:' mapping (any VS type, "
+                   'e.g. mck, two_dof, shear_building); overrides --vs')
+    p.add_argument('--vs-f', type=float, default=5.0, help='VS frequency f [Hz] (default 5)')
+    p.add_argument('--vs-zeta', type=float, default=0.05, help='VS damping ratio (default 0.05)')
+    p.add_argument('--vs-mass', type=float, default=None,
+                   help='VS (total) mass [kg] (default: the proof mass M_t)')
+    g = p.add_argument_group('hydraulic gains (default: the testbed file)')
+    g.add_argument('--ke-knob', type=float, help='K_e knob setting')
+    g.add_argument('--kp-knob', type=float, help='K_p knob setting')
+    g.add_argument('--calibration', choices=['table', 'eq3.21'], default=None)
+    g.add_argument('--ke', type=float, help='K_e [V/m] (engineering units)')
+    g.add_argument('--kp', type=float, help='K_p [V/Pa] (engineering units)')
+    p.add_argument('--method', choices=['tf', 'ss'], default='tf')
+    p.add_argument('--no-servovalve', action='store_true',
+                   help='design from eq. 3.13 instead of eq. 3.14')
+    p.add_argument('--fs', type=float, default=1024.0, help='sample rate [Hz] (default 1024)')
+    p.add_argument('--fast-pole-hz', type=float, default=1000.0)
+    p.add_argument('--highpass-hz', type=float, default=0.1)
+    p.add_argument('--out', type=Path, default=Path('runs/design'),
+                   help='output directory for the PNG (default runs/design)')
+    return p
+
+
+def _gains(args, testbed):
+    if args.ke is not None:
+        return HydraulicGains(args.ke, args.kp if args.kp is not None else 0.0)
+    with open(testbed, encoding='utf-8') as stream:
+        hydraulic = dict((yaml.safe_load(stream) or {}).get('hydraulic', {}))
+    for key, value in (('ke_knob', args.ke_knob), ('kp_knob', args.kp_knob),
+                       ('calibration', args.calibration)):
+        if value is not None:
+            hydraulic[key] = value
+    return HydraulicGains.from_config(hydraulic)
+
+
+def _vs(args, amd):
+    if args.vs_file:
+        with open(args.vs_file, encoding='utf-8') as stream:
+            mapping = (yaml.safe_load(stream) or {}).get('vs')
+        if not isinstance(mapping, dict):
+            raise ParameterError('vs-file', str(args.vs_file), "a YAML file with a 'vs:' mapping")
+    elif args.vs == 'one_dof':
+        mapping = {'type': 'one_dof', 'f_hz': args.vs_f, 'zeta': args.vs_zeta}
+        if args.vs_mass is not None:
+            mapping['mass'] = args.vs_mass
+    else:
+        mapping = {'type': args.vs, 'f_hz': args.vs_f, 'zeta': args.vs_zeta}
+        if args.vs_mass is not None:
+            mapping['total_mass'] = args.vs_mass
+    return vs_from_config(mapping, amd.proof_mass)
+
+
+def bode_figure(design, path):
+    """Write Fig. 4.4/4.5-style Bode plots of a `ControllerDesign` to `path` (PNG)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    f = np.geomspace(0.1, design.fs / 2 * 0.999, 1500)
+    s = 2j * math.pi * f
+    z = np.exp(s / design.fs)
+    amd = design.amd
+    iy = amd.output_labels.index('force')
+    p_u = amd[iy, amd.input_labels.index('u')]
+    p_w = amd[iy, amd.input_labels.index('w')]
+    import control
+    p_u_zoh = control.c2d(p_u, 1.0 / design.fs, 'zoh')
+    curves_c = [('before fix (eq. 4.9)', np.squeeze(design.raw(s))),
+                ('fixed, continuous', np.squeeze(design.continuous(s))),
+                (f'discrete (Tustin, {design.fs:g} Hz)', np.squeeze(design.discrete(z)))]
+    V = np.squeeze(design.vs.ss()(s))
+    curves_f = [('target VS  $H_{Fw}^{VS}$', V),
+                ('AMD + controller, continuous',
+                 np.squeeze(p_w(s) + p_u(s) * design.continuous(s))),
+                ('AMD + controller, sampled-data (ZOH)',
+                 np.squeeze(p_w(s) + p_u_zoh(z) * design.discrete(z))),
+                ('AMD alone  $H_{Fw}$', np.squeeze(p_w(s)))]
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
+    for col, (curves, title, unit) in enumerate(
+            ((curves_c, '$H_{uw}$ (Fig. 4.4)', 'm/(m/s²)'),
+             (curves_f, 'w → force (Fig. 4.5)', 'N/(m/s²)'))):
+        for label, h in curves:
+            style = '--' if label.startswith('target') else '-'
+            axes[0, col].loglog(f, np.abs(h), style, label=label)
+            axes[1, col].semilogx(f, np.degrees(np.unwrap(np.angle(h))), style, label=label)
+        axes[0, col].set_title(title)
+        axes[0, col].set_ylabel(f'magnitude [{unit}]')
+        axes[1, col].set_ylabel('phase [deg]')
+        axes[1, col].set_xlabel('frequency [Hz]')
+        axes[0, col].legend(fontsize=8)
+        for ax in axes[:, col]:
+            ax.grid(True, which='both', alpha=0.3)
+    lo, hi = matching_band(design.vs)
+    for ax in axes[:, 1]:
+        ax.axvspan(lo, hi, color='0.9', zorder=0)
+    fig.suptitle(f'{design.vs.name}: method {design.method}')
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    try:
+        testbed = args.testbed or default_testbed_file()
+        amd_params = AMDParams.from_yaml(testbed)
+        gains = _gains(args, testbed)
+        vs = _vs(args, amd_params)
+        amd = amd_linear(amd_params, gains, servovalve=not args.no_servovalve)
+        design = design_controller(amd, vs, fs=args.fs, fast_pole_hz=args.fast_pole_hz,
+                                   highpass_hz=args.highpass_hz, method=args.method)
+    except (ParameterError, OSError, yaml.YAMLError) as exc:
+        print(f'ds-design: error: {exc}', file=sys.stderr)
+        return 2
+    print(f'testbed: {testbed}')
+    print(f'AMD model: eq. {"3.13" if args.no_servovalve else "3.14"}, K_e = {gains.ke:.5g} V/m,'
+          f' K_p = {gains.kp:.5g} V/Pa, K_d = {gains.kd:.5g} V s/m')
+    print(design.describe())
+    lo, hi = matching_band(vs)
+    e_c, e_d = matching_error(design), matching_error(design, sampled=True)
+    print(f'matching error e = max|F - V| / max|V| over [{lo:.3g}, {hi:.3g}] Hz:')
+    print(f'  continuous loop:                 {100 * e_c:6.2f} %')
+    print(f'  sampled-data loop at {design.fs:g} Hz (ZOH): {100 * e_d:6.2f} %')
+    png = args.out / f'design_{args.method}.png'
+    bode_figure(design, png)
+    print(f'Bode plots: {png}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

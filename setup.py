@@ -1,0 +1,30 @@
+"""ament_python package ds_testbed (colcon-buildable; also pip-installable into a venv)."""
+from glob import glob
+
+from setuptools import setup
+
+PACKAGE = 'ds_testbed'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=['ds_sim', 'ds_controller', 'ds_testbed'],
+    package_data={'ds_testbed': ['data/*.txt']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='ds_testbed developers',
+    maintainer_email='ds_testbed@example.org',
+    description='Dynamic substructuring with an active mass driver on ROS 2',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'ds-design = ds_controller.design_tool:main',
+        ],
+    },
+)
