@@ -1,0 +1,744 @@
+"""Nonlinear AMD: servovalve, actuator chambers, friction and end stops (dissertation 3.2.2.1).
+
+The hydraulic actuator of eq. 3.4 -- chamber pressures P_1, P_2 fed by a four-port servovalve
+through the orifice flow of eq. 3.5-3.6 -- with the first-order servovalve of section 3.2.2.4,
+the +-10 V valve-command limit, Coulomb friction (section 3.5.1) and stiff, damped stops at the
+end of the dynamic stroke. The valve coefficient K_V, the bulk modulus kappa and the leakage K_l
+are not taken from catalogues: they are derived from the identified linear parameters
+(``oil_column_frequency``, ``oil_column_damping``, ``flow_gain`` of `AMDParams`) so that the
+linearisation at mid-stroke is eq. 3.10 exactly (`hydraulic_coefficients`; derivation in
+``docs/nonlinear_amd.md``).
+
+The hydraulics are separated from the mechanics. The mechanics is any linear system
+
+    M q'' + C q' + K q = b F_act + g w,        x = e_stroke . q                  (cf. eq. 3.15a)
+
+driven by the actuator force F_act = A_p (P_1 - P_2) - F_friction(x') + F_stop(x, x') acting
+along the stroke x. The default `Mechanics.rigid_base` is the AMD on a rigid, moving base
+(n = 1, q = x relative to the base, M = [M_t], C = K = 0, b = [1], g = [-M_t]), which is
+eq. 3.3 with the base acceleration w of eq. 3.10.
+
+`AMDNonlinear` is a sample-by-sample block: inputs ``valve_command`` [V] and ``w`` [m/s^2] held
+over one sample (zero-order hold), fixed-step RK4 over `substeps` sub-steps, outputs ``lvdt``
+[m], ``delta_p`` [Pa], ``amd_accel`` [m/s^2] (total proof-mass acceleration) and ``force`` [N]
+(force on the base, -A_p delta_p, positive along +x), as in `ds_sim.amd`.
+"""
+import dataclasses
+import math
+
+import numpy as np
+
+from .amd import AMDParams
+from .params import ParameterError, check_finite, check_nonnegative, check_positive
+
+__all__ = ['AMDNonlinear', 'Mechanics', 'HydraulicCoefficients', 'hydraulic_coefficients',
+           'orifice_opening', 'port_flow']
+
+# The fixed-step RK4 is stable for h*|lambda| below about 2.78 (real axis) and 2.83 (imaginary
+# axis); construction is refused above this bound on the fastest mode.
+_RK4_LIMIT = 2.5
+
+
+# --------------------------------------------------------------------------------------------
+# Valve flow: eq. 3.6a with a smooth orifice-opening function
+# --------------------------------------------------------------------------------------------
+
+def orifice_opening(u, underlap, full_opening, saturation_order=6):
+    """Normalised port opening a_o(u) of eq. 3.6a, the realistic shape of Fig. 3.4b.
+
+    ::
+
+        sigma(u) = u / (1 + (u/U)^n)^(1/n)                 smooth spool-stroke limit at U
+        a_o(u)   = (sigma + sqrt(sigma^2 + 4 c^2)) / (2 N),  N = (U + sqrt(U^2 + 4 c^2)) / 2
+
+    with c the `underlap`, U the `full_opening` and n the `saturation_order`. The port is open
+    by a_o(0) = c/N at the closed position (null leakage, as a sharp port displaced by c),
+    opens along a smooth ramp of slope 1/(2N) at u = 0 that tends to 1/N once |u| >> c, and
+    saturates gradually to 1 at |u| >> U. It is smooth at u = 0, positive everywhere, and the
+    two ports fed by +u and -u satisfy a_o(u) - a_o(-u) = sigma(u)/N exactly, so the net flow
+    at balanced pressures is linear in the spool position up to the stroke limit.
+
+    Parameters
+    ----------
+    u : float or array_like
+        Spool position in command volts.
+    underlap : float
+        c [V], >= 0.
+    full_opening : float
+        U [V], > 0; ``AMDParams.valve_saturation`` by default in `AMDNonlinear`.
+    saturation_order : int
+        n, even, >= 2; the larger, the sharper the stroke limit (sigma(U) = 2^(-1/n) U).
+
+    Returns
+    -------
+    float or numpy.ndarray
+    """
+    u = np.asarray(u, dtype=float)
+    sigma = u / (1.0 + (u / full_opening) ** saturation_order) ** (1.0 / saturation_order)
+    norm = 0.5 * (full_opening + math.sqrt(full_opening ** 2 + 4.0 * underlap ** 2))
+    out = (sigma + np.sqrt(sigma ** 2 + 4.0 * underlap ** 2)) / (2.0 * norm)
+    return float(out) if out.ndim == 0 else out
+
+
+def port_flow(dp, opening, valve_coefficient, transition_pressure):
+    """Port flow Q = K_V a_o r(dP) [m^3/s], eq. 3.6a with the root regularised at dP = 0.
+
+    ``r(dP) = dP / (dP^2 + p_t^2)^(1/4)`` equals sgn(dP) sqrt(|dP|) for |dP| >> p_t (relative
+    error (p_t/dP)^2/4) and is linear, slope 1/sqrt(p_t), through dP = 0: the laminar regime of
+    a nearly closed orifice, and a finite flow-pressure gradient for the fixed-step integrator.
+    """
+    dp = np.asarray(dp, dtype=float)
+    out = valve_coefficient * opening * dp / (dp * dp + transition_pressure ** 2) ** 0.25
+    return float(out) if out.ndim == 0 else out
+
+
+# --------------------------------------------------------------------------------------------
+# Hydraulic coefficients from the identified linear parameters (eq. 3.9, 3.11)
+# --------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class HydraulicCoefficients:
+    """Coefficients of the nonlinear hydraulics, SI units (see `hydraulic_coefficients`)."""
+
+    bulk_modulus: float          # kappa [Pa]
+    valve_coefficient: float     # K_V [m^3/s/sqrt(Pa)]
+    leakage: float               # K_l [m^3/s/Pa]
+    underlap: float              # c [V]
+    full_opening: float          # U [V]
+    saturation_order: int        # n [-]
+    transition_pressure: float   # p_t [Pa]
+    dead_volume: float           # V_d [m^3], added to each chamber
+    min_volume: float            # V_min [m^3], floor of each chamber volume
+    mid_volume: float            # V_0 = A_p x_m + V_d [m^3]
+    port_drop: float             # dP_0 = (P_S - P_R)/2 [Pa], each port at mid-stroke
+    d1q: float                   # D_1 Q(dP_0, 0) [m^3/s/Pa], valve null leakage gradient
+    d2q: float                   # D_2 Q(dP_0, 0) [m^3/s/V], valve flow gain per port
+    max_underlap: float          # largest c with K_l >= 0 [V]
+
+    @property
+    def opening_scale(self):
+        """N = (U + sqrt(U^2 + 4 c^2))/2 [V], the normalisation of `orifice_opening`."""
+        return 0.5 * (self.full_opening + math.sqrt(self.full_opening ** 2 +
+                                                    4.0 * self.underlap ** 2))
+
+    @property
+    def opening_at_null(self):
+        """a_o(0) = c/N [-]."""
+        return self.underlap / self.opening_scale
+
+    @property
+    def opening_slope(self):
+        """a_o'(0) = 1/(2N) [1/V]."""
+        return 0.5 / self.opening_scale
+
+    @property
+    def null_leakage(self):
+        """Flow through one port at mid-stroke, K_V a_o(0) r(dP_0) [m^3/s]."""
+        return port_flow(self.port_drop, self.opening_at_null, self.valve_coefficient,
+                         self.transition_pressure)
+
+
+def hydraulic_coefficients(params, underlap=0.1, full_opening=None, saturation_order=6,
+                           transition_pressure=3.0e5, dead_volume=0.0, min_volume=None):
+    """kappa, K_V and K_l that make the mid-stroke linearisation equal eq. 3.10.
+
+    Linearising eq. 3.4 at x = 0, P_1 = P_2 = (P_S + P_R)/2, u = 0 with chamber volumes
+    V_0 = A_p x_m + V_d gives, for the pressure difference,
+
+        dP' = -(2 kappa A_p / V_0) x' - (2 kappa / V_0)(K_l + D_1Q) dP + (4 kappa / V_0) D_2Q u
+
+    and matching eq. 3.10 term by term (eq. 3.9, 3.11 with A_p x_m -> V_0):
+
+        kappa     = omega_oil^2 M_t V_0 / (2 A_p^2)                       (eq. 3.9)
+        D_2Q      = d V_0 / (4 kappa),  K_V = D_2Q / (a_o'(0) r(dP_0))       (eq. 3.11)
+        K_l + D_1Q = 2 zeta_oil omega_oil V_0 / (2 kappa),  D_1Q = K_V a_o(0) r'(dP_0)  (eq. 3.9)
+
+    with dP_0 = (P_S - P_R)/2 the drop across each port. With V_d = 0, kappa is
+    ``params.bulk_modulus``.
+
+    Parameters
+    ----------
+    params : AMDParams
+    underlap : float
+        c [V], the null opening of the orifice-opening function (`orifice_opening`).
+    full_opening : float, optional
+        U [V]; default ``params.valve_saturation``.
+    saturation_order : int
+        n of `orifice_opening`.
+    transition_pressure : float
+        p_t [Pa] of `port_flow`.
+    dead_volume : float
+        V_d [m^3] added to each chamber (hoses, manifold, end caps); kappa is raised by
+        (1 + V_d/(A_p x_m)) so that omega_oil is kept.
+    min_volume : float, optional
+        V_min [m^3], the floor of each chamber volume; default 0.2 A_p x_m.
+
+    Returns
+    -------
+    HydraulicCoefficients
+
+    Raises
+    ------
+    ParameterError
+        If the valve null leakage D_1Q alone damps the oil column more than
+        ``oil_column_damping`` (K_l would be negative): the message names ``underlap`` and
+        the largest admissible value.
+    """
+    if not isinstance(params, AMDParams):
+        raise ParameterError('params', type(params).__name__, 'an AMDParams instance')
+    underlap = check_nonnegative('underlap', underlap)
+    full_opening = check_positive('full_opening', params.valve_saturation if full_opening is None
+                                  else full_opening)
+    if isinstance(saturation_order, bool) or not isinstance(saturation_order, (int, np.integer)) \
+            or saturation_order < 2 or saturation_order % 2:
+        raise ParameterError('saturation_order', saturation_order, 'an even integer >= 2')
+    p_t = check_positive('transition_pressure', transition_pressure)
+    dead_volume = check_nonnegative('dead_volume', dead_volume)
+    Ap, xm, M = params.piston_area, params.mid_stroke, params.proof_mass
+    swept = Ap * xm
+    V0 = swept + dead_volume
+    if min_volume is None:
+        min_volume = 0.2 * swept
+    min_volume = check_positive('min_volume', min_volume)
+    if min_volume >= V0:
+        raise ParameterError('min_volume', min_volume,
+                             f'< the mid-stroke chamber volume A_p x_m + V_d = {V0:.6g} m^3')
+
+    w, zeta, d = params.omega_oil, params.oil_column_damping, params.flow_gain
+    kappa = w ** 2 * M * V0 / (2.0 * Ap ** 2)
+    dp0 = 0.5 * (params.supply_pressure - params.return_pressure)
+    root = dp0 / (dp0 ** 2 + p_t ** 2) ** 0.25                                # r(dP_0)
+    droot = (0.5 * dp0 ** 2 + p_t ** 2) * (dp0 ** 2 + p_t ** 2) ** -1.25       # r'(dP_0)
+    norm = 0.5 * (full_opening + math.sqrt(full_opening ** 2 + 4.0 * underlap ** 2))
+    a0, da0 = underlap / norm, 0.5 / norm                                     # a_o(0), a_o'(0)
+
+    d2q = d * V0 / (4.0 * kappa)
+    kv = d2q / (da0 * root)
+    d1q = kv * a0 * droot                      # = 2 c D_2Q r'(dP_0) / r(dP_0), linear in c
+    total = zeta * w * V0 / kappa              # K_l + D_1Q
+    max_underlap = total * root / (2.0 * d2q * droot)
+    if d1q > total:
+        raise ParameterError(
+            'underlap', underlap,
+            f'<= {max_underlap:.4g} V: above it the valve null leakage D_1Q = {d1q:.4g} '
+            f'm^3/s/Pa alone damps the oil column more than oil_column_damping = {zeta} '
+            f'(K_l + D_1Q = {total:.4g} m^3/s/Pa), so K_l would be negative')
+    return HydraulicCoefficients(
+        bulk_modulus=kappa, valve_coefficient=kv, leakage=total - d1q, underlap=underlap,
+        full_opening=full_opening, saturation_order=int(saturation_order),
+        transition_pressure=p_t, dead_volume=dead_volume, min_volume=min_volume, mid_volume=V0,
+        port_drop=dp0, d1q=d1q, d2q=d2q, max_underlap=max_underlap)
+
+
+# --------------------------------------------------------------------------------------------
+# Mechanics
+# --------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Mechanics:
+    """Linear mechanics driven by the actuator: M q'' + C q' + K q = b F_act + g w.
+
+    Parameters
+    ----------
+    M, C, K : array_like, (n, n)
+        Mass, damping, stiffness in generalised coordinates q (SI). M must be invertible.
+    b : array_like, (n,)
+        Maps the actuator force F_act [N] to generalised forces.
+    g : array_like, (n,)
+        Maps the base acceleration w [m/s^2] to generalised forces (-M times the rigid-body
+        influence vector, e.g. ``-M e_2`` in eq. 3.15a).
+    e_stroke : int or array_like, (n,)
+        Actuator stroke x = e_stroke . q (an index selects one coordinate).
+    accel_row : array_like, (n,), optional
+        Total proof-mass acceleration = accel_row . q'' + accel_w w. Default e_stroke, right
+        when the AMD base moves with the ground (the rigid base).
+    accel_w : float
+        See `accel_row`; default 1.
+    output_names : tuple of str
+        Extra outputs y = output_matrix [q; q'; q''] + output_w w, appended to the AMD outputs.
+    output_matrix : array_like, (k, 3n), optional
+    output_w : array_like, (k,), optional
+    coordinate_names : tuple of str, optional
+        Names of q (default ``q1``, ``q2``, ...; ``x`` for the rigid base).
+    """
+
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    b: np.ndarray
+    g: np.ndarray
+    e_stroke: object = 0
+    accel_row: np.ndarray = None
+    accel_w: float = 1.0
+    output_names: tuple = ()
+    output_matrix: np.ndarray = None
+    output_w: np.ndarray = None
+    coordinate_names: tuple = None
+
+    def __post_init__(self):
+        M = _matrix('M', self.M)
+        n = M.shape[0]
+        C, K = _matrix('C', self.C, n), _matrix('K', self.K, n)
+        if abs(np.linalg.det(M)) == 0.0 or np.linalg.cond(M) > 1e12:
+            raise ParameterError('M', M.tolist(), 'an invertible mass matrix')
+        b, g = _vector('b', self.b, n), _vector('g', self.g, n)
+        e = self.e_stroke
+        if isinstance(e, (int, np.integer)) and not isinstance(e, bool):
+            if not 0 <= e < n:
+                raise ParameterError('e_stroke', e, f'an index in [0, {n - 1}] or an {n}-vector')
+            e = np.eye(n)[e]
+        e = _vector('e_stroke', e, n)
+        if not np.any(e):
+            raise ParameterError('e_stroke', e.tolist(), 'a nonzero vector')
+        accel_row = e.copy() if self.accel_row is None else _vector('accel_row',
+                                                                    self.accel_row, n)
+        accel_w = check_finite('accel_w', self.accel_w)
+        names = tuple(self.output_names)
+        k = len(names)
+        if k:
+            Cy = np.asarray(self.output_matrix, dtype=float) if self.output_matrix is not None \
+                else None
+            if Cy is None or Cy.shape != (k, 3 * n) or not np.all(np.isfinite(Cy)):
+                raise ParameterError('output_matrix', None if Cy is None else Cy.shape,
+                                     f'a finite ({k}, {3 * n}) matrix acting on [q; dq; ddq]')
+            Dy = np.zeros(k) if self.output_w is None else _vector('output_w', self.output_w, k)
+        else:
+            Cy, Dy = np.zeros((0, 3 * n)), np.zeros(0)
+        coords = self.coordinate_names
+        coords = tuple(f'q{i + 1}' for i in range(n)) if coords is None else tuple(coords)
+        if len(coords) != n:
+            raise ParameterError('coordinate_names', coords, f'{n} names')
+        for name, value in (('M', M), ('C', C), ('K', K), ('b', b), ('g', g), ('e_stroke', e),
+                            ('accel_row', accel_row), ('accel_w', accel_w),
+                            ('output_names', names), ('output_matrix', Cy), ('output_w', Dy),
+                            ('coordinate_names', coords)):
+            object.__setattr__(self, name, value)
+        minv = np.linalg.inv(M)
+        inertance = float(e @ minv @ b)          # stroke acceleration per unit actuator force
+        if inertance <= 0.0:
+            raise ParameterError('b', b.tolist(), 'such that e_stroke . M^-1 b > 0 (the actuator '
+                                 'force must accelerate the stroke along +x)')
+        object.__setattr__(self, 'stroke_mass', 1.0 / inertance)
+
+    @property
+    def n(self):
+        """Number of generalised coordinates."""
+        return self.M.shape[0]
+
+    @classmethod
+    def rigid_base(cls, proof_mass):
+        """The AMD on a rigid base: q = x, M = [M_t], C = K = 0, b = [1], g = [-M_t] (eq. 3.10)."""
+        m = check_positive('proof_mass', proof_mass)
+        return cls(M=[[m]], C=[[0.0]], K=[[0.0]], b=[1.0], g=[-m], e_stroke=0,
+                   coordinate_names=('x',))
+
+
+def _matrix(name, value, n=None):
+    a = np.atleast_2d(np.asarray(value, dtype=float))
+    if a.ndim != 2 or a.shape[0] != a.shape[1] or (n is not None and a.shape[0] != n) \
+            or not np.all(np.isfinite(a)):
+        size = 'n' if n is None else n
+        raise ParameterError(name, np.shape(value), f'a finite ({size}, {size}) matrix')
+    return a
+
+
+def _vector(name, value, n):
+    a = np.asarray(value, dtype=float).reshape(-1)
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise ParameterError(name, np.shape(value), f'a finite {n}-vector')
+    return a
+
+
+# --------------------------------------------------------------------------------------------
+# The nonlinear AMD block
+# --------------------------------------------------------------------------------------------
+
+class AMDNonlinear:
+    """Nonlinear AMD, sample by sample: eq. 3.4 with servovalve, friction and end stops.
+
+    State ``[q (n), q' (n), P_1, P_2, spool]`` (for the rigid base ``x, v, p1, p2, spool``)::
+
+        V_1 = max(V_d + A_p (x_m + x), V_min),   V_2 = max(V_d + A_p (x_m - x), V_min)
+        P_1' = kappa/V_1 (Q(P_S - P_1, s) - Q(P_1 - P_R, -s) - K_l (P_1 - P_2) - A_p x')   (3.4)
+        P_2' = kappa/V_2 (Q(P_S - P_2, -s) - Q(P_2 - P_R, s) + K_l (P_1 - P_2) + A_p x')
+        s'   = alpha_s (sat(u_v) - s)                                           (section 3.2.2.4)
+        M q'' + C q' + K q = b F_act + g w
+        F_act = A_p (P_1 - P_2) - F_c tanh(x'/v_eps) + F_stop(x, x')
+
+    with Q of eq. 3.6a (`port_flow`, `orifice_opening`), x = e_stroke . q, and the coefficients
+    of `hydraulic_coefficients`. The stops engage at |x| > x_stop (default x_m, the end of the
+    dynamic stroke): F_stop = -sgn(x) max(0, k_s p + c_s p'), p = |x| - x_stop, a spring-damper
+    that pushes but never pulls, c_s = 2 zeta_s sqrt(k_s m_x) with m_x the mass seen by the
+    stroke (M_t for the rigid base).
+
+    Parameters
+    ----------
+    params : AMDParams
+    fs : float
+        Sample rate [Hz].
+    substeps : int
+        RK4 sub-steps per sample (>= 1). Refused if the step is too long for the fastest mode.
+    mechanics : Mechanics, optional
+        Default ``Mechanics.rigid_base(params.proof_mass)``.
+    friction : bool
+        Include the Coulomb friction ``params.friction_force``.
+    underlap, full_opening, saturation_order, transition_pressure, dead_volume, min_volume
+        Valve and chamber shape, see `hydraulic_coefficients`.
+    friction_velocity : float
+        v_eps [m/s] of the tanh regularisation; |F| is 76 % of F_c at v_eps, 99.9 % at 4 v_eps.
+    stop_position : float, optional
+        x_stop [m], default ``params.mid_stroke``.
+    stop_stiffness : float
+        k_s [N/m].
+    stop_damping : float
+        zeta_s [-].
+
+    Attributes
+    ----------
+    coefficients : HydraulicCoefficients
+    time : float
+        Time of the current sample [s].
+    saturated : int
+        Samples whose valve command was clipped at +-``params.valve_saturation``.
+    """
+
+    input_names = ('valve_command', 'w')
+    output_names = ('lvdt', 'delta_p', 'amd_accel', 'force')
+
+    def __init__(self, params, fs=1024.0, substeps=8, mechanics=None, friction=True, *,
+                 underlap=0.1, full_opening=None, saturation_order=6, transition_pressure=3.0e5,
+                 dead_volume=0.0, min_volume=None, friction_velocity=1.0e-3, stop_position=None,
+                 stop_stiffness=2.0e9, stop_damping=0.5):
+        if not isinstance(params, AMDParams):
+            raise ParameterError('params', type(params).__name__, 'an AMDParams instance')
+        check_nonnegative('friction_force', params.friction_force)
+        self.params = params
+        self.fs = check_positive('fs', fs)
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) \
+                or substeps < 1:
+            raise ParameterError('substeps', substeps, 'an integer >= 1')
+        self.substeps = int(substeps)
+        if mechanics is None:
+            mechanics = Mechanics.rigid_base(params.proof_mass)
+        if not isinstance(mechanics, Mechanics):
+            raise ParameterError('mechanics', type(mechanics).__name__, 'a Mechanics instance')
+        self.mechanics = mechanics
+        if not isinstance(friction, (bool, np.bool_)):
+            raise ParameterError('friction', friction, 'True or False')
+        self.friction = bool(friction)
+        self.friction_velocity = check_positive('friction_velocity', friction_velocity)
+        self.stop_position = check_positive(
+            'stop_position', params.mid_stroke if stop_position is None else stop_position)
+        self.stop_stiffness = check_positive('stop_stiffness', stop_stiffness)
+        self.stop_damping = check_nonnegative('stop_damping', stop_damping)
+        self.coefficients = hc = hydraulic_coefficients(
+            params, underlap, full_opening, saturation_order, transition_pressure, dead_volume,
+            min_volume)
+        x_empty = params.mid_stroke + hc.dead_volume / params.piston_area
+        if self.stop_position > x_empty:
+            raise ParameterError('stop_position', self.stop_position,
+                                 f'<= x_m + V_d/A_p = {x_empty:.6g} m, where a chamber of eq. 3.2 '
+                                 'would be empty')
+        n = mechanics.n
+        self.n = n
+        self.state_names = (mechanics.coordinate_names +
+                            tuple(name + '_dot' if name != 'x' else 'v'
+                                  for name in mechanics.coordinate_names) +
+                            ('p1', 'p2', 'spool'))
+        self.output_names = AMDNonlinear.output_names + mechanics.output_names
+        self._h = 1.0 / (self.fs * self.substeps)
+        self._stop_c = 2.0 * self.stop_damping * math.sqrt(self.stop_stiffness *
+                                                           mechanics.stroke_mass)
+        minv = np.linalg.inv(mechanics.M)
+        self._minv_b, self._minv_g = minv @ mechanics.b, minv @ mechanics.g
+        self._minv_c, self._minv_k = minv @ mechanics.C, minv @ mechanics.K
+        self._k = self._hydraulic_constants()
+        self._check_step()
+        self._rhs = self._build_scalar_rhs() if n == 1 else self._rhs_array
+        self._simple_outputs = n == 1 and not mechanics.output_names
+        self._e0, self._acc0 = float(mechanics.e_stroke[0]), float(mechanics.accel_row[0])
+        self._accw, self._ap = float(mechanics.accel_w), params.piston_area
+        self.reset()
+
+    # -- public API ---------------------------------------------------------------------------
+
+    def equilibrium(self):
+        """Mid-stroke equilibrium: q = 0, q' = 0, P_1 = P_2 = (P_S + P_R)/2, spool = 0."""
+        z = np.zeros(2 * self.n + 3)
+        z[2 * self.n] = z[2 * self.n + 1] = 0.5 * (self.params.supply_pressure +
+                                                   self.params.return_pressure)
+        return z
+
+    def reset(self, state=None):
+        """Return to the mid-stroke equilibrium (or `state`); time 0; outputs at t = 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            Outputs with zero inputs, ordered as `output_names`.
+        """
+        z = self.equilibrium() if state is None else self._check_state(state)
+        self._z = z                      # array state (n > 1)
+        self._zs = list(map(float, z))   # float state of the n = 1 fast path
+        self.time = 0.0
+        self.saturated = 0
+        self._last = (0.0, 0.0)
+        return self.outputs(z, (0.0, 0.0))
+
+    @property
+    def state(self):
+        """Copy of the current state vector."""
+        return np.array(self._zs) if self.n == 1 else self._z.copy()
+
+    def step(self, inputs):
+        """Advance one sample: inputs held (ZOH), RK4 over `substeps`; outputs at the new sample.
+
+        Parameters
+        ----------
+        inputs : sequence of 2 floats
+            (valve_command [V], w [m/s^2]). The valve command is clipped at
+            +-``params.valve_saturation``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Outputs at t + 1/fs, ordered as `output_names`.
+        """
+        uc, w = self._check_inputs(inputs)
+        rhs, h = self._rhs, self._h
+        hh, h6 = 0.5 * h, h / 6.0
+        self.time += 1.0 / self.fs
+        if self.n == 1:
+            z0, z1, z2, z3, z4 = self._zs
+            for _ in range(self.substeps):
+                a0, a1, a2, a3, a4 = rhs(z0, z1, z2, z3, z4, uc, w)
+                b0, b1, b2, b3, b4 = rhs(z0 + hh * a0, z1 + hh * a1, z2 + hh * a2,
+                                         z3 + hh * a3, z4 + hh * a4, uc, w)
+                c0, c1, c2, c3, c4 = rhs(z0 + hh * b0, z1 + hh * b1, z2 + hh * b2,
+                                         z3 + hh * b3, z4 + hh * b4, uc, w)
+                d0, d1, d2, d3, d4 = rhs(z0 + h * c0, z1 + h * c1, z2 + h * c2,
+                                         z3 + h * c3, z4 + h * c4, uc, w)
+                z0 += h6 * (a0 + 2.0 * (b0 + c0) + d0)
+                z1 += h6 * (a1 + 2.0 * (b1 + c1) + d1)
+                z2 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
+                z3 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
+                z4 += h6 * (a4 + 2.0 * (b4 + c4) + d4)
+            if not math.isfinite(z0 + z1 + z2 + z3 + z4):
+                self._diverged()
+            self._zs = [z0, z1, z2, z3, z4]
+            if self._simple_outputs:
+                dp = z2 - z3
+                acc = rhs(z0, z1, z2, z3, z4, uc, w)[1]
+                return np.array((self._e0 * z0, dp, self._acc0 * acc + self._accw * w,
+                                 -self._ap * dp))
+            return self._outputs_array(np.array(self._zs), uc, w)
+        z = self._z
+        for _ in range(self.substeps):
+            k1 = rhs(z, uc, w)
+            k2 = rhs(z + hh * k1, uc, w)
+            k3 = rhs(z + hh * k2, uc, w)
+            k4 = rhs(z + h * k3, uc, w)
+            z = z + h6 * (k1 + 2.0 * (k2 + k3) + k4)
+        if not np.all(np.isfinite(z)):
+            self._diverged()
+        self._z = z
+        return self._outputs_array(z, uc, w)
+
+    def derivatives(self, state, inputs):
+        """Right-hand side of the state equation (eq. 3.4 with mechanics, valve, friction, stops).
+
+        Parameters
+        ----------
+        state : array_like, (2n + 3,)
+        inputs : sequence of 2 floats
+            (valve_command [V], w [m/s^2]); the valve command is clipped as in `step`.
+
+        Returns
+        -------
+        numpy.ndarray, (2n + 3,)
+        """
+        z = self._check_state(state)
+        uc, w = self._check_inputs(inputs, count=False)
+        if self.n == 1:
+            return np.array(self._rhs(*z, uc, w))
+        return self._rhs_array(z, uc, w)
+
+    def outputs(self, state, inputs):
+        """Outputs (`output_names`) for a state and inputs (inputs enter amd_accel only)."""
+        z = self._check_state(state)
+        uc, w = self._check_inputs(inputs, count=False)
+        return self._outputs_array(z, uc, w)
+
+    # -- internals ----------------------------------------------------------------------------
+
+    def _check_inputs(self, inputs, count=True):
+        try:
+            uc, w = inputs
+        except (TypeError, ValueError):
+            raise ParameterError('inputs', inputs, 'a pair (valve_command [V], w [m/s^2])') \
+                from None
+        uc, w = float(uc), float(w)
+        if not math.isfinite(uc):
+            raise ParameterError('valve_command', uc, 'a finite number [V]')
+        if not math.isfinite(w):
+            raise ParameterError('w', w, 'a finite number [m/s^2]')
+        limit = self.params.valve_saturation
+        if uc > limit or uc < -limit:
+            uc = limit if uc > 0.0 else -limit
+            if count:
+                self.saturated += 1
+        return uc, w
+
+    def _check_state(self, state):
+        z = np.asarray(state, dtype=float).reshape(-1)
+        if z.shape != (2 * self.n + 3,) or not np.all(np.isfinite(z)):
+            raise ParameterError('state', np.shape(state),
+                                 f'a finite vector of {2 * self.n + 3} values {self.state_names}')
+        return z
+
+    def _diverged(self):
+        raise FloatingPointError(
+            f'AMDNonlinear state is no longer finite at t = {self.time:.6g} s; the integration '
+            f'step 1/(fs*substeps) = {self._h:.3g} s is too long for the model as driven')
+
+    def _check_step(self):
+        """Refuse a sub-step too long for the fastest mode of the model (RK4 stability)."""
+        p, hc, mech = self.params, self.coefficients, self.mechanics
+        Ap = p.piston_area
+        # chamber pressure relaxation through fully open ports, smallest volume
+        a_sum = math.sqrt(hc.full_opening ** 2 + 4 * hc.underlap ** 2) / hc.opening_scale
+        lam_p = hc.bulk_modulus / hc.min_volume * (
+            hc.valve_coefficient * a_sum / math.sqrt(hc.transition_pressure) + 2 * hc.leakage)
+        # stroke on the stop, oil springs and friction slope
+        m = mech.stroke_mass
+        k = self.stop_stiffness + 2 * hc.bulk_modulus * Ap ** 2 / hc.min_volume
+        c = self._stop_c + (p.friction_force / self.friction_velocity if self.friction else 0.0)
+        lam_x = math.sqrt(k / m) + c / m
+        # the mechanics itself
+        n = self.n
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-self._minv_k, -self._minv_c]])
+        lam_m = float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 0.0
+        lam = max(lam_p, lam_x, lam_m, p.alpha_s)
+        if lam * self._h > _RK4_LIMIT:
+            need = math.ceil(lam / (_RK4_LIMIT * self.fs))
+            raise ParameterError(
+                'substeps', self.substeps,
+                f'>= {need} at fs = {self.fs} Hz: the fastest mode of the model, |lambda| = '
+                f'{lam:.4g} rad/s, needs |lambda| h <= {_RK4_LIMIT} for the fixed-step RK4')
+
+    def _hydraulic_constants(self):
+        p, hc = self.params, self.coefficients
+        Ap = p.piston_area
+        return dict(
+            ap=Ap, kap=hc.bulk_modulus, kv=hc.valve_coefficient, kl=hc.leakage,
+            v_mid=Ap * p.mid_stroke + hc.dead_volume, v_min=hc.min_volume,
+            ps=p.supply_pressure, pr=p.return_pressure, pt2=hc.transition_pressure ** 2,
+            u_full=hc.full_opening, n_sat=hc.saturation_order, c4=4.0 * hc.underlap ** 2,
+            inv2n=0.5 / hc.opening_scale, alpha=p.alpha_s,
+            fc=p.friction_force if self.friction else 0.0, veps=self.friction_velocity,
+            xs=self.stop_position, ks=self.stop_stiffness, cs=self._stop_c)
+
+    def _build_scalar_rhs(self):
+        """The n = 1 right-hand side on Python floats (no numpy: cheap enough for real time)."""
+        k = self._hydraulic_constants()
+        ap, kap, kv, kl = k['ap'], k['kap'], k['kv'], k['kl']
+        v_mid, v_min, ps, pr, pt2 = k['v_mid'], k['v_min'], k['ps'], k['pr'], k['pt2']
+        inv_u, half_n, inv_n = 1.0 / k['u_full'], k['n_sat'] // 2, -1.0 / k['n_sat']
+        c4, inv2n, alpha = k['c4'], k['inv2n'], k['alpha']
+        fc, inv_veps, xs, ks, cs = k['fc'], 1.0 / k['veps'], k['xs'], k['ks'], k['cs']
+        mech = self.mechanics
+        e, bm, gm = float(mech.e_stroke[0]), float(self._minv_b[0]), float(self._minv_g[0])
+        cm, km = float(self._minv_c[0, 0]), float(self._minv_k[0, 0])
+        sqrt, tanh = math.sqrt, math.tanh
+
+        def rhs(q, qd, p1, p2, s, uc, w):
+            x, xd = e * q, e * qd
+            v1 = v_mid + ap * x
+            v2 = v_mid - ap * x
+            if v1 < v_min:
+                v1 = v_min
+            if v2 < v_min:
+                v2 = v_min
+            r = s * inv_u
+            sig = s * (1.0 + (r * r) ** half_n) ** inv_n          # stroke-limited spool
+            big = sqrt(sig * sig + c4)
+            a_p = (big + sig) * inv2n                             # a_o(s)
+            a_m = (big - sig) * inv2n                             # a_o(-s)
+            d = ps - p1
+            q_s1 = d / sqrt(sqrt(d * d + pt2))                    # r(P_S - P_1)
+            d = p1 - pr
+            q_1r = d / sqrt(sqrt(d * d + pt2))
+            d = ps - p2
+            q_s2 = d / sqrt(sqrt(d * d + pt2))
+            d = p2 - pr
+            q_2r = d / sqrt(sqrt(d * d + pt2))
+            leak = kl * (p1 - p2)
+            disp = ap * xd
+            dp1 = kap / v1 * (kv * (a_p * q_s1 - a_m * q_1r) - leak - disp)
+            dp2 = kap / v2 * (kv * (a_m * q_s2 - a_p * q_2r) + leak + disp)
+            force = ap * (p1 - p2)
+            if fc:
+                force -= fc * tanh(xd * inv_veps)
+            if x > xs:
+                stop = ks * (x - xs) + cs * xd
+                if stop > 0.0:
+                    force -= stop
+            elif x < -xs:
+                stop = ks * (-xs - x) - cs * xd
+                if stop > 0.0:
+                    force += stop
+            qdd = bm * force + gm * w - cm * qd - km * q
+            return qd, qdd, dp1, dp2, alpha * (uc - s)
+
+        return rhs
+
+    def _actuator(self, x, xd, p1, p2, s, uc):
+        """Hydraulics for the array path: (dP_1, dP_2, spool', F_act) at stroke x, rate xd."""
+        k = self._k
+        v1 = max(k['v_mid'] + k['ap'] * x, k['v_min'])
+        v2 = max(k['v_mid'] - k['ap'] * x, k['v_min'])
+        r = s / k['u_full']
+        sig = s * (1.0 + r ** k['n_sat']) ** (-1.0 / k['n_sat'])
+        big = math.sqrt(sig * sig + k['c4'])
+        a_p, a_m = (big + sig) * k['inv2n'], (big - sig) * k['inv2n']
+        ps, pr, pt2, kv = k['ps'], k['pr'], k['pt2'], k['kv']
+
+        def root(d):
+            return d / math.sqrt(math.sqrt(d * d + pt2))
+
+        leak, disp = k['kl'] * (p1 - p2), k['ap'] * xd
+        dp1 = k['kap'] / v1 * (kv * (a_p * root(ps - p1) - a_m * root(p1 - pr)) - leak - disp)
+        dp2 = k['kap'] / v2 * (kv * (a_m * root(ps - p2) - a_p * root(p2 - pr)) + leak + disp)
+        force = k['ap'] * (p1 - p2)
+        if k['fc']:
+            force -= k['fc'] * math.tanh(xd / k['veps'])
+        xs = k['xs']
+        if abs(x) > xs:
+            sign = 1.0 if x > 0.0 else -1.0
+            stop = k['ks'] * (abs(x) - xs) + k['cs'] * sign * xd
+            if stop > 0.0:
+                force -= sign * stop
+        return dp1, dp2, k['alpha'] * (uc - s), force
+
+    def _rhs_array(self, z, uc, w):
+        n, e = self.n, self.mechanics.e_stroke
+        q, qd = z[:n], z[n:2 * n]
+        dp1, dp2, ds, force = self._actuator(float(e @ q), float(e @ qd), z[2 * n],
+                                             z[2 * n + 1], z[2 * n + 2], uc)
+        out = np.empty_like(z)
+        out[:n] = qd
+        out[n:2 * n] = self._minv_b * force + self._minv_g * w - self._minv_c @ qd \
+            - self._minv_k @ q
+        out[2 * n:] = dp1, dp2, ds
+        return out
+
+    def _outputs_array(self, z, uc, w):
+        n, mech = self.n, self.mechanics
+        zdot = np.array(self._rhs(*z, uc, w)) if n == 1 else self._rhs_array(z, uc, w)
+        q, qd, qdd = z[:n], z[n:2 * n], zdot[n:2 * n]
+        dp = z[2 * n] - z[2 * n + 1]
+        y = [float(mech.e_stroke @ q), dp, float(mech.accel_row @ qdd) + mech.accel_w * w,
+             -self.params.piston_area * dp]
+        if mech.output_names:
+            y.extend(mech.output_matrix @ np.concatenate([q, qd, qdd]) + mech.output_w * w)
+        return np.array(y, dtype=float)
