@@ -1,7 +1,7 @@
 """Excitation signals for the DS testbed, free of ROS.
 
 Every signal is a 1-D float64 numpy array sampled at ``fs`` (default 1024 Hz, the rate of the
-dissertation's real-time loop, section 3.4), in SI units: displacements in m, accelerations in
+dissertation's real-time loop, section 3.4.3), in SI units: displacements in m, accelerations in
 m/s^2 (``G`` = 9.80665 m/s^2 per g), frequencies in Hz, durations and phases in s and degrees.
 
 Each generator returns a `Signal`: the samples, ``fs``, the complete description that rebuilds
@@ -11,13 +11,13 @@ the pre-roll, crest factor and excited FFT bins of a multisine, ...).
 Signal types (dissertation sections in brackets):
 
 - ``multisine``  equal-amplitude sines on the FFT grid of one period, low crest factor
-  (3.5.2.1, Fig. 3.34; the inputs of 3.5.2.2, 3.5.3, 4.4 and 4.5.2)
+  (3.5.2.1, Fig. 3.34; the inputs of 3.5.2.2, 3.5.4, 4.4 and 4.5.2)
 - ``elcentro``   the 1940 El Centro NS record, time-compressed and scaled (4.5.3)
 - ``sine``, ``harmonic``  single sines; ``harmonic`` carries a phase offset for the
-  base/AMD pairs of chapter 5
-- ``square``, ``sawtooth``, ``triangle``  function-generator waveforms (3.4.2); the sawtooth's
+  base/AMD pairs of chapter 5 (5.3, 5.4)
+- ``square``, ``sawtooth``, ``triangle``  function-generator waveforms (3.4.3); the sawtooth's
   constant-velocity ramps are the friction test of 3.5.1
-- ``chirp``      linear or logarithmic sweep, e.g. the 1-70 Hz sweep of 3.3
+- ``chirp``      linear or logarithmic sweep, e.g. the 1-70 Hz sweep of 3.3.2.2
 
 `build_signal` makes any of them from a plain dict (a YAML scenario or ROS parameters) and
 refuses unknown keys, unknown types and bad values with `ds_sim.params.ParameterError` naming
@@ -47,7 +47,7 @@ G = 9.80665
 """Standard gravity [m/s^2]; the El Centro record is stored in g."""
 
 DEFAULT_FS = 1024.0
-"""Sample rate of the dissertation's timed loop [Hz] (section 3.4)."""
+"""Sample rate of the dissertation's timed loop [Hz] (section 3.4.3)."""
 
 _ELCENTRO_FILE = 'elcentro_1940_ns.txt'
 _CLIP_FACTOR = 0.95          # clip level of the crest-factor iteration, times the best peak
@@ -58,16 +58,28 @@ _MAX_RATIO_DENOMINATOR = 1000
 
 # --------------------------------------------------------------------------- value checks
 
+def _numeric_string(value):
+    """A string such as '1e2' (a number to YAML 1.2, a string to PyYAML) as a number."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
 def _real(name, value):
-    """A finite real number; refuses bools, strings and None by name."""
+    """A finite real number; refuses bools, non-numeric strings and None by name."""
+    value = _numeric_string(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ParameterError(name, value, 'a finite real number')
     return check_finite(name, value)
 
 
 def _integer(name, value, low, high=None):
-    """An integer in [low, high]; integral floats (4096.0 from YAML) are accepted."""
+    """An integer in [low, high]; integral floats (4096.0, '4096') are accepted."""
     allowed = f'an integer >= {low}' if high is None else f'an integer in [{low}, {high}]'
+    value = _numeric_string(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ParameterError(name, value, allowed)
     if isinstance(value, numbers.Integral):
@@ -475,6 +487,7 @@ def multisine(amplitude, period_samples=4096, f_min=0.0, f_max=None, lines=None,
     amplitude = _amplitude(amplitude)
     fs = _fs(fs)
     periods = _integer('periods', periods, 1)
+    crest_iterations = _integer('crest_iterations', crest_iterations, 0)
     pre_roll, post_roll, fade_in, fade_out = _check_rolls(pre_roll, post_roll, fade_in,
                                                           fade_out)
     period = multisine_period(period_samples, fs, f_min, f_max, lines, crest_iterations)
@@ -486,7 +499,7 @@ def multisine(amplitude, period_samples=4096, f_min=0.0, f_max=None, lines=None,
         'amplitude': amplitude, 'period_samples': n, 'f_min': float(f_min),
         'f_max': None if f_max is None else float(f_max),
         'lines': None if lines is None else int(period.bins.size), 'periods': periods,
-        'crest_iterations': int(crest_iterations), 'fs': fs, 'pre_roll': pre_roll,
+        'crest_iterations': crest_iterations, 'fs': fs, 'pre_roll': pre_roll,
         'post_roll': post_roll, 'fade_in': fade_in, 'fade_out': fade_out,
     }
     first_steady = -(-n_in // n)
@@ -520,8 +533,8 @@ def load_elcentro():
     dt : fractions.Fraction
         Time step [s] from the file header (1/50 s).
     """
-    text = resources.files(__package__ or 'ds_testbed').joinpath(
-        'data', _ELCENTRO_FILE).read_text(encoding='utf-8')
+    package = resources.files(__package__ or 'ds_testbed')
+    text = package.joinpath('data').joinpath(_ELCENTRO_FILE).read_text(encoding='utf-8')
     header = '\n'.join(line for line in text.splitlines() if line.startswith('#'))
     step = re.search(r'time step:\s*([0-9.]+)\s*s', header, re.IGNORECASE)
     count = re.search(r'Samples:\s*([0-9]+)', header)
