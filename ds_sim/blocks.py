@@ -30,6 +30,8 @@ class LinearPlant:
             raise ParameterError('sys', sys.name, 'a plant without direct feedthrough (D = 0)')
         disc = control.c2d(sys, 1.0 / fs, 'zoh')
         self.Ad, self.Bd, self.C = (np.array(m, dtype=float) for m in (disc.A, disc.B, disc.C))
+        self._AB = np.hstack([self.Ad, self.Bd])          # x[k+1] = [Ad Bd] [x; u]
+        self._xu = np.zeros(self._AB.shape[1])
         self.input_names = tuple(sys.input_labels)
         self.output_names = tuple(sys.output_labels)
         self.state_names = tuple(sys.state_labels)
@@ -41,5 +43,8 @@ class LinearPlant:
         return self.C @ self.x
 
     def step(self, u):
-        self.x = self.Ad @ self.x + self.Bd @ u
+        n = len(self.x)
+        self._xu[:n] = self.x
+        self._xu[n:] = u
+        self.x = self._AB @ self._xu
         return self.C @ self.x

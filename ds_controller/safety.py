@@ -1,0 +1,81 @@
+"""The interlock that every program command passes before it leaves the DS controller or the
+hardware bridge (DESIGN.md section 5).
+
+Limits: program-command stroke, program-command rate, measured stroke (LVDT) and measured AMD
+force. Nothing is clamped: a command or measurement outside its limit, or a NaN, *trips* the
+interlock. From then on the output ramps linearly from the last command to zero over
+`ramp_time` (never a step) and stays at zero, latched, until `reset()`.
+"""
+import dataclasses
+import math
+
+from ds_sim.params import check_positive
+
+__all__ = ['SafetyLimits', 'Interlock']
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyLimits:
+    """Limits in SI units. Defaults: the actuator's +-3 in stroke, its 5.5 kip rating, and a
+    command rate of 2 m/s (about 3x the servovalve's rated-flow velocity of 0.7 m/s, so that
+    only a runaway command trips it)."""
+
+    stroke: float = 0.0762         # |u| and |lvdt| [m]
+    rate: float = 2.0              # |du/dt| [m/s]
+    force: float = 24465.0         # |A_p dP| [N]
+    ramp_time: float = 0.5         # ramp to zero after a trip [s]
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            check_positive(f.name, getattr(self, f.name))
+
+
+class Interlock:
+    """Checks each command against `SafetyLimits` and ramps to zero, latched, on a trip.
+
+    ``step(u, lvdt=0.0, force=0.0) -> u_out``. After a trip, `tripped` is True and `reason`
+    says which limit, with the value, at which sample.
+    """
+
+    def __init__(self, limits, fs):
+        self.limits = limits
+        self.fs = check_positive('fs', fs)
+        self.reset()
+
+    def reset(self):
+        self.tripped = False
+        self.reason = ''
+        self.k = 0
+        self._last = 0.0
+        self._ramp_step = 0.0
+
+    def _check(self, u, lvdt, force):
+        lim = self.limits
+        for name, value in (('program command', u), ('lvdt', lvdt), ('force', force)):
+            if not math.isfinite(value):
+                return f'{name} is {value} (not a number)'
+        if abs(u) > lim.stroke:
+            return f'program command {u:.5g} m beyond the stroke limit +-{lim.stroke:g} m'
+        if abs(lvdt) > lim.stroke:
+            return f'measured stroke (lvdt) {lvdt:.5g} m beyond +-{lim.stroke:g} m'
+        rate = (u - self._last) * self.fs
+        if abs(rate) > lim.rate:
+            return f'program-command rate {rate:.4g} m/s beyond +-{lim.rate:g} m/s'
+        if abs(force) > lim.force:
+            return f'AMD force {force:.5g} N beyond +-{lim.force:g} N'
+        return ''
+
+    def step(self, u, lvdt=0.0, force=0.0):
+        if not self.tripped:
+            reason = self._check(u, lvdt, force)
+            if not reason:
+                self._last = u
+                self.k += 1
+                return u
+            self.tripped = True
+            self.reason = f'{reason} at sample {self.k}'
+            self._ramp_step = abs(self._last) / max(1.0, self.limits.ramp_time * self.fs)
+        self.k += 1
+        last = self._last
+        self._last = math.copysign(max(0.0, abs(last) - self._ramp_step), last)
+        return self._last

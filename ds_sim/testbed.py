@@ -1,0 +1,142 @@
+"""The simulated testbed: what plant_sim runs, as a block.
+
+Three configurations (parameter ``plant``):
+
+- ``amd_on_table``: the AMD alone on the shake table (section 4.4); w = table acceleration.
+- ``amd_ps``: the AMD on the elastomeric-bearing PS on the shake table (section 4.5).
+- ``amd_ps_locked``: the same with the proof mass locked (section 3.3.3.1); the valve command
+  is received but moves nothing.
+
+each ``linear`` (exact ZOH of eq. 3.10/3.16 with the servovalve) or ``nonlinear`` (eq. 3.4-3.6
+with friction, valve saturation and end stops, `ds_sim.amd_nonlinear`). The block measures the
+sensor frame of Table 3.2 and section 3.3.1.2, with optional per-channel Gaussian noise (RMS, in
+the channel's SI unit) and quantisation (step, same unit).
+
+Frame k holds the outputs at t_k, the table acceleration a_g(k), and the valve command applied
+over the last sample (the one computed for frame k-1). ``load_cell`` is the piston force on the
+proof mass, A_p dP (the nonlinear plant's friction is not subtracted).
+"""
+import numpy as np
+
+from .amd import amd_open_loop
+from .amd_nonlinear import AMDNonlinear, Mechanics
+from .amd_ps import amd_ps_locked, amd_ps_open_loop, ps_matrices
+from .blocks import LinearPlant
+from .params import ParameterError, check_nonnegative
+
+__all__ = ['TestbedPlant', 'PLANT_CHANNELS']
+
+PLANT_CHANNELS = {
+    'amd_on_table': ('lvdt', 'delta_p', 'amd_accel', 'table_accel', 'valve_command',
+                     'load_cell'),
+    'amd_ps': ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
+               'load_cell'),
+    'amd_ps_locked': ('amd_accel', 'ps_accel', 'table_accel', 'valve_command'),
+}
+
+
+def _ps_mechanics(amd, ps):
+    """Eq. 3.15a as `Mechanics`: q = (x, x_ps, theta, z), actuator on x, a_g on x_ps."""
+    M, C, K = ps_matrices(ps, amd.proof_mass, ps.proof_mass_inertia)
+    h = ps.proof_mass_height
+    e1, e2 = np.eye(4)[0], np.eye(4)[1]
+    return Mechanics(M=M, C=C, K=K, b=e1, g=-M @ e2, e_stroke=0,
+                     accel_row=[1.0, 1.0, -h, 0.0], accel_w=1.0, output_names=('ps_accel',),
+                     output_matrix=np.concatenate([np.zeros(8), e2]).reshape(1, -1),
+                     output_w=[1.0], coordinate_names=('x', 'x_ps', 'theta', 'z'))
+
+
+class TestbedPlant:
+    """plant_sim's block. ``reset(table_accel) -> frame``, ``step(valve_command, table_accel,
+    next_table_accel) -> frame`` of the next sample; `channels` names the frame entries.
+
+    Parameters
+    ----------
+    plant : {'amd_on_table', 'amd_ps', 'amd_ps_locked'}
+    fidelity : {'linear', 'nonlinear'}
+    amd : AMDParams
+    ps : PSParams
+    fs : float
+    servovalve : bool
+        Linear plant with (eq. 3.14) or without (eq. 3.13) the servovalve.
+    substeps : int
+        RK4 sub-steps per sample of the nonlinear plant.
+    noise, quantisation : dict, optional
+        Channel name -> RMS / step, SI units.
+    seed : int
+        Noise generator seed (the same seed gives the same noise).
+    """
+
+    def __init__(self, plant, fidelity, amd, ps, fs, servovalve=True, substeps=8, noise=None,
+                 quantisation=None, seed=0):
+        if plant not in PLANT_CHANNELS:
+            raise ParameterError('plant', plant, f'one of {sorted(PLANT_CHANNELS)}')
+        if fidelity not in ('linear', 'nonlinear'):
+            raise ParameterError('fidelity', fidelity, "'linear' or 'nonlinear'")
+        self.plant, self.fidelity, self.fs = plant, fidelity, fs
+        self.channels = PLANT_CHANNELS[plant]
+        self.piston_area = amd.piston_area
+        self._noise = self._per_channel('noise', noise)
+        self._quant = self._per_channel('quantisation', quantisation)
+        self._seed = seed
+        if plant == 'amd_ps_locked':
+            self.model = LinearPlant(amd_ps_locked(ps, amd), fs)
+        elif fidelity == 'linear':
+            sys = amd_open_loop(amd, servovalve) if plant == 'amd_on_table' else \
+                amd_ps_open_loop(amd, ps, servovalve)
+            self.model = LinearPlant(sys, fs)
+        else:
+            mech = None if plant == 'amd_on_table' else _ps_mechanics(amd, ps)
+            self.model = AMDNonlinear(amd, fs, substeps, mechanics=mech)
+        names = list(self.model.output_names)
+        extra = {'table_accel': len(names), 'valve_command': len(names) + 1,
+                 'load_cell': len(names) + 2}
+        self._index = np.array([extra[c] if c in extra else names.index(c)
+                                for c in self.channels])
+        self._force = names.index('force') if 'force' in names else None
+        self._ext = np.zeros(len(names) + 3)
+        self._has_noise = bool(self._noise.any())
+        self._qmask = self._quant > 0
+        self._has_quant = bool(self._qmask.any())
+        self._n_inputs = len(self.model.input_names)
+        self.reset()
+
+    def _per_channel(self, label, mapping):
+        mapping = dict(mapping or {})
+        out = np.zeros(len(self.channels))
+        for name, value in mapping.items():
+            if name not in self.channels:
+                raise ParameterError(f'{label}.{name}', value,
+                                     f'a channel of plant {self.plant!r}: {list(self.channels)}')
+            out[self.channels.index(name)] = check_nonnegative(f'{label}.{name}', value)
+        return out
+
+    def _frame(self, y, table_accel, valve_command):
+        ext = self._ext
+        n = len(y)
+        ext[:n] = y
+        ext[n] = table_accel
+        ext[n + 1] = valve_command
+        ext[n + 2] = 0.0 if self._force is None else -y[self._force]
+        frame = ext[self._index]
+        if self._has_noise:
+            frame += self._noise * self._rng.standard_normal(len(frame))
+        if self._has_quant:
+            q = self._qmask
+            frame[q] = np.round(frame[q] / self._quant[q]) * self._quant[q]
+        return frame
+
+    def reset(self, table_accel=0.0):
+        self._rng = np.random.default_rng(self._seed)
+        y = self.model.reset()
+        return self._frame(y, table_accel, 0.0)
+
+    def step(self, valve_command, table_accel, next_table_accel):
+        if self.plant == 'amd_ps_locked':
+            u = (table_accel, 0.0)
+        elif self._n_inputs == 3:
+            u = (valve_command, table_accel, 0.0)        # alpha_g = 0: no table rocking
+        else:
+            u = (valve_command, table_accel)
+        y = self.model.step(np.array(u))
+        return self._frame(y, next_table_accel, valve_command)

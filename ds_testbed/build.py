@@ -1,0 +1,118 @@
+"""Build each node's core block from its resolved parameters (`ds_testbed.scenario.resolve`).
+
+The ROS nodes and the in-process runner both call these functions, so the same scenario gives
+the same blocks, and the same numbers, whichever way it runs.
+"""
+import dataclasses
+
+import numpy as np
+import yaml
+
+from ds_controller.ds_block import DSControllerBlock
+from ds_controller.hydraulic import HydraulicController, HydraulicGains
+from ds_controller.safety import SafetyLimits
+from ds_controller.vs import vs_from_config
+from ds_sim.amd import AMDParams, amd_linear
+from ds_sim.amd_ps import PSParams
+from ds_sim.params import ParameterError, default_testbed_file, from_mapping
+from ds_sim.testbed import TestbedPlant
+from .signals import build_signal
+
+__all__ = ['Excitation', 'testbed_models', 'hydraulic_gains', 'build_plant', 'build_hydraulic',
+           'build_ds_controller', 'build_excitation']
+
+
+def _testbed_file(params):
+    return params.get('testbed_file') or default_testbed_file()
+
+
+def _read_section(path, section):
+    with open(path, encoding='utf-8') as stream:
+        return dict((yaml.safe_load(stream) or {}).get(section) or {})
+
+
+def testbed_models(params, groups):
+    """AMDParams and PSParams from the testbed file with the scenario's ``amd.*`` and ``ps.*``."""
+    path = _testbed_file(params)
+    amd = from_mapping(AMDParams, {**_read_section(path, 'amd'), **groups.get('amd', {})}, 'amd')
+    ps = from_mapping(PSParams, {**_read_section(path, 'ps'), **groups.get('ps', {})}, 'ps')
+    return amd, ps
+
+
+def hydraulic_gains(params, groups):
+    """Gains from the testbed file's ``hydraulic:`` section with the scenario's overrides."""
+    mapping = {**_read_section(_testbed_file(params), 'hydraulic'), **groups.get('hydraulic', {})}
+    if 'ke' in groups.get('hydraulic', {}):
+        mapping.pop('ke_knob', None)
+        mapping.pop('kp_knob', None)
+    known = {'ke', 'kp', 'kd', 'ke_knob', 'kp_knob', 'calibration'}
+    unknown = sorted(set(mapping) - known)
+    if unknown:
+        raise ParameterError(f'hydraulic.{unknown[0]}', mapping[unknown[0]],
+                             f'one of {sorted(known)}')
+    return HydraulicGains.from_config(mapping)
+
+
+def build_plant(params, groups):
+    amd, ps = testbed_models(params, groups)
+    return TestbedPlant(params['plant'], params['fidelity'], amd, ps, params['fs'],
+                        servovalve=params['servovalve'], substeps=params['substeps'],
+                        noise=groups.get('noise'), quantisation=groups.get('quantisation'),
+                        seed=params['seed'])
+
+
+def build_hydraulic(params, groups):
+    return HydraulicController(hydraulic_gains(params, groups), params['valve_saturation'])
+
+
+def build_ds_controller(params, groups):
+    """The DS controller block, designed from the node's own AMD model and VS."""
+    amd, _ = testbed_models(params, groups)
+    limits = from_mapping(SafetyLimits, groups.get('limit', {}), 'limit')
+    if params['controller'] == 'none':
+        if groups.get('vs'):
+            raise ParameterError('vs', groups['vs'], "nothing when controller is 'none'")
+        return DSControllerBlock(None, limits, params['fs'])
+    vs = vs_from_config(groups.get('vs', {}), amd.proof_mass)
+    model = amd_linear(amd, hydraulic_gains(params, groups), servovalve=params['servovalve'])
+    return DSControllerBlock.from_models(model, vs, limits, params['fs'],
+                                         method=params['controller'],
+                                         fast_pole_hz=params['fast_pole_hz'],
+                                         highpass_hz=params['highpass_hz'])
+
+
+@dataclasses.dataclass
+class Excitation:
+    """The open-loop streams of a test, sample-aligned: shake-table acceleration [m/s^2] and
+    AMD reference displacement [m]; the shorter is padded with zeros."""
+
+    table: np.ndarray
+    reference: np.ndarray
+    fs: float
+    signals: dict
+
+    def __len__(self):
+        return len(self.table)
+
+
+def build_excitation(params, groups):
+    """Excitation from the ``table.*`` and ``reference.*`` signal descriptions."""
+    fs = params['fs']
+    signals = {}
+    for name in ('table', 'reference'):
+        desc = dict(groups.get(name, {}))
+        if desc and desc.get('type', 'none') != 'none':
+            desc.setdefault('fs', fs)
+            if desc['fs'] != fs:
+                raise ParameterError(f'{name}.fs', desc['fs'], f'equal to fs = {fs}')
+            signals[name] = build_signal(desc, prefix=name)
+    if not signals:
+        raise ParameterError('table.type', None, "an excitation: 'table.type' and/or "
+                             "'reference.type' set to a signal type")
+    n = max(len(s.samples) for s in signals.values())
+    arrays = {}
+    for name in ('table', 'reference'):
+        arrays[name] = np.zeros(n)
+        if name in signals:
+            arrays[name][:len(signals[name].samples)] = signals[name].samples
+    return Excitation(arrays['table'], arrays['reference'], fs, signals)

@@ -1,0 +1,102 @@
+"""The in-process runner: a scenario's blocks in one Python loop, no ROS.
+
+It is the reference the ROS graph must reproduce (same blocks, same order of operations per
+sample), and the fast path for sweeps. Per sample k (DESIGN.md section 3, lockstep):
+
+    frame(k)          = plant sensors at t_k (with a_g(k))
+    u(k)              = DS controller (w(k) from frame(k), reference(k)), through the interlock
+    u_v(k)            = hydraulic controller (u(k), frame(k))
+    plant             integrates t_k -> t_k+1 with u_v(k) and a_g(k) held
+"""
+import dataclasses
+
+import numpy as np
+
+from ds_sim.params import ParameterError
+from .build import build_ds_controller, build_excitation, build_hydraulic, build_plant
+from .scenario import NODE_PARAMS, load_scenario, resolve
+
+__all__ = ['RunResult', 'resolve_scenario', 'run_scenario', 'Loop']
+
+
+@dataclasses.dataclass
+class RunResult:
+    """Sample data of a test. `frames[k]` is the sensor frame k (columns `channels`),
+    `program_command[k]` the command answering it [m]."""
+
+    channels: tuple
+    frames: np.ndarray
+    program_command: np.ndarray
+    fs: float
+    status: str                     # 'finished' or 'tripped'
+    reason: str
+    resolved: dict
+
+    def channel(self, name):
+        return self.frames[:, self.channels.index(name)]
+
+    @property
+    def time(self):
+        return np.arange(len(self.frames)) / self.fs
+
+
+def resolve_scenario(path):
+    """Resolve every node's parameters of a scenario file and check they agree on fs."""
+    raw = load_scenario(path)
+    resolved = {node: resolve(node, raw[node]) for node in NODE_PARAMS}
+    rates = {node: p['fs'] for node, (p, _) in resolved.items() if 'fs' in p}
+    if len(set(rates.values())) > 1:
+        raise ParameterError('fs', rates, 'the same sample rate in every node (set it in /**)')
+    return resolved
+
+
+class Loop:
+    """One lockstep sample of the three loop blocks, shared by the runner and the nodes'
+    tests: the channel indices the controllers read from a frame."""
+
+    def __init__(self, channels, measured_channel):
+        if measured_channel not in channels:
+            raise ParameterError('measured_channel', measured_channel,
+                                 f'a channel of this plant: {list(channels)}')
+        self.iw = channels.index(measured_channel)
+        self.ilvdt = channels.index('lvdt') if 'lvdt' in channels else None
+        self.idp = channels.index('delta_p') if 'delta_p' in channels else None
+
+    def lvdt(self, frame):
+        return 0.0 if self.ilvdt is None else frame[self.ilvdt]
+
+    def delta_p(self, frame):
+        return 0.0 if self.idp is None else frame[self.idp]
+
+
+def run_scenario(path, resolved=None):
+    """Run a scenario file in process; returns a `RunResult`."""
+    resolved = resolved or resolve_scenario(path)
+    plant_p, plant_g = resolved['plant_sim']
+    ds_p, ds_g = resolved['ds_controller']
+    plant = build_plant(plant_p, plant_g)
+    hydraulic = build_hydraulic(*resolved['hydraulic_controller'])
+    ds = build_ds_controller(ds_p, ds_g)
+    excitation = build_excitation(*resolved['signal_generator'])
+    loop = Loop(plant.channels, ds_p['measured_channel'])
+    area = plant.piston_area
+    use_reference = ds_p['use_reference']
+    table, reference = excitation.table, excitation.reference
+    n = len(excitation)
+    frames = np.empty((n, len(plant.channels)))
+    commands = np.zeros(n)
+    frame = plant.reset(table[0])
+    status, reason = 'finished', ''
+    for k in range(n):
+        frames[k] = frame
+        lvdt, dp = loop.lvdt(frame), loop.delta_p(frame)
+        u = ds.step(frame[loop.iw], reference[k] if use_reference else 0.0, lvdt, area * dp)
+        commands[k] = u
+        if ds.interlock.tripped and u == 0.0:
+            status, reason = 'tripped', ds.interlock.reason
+            frames, commands = frames[:k + 1], commands[:k + 1]
+            break
+        uv = hydraulic.step(u, lvdt, 0.0, dp)
+        if k + 1 < n:
+            frame = plant.step(uv, table[k], table[k + 1])
+    return RunResult(plant.channels, frames, commands, plant_p['fs'], status, reason, resolved)

@@ -1,0 +1,197 @@
+"""Scenario files and node parameters: one definition for the ROS nodes and the runners.
+
+A scenario is a ROS 2 parameters file (``--ros-args --params-file``): a ``/**`` section of values
+shared by every node (e.g. ``fs``) and one section per node name. The in-process runner reads
+the same file, so the three ways of running a scenario see identical parameters.
+
+Each node has declared parameters (`Param`: default, unit, range or choices, read-only) and
+*groups*: dotted parameters with a common prefix that are handed to a core constructor as a
+mapping (``vs.f_hz`` -> ``vs_from_config({'f_hz': ...})``, ``amd.proof_mass`` -> an `AMDParams`
+override, ``table.amplitude`` -> the signal library). A key that belongs to neither is refused
+by name, so a typo never passes silently.
+"""
+import dataclasses
+from pathlib import Path
+
+import yaml
+
+from ds_sim.params import ParameterError, check_finite
+
+__all__ = ['Param', 'NODE_PARAMS', 'NODE_GROUPS', 'SENSOR_CHANNELS', 'load_scenario',
+           'resolve', 'node_parameters', 'config_dir']
+
+SENSOR_CHANNELS = ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
+                   'load_cell')
+
+
+@dataclasses.dataclass(frozen=True)
+class Param:
+    name: str
+    default: object
+    description: str
+    low: float = None
+    high: float = None
+    choices: tuple = None
+
+    def check(self, value):
+        if isinstance(self.default, bool):
+            if not isinstance(value, bool):
+                raise ParameterError(self.name, value, 'true or false')
+            return value
+        if isinstance(self.default, (int, float)):
+            if isinstance(value, bool):
+                raise ParameterError(self.name, value, 'a number')
+            value = check_finite(self.name, value)
+            if isinstance(self.default, int):
+                if value != int(value):
+                    raise ParameterError(self.name, value, 'an integer')
+                value = int(value)
+            if (self.low is not None and value < self.low) or \
+                    (self.high is not None and value > self.high):
+                raise ParameterError(self.name, value, f'in [{self.low}, {self.high}]')
+            return value
+        if isinstance(self.default, str):
+            if not isinstance(value, str):
+                raise ParameterError(self.name, value, 'a string')
+            if self.choices is not None and value not in self.choices:
+                raise ParameterError(self.name, value, f'one of {list(self.choices)}')
+            return value
+        return value
+
+
+_FS = Param('fs', 1024.0, 'sample rate [Hz]; must agree between all nodes', 64.0, 100000.0)
+_TESTBED = Param('testbed_file', '', "testbed YAML ('' = the package's config/testbed.yaml)")
+_TIMEOUT = Param('timeout', 10.0, 'seconds without the expected message before the test is '
+                 'stopped as failed', 0.1, 3600.0)
+
+NODE_PARAMS = {
+    'plant_sim': (
+        _FS, _TESTBED, _TIMEOUT,
+        Param('plant', 'amd_ps', 'testbed configuration',
+              choices=('amd_on_table', 'amd_ps', 'amd_ps_locked')),
+        Param('fidelity', 'linear', 'plant model', choices=('linear', 'nonlinear')),
+        Param('clock', 'lockstep', "'lockstep' (plant waits for each valve command) or 'wall' "
+              '(ticks at fs on the wall clock)', choices=('lockstep', 'wall')),
+        Param('substeps', 8, 'integrator sub-steps per sample (nonlinear plant)', 1, 1000),
+        Param('seed', 0, 'seed of the sensor-noise generator', 0, 2 ** 31 - 1),
+        Param('servovalve', True, 'include the servovalve dynamics (linear plant)'),
+        Param('wait_for_subscribers', 2, 'subscribers of the sensor topic to wait for before '
+              'the first frame (ds_controller, hydraulic_controller, recorder...)', 0, 100),
+        Param('max_missed', 10, "consecutive missed ticks that trip the test (clock 'wall')",
+              1, 100000),
+    ),
+    'hydraulic_controller': (
+        _FS, _TESTBED, _TIMEOUT,
+        Param('valve_saturation', 10.0, 'valve command limit [V]', 0.1, 100.0),
+    ),
+    'ds_controller': (
+        _FS, _TESTBED, _TIMEOUT,
+        Param('controller', 'tf', "design method: 'tf', 'ss' or 'none' (reference only)",
+              choices=('tf', 'ss', 'none')),
+        Param('measured_channel', 'ps_accel', 'sensor channel fed to H_uw as w',
+              choices=('ps_accel', 'table_accel')),
+        Param('servovalve', True, 'design from eq. 3.14 (True) or eq. 3.13 (False)'),
+        Param('fast_pole_hz', 1000.0, 'fast pole for causality [Hz]', 1.0, 1e6),
+        Param('highpass_hz', 0.1, 'high-pass replacing integrators [Hz]', 1e-4, 100.0),
+        Param('use_reference', True, "add the excitation's AMD reference to the command"),
+    ),
+    'signal_generator': (
+        _FS, _TIMEOUT,
+        Param('chunk_samples', 512, 'samples per excitation message', 1, 65536),
+        Param('lead_samples', 8192, 'how far ahead of the plant the stream runs', 1, 10 ** 8),
+    ),
+    'recorder': (
+        Param('output', 'runs/bag', 'bag directory to create (must not exist)'),
+        _TIMEOUT,
+    ),
+}
+
+# prefix -> (owner description) for the dotted groups each node accepts
+NODE_GROUPS = {
+    'plant_sim': ('amd', 'ps', 'noise', 'quantisation'),
+    'hydraulic_controller': ('hydraulic',),
+    'ds_controller': ('amd', 'hydraulic', 'vs', 'limit'),
+    'signal_generator': ('table', 'reference'),
+    'recorder': (),
+}
+
+
+def config_dir():
+    """The scenario directory: `config/` of the source tree or of the installed share."""
+    from ds_sim.params import default_testbed_file
+    return default_testbed_file().parent
+
+
+def load_scenario(path):
+    """Read a ROS 2 parameters file; returns {node_name: {param: value}} with ``/**`` merged in.
+
+    Values are kept flat (``vs.f_hz``), as rcl sees them. Nested mappings under
+    ``ros__parameters`` are flattened with dots, as ROS does.
+    """
+    path = Path(path)
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream) or {}
+    except OSError as exc:
+        raise ParameterError('scenario', str(path), f'a readable parameters file ({exc})')
+    if not isinstance(data, dict):
+        raise ParameterError('scenario', str(path), 'a mapping of node sections')
+    shared, nodes = {}, {}
+    for section, body in data.items():
+        if not isinstance(body, dict) or 'ros__parameters' not in body:
+            raise ParameterError(f'{path.name}:{section}', body,
+                                 "a section with 'ros__parameters:'")
+        flat = _flatten(body['ros__parameters'] or {})
+        name = str(section).lstrip('/')
+        if name in ('**', '*'):
+            shared.update(flat)
+        elif name in NODE_PARAMS:
+            nodes[name] = flat
+        else:
+            raise ParameterError(f'{path.name}:{section}', None,
+                                 f'a node section: /** or one of {sorted(NODE_PARAMS)}')
+    return {node: {**shared, **nodes.get(node, {})} for node in NODE_PARAMS}
+
+
+def _flatten(mapping, prefix=''):
+    out = {}
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            out.update(_flatten(value, name + '.'))
+        else:
+            out[name] = value
+    return out
+
+
+def node_parameters(node):
+    return {p.name: p for p in NODE_PARAMS[node]}
+
+
+def resolve(node, values):
+    """Check a node's flat parameter values; returns (params, groups).
+
+    `params` has every declared parameter (default where not given), `groups` maps each group
+    prefix to the mapping of its dotted keys. Keys of other nodes' shared ``/**`` section that
+    this node does not use are ignored only if some node declares them.
+    """
+    spec = node_parameters(node)
+    groups = {g: {} for g in NODE_GROUPS[node]}
+    params = {name: p.default for name, p in spec.items()}
+    known_elsewhere = {p.name for ps in NODE_PARAMS.values() for p in ps}
+    prefixes_elsewhere = {g for gs in NODE_GROUPS.values() for g in gs}
+    for key, value in values.items():
+        if key in spec:
+            params[key] = spec[key].check(value)
+            continue
+        head, _, rest = key.partition('.')
+        if rest and head in groups:
+            groups[head][rest] = value
+        elif key in known_elsewhere or (rest and head in prefixes_elsewhere) or \
+                key == 'use_sim_time':
+            continue                                 # a shared value meant for another node
+        else:
+            raise ParameterError(f'{node}.{key}', value,
+                                 f'a parameter of {node}: {sorted(spec)} or a group '
+                                 f'{sorted(groups)}.*')
+    return params, groups
