@@ -1,0 +1,105 @@
+"""The ROS-free experiment layer: interlock, scenario parameters, in-process runner."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ds_controller.safety import Interlock, SafetyLimits
+from ds_sim.params import ParameterError
+from ds_testbed.report import ds_metrics
+from ds_testbed.runner import resolve_scenario, run_scenario
+from ds_testbed.scenario import load_scenario, resolve
+from ds_testbed.timing import sample_index, sample_time_ns
+
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
+FS = 1024.0
+
+
+def test_interlock_trip_ramps_to_zero_and_latches():
+    lock = Interlock(SafetyLimits(stroke=0.05, rate=10.0, ramp_time=0.1), FS)
+    ramp_in = [0.04 * min(1.0, k / 200) for k in range(300)]
+    out = [lock.step(u) for u in ramp_in]
+    assert not lock.tripped and out[-1] == pytest.approx(0.04)
+    after = [lock.step(0.06) for _ in range(200)]        # beyond the stroke limit
+    assert lock.tripped and 'stroke' in lock.reason and 'sample 300' in lock.reason
+    steps = np.abs(np.diff([out[-1]] + after))
+    assert np.max(steps) <= 0.04 / (0.1 * FS) * 1.0001    # a ramp, never a step
+    assert after[-1] == 0.0 and after[int(0.1 * FS) + 1] == 0.0
+    assert lock.step(0.0) == 0.0 and lock.step(0.01) == 0.0   # latched
+    lock.reset()
+    assert lock.step(0.005) == 0.005 and not lock.tripped
+
+
+@pytest.mark.parametrize('kwargs,word', [({'u': float('nan')}, 'not a number'),
+                                         ({'u': 0.0, 'force': 3e4}, 'force'),
+                                         ({'u': 0.0, 'lvdt': 0.08}, 'lvdt')])
+def test_interlock_reasons(kwargs, word):
+    lock = Interlock(SafetyLimits(), FS)
+    lock.step(**kwargs)
+    assert lock.tripped and word in lock.reason
+
+
+def test_interlock_rate_limit():
+    lock = Interlock(SafetyLimits(rate=1.0), FS)
+    lock.step(0.5 / FS)                       # 0.5 m/s: fine
+    assert not lock.tripped
+    lock.step(2.0 / FS)                       # 1.5 m/s
+    assert lock.tripped and 'rate' in lock.reason
+
+
+def test_sample_clock_is_exact_from_k():
+    for k in (0, 1, 3, 1023, 1024, 10 ** 7 + 5):
+        assert sample_index(sample_time_ns(k, FS), FS) == k
+    assert sample_time_ns(1024, FS) == 1_000_000_000
+
+
+def test_scenario_refuses_unknown_parameter_by_name(tmp_path):
+    bad = tmp_path / 's.yaml'
+    bad.write_text('plant_sim:\n  ros__parameters:\n    fidelty: linear\n')
+    with pytest.raises(ParameterError, match='plant_sim.fidelty'):
+        resolve('plant_sim', load_scenario(bad)['plant_sim'])
+
+
+@pytest.mark.parametrize('body,name', [
+    ('plant_sim:\n  ros__parameters:\n    plant: tower\n', 'plant'),
+    ('plant_sim:\n  ros__parameters:\n    fs: 10.0\n', 'fs'),
+    ('plant_sim:\n  ros__parameters:\n    ps.mass: -5.0\n', 'mass'),
+    ('ds_controller:\n  ros__parameters:\n    vs.f_hz: -5.0\n', 'f_hz'),
+    ('plant_sim:\n  ros__parameters:\n    fs: 2048.0\n', 'fs'),
+    ('signal_generator:\n  ros__parameters:\n    table.type: none\n', 'table.type'),
+])
+def test_bad_scenarios_are_refused_before_running(tmp_path, body, name):
+    base = (CONFIG / 'ds_default.yaml').read_text()
+    path = tmp_path / 's.yaml'
+    # later sections of the same node override the default's (YAML: last key wins is not
+    # guaranteed), so write the override into a merged file
+    import yaml
+    data = yaml.safe_load(base)
+    for node, sec in yaml.safe_load(body).items():
+        data.setdefault(node, {'ros__parameters': {}})['ros__parameters'].update(
+            sec['ros__parameters'])
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ParameterError, match=name):
+        run_scenario(path)
+
+
+def test_default_scenario_in_process_meets_the_paper_claims():
+    """Section 4.5.3 in simulation: the AMD force tracks the VS force from the measured w
+    (NRMSE <= 5 %), the PS acceleration tracks the imitated system, and 0.9 g keeps the valve
+    command just under saturation."""
+    result = run_scenario(CONFIG / 'ds_default.yaml')
+    assert result.status == 'finished'
+    m = ds_metrics(result)
+    assert m['force_nrmse'] <= 0.05
+    assert m['ps_accel_nrmse'] <= 0.10
+    assert m['ps_accel_peak'] == pytest.approx(m['ps_accel_peak_imitated'], rel=0.05)
+    assert 8.0 < m['valve_peak_v'] < 10.0
+    assert abs(result.channel('table_accel')).max() == pytest.approx(8.826)   # 0.9 g
+
+
+def test_in_process_runner_is_deterministic():
+    a = run_scenario(CONFIG / 'ds_default.yaml')
+    b = run_scenario(CONFIG / 'ds_default.yaml')
+    assert np.array_equal(a.frames, b.frames)
+    assert np.array_equal(a.program_command, b.program_command)
