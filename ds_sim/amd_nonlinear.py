@@ -151,7 +151,7 @@ def hydraulic_coefficients(params, underlap=0.1, full_opening=None, saturation_o
 
         kappa     = omega_oil^2 M_t V_0 / (2 A_p^2)                       (eq. 3.9)
         D_2Q      = d V_0 / (4 kappa),  K_V = D_2Q / (a_o'(0) r(dP_0))       (eq. 3.11)
-        K_l + D_1Q = 2 zeta_oil omega_oil V_0 / (2 kappa),  D_1Q = K_V a_o(0) r'(dP_0)  (eq. 3.9)
+        K_l + D_1Q = zeta_oil omega_oil V_0 / kappa,  D_1Q = K_V a_o(0) r'(dP_0)      (eq. 3.9)
 
     with dP_0 = (P_S - P_R)/2 the drop across each port. With V_d = 0, kappa is
     ``params.bulk_modulus``.
@@ -260,6 +260,14 @@ class Mechanics:
     output_w : array_like, (k,), optional
     coordinate_names : tuple of str, optional
         Names of q (default ``q1``, ``q2``, ...; ``x`` for the rigid base).
+
+    Attributes
+    ----------
+    n : int
+        Number of coordinates.
+    stroke_mass : float
+        m_x = 1/(e_stroke . M^-1 b) [kg], the mass the actuator accelerates along its stroke
+        (M_t for the rigid base); it scales the end-stop damping.
     """
 
     M: np.ndarray
@@ -295,6 +303,8 @@ class Mechanics:
         accel_w = check_finite('accel_w', self.accel_w)
         names = tuple(self.output_names)
         k = len(names)
+        if not k and (self.output_matrix is not None or self.output_w is not None):
+            raise ParameterError('output_names', names, 'one name per row of output_matrix')
         if k:
             Cy = np.asarray(self.output_matrix, dtype=float) if self.output_matrix is not None \
                 else None
@@ -452,9 +462,9 @@ class AMDNonlinear:
         minv = np.linalg.inv(mechanics.M)
         self._minv_b, self._minv_g = minv @ mechanics.b, minv @ mechanics.g
         self._minv_c, self._minv_k = minv @ mechanics.C, minv @ mechanics.K
-        self._k = self._hydraulic_constants()
         self._check_step()
-        self._rhs = self._build_scalar_rhs() if n == 1 else self._rhs_array
+        self._actuator = self._build_actuator()
+        self._rhs = self._build_scalar_rhs() if n == 1 else self._build_array_rhs()
         self._simple_outputs = n == 1 and not mechanics.output_names
         self._e0, self._acc0 = float(mechanics.e_stroke[0]), float(mechanics.accel_row[0])
         self._accw, self._ap = float(mechanics.accel_w), params.piston_area
@@ -482,7 +492,6 @@ class AMDNonlinear:
         self._zs = list(map(float, z))   # float state of the n = 1 fast path
         self.time = 0.0
         self.saturated = 0
-        self._last = (0.0, 0.0)
         return self.outputs(z, (0.0, 0.0))
 
     @property
@@ -560,8 +569,8 @@ class AMDNonlinear:
         z = self._check_state(state)
         uc, w = self._check_inputs(inputs, count=False)
         if self.n == 1:
-            return np.array(self._rhs(*z, uc, w))
-        return self._rhs_array(z, uc, w)
+            return np.array(self._rhs(*z.tolist(), uc, w))
+        return self._rhs(z, uc, w)
 
     def outputs(self, state, inputs):
         """Outputs (`output_names`) for a state and inputs (inputs enter amd_accel only)."""
@@ -574,10 +583,10 @@ class AMDNonlinear:
     def _check_inputs(self, inputs, count=True):
         try:
             uc, w = inputs
+            uc, w = float(uc), float(w)
         except (TypeError, ValueError):
-            raise ParameterError('inputs', inputs, 'a pair (valve_command [V], w [m/s^2])') \
-                from None
-        uc, w = float(uc), float(w)
+            raise ParameterError('inputs', inputs, 'a pair of numbers (valve_command [V], '
+                                 'w [m/s^2])') from None
         if not math.isfinite(uc):
             raise ParameterError('valve_command', uc, 'a finite number [V]')
         if not math.isfinite(w):
@@ -617,7 +626,7 @@ class AMDNonlinear:
         # the mechanics itself
         n = self.n
         A = np.block([[np.zeros((n, n)), np.eye(n)], [-self._minv_k, -self._minv_c]])
-        lam_m = float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 0.0
+        lam_m = float(np.max(np.abs(np.linalg.eigvals(A))))
         lam = max(lam_p, lam_x, lam_m, p.alpha_s)
         if lam * self._h > _RK4_LIMIT:
             need = math.ceil(lam / (_RK4_LIMIT * self.fs))
@@ -626,56 +635,50 @@ class AMDNonlinear:
                 f'>= {need} at fs = {self.fs} Hz: the fastest mode of the model, |lambda| = '
                 f'{lam:.4g} rad/s, needs |lambda| h <= {_RK4_LIMIT} for the fixed-step RK4')
 
-    def _hydraulic_constants(self):
-        p, hc = self.params, self.coefficients
-        Ap = p.piston_area
-        return dict(
-            ap=Ap, kap=hc.bulk_modulus, kv=hc.valve_coefficient, kl=hc.leakage,
-            v_mid=Ap * p.mid_stroke + hc.dead_volume, v_min=hc.min_volume,
-            ps=p.supply_pressure, pr=p.return_pressure, pt2=hc.transition_pressure ** 2,
-            u_full=hc.full_opening, n_sat=hc.saturation_order, c4=4.0 * hc.underlap ** 2,
-            inv2n=0.5 / hc.opening_scale, alpha=p.alpha_s,
-            fc=p.friction_force if self.friction else 0.0, veps=self.friction_velocity,
-            xs=self.stop_position, ks=self.stop_stiffness, cs=self._stop_c)
+    def _build_actuator(self):
+        """The hydraulic actuator on Python floats: (P_1', P_2', spool', F_act).
 
-    def _build_scalar_rhs(self):
-        """The n = 1 right-hand side on Python floats (no numpy: cheap enough for real time)."""
-        k = self._hydraulic_constants()
-        ap, kap, kv, kl = k['ap'], k['kap'], k['kv'], k['kl']
-        v_mid, v_min, ps, pr, pt2 = k['v_mid'], k['v_min'], k['ps'], k['pr'], k['pt2']
-        inv_u, half_n, inv_n = 1.0 / k['u_full'], k['n_sat'] // 2, -1.0 / k['n_sat']
-        c4, inv2n, alpha = k['c4'], k['inv2n'], k['alpha']
-        fc, inv_veps, xs, ks, cs = k['fc'], 1.0 / k['veps'], k['xs'], k['ks'], k['cs']
-        mech = self.mechanics
-        e, bm, gm = float(mech.e_stroke[0]), float(self._minv_b[0]), float(self._minv_g[0])
-        cm, km = float(self._minv_c[0, 0]), float(self._minv_k[0, 0])
+        Arguments (x, xd, p1, p2, s, uc): stroke [m], stroke rate [m/s], chamber pressures
+        [Pa], spool and (clipped) valve command [V]. Plain floats and closure constants, no
+        numpy: this is called 4 * substeps times per sample.
+        """
+        p, hc = self.params, self.coefficients
+        ap, kap, kl = p.piston_area, hc.bulk_modulus, hc.leakage
+        v_mid, v_min = p.piston_area * p.mid_stroke + hc.dead_volume, hc.min_volume
+        ps, pr, pt2 = p.supply_pressure, p.return_pressure, hc.transition_pressure ** 2
+        inv_u, half_n = 1.0 / hc.full_opening, hc.saturation_order // 2
+        inv_n, c4 = -1.0 / hc.saturation_order, 4.0 * hc.underlap ** 2
+        kvn, alpha = hc.valve_coefficient * 0.5 / hc.opening_scale, p.alpha_s
+        fc = p.friction_force if self.friction else 0.0
+        inv_veps, xs = 1.0 / self.friction_velocity, self.stop_position
+        ks, cs = self.stop_stiffness, self._stop_c
         sqrt, tanh = math.sqrt, math.tanh
 
-        def rhs(q, qd, p1, p2, s, uc, w):
-            x, xd = e * q, e * qd
+        def actuator(x, xd, p1, p2, s, uc):
             v1 = v_mid + ap * x
             v2 = v_mid - ap * x
             if v1 < v_min:
                 v1 = v_min
             if v2 < v_min:
                 v2 = v_min
+            # a_o(+-s) = (big +- sig)/(2N), sig the stroke-limited spool (orifice_opening)
             r = s * inv_u
-            sig = s * (1.0 + (r * r) ** half_n) ** inv_n          # stroke-limited spool
+            sig = s * (1.0 + (r * r) ** half_n) ** inv_n
             big = sqrt(sig * sig + c4)
-            a_p = (big + sig) * inv2n                             # a_o(s)
-            a_m = (big - sig) * inv2n                             # a_o(-s)
+            # regularised roots r(dP) of the four port drops (port_flow)
             d = ps - p1
-            q_s1 = d / sqrt(sqrt(d * d + pt2))                    # r(P_S - P_1)
+            r_s1 = d * (d * d + pt2) ** -0.25
             d = p1 - pr
-            q_1r = d / sqrt(sqrt(d * d + pt2))
+            r_1r = d * (d * d + pt2) ** -0.25
             d = ps - p2
-            q_s2 = d / sqrt(sqrt(d * d + pt2))
+            r_s2 = d * (d * d + pt2) ** -0.25
             d = p2 - pr
-            q_2r = d / sqrt(sqrt(d * d + pt2))
+            r_2r = d * (d * d + pt2) ** -0.25
+            # valve flows into chambers 1 and 2 (eq. 3.1), leakage, piston displacement
+            q1 = kvn * (big * (r_s1 - r_1r) + sig * (r_s1 + r_1r))
+            q2 = kvn * (big * (r_s2 - r_2r) - sig * (r_s2 + r_2r))
             leak = kl * (p1 - p2)
             disp = ap * xd
-            dp1 = kap / v1 * (kv * (a_p * q_s1 - a_m * q_1r) - leak - disp)
-            dp2 = kap / v2 * (kv * (a_m * q_s2 - a_p * q_2r) + leak + disp)
             force = ap * (p1 - p2)
             if fc:
                 force -= fc * tanh(xd * inv_veps)
@@ -687,54 +690,50 @@ class AMDNonlinear:
                 stop = ks * (-xs - x) - cs * xd
                 if stop > 0.0:
                     force += stop
-            qdd = bm * force + gm * w - cm * qd - km * q
-            return qd, qdd, dp1, dp2, alpha * (uc - s)
+            return (kap / v1 * (q1 - leak - disp), kap / v2 * (q2 + leak + disp),
+                    alpha * (uc - s), force)
+
+        return actuator
+
+    def _build_scalar_rhs(self):
+        """The n = 1 right-hand side on floats: (q', q'', P_1', P_2', spool')."""
+        actuator = self._actuator
+        mech = self.mechanics
+        e, bm, gm = float(mech.e_stroke[0]), float(self._minv_b[0]), float(self._minv_g[0])
+        cm, km = float(self._minv_c[0, 0]), float(self._minv_k[0, 0])
+
+        def rhs(q, qd, p1, p2, s, uc, w):
+            dp1, dp2, ds, force = actuator(e * q, e * qd, p1, p2, s, uc)
+            return qd, bm * force + gm * w - cm * qd - km * q, dp1, dp2, ds
 
         return rhs
 
-    def _actuator(self, x, xd, p1, p2, s, uc):
-        """Hydraulics for the array path: (dP_1, dP_2, spool', F_act) at stroke x, rate xd."""
-        k = self._k
-        v1 = max(k['v_mid'] + k['ap'] * x, k['v_min'])
-        v2 = max(k['v_mid'] - k['ap'] * x, k['v_min'])
-        r = s / k['u_full']
-        sig = s * (1.0 + r ** k['n_sat']) ** (-1.0 / k['n_sat'])
-        big = math.sqrt(sig * sig + k['c4'])
-        a_p, a_m = (big + sig) * k['inv2n'], (big - sig) * k['inv2n']
-        ps, pr, pt2, kv = k['ps'], k['pr'], k['pt2'], k['kv']
+    def _build_array_rhs(self):
+        """The n > 1 right-hand side on a state array."""
+        actuator, n = self._actuator, self.n
+        mech = self.mechanics
+        # mechanics in first-order form [q; q']' = A_m [q; q'] + b_m F_act + g_m w
+        A_m = np.block([[np.zeros((n, n)), np.eye(n)], [-self._minv_k, -self._minv_c]])
+        b_m = np.concatenate([np.zeros(n), self._minv_b])
+        g_m = np.concatenate([np.zeros(n), self._minv_g])
+        E = np.zeros((2, 2 * n))
+        E[0, :n] = E[1, n:] = mech.e_stroke                  # [x, x'] = E [q; q']
 
-        def root(d):
-            return d / math.sqrt(math.sqrt(d * d + pt2))
+        def rhs(z, uc, w):
+            zm = z[:2 * n]
+            x, xd = (E @ zm).tolist()
+            p1, p2, s = z[2 * n:].tolist()
+            dp1, dp2, ds, force = actuator(x, xd, p1, p2, s, uc)
+            out = np.empty(2 * n + 3)
+            out[:2 * n] = A_m @ zm + b_m * force + g_m * w
+            out[2 * n:] = dp1, dp2, ds
+            return out
 
-        leak, disp = k['kl'] * (p1 - p2), k['ap'] * xd
-        dp1 = k['kap'] / v1 * (kv * (a_p * root(ps - p1) - a_m * root(p1 - pr)) - leak - disp)
-        dp2 = k['kap'] / v2 * (kv * (a_m * root(ps - p2) - a_p * root(p2 - pr)) + leak + disp)
-        force = k['ap'] * (p1 - p2)
-        if k['fc']:
-            force -= k['fc'] * math.tanh(xd / k['veps'])
-        xs = k['xs']
-        if abs(x) > xs:
-            sign = 1.0 if x > 0.0 else -1.0
-            stop = k['ks'] * (abs(x) - xs) + k['cs'] * sign * xd
-            if stop > 0.0:
-                force -= sign * stop
-        return dp1, dp2, k['alpha'] * (uc - s), force
-
-    def _rhs_array(self, z, uc, w):
-        n, e = self.n, self.mechanics.e_stroke
-        q, qd = z[:n], z[n:2 * n]
-        dp1, dp2, ds, force = self._actuator(float(e @ q), float(e @ qd), z[2 * n],
-                                             z[2 * n + 1], z[2 * n + 2], uc)
-        out = np.empty_like(z)
-        out[:n] = qd
-        out[n:2 * n] = self._minv_b * force + self._minv_g * w - self._minv_c @ qd \
-            - self._minv_k @ q
-        out[2 * n:] = dp1, dp2, ds
-        return out
+        return rhs
 
     def _outputs_array(self, z, uc, w):
         n, mech = self.n, self.mechanics
-        zdot = np.array(self._rhs(*z, uc, w)) if n == 1 else self._rhs_array(z, uc, w)
+        zdot = np.array(self._rhs(*z.tolist(), uc, w)) if n == 1 else self._rhs(z, uc, w)
         q, qd, qdd = z[:n], z[n:2 * n], zdot[n:2 * n]
         dp = z[2 * n] - z[2 * n + 1]
         y = [float(mech.e_stroke @ q), dp, float(mech.accel_row @ qdd) + mech.accel_w * w,
