@@ -75,8 +75,8 @@ NODE_PARAMS = {
         Param('substeps', 8, 'integrator sub-steps per sample (nonlinear plant)', 1, 1000),
         Param('seed', 0, 'seed of the sensor-noise generator', 0, 2 ** 31 - 1),
         Param('servovalve', True, 'include the servovalve dynamics (linear plant)'),
-        Param('wait_for_subscribers', 2, 'subscribers of the sensor topic to wait for before '
-              'the first frame (ds_controller, hydraulic_controller, recorder...)', 0, 100),
+        Param('with_recorder', False, 'wait for the recorder to subscribe before the first frame'),
+        Param('clock_every', 1, 'publish /clock every n samples', 1, 100000),
         Param('max_missed', 10, "consecutive missed ticks that trip the test (clock 'wall')",
               1, 100000),
     ),
@@ -99,6 +99,7 @@ NODE_PARAMS = {
         _FS, _TIMEOUT,
         Param('chunk_samples', 512, 'samples per excitation message', 1, 65536),
         Param('lead_samples', 8192, 'how far ahead of the plant the stream runs', 1, 10 ** 8),
+        Param('with_recorder', False, 'wait for the recorder to subscribe before streaming'),
     ),
     'recorder': (
         Param('output', 'runs/bag', 'bag directory to create (must not exist)'),
@@ -187,8 +188,7 @@ def resolve(node, values):
         head, _, rest = key.partition('.')
         if rest and head in groups:
             groups[head][rest] = value
-        elif key in known_elsewhere or (rest and head in prefixes_elsewhere) or \
-                key == 'use_sim_time':
+        elif key in known_elsewhere or (rest and head in prefixes_elsewhere):
             continue                                 # a shared value meant for another node
         else:
             raise ParameterError(f'{node}.{key}', value,

@@ -1,0 +1,270 @@
+"""What every ds_testbed node shares: topics, QoS, parameters, the end-of-test protocol.
+
+Topics and QoS (documented in the README's interface table):
+
+- loop topics (`SENSORS`, `PROGRAM_COMMAND`, `VALVE_COMMAND`, `EXCITATION`): reliable,
+  volatile, keep-last 1000. In lockstep one frame is in flight; the depth is for a recorder in
+  another process, which lost samples at depth 100 and none at 1000 (docs/ros_notes.md).
+- `CONFIG`: reliable, transient local, keep-last 1: each node's resolved parameters as YAML, so
+  a bag describes its own test, whenever the recorder joined.
+- `DIAGNOSTICS`: reliable, volatile, keep-last 100: loop statistics, interlock state, errors,
+  and the test state of the master (plant_sim, or the hardware bridge).
+- `CLOCK`: /clock (rosgraph_msgs/Clock), the sample time, best effort as rclpy subscribes it.
+
+End of a test: the master publishes a DiagnosticStatus named after itself with the key
+``test_state`` = ``finished`` or ``failed``. Every node stops when it sees it. A node that fails
+publishes its own status with ``test_state: failed`` and the reason; the master then ends the
+test as failed. Exit codes: 0 finished, 1 the test failed (master) or this node failed, 2 bad
+parameters.
+"""
+import math
+import time
+
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from ds_sim.params import ParameterError
+from .scenario import NODE_PARAMS, resolve
+from .timing import sample_time_ns
+
+__all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
+           'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'CONFIG_QOS', 'DIAGNOSTICS_QOS', 'MASTERS',
+           'TestbedNode', 'NodeFailure', 'run_nodes', 'main_for', 'set_stamp']
+
+SENSORS = '/testbed/sensors'
+PROGRAM_COMMAND = '/testbed/program_command'
+VALVE_COMMAND = '/testbed/valve_command'
+EXCITATION = '/testbed/excitation'
+CONFIG = '/testbed/config'
+DIAGNOSTICS = '/diagnostics'
+CLOCK = '/clock'
+MASTERS = ('plant_sim', 'hardware_bridge')
+
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+CONFIG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+
+
+_ROS_BUILTIN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+class NodeFailure(Exception):
+    """A failure that ends the test: the node reports it and exits non-zero."""
+
+
+def set_stamp(stamp, ns):
+    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
+def _descriptor(p):
+    d = ParameterDescriptor(description=p.description, read_only=True)
+    if isinstance(p.default, float) and (p.low is not None or p.high is not None):
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.low),
+                                                     to_value=float(p.high), step=0.0)]
+    elif isinstance(p.default, int) and not isinstance(p.default, bool) and p.low is not None:
+        d.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high), step=1)]
+    if p.choices:
+        d.additional_constraints = f'one of {list(p.choices)}'
+    return d
+
+
+class TestbedNode(Node):
+    """Base of the ds_testbed nodes: parameters from the scenario spec, config and diagnostics
+    publishing, the end-of-test protocol and a watchdog.
+
+    Subclasses call ``super().__init__(name)``, read ``self.params`` / ``self.groups``, and use
+    `fail`, `finish` (master only), `report` and `feed_watchdog`. `done` is True once the node
+    should stop; `exit_code` says how.
+    """
+
+    def __init__(self, name, spec_name=None, **kwargs):
+        super().__init__(name, automatically_declare_parameters_from_overrides=True, **kwargs)
+        self.spec_name = spec_name or name
+        self.done = False
+        self.exit_code = 0
+        self._failure = ''
+        self._last_fed = None
+        self.config_pub = self.create_publisher(String, CONFIG, CONFIG_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
+                                 DIAGNOSTICS_QOS)
+        self.params, self.groups = self._declare_and_resolve()
+
+    # -- parameters --------------------------------------------------------------------------
+    def _declare_and_resolve(self):
+        values = {}
+        for p in NODE_PARAMS[self.spec_name]:
+            value = p.default
+            if self.has_parameter(p.name):                    # given in the params file
+                value = self.get_parameter(p.name).value
+                self.undeclare_parameter(p.name)
+            if isinstance(p.default, float) and isinstance(value, int) \
+                    and not isinstance(value, bool):
+                value = float(value)                          # '2' in YAML where 2.0 is meant
+            try:
+                checked = p.check(value)
+            except ParameterError as exc:
+                raise NodeFailure(str(exc)) from exc
+            self.declare_parameter(p.name, checked, _descriptor(p), ignore_override=True)
+            values[p.name] = checked
+        for name, param in self.get_parameters_by_prefix('').items():
+            if name not in values and name not in _ROS_BUILTIN_PARAMETERS:
+                values[name] = param.value
+        try:
+            params, groups = resolve(self.spec_name, values)
+        except ParameterError as exc:
+            raise NodeFailure(str(exc)) from exc
+        return params, groups
+
+    def publish_config(self, extra=None):
+        """Publish the node's resolved parameters (and `extra`, e.g. the designed controller)."""
+        body = {'node': self.get_name(), 'spec': self.spec_name,
+                'params': self.params, 'groups': self.groups}
+        if extra:
+            body.update(extra)
+        self.config_pub.publish(String(data=yaml.safe_dump(body, sort_keys=False)))
+
+    # -- diagnostics and the end of the test -------------------------------------------------
+    def report(self, level, message, values=None):
+        status = DiagnosticStatus(level=level, name=self.get_name(), message=message,
+                                  hardware_id='ds_testbed')
+        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(arr)
+
+    def fail(self, reason):
+        """This node failed: report, stop, exit 1. The master ends the test on seeing it."""
+        if self.done:
+            return
+        self.get_logger().error(reason)
+        self._failure = reason
+        self.report(DiagnosticStatus.ERROR, reason, {'test_state': 'failed'})
+        self.exit_code = 1
+        self.on_stop()
+        self.done = True
+
+    def finish(self, state='finished', reason=''):
+        """Master only: announce the end of the test to every node."""
+        level = DiagnosticStatus.OK if state == 'finished' else DiagnosticStatus.ERROR
+        self.report(level, f'test {state}' + (f': {reason}' if reason else ''),
+                    {'test_state': state, **self.statistics()})
+        if state != 'finished':
+            self.exit_code = 1
+        self.on_stop()
+        self.done = True
+
+    def statistics(self):
+        """Key/values added to the end-of-test status (subclasses override)."""
+        return {}
+
+    def on_stop(self):
+        """Called once when the test ends for this node (subclasses override)."""
+
+    def on_peer_failed(self, name, reason):
+        """Another node failed (the master ends the test; others just stop)."""
+        self.done = True
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == self.get_name():
+                continue
+            state = next((kv.value for kv in status.values if kv.key == 'test_state'), None)
+            if state is None:
+                continue
+            if status.name in MASTERS and state in ('finished', 'failed'):
+                if not self.done:
+                    self.on_stop()
+                self.done = True
+            elif state == 'failed' and not self.done:
+                self.on_peer_failed(status.name, status.message)
+
+    # -- watchdog ----------------------------------------------------------------------------
+    def start_watchdog(self, what):
+        """Fail if `feed_watchdog` is not called for `timeout` seconds once fed the first time."""
+        self._watch_what = what
+        self.create_timer(min(0.5, self.params['timeout'] / 4), self._check_watchdog)
+
+    def feed_watchdog(self):
+        self._last_fed = time.monotonic()
+
+    def _check_watchdog(self):
+        if self.done or self._last_fed is None:
+            return
+        if time.monotonic() - self._last_fed > self.params['timeout']:
+            self.fail(f'no {self._watch_what} for {self.params["timeout"]:g} s: a node died or '
+                      'the graph is stalled')
+
+
+def run_nodes(nodes, timeout=None):
+    """Spin `nodes` in one EventsExecutor until every node is done (or `timeout` s).
+
+    Returns the worst exit code. Ctrl-C / SIGTERM end every node through `on_stop`.
+    """
+    from rclpy.experimental import EventsExecutor
+    executor = EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    deadline = None if timeout is None else time.monotonic() + timeout
+    interrupted = False
+    try:
+        while rclpy.ok() and not all(n.done for n in nodes):
+            executor.spin_once(timeout_sec=0.1)
+            if deadline is not None and time.monotonic() > deadline:
+                raise TimeoutError(f'nodes still running after {timeout} s')
+        # let the last messages (end-of-test status, final frames) go out
+        end = time.monotonic() + 0.3
+        while rclpy.ok() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        interrupted = True
+    finally:
+        for node in nodes:
+            if not node.done:
+                node.on_stop()
+                node.done = True
+        executor.shutdown(timeout_sec=0.1)
+    code = max((n.exit_code for n in nodes), default=0)
+    return 130 if interrupted and code == 0 else code
+
+
+def main_for(node_class, args=None):
+    """The body of every node's console script."""
+    import sys
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - bad --ros-args are reported, not traced
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    try:
+        try:
+            node = node_class()
+        except NodeFailure as exc:
+            print(f'{node_class.__name__}: error: {exc}', file=sys.stderr)
+            return 2
+        try:
+            return run_nodes([node])
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def stamp_ns(k, fs):
+    return sample_time_ns(k, fs)
+
+
+def finite(value):
+    return isinstance(value, float) and math.isfinite(value)
