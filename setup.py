@@ -25,6 +25,14 @@ setup(
     entry_points={
         'console_scripts': [
             'ds-design = ds_controller.design_tool:main',
+            'plant_sim = ds_sim.plant_sim_node:main',
+            'hydraulic_controller = ds_controller.hydraulic_controller_node:main',
+            'ds_controller = ds_controller.ds_controller_node:main',
+            'signal_generator = ds_testbed.signal_generator_node:main',
+            'recorder = ds_testbed.recorder_node:main',
+            'ds-graph = ds_testbed.graph:main',
+            'ds-run = ds_testbed.runner:main',
+            'ds-report = ds_testbed.report_tool:main',
         ],
     },
 )

@@ -2,9 +2,12 @@
 
 Topics and QoS (documented in the README's interface table):
 
-- loop topics (`SENSORS`, `PROGRAM_COMMAND`, `VALVE_COMMAND`, `EXCITATION`): reliable,
-  volatile, keep-last 1000. In lockstep one frame is in flight; the depth is for a recorder in
-  another process, which lost samples at depth 100 and none at 1000 (docs/ros_notes.md).
+- loop topics (`SENSORS`, `PROGRAM_COMMAND`, `VALVE_COMMAND`): reliable, volatile, keep-last
+  1000. In lockstep one frame is in flight; the depth is for a recorder in another process,
+  which lost samples at depth 100 and none at 1000 (docs/ros_notes.md).
+- `EXCITATION`: reliable, transient local, keep-last 1000 chunks (512 samples each by default:
+  8.5 min at 1024 Hz): a node that subscribes late (another process starting later) still gets
+  the stream from its first sample.
 - `CONFIG`: reliable, transient local, keep-last 1: each node's resolved parameters as YAML, so
   a bag describes its own test, whenever the recorder joined.
 - `DIAGNOSTICS`: reliable, volatile, keep-last 100: loop statistics, interlock state, errors,
@@ -17,7 +20,6 @@ publishes its own status with ``test_state: failed`` and the reason; the master 
 test as failed. Exit codes: 0 finished, 1 the test failed (master) or this node failed, 2 bad
 parameters.
 """
-import math
 import time
 
 import rclpy
@@ -31,10 +33,9 @@ from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
 from .scenario import NODE_PARAMS, resolve
-from .timing import sample_time_ns
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
-           'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'CONFIG_QOS', 'DIAGNOSTICS_QOS', 'MASTERS',
+           'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS', 'DIAGNOSTICS_QOS', 'MASTERS',
            'TestbedNode', 'NodeFailure', 'run_nodes', 'main_for', 'set_stamp']
 
 SENSORS = '/testbed/sensors'
@@ -49,6 +50,9 @@ MASTERS = ('plant_sim', 'hardware_bridge')
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+EXCITATION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CONFIG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -93,8 +97,9 @@ class TestbedNode(Node):
         super().__init__(name, automatically_declare_parameters_from_overrides=True, **kwargs)
         self.spec_name = spec_name or name
         self.done = False
+        self.all_done = None           # set by run_nodes: completes when all its nodes are done
+        self.peers = ()
         self.exit_code = 0
-        self._failure = ''
         self._last_fed = None
         self.config_pub = self.create_publisher(String, CONFIG, CONFIG_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
@@ -150,11 +155,19 @@ class TestbedNode(Node):
         if self.done:
             return
         self.get_logger().error(reason)
-        self._failure = reason
-        self.report(DiagnosticStatus.ERROR, reason, {'test_state': 'failed'})
         self.exit_code = 1
-        self.on_stop()
-        self.done = True
+        self.report(DiagnosticStatus.ERROR, reason,
+                    {'test_state': 'failed', **self.statistics()})
+        self.stop()
+
+    def stop(self):
+        """End this node's part of the test once: `on_stop`, then `done`."""
+        if not self.done:
+            self.done = True
+            self.on_stop()
+            if self.all_done is not None and all(n.done for n in self.peers) \
+                    and not self.all_done.done():
+                self.all_done.set_result(True)
 
     def finish(self, state='finished', reason=''):
         """Master only: announce the end of the test to every node."""
@@ -163,8 +176,7 @@ class TestbedNode(Node):
                     {'test_state': state, **self.statistics()})
         if state != 'finished':
             self.exit_code = 1
-        self.on_stop()
-        self.done = True
+        self.stop()
 
     def statistics(self):
         """Key/values added to the end-of-test status (subclasses override)."""
@@ -174,21 +186,18 @@ class TestbedNode(Node):
         """Called once when the test ends for this node (subclasses override)."""
 
     def on_peer_failed(self, name, reason):
-        """Another node failed (the master ends the test; others just stop)."""
-        self.done = True
+        """Another node failed: wait for the master to end the test (the master overrides)."""
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
-            if status.name == self.get_name():
+            if status.name == self.get_name() or self.done:
                 continue
             state = next((kv.value for kv in status.values if kv.key == 'test_state'), None)
-            if state is None:
-                continue
             if status.name in MASTERS and state in ('finished', 'failed'):
-                if not self.done:
-                    self.on_stop()
-                self.done = True
-            elif state == 'failed' and not self.done:
+                self.report(DiagnosticStatus.OK, 'stopped: test ' + state,
+                            {'test_state': 'stopped', **self.statistics()})
+                self.stop()
+            elif state == 'failed':
                 self.on_peer_failed(status.name, status.message)
 
     # -- watchdog ----------------------------------------------------------------------------
@@ -208,33 +217,37 @@ class TestbedNode(Node):
                       'the graph is stalled')
 
 
-def run_nodes(nodes, timeout=None):
+def run_nodes(nodes, timeout=None, context=None):
     """Spin `nodes` in one EventsExecutor until every node is done (or `timeout` s).
 
     Returns the worst exit code. Ctrl-C / SIGTERM end every node through `on_stop`.
     """
     from rclpy.experimental import EventsExecutor
-    executor = EventsExecutor()
+    from rclpy.task import Future
+    executor = EventsExecutor(context=context)
+    all_done = Future(executor=executor)
     for node in nodes:
         executor.add_node(node)
+        node.all_done = all_done
+        node.peers = nodes
     deadline = None if timeout is None else time.monotonic() + timeout
     interrupted = False
     try:
-        while rclpy.ok() and not all(n.done for n in nodes):
-            executor.spin_once(timeout_sec=0.1)
+        # EventsExecutor must always spin with a timeout (docs/ros_notes.md); the future lets
+        # it run many callbacks per call
+        while rclpy.ok(context=context) and not all(n.done for n in nodes):
+            executor.spin_until_future_complete(all_done, timeout_sec=0.1)
             if deadline is not None and time.monotonic() > deadline:
                 raise TimeoutError(f'nodes still running after {timeout} s')
         # let the last messages (end-of-test status, final frames) go out
         end = time.monotonic() + 0.3
-        while rclpy.ok() and time.monotonic() < end:
+        while rclpy.ok(context=context) and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
     finally:
         for node in nodes:
-            if not node.done:
-                node.on_stop()
-                node.done = True
+            node.stop()
         executor.shutdown(timeout_sec=0.1)
     code = max((n.exit_code for n in nodes), default=0)
     return 130 if interrupted and code == 0 else code
@@ -261,10 +274,3 @@ def main_for(node_class, args=None):
     finally:
         rclpy.try_shutdown()
 
-
-def stamp_ns(k, fs):
-    return sample_time_ns(k, fs)
-
-
-def finite(value):
-    return isinstance(value, float) and math.isfinite(value)

@@ -61,6 +61,9 @@ class Param:
 
 _FS = Param('fs', 1024.0, 'sample rate [Hz]; must agree between all nodes', 64.0, 100000.0)
 _TESTBED = Param('testbed_file', '', "testbed YAML ('' = the package's config/testbed.yaml)")
+_CLOCK = Param('clock', 'lockstep', "'lockstep' (plant waits for each valve command) or 'wall' "
+               '(plant ticks at fs on the wall clock; set it in /** for every node)',
+               choices=('lockstep', 'wall'))
 _TIMEOUT = Param('timeout', 10.0, 'seconds without the expected message before the test is '
                  'stopped as failed', 0.1, 3600.0)
 
@@ -70,22 +73,22 @@ NODE_PARAMS = {
         Param('plant', 'amd_ps', 'testbed configuration',
               choices=('amd_on_table', 'amd_ps', 'amd_ps_locked')),
         Param('fidelity', 'linear', 'plant model', choices=('linear', 'nonlinear')),
-        Param('clock', 'lockstep', "'lockstep' (plant waits for each valve command) or 'wall' "
-              '(ticks at fs on the wall clock)', choices=('lockstep', 'wall')),
+        _CLOCK,
         Param('substeps', 8, 'integrator sub-steps per sample (nonlinear plant)', 1, 1000),
         Param('seed', 0, 'seed of the sensor-noise generator', 0, 2 ** 31 - 1),
         Param('servovalve', True, 'include the servovalve dynamics (linear plant)'),
         Param('with_recorder', False, 'wait for the recorder to subscribe before the first frame'),
-        Param('clock_every', 1, 'publish /clock every n samples', 1, 100000),
+        Param('clock_every', 16, 'publish /clock every n samples (16: 64 Hz at 1024 Hz; loop '
+              'messages carry the exact sample time in their stamps)', 1, 100000),
         Param('max_missed', 10, "consecutive missed ticks that trip the test (clock 'wall')",
               1, 100000),
     ),
     'hydraulic_controller': (
-        _FS, _TESTBED, _TIMEOUT,
+        _FS, _TESTBED, _TIMEOUT, _CLOCK,
         Param('valve_saturation', 10.0, 'valve command limit [V]', 0.1, 100.0),
     ),
     'ds_controller': (
-        _FS, _TESTBED, _TIMEOUT,
+        _FS, _TESTBED, _TIMEOUT, _CLOCK,
         Param('controller', 'tf', "design method: 'tf', 'ss' or 'none' (reference only)",
               choices=('tf', 'ss', 'none')),
         Param('measured_channel', 'ps_accel', 'sensor channel fed to H_uw as w',
@@ -93,13 +96,12 @@ NODE_PARAMS = {
         Param('servovalve', True, 'design from eq. 3.14 (True) or eq. 3.13 (False)'),
         Param('fast_pole_hz', 1000.0, 'fast pole for causality [Hz]', 1.0, 1e6),
         Param('highpass_hz', 0.1, 'high-pass replacing integrators [Hz]', 1e-4, 100.0),
-        Param('use_reference', True, "add the excitation's AMD reference to the command"),
+        Param('use_reference', False, "add the excitation's AMD reference to the command"),
     ),
     'signal_generator': (
         _FS, _TIMEOUT,
         Param('chunk_samples', 512, 'samples per excitation message', 1, 65536),
         Param('lead_samples', 8192, 'how far ahead of the plant the stream runs', 1, 10 ** 8),
-        Param('with_recorder', False, 'wait for the recorder to subscribe before streaming'),
     ),
     'recorder': (
         Param('output', 'runs/bag', 'bag directory to create (must not exist)'),

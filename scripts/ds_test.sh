@@ -1,7 +1,80 @@
 #!/usr/bin/env bash
-# The main job (creates .venv and installs everything first if needed).
-# Until the node graph exists this designs the DS controller for the default testbed and VS
-# (section 4.2.3: 1-DOF VS of 5 Hz, 5 %, m = M_t) and writes its report and Bode plots.
+# The main job: run a DS scenario through the ROS 2 node graph as separate processes, record a
+# bag, and print the summary (creates .venv and installs everything first if needed).
+#
+#   scripts/ds_test.sh [scenario.yaml]        default: config/ds_default.yaml
+#
+# Results go to runs/<timestamp>_<scenario>/: bag/, one log per node, summary.md, plot.png,
+# the scenario and the resolved parameters. Exit status: 0 if every node finished cleanly.
 source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
-cd "$REPO"
-exec ds-design "$@"
+
+SCENARIO="${1:-$REPO/config/ds_default.yaml}"
+if [ ! -f "$SCENARIO" ]; then
+    echo "ds_test.sh: error: scenario file '$SCENARIO' not found (try config/*.yaml)" >&2
+    exit 2
+fi
+NAME="$(basename "$SCENARIO" .yaml)"
+RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME"
+mkdir -p "$RUN_DIR"
+cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
+ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
+
+declare -A PIDS
+start() {   # start <node> [extra ros args...]
+    local node="$1"; shift
+    "$node" "${ARGS[@]}" "$@" > "$RUN_DIR/$node.log" 2>&1 &
+    PIDS[$node]=$!
+}
+stop_all() {   # SIGINT, then SIGTERM, then SIGKILL for whatever is still running
+    local sig pid
+    for sig in INT TERM KILL; do
+        local alive=0
+        for pid in "${PIDS[@]}"; do
+            if kill -0 "$pid" 2>/dev/null; then kill -s "$sig" "$pid" 2>/dev/null; alive=1; fi
+        done
+        [ "$alive" = 0 ] && return
+        for _ in $(seq 50); do
+            alive=0
+            for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+            [ "$alive" = 0 ] && return
+            sleep 0.1
+        done
+    done
+}
+trap 'echo "ds_test.sh: interrupted, stopping the nodes" >&2; stop_all; exit 130' INT TERM
+
+echo "ds_test.sh: scenario $SCENARIO -> $RUN_DIR (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
+T0=$(date +%s.%N)
+start recorder -p "recorder:output:=$RUN_DIR/bag"
+start hydraulic_controller
+start ds_controller
+start signal_generator
+start plant_sim
+
+# the master ends the test; the others follow its end-of-test status
+RC=0
+wait "${PIDS[plant_sim]}" || RC=$?
+T1=$(date +%s.%N)
+for _ in $(seq 100); do
+    alive=0
+    for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+    [ "$alive" = 0 ] && break
+    sleep 0.1
+done
+stop_all
+STATUS=0
+: > "$RUN_DIR/exit_codes.txt"
+for node in recorder hydraulic_controller ds_controller signal_generator plant_sim; do
+    code=0
+    wait "${PIDS[$node]}" 2>/dev/null || code=$?
+    [ "$node" = plant_sim ] && code=$RC
+    echo "$node $code" >> "$RUN_DIR/exit_codes.txt"
+    if [ "$code" != 0 ]; then
+        STATUS=1
+        echo "ds_test.sh: $node exited with status $code (log: $RUN_DIR/$node.log)" >&2
+        tail -n 5 "$RUN_DIR/$node.log" | sed 's/^/    /' >&2
+    fi
+done
+WALL=$(python3 -c "print(f'{$T1 - $T0:.3f}')")
+ds-report "$RUN_DIR" --wall-time "$WALL" || STATUS=1
+exit $STATUS

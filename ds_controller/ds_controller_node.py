@@ -1,0 +1,128 @@
+"""ds_controller: the DS controller as a ROS 2 node.
+
+At configure time it designs H_uw from its own AMD design model and the VS in its parameters,
+and logs the controller as the design tool prints it. Per sample it reads the measured
+acceleration (``measured_channel``) from the sensor frame, adds the open-loop AMD reference
+from the excitation stream, passes the command through the interlock and publishes
+program_command(k). An interlock trip ramps the command to zero, then fails the test.
+"""
+from array import array
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from ds_sim.params import ParameterError
+from ds_testbed.build import build_ds_controller, testbed_models
+from ds_testbed.ros_common import (EXCITATION, EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND,
+                                   SENSORS, NodeFailure, TestbedNode, main_for, set_stamp)
+from ds_testbed.runner import Loop
+from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
+
+__all__ = ['DSControllerNode', 'main']
+
+
+class DSControllerNode(TestbedNode):
+
+    def __init__(self, name='ds_controller', **kwargs):
+        super().__init__(name, spec_name='ds_controller', **kwargs)
+        try:
+            self.block = build_ds_controller(self.params, self.groups)
+            amd, _ = testbed_models(self.params, self.groups)
+        except ParameterError as exc:
+            raise NodeFailure(str(exc)) from exc
+        self.area = amd.piston_area
+        self.fs = self.params['fs']
+        self.wall = self.params['clock'] == 'wall'
+        design = self.block.design
+        text = design.describe() if design is not None else 'controller: none (reference only)'
+        for line in text.splitlines():
+            self.get_logger().info(line)
+        self.publish_config({'controller_text': text})
+        self.pub = self.create_publisher(JointState, PROGRAM_COMMAND, LOOP_QOS)
+        self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
+        if self.params['use_reference']:
+            self.create_subscription(JointTrajectory, EXCITATION, self._on_excitation,
+                                     EXCITATION_QOS)
+        self._msg = JointState()
+        self._msg.name = ['amd']
+        self.reference = array('d')
+        self.reference_complete = False
+        self.loop = None
+        self.expected = 0
+        self._held = None              # frame waiting for its reference sample
+        self._trip_reported = False
+        self.skipped = 0
+        self.start_watchdog('sensor frame')
+
+    def _on_excitation(self, msg):
+        if self.done:
+            return
+        if not msg.points:
+            self.reference_complete = True
+        else:
+            k0 = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+            if k0 != len(self.reference):
+                self.fail(f'excitation stream has a gap or overlap at sample {k0}')
+                return
+            names = list(msg.joint_names)
+            if 'amd' in names:
+                j = names.index('amd')
+                self.reference.extend(p.positions[j] for p in msg.points)
+            else:
+                self.reference.extend(0.0 for _ in msg.points)
+        if self._held is not None:
+            held, self._held = self._held, None
+            self._on_frame(held)
+
+    def _on_frame(self, msg):
+        if self.done:
+            return
+        k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+        if self.loop is None:
+            try:
+                self.loop = Loop(list(msg.name), self.params['measured_channel'])
+            except ParameterError as exc:
+                self.fail(str(exc))
+                return
+        if self.wall and k > self.expected:
+            self.skipped += k - self.expected
+            self.expected = k
+        if k != self.expected:
+            self.fail(f'sensor frame for sample {k} out of order: expected {self.expected}')
+            return
+        self.feed_watchdog()
+        ref = 0.0
+        if self.params['use_reference']:
+            if k >= len(self.reference):
+                if self.reference_complete:
+                    self.fail(f'excitation stream ended before sample {k}')
+                else:
+                    self._held = msg                  # wait for the stream to catch up
+                return
+            ref = self.reference[k]
+        frame = msg.position
+        lvdt, dp = self.loop.lvdt(frame), self.loop.delta_p(frame)
+        u = self.block.step(frame[self.loop.iw], ref, lvdt, self.area * dp)
+        set_stamp(self._msg.header.stamp, sample_time_ns(k, self.fs))
+        self._msg.position = [u]
+        self.pub.publish(self._msg)
+        self.expected = k + 1
+        lock = self.block.interlock
+        if lock.tripped:
+            if not self._trip_reported:
+                self._trip_reported = True
+                self.get_logger().error(f'interlock tripped: {lock.reason}')
+                self.report(DiagnosticStatus.ERROR, f'interlock tripped: {lock.reason}',
+                            {'interlock': 'tripped', 'test_state': 'running'})
+            if u == 0.0:
+                self.fail(f'interlock tripped: {lock.reason}; command ramped to zero')
+
+    def statistics(self):
+        lock = self.block.interlock
+        return {'interlock': 'tripped' if lock.tripped else 'ok', 'reason': lock.reason,
+                'skipped_samples': self.skipped}
+
+
+def main(args=None):
+    return main_for(DSControllerNode, args)

@@ -1,0 +1,96 @@
+"""hydraulic_controller: the MTS 458 emulation (eq. 3.12, valve saturated) as a ROS 2 node.
+
+Per sample k it needs the sensor frame k (LVDT, dP) and the program command k; it answers with
+valve_command(k). Frames or commands out of order fail the test.
+"""
+import math
+
+from sensor_msgs.msg import JointState
+
+from ds_sim.params import ParameterError
+from ds_testbed.build import build_hydraulic
+from ds_testbed.ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
+                                   NodeFailure, TestbedNode, main_for, set_stamp)
+from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
+
+__all__ = ['HydraulicControllerNode', 'main']
+
+
+class HydraulicControllerNode(TestbedNode):
+
+    def __init__(self, name='hydraulic_controller', **kwargs):
+        super().__init__(name, spec_name='hydraulic_controller', **kwargs)
+        try:
+            self.block = build_hydraulic(self.params, self.groups)
+            if self.block.gains.kd != 0.0:
+                raise ParameterError('hydraulic.kd', self.block.gains.kd,
+                                     '0 (the testbed has no velocity sensor)')
+        except ParameterError as exc:
+            raise NodeFailure(str(exc)) from exc
+        self.fs = self.params['fs']
+        self.pub = self.create_publisher(JointState, VALVE_COMMAND, LOOP_QOS)
+        self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
+        self.create_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
+        self._msg = JointState()
+        self._msg.name = ['amd_servovalve']
+        self._index = None
+        self.expected = 0
+        self._frame = None          # (k, lvdt, dp)
+        self._command = None        # (k, u)
+        self.wall = self.params['clock'] == 'wall'
+        self.skipped = 0            # wall clock: samples whose command came too late
+        g = self.block.gains
+        self.publish_config({'gains_si': {'ke_v_per_m': g.ke, 'kp_v_per_pa': g.kp}})
+        self.start_watchdog('sensor frame')
+
+    def _on_frame(self, msg):
+        if self.done:
+            return
+        k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+        if self._index is None:
+            names = list(msg.name)
+            self._index = tuple(names.index(c) if c in names else None
+                                for c in ('lvdt', 'delta_p'))
+        if self.wall and k > self.expected:           # the command for a frame came too late
+            self.skipped += k - self.expected
+            self.expected, self._command = k, None
+        if k != self.expected or (self._frame is not None and self._frame[0] == k):
+            self.fail(f'sensor frame for sample {k} out of order: expected {self.expected}')
+            return
+        il, ip = self._index
+        self._frame = (k, 0.0 if il is None else msg.position[il],
+                       0.0 if ip is None else msg.position[ip])
+        self.feed_watchdog()
+        self._answer()
+
+    def _on_command(self, msg):
+        if self.done:
+            return
+        k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+        if self.wall and k < self.expected:
+            return                                    # stale: its frame was skipped
+        if k != self.expected or len(msg.position) != 1 or not math.isfinite(msg.position[0]):
+            self.fail(f'program command {list(msg.position)} for sample {k}: expected one '
+                      f'finite value for sample {self.expected}')
+            return
+        self._command = (k, msg.position[0])
+        self._answer()
+
+    def _answer(self):
+        if self._frame is None or self._command is None or \
+                self._frame[0] != self._command[0]:
+            return
+        k, lvdt, dp = self._frame
+        uv = self.block.step(self._command[1], lvdt, 0.0, dp)
+        set_stamp(self._msg.header.stamp, sample_time_ns(k, self.fs))
+        self._msg.position = [uv]
+        self.pub.publish(self._msg)
+        self.expected = k + 1
+        self._frame = self._command = None
+
+    def statistics(self):
+        return {'saturated_samples': self.block.saturated, 'skipped_samples': self.skipped}
+
+
+def main(args=None):
+    return main_for(HydraulicControllerNode, args)

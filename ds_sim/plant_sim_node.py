@@ -1,0 +1,241 @@
+"""plant_sim: the simulated testbed as a ROS 2 node, and the master of the sample clock.
+
+Lockstep (``clock: lockstep``, the default): publish sensors(k) and /clock, wait for
+valve_command(k), integrate to k+1, publish sensors(k+1). Wall clock (``clock: wall``): a
+thread ticks at fs; at each tick the valve command that answered the previous frame is applied,
+or, if it is late, the last one is held and the tick counted as a miss; `max_missed` misses in a
+row fail the test. Frame-to-command latency percentiles and misses go to /diagnostics.
+
+The test ends when the excitation stream (plus its post-roll) is exhausted; any node's failure
+ends it as failed. See `ds_testbed.ros_common` for the protocol.
+"""
+import threading
+import time
+from array import array
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from ds_sim.params import ParameterError
+from ds_testbed.build import build_plant
+from ds_testbed.ros_common import (CLOCK, EXCITATION, EXCITATION_QOS, LOOP_QOS,
+                                   PROGRAM_COMMAND, SENSORS, VALVE_COMMAND, NodeFailure,
+                                   TestbedNode, main_for, set_stamp)
+from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
+
+__all__ = ['PlantSimNode', 'main']
+
+
+class PlantSimNode(TestbedNode):
+    """The plant_sim node (parameters: `ds_testbed.scenario.NODE_PARAMS['plant_sim']`)."""
+
+    def __init__(self, name='plant_sim', **kwargs):
+        super().__init__(name, spec_name='plant_sim', **kwargs)
+        try:
+            self.plant = build_plant(self.params, self.groups)
+        except ParameterError as exc:
+            raise NodeFailure(str(exc)) from exc
+        self.fs = self.params['fs']
+        self.wall = self.params['clock'] == 'wall'
+        self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)
+        self.clock_pub = self.create_publisher(Clock, CLOCK, LOOP_QOS)
+        self.create_subscription(JointState, VALVE_COMMAND, self._on_valve, LOOP_QOS)
+        self.create_subscription(JointTrajectory, EXCITATION, self._on_excitation,
+                                 EXCITATION_QOS)
+        self._frame_msg = JointState()
+        self._frame_msg.name = list(self.plant.channels)
+        self._clock_msg = Clock()
+        self.table = array('d')
+        self.n_total = None            # known when the end-of-stream marker arrives
+        self.k = -1                    # index of the last published frame
+        self._pending = None           # valve command answering frame k, not yet applied
+        self._ready_since = None
+        self._lock = threading.Lock()
+        self._latency = []             # wall clock: frame published -> its command received [s]
+        self._sent_at = {}
+        self._last_uv = 0.0
+        self._last_uv_k = -1
+        self.missed = 0
+        self._missed_in_row = 0
+        self._tick_thread = None
+        self.started_at = self.finished_at = None
+        self.publish_config()
+        self._start_timer = self.create_timer(0.05, self._try_start)
+        self.start_watchdog('valve command' if not self.wall else 'tick')
+        if self.wall:
+            self.create_timer(1.0, self._report_loop)
+
+    # -- start -------------------------------------------------------------------------------
+    def _graph_ready(self):
+        r = 1 if self.params['with_recorder'] else 0
+        need = {SENSORS: 2 + r, PROGRAM_COMMAND: 1 + r, VALVE_COMMAND: 1 + r,
+                EXCITATION: 1 + r}
+        return all(self.count_subscribers(t) >= n for t, n in need.items()) and \
+            self.count_publishers(VALVE_COMMAND) >= 1 and \
+            self.count_publishers(PROGRAM_COMMAND) >= 1
+
+    def _try_start(self):
+        if self.done or self.k >= 0:
+            return
+        if not self._graph_ready() or len(self.table) < 1:
+            self._ready_since = None
+            return
+        now = time.monotonic()
+        if self._ready_since is None:
+            self._ready_since = now              # let the new matches settle before frame 0
+            return
+        if now - self._ready_since < 0.3:
+            return
+        self._start_timer.cancel()
+        self.feed_watchdog()
+        self.started_at = time.monotonic()
+        self._publish(0, self.plant.reset(self.table[0]))
+        if self.wall:
+            self._tick_thread = threading.Thread(target=self._tick_loop, daemon=True)
+            self._tick_thread.start()
+
+    # -- messages ----------------------------------------------------------------------------
+    def _publish(self, k, frame):
+        ns = sample_time_ns(k, self.fs)
+        msg = self._frame_msg
+        set_stamp(msg.header.stamp, ns)
+        msg.position = frame.tolist()
+        self.k = k
+        if self.wall:
+            self._sent_at[k] = time.perf_counter()
+        self.sensors_pub.publish(msg)
+        if k % self.params['clock_every'] == 0:
+            set_stamp(self._clock_msg.clock, ns)
+            self.clock_pub.publish(self._clock_msg)
+
+    def _on_excitation(self, msg):
+        if self.done:
+            return
+        if not msg.points:
+            self.n_total = len(self.table)
+        else:
+            k0 = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+            if k0 != len(self.table):
+                self.fail(f'excitation stream has a gap or overlap: chunk starts at sample '
+                          f'{k0}, expected {len(self.table)}')
+                return
+            if 'shake_table' in msg.joint_names:
+                j = list(msg.joint_names).index('shake_table')
+                self.table.extend(p.accelerations[j] for p in msg.points)
+            else:
+                self.table.extend(0.0 for _ in msg.points)
+        if not self.wall:
+            self._advance()
+
+    def _on_valve(self, msg):
+        if self.done or self.k < 0:
+            return
+        k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+        uv = msg.position[0] if len(msg.position) == 1 else float('nan')
+        if not np.isfinite(uv):
+            self.fail(f'valve command for sample {k} is {list(msg.position)}: not one finite '
+                      'value')
+            return
+        if self.wall:
+            with self._lock:
+                if k > self._last_uv_k:
+                    self._last_uv, self._last_uv_k = uv, k
+                    sent = self._sent_at.pop(k, None)
+                    if sent is not None:
+                        self._latency.append(time.perf_counter() - sent)
+            return
+        if k != self.k or self._pending is not None:
+            self.fail(f'valve command for sample {k} out of order: expected sample {self.k}')
+            return
+        self._pending = uv
+        self.feed_watchdog()
+        self._advance()
+
+    def _advance(self):
+        """Lockstep: integrate k -> k+1 once the command and a_g(k+1) are there."""
+        if self._pending is None or self.done:
+            return
+        k = self.k
+        if self.n_total is not None and k + 1 >= self.n_total:
+            self._pending = None
+            self.finish()
+            return
+        if len(self.table) < k + 2:
+            return                                   # wait for the excitation stream
+        uv, self._pending = self._pending, None
+        self._publish(k + 1, self.plant.step(uv, self.table[k], self.table[k + 1]))
+
+    # -- wall clock --------------------------------------------------------------------------
+    def _tick_loop(self):
+        period = 1.0 / self.fs
+        start = time.perf_counter()
+        k = 0
+        while not self.done:
+            k += 1
+            deadline = start + k * period
+            delay = deadline - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            with self._lock:
+                uv, answered = self._last_uv, self._last_uv_k
+                self._sent_at.pop(k - 2, None)
+            if answered == k - 1:
+                self._missed_in_row = 0
+            else:
+                self.missed += 1
+                self._missed_in_row += 1
+                if self._missed_in_row >= self.params['max_missed']:
+                    self.finish('failed', f'{self._missed_in_row} ticks in a row without a '
+                                f'valve command (at sample {k})')
+                    return
+            if self.n_total is not None and k >= self.n_total:
+                self.finish()
+                return
+            if len(self.table) < k + 1:
+                self.finish('failed', f'excitation stream ran out at sample {k}')
+                return
+            self.feed_watchdog()
+            self._publish(k, self.plant.step(uv, self.table[k - 1], self.table[k]))
+
+    def latency_statistics(self):
+        with self._lock:
+            lat = np.array(self._latency)
+        if not len(lat):
+            return {}
+        p50, p99 = np.percentile(lat, [50, 99]) * 1e6
+        return {'latency_p50_us': f'{p50:.0f}', 'latency_p99_us': f'{p99:.0f}',
+                'latency_max_us': f'{lat.max() * 1e6:.0f}', 'answered': len(lat)}
+
+    def _report_loop(self):
+        if self.k >= 0 and not self.done:
+            self.report(DiagnosticStatus.OK, 'running',
+                        {'test_state': 'running', **self.statistics()})
+
+    def on_stop(self):
+        self.finished_at = time.monotonic()
+
+    def statistics(self):
+        stats = {'samples': self.k + 1}
+        if self.started_at is not None:
+            elapsed = (self.finished_at or time.monotonic()) - self.started_at
+            stats['real_time_factor'] = f'{(self.k + 1) / self.fs / elapsed:.3f}'
+
+        if self.wall:
+            stats.update(missed=self.missed, **self.latency_statistics())
+        return stats
+
+    def on_peer_failed(self, name, reason):
+        self.finish('failed', f'{name}: {reason}')
+
+    def fail(self, reason):
+        # the master's own failure ends the test for everyone
+        if not self.done:
+            self.get_logger().error(reason)
+            self.finish('failed', reason)
+
+
+def main(args=None):
+    return main_for(PlantSimNode, args)

@@ -1,0 +1,71 @@
+"""The one-process runner: every node of a scenario in one process and one EventsExecutor.
+
+``ds-graph scenario.yaml [--bag DIR]`` runs the same nodes as the shell script, with the same
+parameters file, but in one process (the fastest ROS path, and the one the graph tests use).
+"""
+import argparse
+import sys
+from pathlib import Path
+
+import rclpy
+
+from .ros_common import NodeFailure, run_nodes
+
+__all__ = ['node_classes', 'run_graph', 'main']
+
+
+def node_classes(with_recorder):
+    from ds_controller.ds_controller_node import DSControllerNode
+    from ds_controller.hydraulic_controller_node import HydraulicControllerNode
+    from ds_sim.plant_sim_node import PlantSimNode
+    from .signal_generator_node import SignalGeneratorNode
+    classes = [HydraulicControllerNode, DSControllerNode, SignalGeneratorNode, PlantSimNode]
+    if with_recorder:
+        from .recorder_node import RecorderNode
+        classes.insert(0, RecorderNode)
+    return classes
+
+
+def run_graph(scenario, bag=None, overrides=(), timeout=None):
+    """Run `scenario` through the ROS graph in this process; returns (exit code, nodes).
+
+    `bag`: record into this directory (must not exist). `overrides`: extra ``name:=value``
+    parameter assignments for every node (e.g. ``'clock:=wall'``).
+    """
+    args = ['--ros-args', '--params-file', str(scenario),
+            '-p', f'with_recorder:={"true" if bag else "false"}']
+    if bag:
+        args += ['-p', f'recorder:output:={bag}']
+    for item in overrides:
+        args += ['-p', item]
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context)
+    nodes = []
+    try:
+        for cls in node_classes(bool(bag)):
+            nodes.append(cls(context=context))
+        code = run_nodes(nodes, timeout=timeout, context=context)
+        return code, nodes
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog='ds-graph', description=__doc__.split('\n\n')[0])
+    p.add_argument('scenario', type=Path)
+    p.add_argument('--bag', type=Path, help='record a bag into this (new) directory')
+    p.add_argument('-p', dest='overrides', action='append', default=[],
+                   metavar='NAME:=VALUE', help='parameter for every node')
+    args = p.parse_args(argv)
+    try:
+        code, _ = run_graph(args.scenario, args.bag, args.overrides)
+    except NodeFailure as exc:
+        print(f'ds-graph: error: {exc}', file=sys.stderr)
+        return 2
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
