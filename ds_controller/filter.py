@@ -20,12 +20,23 @@ class DiscreteFilter:
         self.C = np.array(sys.C, dtype=float).ravel()
         self.D = float(np.asarray(sys.D)[0, 0])
         self.dt = sys.dt
-        self.x = np.zeros(self.A.shape[0])
+        n = self.A.shape[0]
+        # one product per sample: [x[k+1]; u[k]] = [[A, B], [C, D]] [x[k]; w[k]]
+        self._ABCD = np.block([[self.A, self.B.reshape(n, 1)],
+                               [self.C.reshape(1, n), np.full((1, 1), self.D)]])
+        self._z = np.zeros(n + 1)
+        self._n = n
+
+    @property
+    def x(self):
+        return self._z[:self._n].copy()
 
     def reset(self):
-        self.x = np.zeros(self.A.shape[0])
+        self._z[:] = 0.0
 
     def step(self, w):
-        u = float(self.C @ self.x) + self.D * w
-        self.x = self.A @ self.x + self.B * w
-        return u
+        z = self._z
+        z[self._n] = w
+        r = self._ABCD @ z
+        z[:self._n] = r[:self._n]
+        return float(r[self._n])

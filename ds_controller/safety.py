@@ -66,6 +66,12 @@ class Interlock:
         return ''
 
     def step(self, u, lvdt=0.0, force=0.0):
+        lim = self.limits
+        if not self.tripped and abs(u) <= lim.stroke and abs(lvdt) <= lim.stroke and \
+                abs(force) <= lim.force and abs(u - self._last) * self.fs <= lim.rate:
+            self._last = u                  # within every limit (a NaN fails every test)
+            self.k += 1
+            return u
         if not self.tripped:
             reason = self._check(u, lvdt, force)
             if not reason:

@@ -42,9 +42,13 @@ class LinearPlant:
         self.x = np.zeros(self.Ad.shape[0]) if x0 is None else np.array(x0, dtype=float)
         return self.C @ self.x
 
-    def step(self, u):
+    def advance(self, u):
+        """Integrate one sample with the inputs `u` held; returns the new state."""
         n = len(self.x)
         self._xu[:n] = self.x
         self._xu[n:] = u
         self.x = self._AB @ self._xu
-        return self.C @ self.x
+        return self.x
+
+    def step(self, u):
+        return self.C @ self.advance(u)

@@ -99,6 +99,18 @@ class TestbedPlant:
         self._qmask = self._quant > 0
         self._has_quant = bool(self._qmask.any())
         self._n_inputs = len(self.model.input_names)
+        if isinstance(self.model, LinearPlant):
+            # the whole frame in one product: frame = C_frame [x; a_g; u_v]
+            n = self.model.Ad.shape[0]
+            rows = np.vstack([self.model.C, np.zeros((3, n))])
+            if self._force is not None:
+                rows[len(names) + 2] = -self.model.C[self._force]
+            ext = np.zeros((len(names) + 3, 2))
+            ext[len(names), 0] = ext[len(names) + 1, 1] = 1.0
+            self._frame_matrix = np.hstack([rows, ext])[self._index]
+            self._z = np.zeros(n + 2)
+        else:
+            self._frame_matrix = None
         self.reset()
 
     def _per_channel(self, label, mapping):
@@ -111,6 +123,14 @@ class TestbedPlant:
             out[self.channels.index(name)] = check_nonnegative(f'{label}.{name}', value)
         return out
 
+    def _measured(self, frame):
+        if self._has_noise:
+            frame += self._noise * self._rng.standard_normal(len(frame))
+        if self._has_quant:
+            q = self._qmask
+            frame[q] = np.round(frame[q] / self._quant[q]) * self._quant[q]
+        return frame
+
     def _frame(self, y, table_accel, valve_command):
         ext = self._ext
         n = len(y)
@@ -118,13 +138,7 @@ class TestbedPlant:
         ext[n] = table_accel
         ext[n + 1] = valve_command
         ext[n + 2] = 0.0 if self._force is None else -y[self._force]
-        frame = ext[self._index]
-        if self._has_noise:
-            frame += self._noise * self._rng.standard_normal(len(frame))
-        if self._has_quant:
-            q = self._qmask
-            frame[q] = np.round(frame[q] / self._quant[q]) * self._quant[q]
-        return frame
+        return self._measured(ext[self._index])
 
     def reset(self, table_accel=0.0):
         self._rng = np.random.default_rng(self._seed)
@@ -138,5 +152,11 @@ class TestbedPlant:
             u = (valve_command, table_accel, 0.0)        # alpha_g = 0: no table rocking
         else:
             u = (valve_command, table_accel)
-        y = self.model.step(np.array(u))
-        return self._frame(y, next_table_accel, valve_command)
+        if self._frame_matrix is None:
+            return self._frame(self.model.step(u), next_table_accel, valve_command)
+        z = self._z
+        n = len(z) - 2
+        z[:n] = self.model.advance(u)
+        z[n] = next_table_accel
+        z[n + 1] = valve_command
+        return self._measured(self._frame_matrix @ z)

@@ -4,6 +4,8 @@ The ROS nodes and the in-process runner both call these functions, so the same s
 the same blocks, and the same numbers, whichever way it runs.
 """
 import dataclasses
+import functools
+from pathlib import Path
 
 import numpy as np
 import yaml
@@ -27,8 +29,14 @@ def _testbed_file(params):
 
 
 def _read_section(path, section):
+    path = Path(path)
+    return dict(_read_yaml(path, path.stat().st_mtime_ns).get(section) or {})
+
+
+@functools.lru_cache(maxsize=8)
+def _read_yaml(path, mtime_ns):
     with open(path, encoding='utf-8') as stream:
-        return dict((yaml.safe_load(stream) or {}).get(section) or {})
+        return yaml.safe_load(stream) or {}
 
 
 def testbed_models(params, groups):

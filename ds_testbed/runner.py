@@ -79,6 +79,10 @@ def run_scenario(path, resolved=None):
     ds = build_ds_controller(ds_p, ds_g)
     excitation = build_excitation(*resolved['signal_generator'])
     loop = Loop(plant.channels, ds_p['measured_channel'])
+    iw = loop.iw
+    zero = len(plant.channels)                       # index of a 0 appended to each frame
+    il = zero if loop.ilvdt is None else loop.ilvdt
+    ip = zero if loop.idp is None else loop.idp
     area = plant.piston_area
     use_reference = ds_p['use_reference']
     table, reference = excitation.table, excitation.reference
@@ -87,16 +91,50 @@ def run_scenario(path, resolved=None):
     commands = np.zeros(n)
     frame = plant.reset(table[0])
     status, reason = 'finished', ''
+    step_ds, step_hydraulic, step_plant = ds.step, hydraulic.step, plant.step
+    padded = np.zeros(zero + 1)
     for k in range(n):
         frames[k] = frame
-        lvdt, dp = loop.lvdt(frame), loop.delta_p(frame)
-        u = ds.step(frame[loop.iw], reference[k] if use_reference else 0.0, lvdt, area * dp)
+        padded[:zero] = frame
+        lvdt, dp = padded[il], padded[ip]
+        u = step_ds(frame[iw], reference[k] if use_reference else 0.0, lvdt, area * dp)
         commands[k] = u
         if ds.interlock.tripped and u == 0.0:
             status, reason = 'tripped', ds.interlock.reason
             frames, commands = frames[:k + 1], commands[:k + 1]
             break
-        uv = hydraulic.step(u, lvdt, 0.0, dp)
+        uv = step_hydraulic(u, lvdt, 0.0, dp)
         if k + 1 < n:
-            frame = plant.step(uv, table[k], table[k + 1])
+            frame = step_plant(uv, table[k], table[k + 1])
     return RunResult(plant.channels, frames, commands, plant_p['fs'], status, reason, resolved)
+
+
+def main(argv=None):
+    """``ds-run scenario.yaml``: run a scenario with the in-process runner (no ROS)."""
+    import argparse
+    import sys
+    import time
+    from pathlib import Path
+
+    from .report import ds_metrics, plot_time_histories, summary_lines
+    p = argparse.ArgumentParser(prog='ds-run', description='Run a scenario in process, '
+                                'without ROS: the reference for the graph, and fast.')
+    p.add_argument('scenario', type=Path)
+    p.add_argument('--plot', type=Path, help='write a PNG of the time histories here')
+    args = p.parse_args(argv)
+    try:
+        start = time.perf_counter()
+        result = run_scenario(args.scenario)
+        wall = time.perf_counter() - start
+    except ParameterError as exc:
+        print(f'ds-run: error: {exc}', file=sys.stderr)
+        return 2
+    metrics = ds_metrics(result)
+    print(f'{args.scenario}: in-process, {wall:.3f} s wall, real-time factor '
+          f'{metrics["duration_s"] / wall:.1f}')
+    for line in summary_lines(result, metrics):
+        print('  ' + line)
+    if args.plot:
+        plot_time_histories(result, metrics, args.plot, title=str(args.scenario))
+        print(f'  plot: {args.plot}')
+    return 0 if result.status == 'finished' else 1
