@@ -1,0 +1,27 @@
+# AMD characterisation (section 3.5.2, Fig. 3.34): controller off, program command = multisine
+# of 4096 samples (4 s), 128 Hz band (512 lines); the AMD on the table at rest. Gives the
+# u -> LVDT, u -> dP and u -> acceleration responses of eq. 3.13/3.14. Amplitude 0.1 in, half
+# of Fig. 3.34's 0.2 in: with the knobs at (1, 0) the linear model's force would peak near
+# 29 kN at 0.2 in, beyond both the 24.5 kN limit and P_S A_p = 28 kN.
+/**:
+  ros__parameters:
+    fs: 1024.0
+plant_sim:
+  ros__parameters:
+    plant: amd_on_table
+    fidelity: linear
+ds_controller:
+  ros__parameters:
+    controller: none
+    measured_channel: table_accel
+    use_reference: true
+signal_generator:
+  ros__parameters:
+    reference.type: multisine
+    reference.amplitude: 0.00254    # m = 0.1 in
+    reference.period_samples: 4096
+    reference.f_max: 128.0          # Hz: 512 lines of 0.25 Hz
+    reference.periods: 4
+    reference.fade_in: 0.25
+    reference.pre_roll: 0.5
+    reference.post_roll: 1.0
