@@ -14,19 +14,23 @@ import time
 from array import array
 
 import numpy as np
+import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from ds_sim.params import ParameterError
 from ds_testbed.build import build_plant
-from ds_testbed.ros_common import (CLOCK, EXCITATION, EXCITATION_QOS, LOOP_QOS,
-                                   PROGRAM_COMMAND, SENSORS, VALVE_COMMAND, NodeFailure,
-                                   TestbedNode, main_for, set_stamp)
+from ds_testbed.ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
+                                   LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
+                                   NodeFailure, TestbedNode, main_for, set_stamp)
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['PlantSimNode', 'main']
+
+LOOP_PEERS = ('hydraulic_controller', 'ds_controller', 'signal_generator')
 
 
 class PlantSimNode(TestbedNode):
@@ -45,6 +49,9 @@ class PlantSimNode(TestbedNode):
         self.create_subscription(JointState, VALVE_COMMAND, self._on_valve, LOOP_QOS)
         self.create_subscription(JointTrajectory, EXCITATION, self._on_excitation,
                                  EXCITATION_QOS)
+        self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
+        self.peer_params = {}          # spec name -> resolved params, from /testbed/config
+        self._backlog = []             # excitation held until every node's fs is known
         self._frame_msg = JointState()
         self._frame_msg.name = list(self.plant.channels)
         self._clock_msg = Clock()
@@ -69,6 +76,25 @@ class PlantSimNode(TestbedNode):
             self.create_timer(1.0, self._report_loop)
 
     # -- start -------------------------------------------------------------------------------
+    def _on_config(self, msg):
+        try:
+            body = yaml.safe_load(msg.data)
+            self.peer_params[body['spec']] = body['params']
+        except (yaml.YAMLError, KeyError, TypeError):
+            self.get_logger().warning('ignored a /testbed/config message that is not ours')
+
+    def _peers_agree(self):
+        """Every loop node has published its config, and all run at this node's fs."""
+        if not all(spec in self.peer_params for spec in LOOP_PEERS):
+            return False
+        rates = {spec: self.peer_params[spec].get('fs') for spec in LOOP_PEERS}
+        if any(fs != self.fs for fs in rates.values()):
+            self.finish('failed', f"parameter 'fs' disagrees between nodes: plant_sim "
+                        f"{self.fs:g} Hz, " + ', '.join(f'{k} {v:g} Hz' for k, v in
+                                                    rates.items()) + ' (set it in /**)')
+            return False
+        return True
+
     def _graph_ready(self):
         r = 1 if self.params['with_recorder'] else 0
         need = {SENSORS: 2 + r, PROGRAM_COMMAND: 1 + r, VALVE_COMMAND: 1 + r,
@@ -80,8 +106,14 @@ class PlantSimNode(TestbedNode):
     def _try_start(self):
         if self.done or self.k >= 0:
             return
-        if not self._graph_ready() or len(self.table) < 1:
+        if not self._graph_ready() or not self._peers_agree():
             self._ready_since = None
+            return
+        if self._backlog is not None:            # the stream can be read now that fs agrees
+            backlog, self._backlog = self._backlog, None
+            for msg in backlog:
+                self._on_excitation(msg)
+        if len(self.table) < 1:
             return
         now = time.monotonic()
         if self._ready_since is None:
@@ -113,6 +145,9 @@ class PlantSimNode(TestbedNode):
 
     def _on_excitation(self, msg):
         if self.done:
+            return
+        if self._backlog is not None:
+            self._backlog.append(msg)
             return
         if not msg.points:
             self.n_total = len(self.table)

@@ -8,8 +8,9 @@ Topics and QoS (documented in the README's interface table):
 - `EXCITATION`: reliable, transient local, keep-last 1000 chunks (512 samples each by default:
   8.5 min at 1024 Hz): a node that subscribes late (another process starting later) still gets
   the stream from its first sample.
-- `CONFIG`: reliable, transient local, keep-last 1: each node's resolved parameters as YAML, so
-  a bag describes its own test, whenever the recorder joined.
+- `CONFIG`: reliable, transient local, keep-last 100: each node's resolved parameters as YAML,
+  so a bag describes its own test, whenever the recorder joined. The depth matters on the
+  reader side: several nodes' configs arrive at once, and a reader of depth 1 keeps only one.
 - `DIAGNOSTICS`: reliable, volatile, keep-last 100: loop statistics, interlock state, errors,
   and the test state of the master (plant_sim, or the hardware bridge).
 - `CLOCK`: /clock (rosgraph_msgs/Clock), the sample time, best effort as rclpy subscribes it.
@@ -53,7 +54,7 @@ LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 EXCITATION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                             reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CONFIG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+CONFIG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,

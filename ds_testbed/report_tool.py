@@ -1,0 +1,68 @@
+"""``ds-report RUN_DIR|BAG``: summary and plot of a recorded DS test.
+
+Reads the bag (simulated or from the rig, the same way), rebuilds the test from its config
+topic, and writes ``summary.md``, ``plot.png`` and ``resolved.yaml`` next to it.
+"""
+import argparse
+import sys
+from pathlib import Path
+
+import yaml
+
+from ds_sim.params import ParameterError
+from .recorder import BagError, check_bag, read_bag
+from .report import ds_metrics, plot_time_histories, summary_lines
+
+__all__ = ['main', 'report_run']
+
+
+def report_run(bag, out_dir, wall_time=None):
+    """Write the summary files of the test in `bag` into `out_dir`; returns the summary lines."""
+    result = read_bag(bag)
+    metrics = ds_metrics(result)
+    plant_p, _ = result.resolved.get('plant_sim', ({}, {}))
+    ds_p, ds_g = result.resolved.get('ds_controller', ({}, {}))
+    vs = ds_g.get('vs', {})
+    head = [f"test: plant {plant_p.get('plant', '?')} ({plant_p.get('fidelity', '?')}, "
+            f"clock {plant_p.get('clock', '?')}), controller {ds_p.get('controller', '?')}"
+            + (f", VS {vs}" if vs else '')]
+    if wall_time:
+        head.append(f"wall time {wall_time:.2f} s for {metrics['duration_s']:.2f} s of test: "
+                    f"real-time factor {metrics['duration_s'] / wall_time:.2f} (start-up "
+                    'included)')
+    problems = check_bag(bag, result.fs)
+    lines = head + summary_lines(result, metrics)
+    lines.append('bag: one frame per sample, no gaps or duplicates' if not problems else
+                 'bag problems: ' + '; '.join(problems))
+    out_dir = Path(out_dir)
+    plot = out_dir / 'plot.png'
+    plot_time_histories(result, metrics, plot, title=str(out_dir.name))
+    resolved = {spec: {'params': p, 'groups': g} for spec, (p, g) in result.resolved.items()}
+    (out_dir / 'resolved.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))
+    (out_dir / 'summary.md').write_text('# DS test summary\n\n' +
+                                        '\n'.join(f'- {line}' for line in lines) + '\n')
+    lines += [f'bag: {bag}', f'plot: {plot}', f'summary: {out_dir / "summary.md"}']
+    return lines, result, problems
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog='ds-report', description=__doc__.split('\n\n')[0])
+    p.add_argument('path', type=Path, help='a run directory (with bag/) or a bag directory')
+    p.add_argument('--wall-time', type=float, help='wall time of the run [s], for the '
+                   'real-time factor')
+    p.add_argument('--out', type=Path, help='output directory (default: the run directory)')
+    args = p.parse_args(argv)
+    bag = args.path / 'bag' if (args.path / 'bag').is_dir() else args.path
+    out = args.out or (args.path if bag != args.path else bag.parent)
+    try:
+        lines, result, problems = report_run(bag, out, args.wall_time)
+    except (BagError, ParameterError, OSError) as exc:
+        print(f'ds-report: error: {exc}', file=sys.stderr)
+        return 2
+    for line in lines:
+        print(line)
+    return 0 if result.status == 'finished' and not problems else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""The node graph in one process (EventsExecutor): same numbers as the in-process runner,
+deterministic, refusals, interlock."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ds_testbed.graph import run_graph
+from ds_testbed.recorder import bag_summary, check_bag, read_bag
+from ds_testbed.ros_common import NodeFailure
+from ds_testbed.runner import run_scenario
+
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
+
+
+def read_bag_or_status(bag):
+    """The master's end-of-test message (a bag without frames has no RunResult)."""
+    from ds_testbed.recorder import typestore
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        return ' '.join(s.message for _, _, raw in reader.messages(conns)
+                        for s in typestore().deserialize_cdr(raw, 'diagnostic_msgs/msg/'
+                                                             'DiagnosticArray').status)
+
+
+def _scenario(tmp_path, base='ds_default.yaml', name='s.yaml', **sections):
+    data = yaml.safe_load((CONFIG / base).read_text())
+    for node, params in sections.items():
+        data.setdefault(node, {'ros__parameters': {}})
+        body = data[node]['ros__parameters'] or {}
+        body.update(params)
+        data[node]['ros__parameters'] = body
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope='module')
+def short_default(tmp_path_factory):
+    """The default scenario on a shortened record (compression 3, 4 s of El Centro)."""
+    tmp = tmp_path_factory.mktemp('graph')
+    return _scenario(tmp, signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
+
+
+@pytest.fixture(scope='module')
+def graph_bags(short_default, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('bags')
+    bags = []
+    for i in range(2):
+        bag = tmp / f'run{i}'
+        code, _ = run_graph(short_default, bag=bag, timeout=300)
+        assert code == 0
+        bags.append(bag)
+    return bags
+
+
+def test_graph_equals_in_process_runner(short_default, graph_bags):
+    ref = run_scenario(short_default)
+    got = read_bag(graph_bags[0])
+    assert got.status == 'finished'
+    assert got.channels == ref.channels
+    assert got.frames.shape == ref.frames.shape
+    scale = np.max(np.abs(ref.frames), axis=0)
+    assert np.all(np.max(np.abs(got.frames - ref.frames), axis=0) <= 1e-12 * scale)
+    np.testing.assert_allclose(got.program_command, ref.program_command, rtol=0,
+                               atol=1e-12 * np.max(np.abs(ref.program_command)))
+
+
+def test_lockstep_is_deterministic(graph_bags):
+    a, b = (read_bag(bag) for bag in graph_bags)
+    assert np.array_equal(a.frames, b.frames)
+    assert np.array_equal(a.program_command, b.program_command)
+
+
+def test_bag_has_every_topic_one_frame_per_sample_and_the_config(graph_bags):
+    summary = bag_summary(graph_bags[0])
+    for topic in ('/testbed/sensors', '/testbed/program_command', '/testbed/valve_command',
+                  '/testbed/excitation', '/testbed/config', '/diagnostics', '/clock'):
+        assert summary.get(topic, {}).get('count', 0) > 0, topic
+    assert check_bag(graph_bags[0]) == []
+    result = read_bag(graph_bags[0])
+    assert set(result.resolved) >= {'plant_sim', 'hydraulic_controller', 'ds_controller',
+                                    'signal_generator'}
+    assert result.resolved['ds_controller'][1]['vs']['f_hz'] == 5.0
+
+
+@pytest.mark.parametrize('node,params,name', [
+    ('plant_sim', {'plant': 'tower'}, 'plant'),
+    ('plant_sim', {'ps.mass': -10.0}, 'mass'),
+    ('ds_controller', {'vs.f_hz': -5.0}, 'f_hz'),
+    ('ds_controller', {'fast_pole_hz': 10.0}, 'fast_pole_hz'),
+    ('signal_generator', {'table.type': 'none'}, 'table.type'),
+    ('hydraulic_controller', {'hydraulic.ke_knob': 12.0}, 'ke_knob'),
+])
+def test_bad_parameters_are_refused_at_configure_time(tmp_path, node, params, name):
+    path = _scenario(tmp_path, **{node: params})
+    with pytest.raises(NodeFailure, match=name):
+        run_graph(path, timeout=60)
+
+
+def test_sample_rates_that_disagree_are_refused_before_the_first_frame(tmp_path):
+    path = _scenario(tmp_path, plant_sim={'fs': 2048.0})
+    bag = tmp_path / 'bag'
+    code, nodes = run_graph(path, bag=bag, timeout=60)
+    assert code != 0
+    result = read_bag_or_status(bag)
+    assert "'fs' disagrees" in result
+
+
+def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
+    """A stroke limit below what the test needs: the command ramps to zero (no step), stays
+    there, the trip is reported, and the test ends non-zero with a readable bag."""
+    import re
+    path = _scenario(tmp_path, ds_controller={'limit.stroke': 0.01, 'limit.ramp_time': 0.25})
+    bag = tmp_path / 'bag'
+    code, _ = run_graph(path, bag=bag, timeout=300)
+    assert code != 0
+    result = read_bag(bag)
+    assert result.status == 'failed' and 'stroke' in result.reason
+    trip = int(re.search(r'at sample (\d+)', result.reason).group(1))
+    u = result.program_command
+    assert np.all(np.abs(u[~np.isnan(u)]) <= 0.01)
+    ramp = u[trip - 1:]
+    ramp = ramp[~np.isnan(ramp)]
+    assert ramp[-1] == 0.0 and len(ramp) >= 0.25 * 1024 * abs(ramp[0]) / 0.01 - 1
+    step = abs(ramp[0]) / (0.25 * 1024)
+    assert np.all(np.abs(np.diff(ramp)) <= step * (1 + 1e-9))          # a ramp, not a step
+    assert np.all(np.diff(np.abs(ramp)) <= 0.0)                          # towards zero
