@@ -9,6 +9,8 @@ row fail the test. Frame-to-command latency percentiles and misses go to /diagno
 The test ends when the excitation stream (plus its post-roll) is exhausted; any node's failure
 ends it as failed. See `ds_testbed.ros_common` for the protocol.
 """
+import gc
+import sys
 import threading
 import time
 from array import array
@@ -31,6 +33,7 @@ from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 __all__ = ['PlantSimNode', 'main']
 
 LOOP_PEERS = ('hydraulic_controller', 'ds_controller', 'signal_generator')
+WALL_START_BUFFER_S = 10.0     # wall clock: excitation buffered before the first tick [s]
 
 
 class PlantSimNode(TestbedNode):
@@ -113,7 +116,8 @@ class PlantSimNode(TestbedNode):
             backlog, self._backlog = self._backlog, None
             for msg in backlog:
                 self._on_excitation(msg)
-        if len(self.table) < 1:
+        if len(self.table) < 1 or (self.wall and self.n_total is None and
+                                   len(self.table) < WALL_START_BUFFER_S * self.fs):
             return
         now = time.monotonic()
         if self._ready_since is None:
@@ -126,6 +130,10 @@ class PlantSimNode(TestbedNode):
         self.started_at = time.monotonic()
         self._publish(0, self.plant.reset(self.table[0]))
         if self.wall:
+            gc.collect()
+            gc.freeze()                          # no collector pauses of old objects mid-test
+            # hand the GIL to the tick thread within 0.1 ms, not the default 5 ms
+            sys.setswitchinterval(1e-4)
             self._tick_thread = threading.Thread(target=self._tick_loop, daemon=True)
             self._tick_thread.start()
 

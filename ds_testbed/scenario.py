@@ -101,7 +101,9 @@ NODE_PARAMS = {
     'signal_generator': (
         _FS, _TIMEOUT,
         Param('chunk_samples', 512, 'samples per excitation message', 1, 65536),
-        Param('lead_samples', 8192, 'how far ahead of the plant the stream runs', 1, 10 ** 8),
+        Param('lead_samples', 65536, 'how far ahead of the plant the stream runs (default 64 s '
+              'at 1024 Hz: a test of that length is sent before it starts, so streaming costs '
+              'nothing during a wall-clock test)', 1, 10 ** 8),
     ),
     'recorder': (
         Param('output', 'runs/bag', 'bag directory to create (must not exist)'),

@@ -79,13 +79,17 @@ def _duration(ns):
 
 
 def _plain(metadata):
-    """Metadata made YAML-friendly (numbers and short lists only)."""
+    """Metadata made YAML-friendly: numbers, strings and short lists; long ones summarised."""
     out = {}
     for key, value in metadata.items():
         if hasattr(value, 'tolist'):
             value = value.tolist()
-        if isinstance(value, (list, tuple)) and len(value) > 16:
+        if isinstance(value, (range, tuple)):
+            value = list(value)
+        if isinstance(value, list) and len(value) > 16:
             value = f'{len(value)} values from {value[0]} to {value[-1]}'
+        elif not isinstance(value, (int, float, str, bool, list, type(None))):
+            value = str(value)
         out[key] = value
     return out
 
