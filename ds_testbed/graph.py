@@ -4,6 +4,7 @@
 parameters file, but in one process (the fastest ROS path, and the one the graph tests use).
 """
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -52,6 +53,10 @@ def run_graph(scenario, bag=None, overrides=(), timeout=None):
         rclpy.try_shutdown(context=context)
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog='ds-graph', description=__doc__.split('\n\n')[0])
     p.add_argument('scenario', type=Path)
@@ -59,6 +64,9 @@ def main(argv=None):
     p.add_argument('-p', dest='overrides', action='append', default=[],
                    metavar='NAME:=VALUE', help='parameter for every node')
     args = p.parse_args(argv)
+    # a private rclpy context installs no SIGTERM handler: make SIGTERM end the run like
+    # Ctrl-C, so the nodes stop and the bag is closed
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         code, _ = run_graph(args.scenario, args.bag, args.overrides)
     except NodeFailure as exc:

@@ -28,7 +28,7 @@ class RunResult:
     frames: np.ndarray
     program_command: np.ndarray
     fs: float
-    status: str                     # 'finished' or 'tripped'
+    status: str        # 'finished', 'tripped' (in process), 'failed' or 'unknown' (bags)
     reason: str
     resolved: dict
 

@@ -1,0 +1,240 @@
+"""The recorder node: every topic of the test graph into a rosbag2 (MCAP) bag.
+
+Raw subscriptions (the CDR bytes go to the bag untouched) with the QoS of the publishers; each
+message is written with its receive time (``time.time_ns()``) as bag time, its ``header.stamp``
+is the sample time. The offered QoS stored in the bag is the project's own profile of the topic
+(the graph does not carry history/depth). A timer flushes the bag every `FLUSH_PERIOD` s, so a
+SIGKILL loses at most that much (then `ds_testbed.recorder.salvage`).
+
+End of the recording:
+
+- the master's ``test_state`` (finished or failed) arrives: the recorder keeps recording for
+  `DRAIN_PERIOD` s (the last frames, the other nodes' final statuses), then closes the bag and
+  is done. `done` stays False through the drain, so `run_nodes` keeps spinning it;
+- no message at all for ``timeout`` s once the test has started (the first sensor frame):
+  the master died, the graph is gone. The bag is closed, exit code 1;
+- Ctrl-C / SIGTERM (`run_nodes` stops every node, the context already shut down): closed at
+  once, also in the middle of the drain;
+- whatever else ends the process through `main_for` / `run_nodes`' caller: `destroy_node`
+  closes the bag.
+
+Messages that arrive after the bag is closed are counted in `late`, not written.
+
+A peer's failure does not stop the recorder: the master ends the test and that status is
+recorded. Console script: ``recorder = ds_testbed.recorder_node:main``.
+"""
+import functools
+import gc
+import time
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from ds_sim.params import ParameterError
+from .recorder import BagWriter
+from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EXCITATION,
+                         EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
+                         NodeFailure, TestbedNode, main_for)
+
+__all__ = ['RecorderNode', 'RECORDED', 'qos_dict', 'main']
+
+FLUSH_PERIOD = 0.5
+DRAIN_PERIOD = 0.5
+
+# topic -> (message class, QoS of the publishers: the offered QoS written into the bag)
+RECORDED = {
+    SENSORS: (JointState, LOOP_QOS),
+    PROGRAM_COMMAND: (JointState, LOOP_QOS),
+    VALVE_COMMAND: (JointState, LOOP_QOS),
+    EXCITATION: (JointTrajectory, EXCITATION_QOS),
+    CLOCK: (Clock, LOOP_QOS),
+    CONFIG: (String, CONFIG_QOS),
+    DIAGNOSTICS: (DiagnosticArray, DIAGNOSTICS_QOS),
+}
+
+
+def msgtype_of(cls):
+    """'sensor_msgs/msg/JointState' of the rclpy message class."""
+    return f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}'
+
+
+def qos_dict(profile):
+    """An rclpy QoSProfile as the rosbag2 offered-QoS mapping (see `recorder.qos_from`)."""
+    def duration(d):
+        return {'sec': d.nanoseconds // 1_000_000_000, 'nsec': d.nanoseconds % 1_000_000_000}
+    return {'history': profile.history.name.lower(), 'depth': int(profile.depth),
+            'reliability': profile.reliability.name.lower(),
+            'durability': profile.durability.name.lower(),
+            'deadline': duration(profile.deadline), 'lifespan': duration(profile.lifespan),
+            'liveliness': profile.liveliness.name.lower(),
+            'liveliness_lease_duration': duration(profile.liveliness_lease_duration),
+            'avoid_ros_namespace_conventions': bool(profile.avoid_ros_namespace_conventions)}
+
+
+class RecorderNode(TestbedNode):
+    """Records the test graph into the bag ``output`` (which must not exist)."""
+
+    def __init__(self, **kwargs):
+        # state used by the `done` property, which TestbedNode.__init__ already assigns
+        self._finished = False
+        self._bag = None
+        self._stopping = False
+        self._drain_timer = None
+        super().__init__('recorder', **kwargs)
+        self.counts = {topic: 0 for topic in RECORDED}
+        self.late = 0                   # messages that arrived after the bag was closed
+        self.failure = ''
+        self._last_message = None       # monotonic time of the last message (once started)
+        self._first = True
+        self.bag_path = Path(self.params['output']).resolve()
+        try:
+            self._bag = BagWriter(self.params['output'])
+        except ParameterError as exc:
+            raise NodeFailure(str(exc)) from exc
+        try:
+            for topic, (cls, qos) in RECORDED.items():
+                self._bag.add_topic(topic, msgtype_of(cls), qos_dict(qos))
+                self.create_subscription(cls, topic, functools.partial(self._on_message, topic),
+                                         qos, raw=True)
+            self.create_timer(FLUSH_PERIOD, self._flush)
+            self.create_timer(min(0.5, self.params['timeout'] / 4), self._check_silence)
+            self.publish_config({'bag': str(self.bag_path), 'topics': list(RECORDED)})
+        except BaseException:
+            self._bag.close()          # a readable (empty) bag, whatever went wrong
+            raise
+        self.get_logger().info(f'recording {len(RECORDED)} topics into {self.bag_path}')
+
+    # -- the end-of-test protocol, with a drain period ---------------------------------------
+    @property
+    def done(self):
+        return self._finished
+
+    @done.setter
+    def done(self, value):
+        # TestbedNode.stop() sets done = True, then calls on_stop(). While the context is up,
+        # a stop with the bag open starts the drain instead: done stays False, so run_nodes
+        # keeps spinning this node, until _end_drain closes the bag and makes it True.
+        if not value or self._bag is None or self._bag.closed:
+            self._finished = bool(value)
+            return
+        if not self._stopping:
+            self._stopping = True
+            if self.context.ok():
+                self.get_logger().info(f'test over: recording {DRAIN_PERIOD:g} s more, '
+                                       'then closing the bag')
+                self._drain_timer = self.create_timer(DRAIN_PERIOD, self._end_drain)
+                return
+        if not self.context.ok():                 # Ctrl-C, SIGTERM: nothing more will come
+            self._close_bag()
+            self._finished = True
+
+    def on_stop(self):
+        if not self.context.ok():
+            self._close_bag()
+            self._finished = True
+
+    def _end_drain(self):
+        if self._drain_timer is not None:
+            self._drain_timer.cancel()
+        self._close_bag()
+        self._finished = True
+        # as TestbedNode.stop() does: wake run_nodes once every node of the process is done
+        if self.all_done is not None and all(n.done for n in self.peers) \
+                and not self.all_done.done():
+            self.all_done.set_result(True)
+
+    def on_peer_failed(self, name, reason):
+        # the master ends the test (that status must be in the bag): keep recording
+        self.get_logger().warning(f'{name} failed: {reason}')
+
+    def destroy_node(self):
+        self._close_bag()
+        super().destroy_node()
+
+    # -- recording ---------------------------------------------------------------------------
+    def _on_message(self, topic, raw):
+        bag = self._bag
+        if bag is None or bag.closed:
+            self.late += 1
+            return
+        try:
+            bag.write(topic, time.time_ns(), raw)
+        except Exception as exc:  # noqa: BLE001 - e.g. disk full: the test is not recorded
+            self._write_failed(exc)
+            return
+        self.counts[topic] += 1
+        if self._first:
+            self._first = False
+            self.get_logger().info(f'first message recorded, on {topic}')
+        if topic == SENSORS or self._last_message is not None:
+            self._last_message = time.monotonic()
+
+    def _flush(self):
+        if self._bag is not None and not self._bag.closed:
+            try:
+                self._bag.flush()
+            except Exception as exc:  # noqa: BLE001
+                self._write_failed(exc)
+
+    def _write_failed(self, exc):
+        self.failure = f'writing the bag {self.bag_path} failed: {type(exc).__name__}: {exc}'
+        self._close_bag()
+        self.fail(self.failure)
+
+    def _check_silence(self):
+        if self._stopping or self._last_message is None or self._bag.closed:
+            return
+        silent = time.monotonic() - self._last_message
+        if silent > self.params['timeout']:
+            self.failure = (f'no message for {silent:.1f} s after the test started: the master '
+                            'or the graph died; bag closed without an end-of-test status')
+            self.get_logger().error(self.failure)
+            self.report(DiagnosticStatus.ERROR, self.failure)   # no test_state: an observer
+            self.exit_code = 1
+            self._close_bag()
+            self.stop()
+
+    def _close_bag(self):
+        bag = self._bag
+        if bag is None or bag.closed:
+            return
+        try:
+            bag.close()
+        except Exception as exc:  # noqa: BLE001
+            self.exit_code = 1
+            self.get_logger().error(str(exc))
+            return
+        counts = ', '.join(f'{t} {n}' for t, n in self.counts.items() if n)
+        self.get_logger().info(f'bag closed: {self.bag_path} ({bag.message_count} messages: '
+                               f'{counts or "none"})')
+
+    def statistics(self):
+        return {'messages': sum(self.counts.values()), **{t: n for t, n in self.counts.items()}}
+
+
+class _StandaloneRecorder(RecorderNode):
+    """The recorder in its own process: once set up, the objects of the process (rclpy,
+    rosbags' type store, ...) are moved out of the garbage collector's reach (`gc.freeze`).
+    Otherwise a full collection pauses the callbacks for 40-75 ms, long enough for a publisher
+    in another process to overwrite unacknowledged samples: measured at 20 000 JointState/s
+    from another process, 500 of 60 000 lost without, none with the freeze."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        gc.collect()
+        gc.freeze()
+
+
+_StandaloneRecorder.__name__ = 'RecorderNode'
+
+
+def main(args=None):
+    return main_for(_StandaloneRecorder, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
