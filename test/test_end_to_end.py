@@ -1,0 +1,81 @@
+"""End to end: the scenario as separate processes, started by the shell script or by hand."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ds_testbed.recorder import bag_summary, check_bag, read_bag
+
+REPO = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+NODES = ('recorder', 'hydraulic_controller', 'ds_controller', 'signal_generator', 'plant_sim')
+
+
+def _short_default(tmp_path, signal=None):
+    data = yaml.safe_load((REPO / 'config' / 'ds_default.yaml').read_text())
+    data['signal_generator']['ros__parameters'] = signal or {
+        **data['signal_generator']['ros__parameters'], 'table.pre_roll': 0.25,
+        'table.post_roll': 0.5}
+    path = tmp_path / 'short_default.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_shell_script_runs_the_scenario_as_processes_and_records_a_bag(tmp_path):
+    scenario = _short_default(tmp_path)
+    out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), str(scenario)],
+                         capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    assert out.returncode == 0, out.stdout + out.stderr
+    run_dir = Path(next(line.split('-> ')[1].split(' (')[0] for line in out.stdout.splitlines()
+                        if line.startswith('ds_test.sh: scenario')))
+    bag = run_dir / 'bag'
+    summary = bag_summary(bag)
+    for topic in ('/testbed/sensors', '/testbed/program_command', '/testbed/valve_command',
+                  '/testbed/excitation', '/testbed/config', '/diagnostics', '/clock'):
+        assert summary.get(topic, {}).get('count', 0) > 0, topic
+    assert check_bag(bag) == []
+    result = read_bag(bag)
+    assert result.status == 'finished'
+    assert set(result.resolved) >= {'plant_sim', 'hydraulic_controller', 'ds_controller',
+                                    'signal_generator', 'recorder'}
+    for name in ('summary.md', 'plot.png', 'resolved.yaml', 'scenario.yaml'):
+        assert (run_dir / name).is_file(), name
+    assert 'NRMSE' in out.stdout
+
+
+def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_path):
+    scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
+                                         'table.amplitude': 1.0, 'table.duration': 30.0,
+                                         'table.fade_in': 1.0})
+    bag = tmp_path / 'bag'
+    args = ['--ros-args', '--params-file', str(scenario), '-p', 'with_recorder:=true',
+            '-p', 'timeout:=2.0']
+    procs = {}
+    for node in NODES:
+        extra = ['-p', f'recorder:output:={bag}'] if node == 'recorder' else []
+        procs[node] = subprocess.Popen([str(BIN / node)] + args + extra,
+                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                       text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (bag / 'bag.mcap').exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(3.0)                       # the test is running
+        assert procs['plant_sim'].poll() is None, 'the test ended before the kill'
+        procs['ds_controller'].send_signal(signal.SIGKILL)
+        codes = {n: p.wait(timeout=60) for n, p in procs.items() if n != 'ds_controller'}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+    assert codes['plant_sim'] != 0
+    result = read_bag(bag)
+    assert result.status == 'failed' and 'no valve command' in result.reason
+    assert 0 < len(result.frames) < 30 * 1024
+    assert check_bag(bag) == [] or all('program_command' in p or 'valve_command' in p
+                                       for p in check_bag(bag))
