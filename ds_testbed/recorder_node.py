@@ -189,7 +189,8 @@ class RecorderNode(TestbedNode):
         if self._stopping or self._last_message is None or self._bag.closed:
             return
         silent = time.monotonic() - self._last_message
-        if silent > self.params['timeout']:
+        # twice the loop nodes' watchdog, so that their end-of-test status is recorded first
+        if silent > 2.0 * self.params['timeout'] + 1.0:
             self.failure = (f'no message for {silent:.1f} s after the test started: the master '
                             'or the graph died; bag closed without an end-of-test status')
             self.get_logger().error(self.failure)

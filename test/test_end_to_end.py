@@ -75,7 +75,7 @@ def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_
                 p.kill()
     assert codes['plant_sim'] != 0
     result = read_bag(bag)
-    assert result.status == 'failed' and 'no valve command' in result.reason
+    assert result.status == 'failed' and 'a node died' in result.reason   # a watchdog saw it
     assert 0 < len(result.frames) < 30 * 1024
     assert check_bag(bag) == [] or all('program_command' in p or 'valve_command' in p
                                        for p in check_bag(bag))
