@@ -129,13 +129,6 @@ class PlantSimNode(TestbedNode):
         self.feed_watchdog()
         self.started_at = time.monotonic()
         self._publish(0, self.plant.reset(self.table[0]))
-        if self.wall:
-            gc.collect()
-            gc.freeze()                          # no collector pauses of old objects mid-test
-            # hand the GIL to the tick thread within 0.1 ms, not the default 5 ms
-            sys.setswitchinterval(1e-4)
-            self._tick_thread = threading.Thread(target=self._tick_loop, daemon=True)
-            self._tick_thread.start()
 
     # -- messages ----------------------------------------------------------------------------
     def _publish(self, k, frame):
@@ -187,8 +180,10 @@ class PlantSimNode(TestbedNode):
                 if k > self._last_uv_k:
                     self._last_uv, self._last_uv_k = uv, k
                     sent = self._sent_at.pop(k, None)
-                    if sent is not None:
+                    if sent is not None and k > 0:
                         self._latency.append(time.perf_counter() - sent)
+            if self._tick_thread is None:
+                self._start_ticking()          # the loop answered frame 0: start the clock
             return
         if k != self.k or self._pending is not None:
             self.fail(f'valve command for sample {k} out of order: expected sample {self.k}')
@@ -212,6 +207,15 @@ class PlantSimNode(TestbedNode):
         self._publish(k + 1, self.plant.step(uv, self.table[k], self.table[k + 1]))
 
     # -- wall clock --------------------------------------------------------------------------
+    def _start_ticking(self):
+        gc.collect()
+        gc.freeze()                          # no collector pauses mid-test: the loop
+        gc.disable()                         # makes no reference cycles; back on at the end
+        # hand the GIL to the tick thread within 0.1 ms, not the default 5 ms
+        sys.setswitchinterval(1e-4)
+        self._tick_thread = threading.Thread(target=self._tick_loop, daemon=True)
+        self._tick_thread.start()
+
     def _tick_loop(self):
         period = 1.0 / self.fs
         start = time.perf_counter()
@@ -259,6 +263,8 @@ class PlantSimNode(TestbedNode):
 
     def on_stop(self):
         self.finished_at = time.monotonic()
+        if self.wall:
+            gc.enable()
 
     def statistics(self):
         stats = {'samples': self.k + 1}

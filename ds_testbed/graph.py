@@ -27,14 +27,16 @@ def node_classes(with_recorder):
     return classes
 
 
-def run_graph(scenario, bag=None, overrides=(), timeout=None):
+def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=False):
     """Run `scenario` through the ROS graph in this process; returns (exit code, nodes).
 
     `bag`: record into this directory (must not exist). `overrides`: extra ``name:=value``
-    parameter assignments for every node (e.g. ``'clock:=wall'``).
+    parameter assignments for every node (e.g. ``'clock:=wall'``). `external_recorder`: wait
+    for a recorder running in another process.
     """
+    recorded = bool(bag) or external_recorder
     args = ['--ros-args', '--params-file', str(scenario),
-            '-p', f'with_recorder:={"true" if bag else "false"}']
+            '-p', f'with_recorder:={"true" if recorded else "false"}']
     if bag:
         args += ['-p', f'recorder:output:={bag}']
     for item in overrides:

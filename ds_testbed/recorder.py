@@ -736,6 +736,7 @@ def read_bag(path):
     `check_sample_stamps`), `program_command`: the command with the same stamp as each frame
     (NaN where none), `fs`: the plant's (master's) configured rate, else from the stamps,
     `status`/`reason`: the master's last ``test_state`` ('unknown' if the bag has none),
+    `statistics`: the key/values of that status (loop real-time factor, latency, misses),
     `resolved`: {spec: (params, groups)} from the config messages (last one per spec wins).
     """
     with _Bag(path) as bag:
@@ -792,11 +793,12 @@ def read_bag(path):
                 resolved[str(spec)] = (body.get('params') or {}, body.get('groups') or {})
 
         status, reason = 'unknown', 'no end-of-test status of the master in the bag'
+        statistics = {}
         for c, _t, raw in bag.messages(bag.connections({DIAGNOSTICS})):
             for st in bag.deserialize(raw, c).status:
-                state = next((kv.value for kv in st.values if kv.key == 'test_state'), None)
-                if st.name in MASTERS and state in ('finished', 'failed'):
-                    status, reason = state, st.message
+                values = {kv.key: kv.value for kv in st.values}
+                if st.name in MASTERS and values.get('test_state') in ('finished', 'failed'):
+                    status, reason, statistics = values['test_state'], st.message, values
 
     fs = None
     for spec in (*MASTERS, *sorted(resolved)):
@@ -806,7 +808,8 @@ def read_bag(path):
             break
     if fs is None:
         fs = _fs_from_stamps(stamps)
-    return RunResult(channels, frames, program_command, fs, status, reason, resolved)
+    return RunResult(channels, frames, program_command, fs, status, reason, resolved,
+                     statistics)
 
 
 def _fs_from_stamps(stamps):

@@ -30,6 +30,14 @@ def report_run(bag, out_dir, wall_time=None):
         head.append(f"wall time {wall_time:.2f} s for {metrics['duration_s']:.2f} s of test: "
                     f"real-time factor {metrics['duration_s'] / wall_time:.2f} (start-up "
                     'included)')
+    stats = result.statistics
+    if 'real_time_factor' in stats:
+        head.append(f"loop real-time factor (plant_sim, first frame to end): "
+                    f"{stats['real_time_factor']}")
+    if 'latency_p50_us' in stats:
+        head.append(f"wall clock: frame -> valve command latency p50 {stats['latency_p50_us']} us,"
+                    f" p99 {stats['latency_p99_us']} us, max {stats['latency_max_us']} us; "
+                    f"missed ticks {stats.get('missed', '?')}")
     problems = check_bag(bag, result.fs)
     lines = head + summary_lines(result, metrics)
     lines.append('bag: one frame per sample, no gaps or duplicates' if not problems else

@@ -31,6 +31,7 @@ class RunResult:
     status: str        # 'finished', 'tripped' (in process), 'failed' or 'unknown' (bags)
     reason: str
     resolved: dict
+    statistics: dict = dataclasses.field(default_factory=dict)   # the master's, from a bag
 
     def channel(self, name):
         return self.frames[:, self.channels.index(name)]
