@@ -128,3 +128,21 @@ def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
     step = abs(ramp[0]) / (0.25 * 1024)
     assert np.all(np.abs(np.diff(ramp)) <= step * (1 + 1e-9))          # a ramp, not a step
     assert np.all(np.diff(np.abs(ramp)) <= 0.0)                          # towards zero
+
+
+def test_wall_clock_run_reports_latency_and_misses(tmp_path):
+    """clock: wall: the plant ticks on its own; every tick is a frame, late commands are held
+    and counted, and the latency statistics reach the bag (values are not asserted)."""
+    path = _scenario(tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
+                     signal_generator={'table.periods': 1})
+    bag = tmp_path / 'bag'
+    code, _ = run_graph(path, bag=bag, timeout=120)
+    assert code == 0
+    result = read_bag(bag)
+    assert result.status == 'finished'
+    assert check_bag(bag) == [] or all('program_command' in p or 'valve_command' in p
+                                       for p in check_bag(bag))
+    stats = result.statistics
+    assert int(stats['answered']) + int(stats['missed']) >= len(result.frames) - 2
+    assert int(stats['latency_p50_us']) <= int(stats['latency_p99_us']) <= \
+        int(stats['latency_max_us'])
