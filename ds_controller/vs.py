@@ -174,10 +174,23 @@ _VS_TYPES = {
 }
 
 
+def _square(name, value):
+    """A matrix given nested, or flat row-major (ROS parameters have no 2-D arrays)."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 1:
+        n = int(round(math.sqrt(a.size)))
+        if n * n != a.size:
+            raise ParameterError(f'vs.{name}', list(value),
+                                 'an n x n matrix, nested or flat row-major (n^2 values)')
+        a = a.reshape(n, n)
+    return a
+
+
 def vs_from_config(mapping, proof_mass):
     """A `VirtualSubsystem` from a plain mapping, as in a scenario file.
 
-    ``{'type': 'one_dof', 'f_hz': 5.0, 'zeta': 0.05}``; mass-like keys (``mass``,
+    ``{'type': 'one_dof', 'f_hz': 5.0, 'zeta': 0.05}``; for ``shear_building`` the matrices
+    ``M``, ``C``, ``K`` nested or flat row-major; mass-like keys (``mass``,
     ``total_mass``) default to the AMD proof mass `proof_mass` [kg], as in the paper, where the
     VS weight is carried physically by the proof mass (section 4.2.4).
     """
@@ -198,6 +211,8 @@ def vs_from_config(mapping, proof_mass):
     missing = [k for k in keys if k not in mapping]
     if missing:
         raise ParameterError(f'vs.{missing[0]}', None, f'a value (required for a {kind!r} VS)')
+    if kind == 'shear_building':
+        mapping = {k: _square(k, mapping[k]) for k in keys}
     build = {'one_dof': VirtualSubsystem.one_dof, 'mck': VirtualSubsystem.from_mck,
              'two_dof': VirtualSubsystem.two_dof,
              'two_dof_realistic': VirtualSubsystem.two_dof_realistic,

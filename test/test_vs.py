@@ -72,3 +72,15 @@ def test_vs_from_config(amd):
         vs_from_config({'type': 'one_dof', 'f': 5.0, 'zeta': 0.05}, 1.0)
     with pytest.raises(ParameterError, match='vs.zeta'):
         vs_from_config({'type': 'one_dof', 'f_hz': 5.0}, 1.0)
+
+
+def test_shear_building_from_flat_matrices_as_ros_parameters_give_them():
+    flat = {'type': 'shear_building', 'M': [300.0, 0.0, 0.0, 200.0],
+            'C': [800.0, -300.0, -300.0, 300.0], 'K': [3e6, -1e6, -1e6, 1e6]}
+    vs = vs_from_config(flat, 1.0)
+    nested = VirtualSubsystem.shear_building([[300.0, 0.0], [0.0, 200.0]],
+                                             [[800.0, -300.0], [-300.0, 300.0]],
+                                             [[3e6, -1e6], [-1e6, 1e6]])
+    np.testing.assert_array_equal(vs.K, nested.K)
+    with pytest.raises(ParameterError, match='vs.M'):
+        vs_from_config({**flat, 'M': [1.0, 2.0, 3.0]}, 1.0)
