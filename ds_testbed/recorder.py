@@ -32,28 +32,11 @@ import yaml
 from ds_sim.params import ParameterError
 from .runner import RunResult
 from .timing import sample_index, sample_time_ns
+from .topics import (CONFIG, DIAGNOSTICS, MASTERS, PROGRAM_COMMAND, SENSORS, TOPIC_TYPES,
+                     VALVE_COMMAND)
 
 __all__ = ['BagError', 'BagWriter', 'SalvageResult', 'salvage', 'read_bag', 'bag_summary',
            'read_stamps', 'check_sample_stamps', 'check_bag', 'TOPIC_TYPES', 'qos_from']
-
-SENSORS = '/testbed/sensors'
-PROGRAM_COMMAND = '/testbed/program_command'
-VALVE_COMMAND = '/testbed/valve_command'
-EXCITATION = '/testbed/excitation'
-CONFIG = '/testbed/config'
-DIAGNOSTICS = '/diagnostics'
-CLOCK = '/clock'
-MASTERS = ('plant_sim', 'hardware_bridge')
-
-TOPIC_TYPES = {
-    SENSORS: 'sensor_msgs/msg/JointState',
-    PROGRAM_COMMAND: 'sensor_msgs/msg/JointState',
-    VALVE_COMMAND: 'sensor_msgs/msg/JointState',
-    EXCITATION: 'trajectory_msgs/msg/JointTrajectory',
-    CONFIG: 'std_msgs/msg/String',
-    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
-    CLOCK: 'rosgraph_msgs/msg/Clock',
-}
 
 _MCAP_MAGIC = b'\x89MCAP0\r\n'
 
@@ -729,6 +712,15 @@ def _configs(bag, conns):
     return out
 
 
+def _joint_state(decode, bag, connection, raw):
+    """(stamp ns, names, values) of a JointState: the fast decoder, rosbags' as the fallback."""
+    try:
+        return decode(raw)
+    except (ValueError, struct.error, UnicodeDecodeError):
+        msg = bag.deserialize(raw, connection)
+        return _stamp_ns(msg.header.stamp), tuple(msg.name), np.asarray(msg.position, float)
+
+
 def read_bag(path):
     """The sample data of a recorded test as a `RunResult`.
 
@@ -750,12 +742,7 @@ def read_bag(path):
         stamps, rows, channels = [], [], None
         decode = _JointStates()
         for c, _t, raw in bag.messages(sensors):
-            try:
-                stamp, names, values = decode(raw)
-            except (ValueError, struct.error, UnicodeDecodeError):
-                msg = bag.deserialize(raw, c)
-                stamp, names = _stamp_ns(msg.header.stamp), tuple(msg.name)
-                values = np.asarray(msg.position, dtype=float)
+            stamp, names, values = _joint_state(decode, bag, c, raw)
             if channels is None:
                 channels = names
             elif names != channels:
@@ -775,12 +762,7 @@ def read_bag(path):
         commands = {}
         decode = _JointStates()
         for c, _t, raw in bag.messages(bag.connections({PROGRAM_COMMAND})):
-            try:
-                stamp, names, values = decode(raw)
-            except (ValueError, struct.error, UnicodeDecodeError):
-                msg = bag.deserialize(raw, c)
-                stamp, names = _stamp_ns(msg.header.stamp), tuple(msg.name)
-                values = np.asarray(msg.position, dtype=float)
+            stamp, names, values = _joint_state(decode, bag, c, raw)
             i = names.index('amd') if 'amd' in names else 0
             if i < len(values):
                 commands[stamp] = float(values[i])

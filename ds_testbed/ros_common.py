@@ -34,19 +34,14 @@ from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
 from .scenario import NODE_PARAMS, resolve
+from .topics import (CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS, PROGRAM_COMMAND,
+                     SENSORS, VALVE_COMMAND)
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
-           'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS', 'DIAGNOSTICS_QOS', 'MASTERS',
-           'TestbedNode', 'NodeFailure', 'run_nodes', 'main_for', 'set_stamp']
+           'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
+           'DIAGNOSTICS_QOS', 'MASTERS', 'TestbedNode', 'NodeFailure', 'run_nodes', 'main_for',
+           'set_stamp']
 
-SENSORS = '/testbed/sensors'
-PROGRAM_COMMAND = '/testbed/program_command'
-VALVE_COMMAND = '/testbed/valve_command'
-EXCITATION = '/testbed/excitation'
-CONFIG = '/testbed/config'
-DIAGNOSTICS = '/diagnostics'
-CLOCK = '/clock'
-MASTERS = ('plant_sim', 'hardware_bridge')
 
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,

@@ -19,26 +19,32 @@ mkdir -p "$RUN_DIR"
 cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
 
+# job control: each node in its own process group, so that it keeps its SIGINT handler (a
+# non-interactive shell makes background commands ignore SIGINT) and Ctrl-C reaches this
+# script, which stops the nodes in order
+set -m
 declare -A PIDS
 start() {   # start <node> [extra ros args...]
     local node="$1"; shift
     "$node" "${ARGS[@]}" "$@" > "$RUN_DIR/$node.log" 2>&1 &
     PIDS[$node]=$!
 }
+wait_all() {   # wait_all <tenths of a second>: true once every node has exited
+    local pid alive
+    for _ in $(seq "$1"); do
+        alive=0
+        for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+        [ "$alive" = 0 ] && return 0
+        sleep 0.1
+    done
+    return 1
+}
 stop_all() {   # SIGINT, then SIGTERM, then SIGKILL for whatever is still running
     local sig pid
     for sig in INT TERM KILL; do
-        local alive=0
-        for pid in "${PIDS[@]}"; do
-            if kill -0 "$pid" 2>/dev/null; then kill -s "$sig" "$pid" 2>/dev/null; alive=1; fi
-        done
-        [ "$alive" = 0 ] && return
-        for _ in $(seq 50); do
-            alive=0
-            for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
-            [ "$alive" = 0 ] && return
-            sleep 0.1
-        done
+        wait_all 1 && return
+        for pid in "${PIDS[@]}"; do kill -s "$sig" "$pid" 2>/dev/null; done
+        wait_all 50 && return
     done
 }
 trap 'echo "ds_test.sh: interrupted, stopping the nodes" >&2; stop_all; exit 130' INT TERM
@@ -55,13 +61,7 @@ start plant_sim
 RC=0
 wait "${PIDS[plant_sim]}" || RC=$?
 T1=$(date +%s.%N)
-for _ in $(seq 100); do
-    alive=0
-    for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
-    [ "$alive" = 0 ] && break
-    sleep 0.1
-done
-stop_all
+wait_all 100 || stop_all
 STATUS=0
 : > "$RUN_DIR/exit_codes.txt"
 for node in recorder hydraulic_controller ds_controller signal_generator plant_sim; do

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from ds_sim.params import ParameterError
-from ds_testbed import recorder
+from ds_testbed import recorder, topics
 from ds_testbed.recorder import (BagError, BagWriter, bag_summary, check_bag,
                                  check_sample_stamps, read_bag, read_stamps, salvage)
 from ds_testbed.timing import sample_time_ns
@@ -68,31 +68,31 @@ def write_test_bag(path, n, fs, command_every=1, skip=(), master='plant_sim',
     """A bag like the recorder's: n sensor frames (minus `skip`), commands, configs, statuses."""
     t = time.time_ns()
     with BagWriter(path) as w:
-        for topic, qos in ((recorder.SENSORS, LOOP), (recorder.PROGRAM_COMMAND, LOOP),
-                           (recorder.CONFIG, CONF), (recorder.DIAGNOSTICS, LOOP),
-                           (recorder.CLOCK, LOOP)):
-            w.add_topic(topic, recorder.TOPIC_TYPES[topic], qos)
-        w.write(recorder.CONFIG, t, config('plant_sim', 'plant_sim', {'fs': fs, 'plant': 'amd_ps'},
+        for topic, qos in ((topics.SENSORS, LOOP), (topics.PROGRAM_COMMAND, LOOP),
+                           (topics.CONFIG, CONF), (topics.DIAGNOSTICS, LOOP),
+                           (topics.CLOCK, LOOP)):
+            w.add_topic(topic, topics.TOPIC_TYPES[topic], qos)
+        w.write(topics.CONFIG, t, config('plant_sim', 'plant_sim', {'fs': fs, 'plant': 'amd_ps'},
                                            {'amd': {'proof_mass': 1.5}}))
-        w.write(recorder.CONFIG, t + 1, config('ds_controller', 'ds_controller',
+        w.write(topics.CONFIG, t + 1, config('ds_controller', 'ds_controller',
                                                {'fs': fs, 'controller': 'tf'},
                                                {'vs': {'f_hz': 2.0}}))
         for k in range(n):
             if k in skip:
                 continue
             ns = sample_time_ns(k, fs)
-            w.write(recorder.SENSORS, t + 10 + 3 * k, joint_state(ns, CHANNELS, frame_values(k)))
-            w.write(recorder.CLOCK, t + 11 + 3 * k,
+            w.write(topics.SENSORS, t + 10 + 3 * k, joint_state(ns, CHANNELS, frame_values(k)))
+            w.write(topics.CLOCK, t + 11 + 3 * k,
                     TS.serialize_cdr(T['rosgraph_msgs/msg/Clock'](_time(ns)),
                                      'rosgraph_msgs/msg/Clock'))
             if k % command_every == 0:
-                w.write(recorder.PROGRAM_COMMAND, t + 12 + 3 * k,
+                w.write(topics.PROGRAM_COMMAND, t + 12 + 3 * k,
                         joint_state(ns, ['amd'], [-1e-3 * k]))
             if k == n // 2:
-                w.write(recorder.DIAGNOSTICS, t + 12 + 3 * k,
+                w.write(topics.DIAGNOSTICS, t + 12 + 3 * k,
                         diagnostics('ds_controller', 'loop ok', {'samples': k}))
         if master:
-            w.write(recorder.DIAGNOSTICS, t + 10 + 3 * n,
+            w.write(topics.DIAGNOSTICS, t + 10 + 3 * n,
                     diagnostics(master, f'test {state}', {'test_state': state}))
     return path
 
@@ -113,20 +113,20 @@ def test_round_trip(tmp_path):
     assert r.resolved['plant_sim'] == ({'fs': fs, 'plant': 'amd_ps'}, {'amd': {'proof_mass': 1.5}})
     assert r.resolved['ds_controller'][1] == {'vs': {'f_hz': 2.0}}
     problems = check_bag(path)                  # a command every 3rd frame only
-    assert problems and all(p.startswith(f'{recorder.PROGRAM_COMMAND}: ') and 'gap' in p or
+    assert problems and all(p.startswith(f'{topics.PROGRAM_COMMAND}: ') and 'gap' in p or
                             'missing' in p for p in problems)
     assert list(read_stamps(path)) == [sample_time_ns(k, fs) for k in range(n)]
 
     summary = bag_summary(path)
-    assert summary[recorder.SENSORS]['count'] == n
-    assert summary[recorder.SENSORS]['msgtype'] == 'sensor_msgs/msg/JointState'
-    assert summary[recorder.PROGRAM_COMMAND]['count'] == n // 3
-    assert summary[recorder.CLOCK]['count'] == n
-    assert summary[recorder.CONFIG]['count'] == 2
-    assert summary[recorder.DIAGNOSTICS]['count'] == 2
-    qos = summary[recorder.SENSORS]['qos'][0]
+    assert summary[topics.SENSORS]['count'] == n
+    assert summary[topics.SENSORS]['msgtype'] == 'sensor_msgs/msg/JointState'
+    assert summary[topics.PROGRAM_COMMAND]['count'] == n // 3
+    assert summary[topics.CLOCK]['count'] == n
+    assert summary[topics.CONFIG]['count'] == 2
+    assert summary[topics.DIAGNOSTICS]['count'] == 2
+    qos = summary[topics.SENSORS]['qos'][0]
     assert (qos['depth'], qos['reliability'], qos['durability']) == (1000, 'reliable', 'volatile')
-    assert summary[recorder.CONFIG]['qos'][0]['durability'] == 'transient_local'
+    assert summary[topics.CONFIG]['qos'][0]['durability'] == 'transient_local'
 
     from rosbags.rosbag2 import Reader           # a plain rosbag2 bag for other tools too
     with Reader(path) as reader:
@@ -137,11 +137,11 @@ def test_frames_sorted_by_stamp_and_failed_status(tmp_path):
     fs = 1024.0
     order = [0, 1, 3, 2, 4]                        # frame 3 received before frame 2
     with BagWriter(tmp_path / 'bag') as w:
-        w.add_topic(recorder.SENSORS, 'sensor_msgs/JointState', LOOP)
-        w.add_topic(recorder.DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', None)
+        w.add_topic(topics.SENSORS, 'sensor_msgs/JointState', LOOP)
+        w.add_topic(topics.DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', None)
         for i, k in enumerate(order):
-            w.write(recorder.SENSORS, 1000 + i, joint_state(sample_time_ns(k, fs), ['x'], [k]))
-        w.write(recorder.DIAGNOSTICS, 2000, diagnostics('hardware_bridge', 'test failed: estop',
+            w.write(topics.SENSORS, 1000 + i, joint_state(sample_time_ns(k, fs), ['x'], [k]))
+        w.write(topics.DIAGNOSTICS, 2000, diagnostics('hardware_bridge', 'test failed: estop',
                                                         {'test_state': 'failed'}))
     r = read_bag(tmp_path / 'bag')
     assert list(r.channel('x')) == [0, 1, 2, 3, 4]
@@ -186,17 +186,17 @@ def test_writer_refuses_existing_output(tmp_path):
 
 def test_writer_close_is_idempotent_and_final(tmp_path):
     w = BagWriter(tmp_path / 'bag')
-    w.add_topic(recorder.CONFIG, 'std_msgs/msg/String', CONF)
-    w.write(recorder.CONFIG, 1, string('a'))
+    w.add_topic(topics.CONFIG, 'std_msgs/msg/String', CONF)
+    w.write(topics.CONFIG, 1, string('a'))
     w.flush()
     assert w.flushed == 1
     w.close()
     w.close()
     with pytest.raises(BagError):
-        w.write(recorder.CONFIG, 2, string('b'))
+        w.write(topics.CONFIG, 2, string('b'))
     with pytest.raises(ValueError):
         BagWriter(tmp_path / 'other').write('/nope', 1, b'')
-    assert bag_summary(tmp_path / 'bag')[recorder.CONFIG]['count'] == 1
+    assert bag_summary(tmp_path / 'bag')[topics.CONFIG]['count'] == 1
 
 
 def test_qos_mapping_is_checked():
@@ -213,24 +213,24 @@ def test_qos_mapping_is_checked():
 KILLED_WRITER = textwrap.dedent('''
     import sys, time
     import numpy as np
-    from ds_testbed import recorder
+    from ds_testbed import recorder, topics
     from ds_testbed.timing import sample_time_ns
     sys.path.insert(0, sys.argv[2])
     from test_recorder import joint_state, CHANNELS, frame_values, string, LOOP, CONF
     w = recorder.BagWriter(sys.argv[1])
-    w.add_topic(recorder.CONFIG, 'std_msgs/msg/String', CONF)
-    w.add_topic(recorder.SENSORS, 'sensor_msgs/msg/JointState', LOOP)
-    w.write(recorder.CONFIG, time.time_ns(), string('fs: 1024'))
+    w.add_topic(topics.CONFIG, 'std_msgs/msg/String', CONF)
+    w.add_topic(topics.SENSORS, 'sensor_msgs/msg/JointState', LOOP)
+    w.write(topics.CONFIG, time.time_ns(), string('fs: 1024'))
     k = 0
     for n in (700, 2500, 40):
         for _ in range(n):
-            w.write(recorder.SENSORS, time.time_ns(),
+            w.write(topics.SENSORS, time.time_ns(),
                     joint_state(sample_time_ns(k, 1024.0), CHANNELS, frame_values(k)))
             k += 1
         w.flush()
         print('flushed', w.flushed, flush=True)
     for _ in range(9000):          # > 1 MiB: a chunk closes by itself, the rest stays in memory
-        w.write(recorder.SENSORS, time.time_ns(),
+        w.write(topics.SENSORS, time.time_ns(),
                 joint_state(sample_time_ns(k, 1024.0), CHANNELS, frame_values(k)))
         k += 1
     print('written', k, flush=True)
@@ -270,10 +270,10 @@ def test_salvage_after_sigkill(tmp_path):
     result = salvage(path)
     assert not result.already_complete
     assert flushed <= result.messages <= written + 1
-    assert result.topics[recorder.CONFIG] == 1
+    assert result.topics[topics.CONFIG] == 1
     assert result.original.exists() and result.original.parent == path
-    _assert_prefix_of_frames(path, result.topics[recorder.SENSORS])
-    assert bag_summary(path)[recorder.SENSORS]['count'] == result.topics[recorder.SENSORS]
+    _assert_prefix_of_frames(path, result.topics[topics.SENSORS])
+    assert bag_summary(path)[topics.SENSORS]['count'] == result.topics[topics.SENSORS]
     again = salvage(path)                                  # a complete bag is left alone
     assert again.already_complete and again.messages == result.messages
 
@@ -282,9 +282,9 @@ def test_salvage_of_a_file_cut_anywhere(tmp_path):
     """Whatever point the file is cut at, salvage keeps a prefix of the frames, never more
     than were written, and more the later the cut."""
     w = BagWriter(tmp_path / 'full')
-    w.add_topic(recorder.SENSORS, 'sensor_msgs/msg/JointState', LOOP)
+    w.add_topic(topics.SENSORS, 'sensor_msgs/msg/JointState', LOOP)
     for k in range(1200):
-        w.write(recorder.SENSORS, 10 + k, joint_state(sample_time_ns(k, 1024.0), CHANNELS,
+        w.write(topics.SENSORS, 10 + k, joint_state(sample_time_ns(k, 1024.0), CHANNELS,
                                                       frame_values(k)))
         if k % 400 == 399:
             w.flush()
@@ -301,7 +301,7 @@ def test_salvage_of_a_file_cut_anywhere(tmp_path):
         except BagError:
             assert previous == 0                               # only before any channel
             continue
-        n = result.topics[recorder.SENSORS]
+        n = result.topics[topics.SENSORS]
         assert previous <= n <= 1200
         assert not result.original and sorted(os.listdir(bag)) == [f'cut{i}.mcap',
                                                                    'metadata.yaml']
@@ -374,8 +374,8 @@ def test_check_sample_stamps():
 
 def test_check_bag_finds_missing_frames(tmp_path):
     path = write_test_bag(tmp_path / 'bag', 50, 1024.0, skip={20, 21})
-    assert check_bag(path) == [f'{recorder.SENSORS}: samples 20..21 missing (2)',
-                               f'{recorder.PROGRAM_COMMAND}: samples 20..21 missing (2)']
+    assert check_bag(path) == [f'{topics.SENSORS}: samples 20..21 missing (2)',
+                               f'{topics.PROGRAM_COMMAND}: samples 20..21 missing (2)']
 
 
 # -- the ROS node ----------------------------------------------------------------------------
@@ -389,13 +389,10 @@ def ros():
     rclpy.try_shutdown()
 
 
-def test_topics_agree_with_ros_common(ros):
-    from ds_testbed import recorder_node, ros_common
-    for name in ('SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
-                 'DIAGNOSTICS', 'CLOCK', 'MASTERS'):
-        assert getattr(recorder, name) == getattr(ros_common, name)
+def test_recorded_topics_have_the_declared_types_and_qos(ros):
+    from ds_testbed import recorder_node
     assert {t: recorder_node.msgtype_of(c) for t, (c, _q) in recorder_node.RECORDED.items()} \
-        == recorder.TOPIC_TYPES
+        == topics.TOPIC_TYPES
     for topic, (cls, qos) in recorder_node.RECORDED.items():
         assert recorder.qos_from(recorder_node.qos_dict(qos)).depth == qos.depth
 
@@ -463,9 +460,9 @@ def test_recorder_node_records_a_test(ros, tmp_path):
     assert r.resolved['recorder'][0]['output'] == str(path)
     assert check_bag(path) == []
     summary = bag_summary(path)
-    assert summary[recorder.SENSORS]['count'] == n == rec.counts[recorder.SENSORS]
-    assert summary[recorder.CONFIG]['count'] == 2
-    assert summary[recorder.SENSORS]['qos'][0]['depth'] == 1000
+    assert summary[topics.SENSORS]['count'] == n == rec.counts[topics.SENSORS]
+    assert summary[topics.CONFIG]['count'] == 2
+    assert summary[topics.SENSORS]['qos'][0]['depth'] == 1000
 
 
 def test_recorder_node_stops_when_the_master_goes_silent(ros, tmp_path):
@@ -525,4 +522,4 @@ def test_recorder_process_closes_the_bag_on_signals(tmp_path, sig):
             child.wait()
     assert child.returncode == 130
     summary = bag_summary(path)                        # closed: metadata.yaml and summary
-    assert summary[recorder.CONFIG]['count'] == 1 and set(summary) == set(recorder.TOPIC_TYPES)
+    assert summary[topics.CONFIG]['count'] == 1 and set(summary) == set(topics.TOPIC_TYPES)

@@ -1,0 +1,24 @@
+"""Topic names and message types of the graph (ROS-free, shared by the nodes and the bag tools).
+"""
+
+__all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG', 'DIAGNOSTICS',
+           'CLOCK', 'MASTERS', 'TOPIC_TYPES']
+
+SENSORS = '/testbed/sensors'
+PROGRAM_COMMAND = '/testbed/program_command'
+VALVE_COMMAND = '/testbed/valve_command'
+EXCITATION = '/testbed/excitation'
+CONFIG = '/testbed/config'
+DIAGNOSTICS = '/diagnostics'
+CLOCK = '/clock'
+MASTERS = ('plant_sim', 'hardware_bridge')     # the nodes that own the sample clock
+
+TOPIC_TYPES = {
+    SENSORS: 'sensor_msgs/msg/JointState',
+    PROGRAM_COMMAND: 'sensor_msgs/msg/JointState',
+    VALVE_COMMAND: 'sensor_msgs/msg/JointState',
+    EXCITATION: 'trajectory_msgs/msg/JointTrajectory',
+    CONFIG: 'std_msgs/msg/String',
+    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    CLOCK: 'rosgraph_msgs/msg/Clock',
+}
