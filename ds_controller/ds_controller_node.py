@@ -15,7 +15,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ds_sim.params import ParameterError
 from ds_testbed.build import build_ds_controller, testbed_models
 from ds_testbed.ros_common import (EXCITATION, EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND,
-                                   SENSORS, NodeFailure, TestbedNode, main_for, set_stamp)
+                                   SENSORS, TestbedNode, main_for, set_stamp)
 from ds_testbed.runner import Loop
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
@@ -26,12 +26,8 @@ class DSControllerNode(TestbedNode):
 
     def __init__(self, name='ds_controller', **kwargs):
         super().__init__(name, spec_name='ds_controller', **kwargs)
-        try:
-            self.block = build_ds_controller(self.params, self.groups)
-            amd, _ = testbed_models(self.params, self.groups)
-        except ParameterError as exc:
-            raise NodeFailure(str(exc)) from exc
-        self.area = amd.piston_area
+        self.block = self.build(build_ds_controller)
+        self.area = self.build(testbed_models)[0].piston_area
         self.fs = self.params['fs']
         self.wall = self.params['clock'] == 'wall'
         design = self.block.design

@@ -20,13 +20,10 @@ class HydraulicControllerNode(TestbedNode):
 
     def __init__(self, name='hydraulic_controller', **kwargs):
         super().__init__(name, spec_name='hydraulic_controller', **kwargs)
-        try:
-            self.block = build_hydraulic(self.params, self.groups)
-            if self.block.gains.kd != 0.0:
-                raise ParameterError('hydraulic.kd', self.block.gains.kd,
-                                     '0 (the testbed has no velocity sensor)')
-        except ParameterError as exc:
-            raise NodeFailure(str(exc)) from exc
+        self.block = self.build(build_hydraulic)
+        if self.block.gains.kd != 0.0:
+            raise NodeFailure(str(ParameterError('hydraulic.kd', self.block.gains.kd,
+                                                 '0 (the testbed has no velocity sensor)')))
         self.fs = self.params['fs']
         self.pub = self.create_publisher(JointState, VALVE_COMMAND, LOOP_QOS)
         self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)

@@ -24,8 +24,8 @@ import math
 import control
 import numpy as np
 
-from .params import ParameterError, check_positive, check_nonnegative, check_range, \
-    load_section, default_testbed_file
+from .params import ParameterError, TestbedSection, check_positive, check_nonnegative, \
+    check_range
 
 __all__ = ['AMDParams', 'amd_linear', 'amd_open_loop', 'close_hydraulic_loop',
            'oil_column_frequency', 'AMD_OUTPUTS']
@@ -34,12 +34,14 @@ AMD_OUTPUTS = ('lvdt', 'delta_p', 'amd_accel', 'force', 'valve_command')
 
 
 @dataclasses.dataclass(frozen=True)
-class AMDParams:
+class AMDParams(TestbedSection):
     """AMD parameters in SI units (Tables 3.1, 3.4, 3.6). Frequencies in Hz.
 
     The defaults are the paper's values; `config/testbed.yaml` carries the same numbers with the
-    original units in comments.
+    original units in comments (``AMDParams.from_yaml()`` reads its ``amd:`` section).
     """
+
+    section = 'amd'
 
     proof_mass: float = 688.2485              # M_t [kg]
     piston_area: float = 1.354836e-3          # A_p [m^2]
@@ -64,19 +66,6 @@ class AMDParams:
         if self.supply_pressure <= self.return_pressure:
             raise ParameterError('supply_pressure', self.supply_pressure,
                                  f'> return_pressure = {self.return_pressure}')
-
-    @classmethod
-    def paper(cls):
-        """The testbed of the dissertation (the dataclass defaults)."""
-        return cls()
-
-    @classmethod
-    def from_yaml(cls, path=None):
-        """Load the ``amd:`` section of a testbed file (default `config/testbed.yaml`)."""
-        return load_section(cls, path or default_testbed_file(), 'amd')
-
-    def replace(self, **changes):
-        return dataclasses.replace(self, **changes)
 
     @property
     def omega_oil(self):

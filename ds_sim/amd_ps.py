@@ -12,7 +12,7 @@ import control
 import numpy as np
 
 from .amd import AMDParams, close_hydraulic_loop
-from .params import check_nonnegative, check_positive, default_testbed_file, load_section
+from .params import TestbedSection, check_nonnegative, check_positive
 
 __all__ = ['PSParams', 'ps_matrices', 'amd_ps_open_loop', 'amd_ps_linear', 'amd_ps_locked',
            'imitated_system', 'imitated_two_dof', 'PS_DOFS']
@@ -21,8 +21,11 @@ PS_DOFS = ('x', 'x_ps', 'theta', 'z')
 
 
 @dataclasses.dataclass(frozen=True)
-class PSParams:
-    """Physical-subsystem parameters in SI (Tables 3.4-3.6; distances as in Fig. 3.20)."""
+class PSParams(TestbedSection):
+    """Physical-subsystem parameters in SI (Tables 3.4-3.6; distances as in Fig. 3.20); the
+    ``ps:`` section of `config/testbed.yaml`."""
+
+    section = 'ps'
 
     mass: float = 1313.451                   # m_PS [kg]
     inertia: float = 205.632                 # I_PS [kg m^2]
@@ -50,17 +53,6 @@ class PSParams:
             else:
                 check_positive(f.name, value)
 
-    @classmethod
-    def paper(cls):
-        return cls()
-
-    @classmethod
-    def from_yaml(cls, path=None):
-        """Load the ``ps:`` section of a testbed file (default `config/testbed.yaml`)."""
-        return load_section(cls, path or default_testbed_file(), 'ps')
-
-    def replace(self, **changes):
-        return dataclasses.replace(self, **changes)
 
 
 def _stiffness_form(ps, kh, k1v, k2v):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import yaml
 
-__all__ = ['ParameterError', 'check_finite', 'check_positive', 'check_nonnegative',
+__all__ = ['ParameterError', 'TestbedSection', 'check_finite', 'check_positive', 'check_nonnegative',
            'check_range', 'load_section', 'from_mapping', 'default_testbed_file']
 
 
@@ -90,3 +90,22 @@ def load_section(cls, path, section):
     if section not in data:
         raise ParameterError(section, None, f"a '{section}:' section in {path}")
     return from_mapping(cls, data[section] or {}, section)
+
+
+class TestbedSection:
+    """Mixin of the frozen parameter dataclasses read from a section of the testbed file."""
+
+    section = None                   # ClassVar: the section of config/testbed.yaml
+
+    @classmethod
+    def paper(cls):
+        """The testbed of the dissertation (the dataclass defaults)."""
+        return cls()
+
+    @classmethod
+    def from_yaml(cls, path=None):
+        """Load this section of a testbed file (default `config/testbed.yaml`)."""
+        return load_section(cls, path or default_testbed_file(), cls.section)
+
+    def replace(self, **changes):
+        return dataclasses.replace(self, **changes)

@@ -23,11 +23,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from ds_sim.params import ParameterError
 from ds_testbed.build import build_plant
 from ds_testbed.ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
                                    LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
-                                   NodeFailure, TestbedNode, main_for, set_stamp)
+                                   TestbedNode, main_for, set_stamp)
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['PlantSimNode', 'main']
@@ -41,10 +40,7 @@ class PlantSimNode(TestbedNode):
 
     def __init__(self, name='plant_sim', **kwargs):
         super().__init__(name, spec_name='plant_sim', **kwargs)
-        try:
-            self.plant = build_plant(self.params, self.groups)
-        except ParameterError as exc:
-            raise NodeFailure(str(exc)) from exc
+        self.plant = self.build(build_plant)
         self.fs = self.params['fs']
         self.wall = self.params['clock'] == 'wall'
         self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)

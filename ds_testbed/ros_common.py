@@ -129,6 +129,13 @@ class TestbedNode(Node):
             raise NodeFailure(str(exc)) from exc
         return params, groups
 
+    def build(self, builder):
+        """`builder(params, groups)` (`ds_testbed.build`), a refusal becoming a NodeFailure."""
+        try:
+            return builder(self.params, self.groups)
+        except ParameterError as exc:
+            raise NodeFailure(str(exc)) from exc
+
     def publish_config(self, extra=None):
         """Publish the node's resolved parameters (and `extra`, e.g. the designed controller)."""
         body = {'node': self.get_name(), 'spec': self.spec_name,

@@ -10,10 +10,9 @@ from builtin_interfaces.msg import Duration
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ds_sim.params import ParameterError
 from .build import build_excitation
-from .ros_common import (CLOCK, EXCITATION, EXCITATION_QOS, LOOP_QOS, NodeFailure,
-                         TestbedNode, main_for, set_stamp)
+from .ros_common import (CLOCK, EXCITATION, EXCITATION_QOS, LOOP_QOS, TestbedNode, main_for,
+                         set_stamp)
 from .timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['SignalGeneratorNode', 'main']
@@ -23,10 +22,7 @@ class SignalGeneratorNode(TestbedNode):
 
     def __init__(self, name='signal_generator', **kwargs):
         super().__init__(name, spec_name='signal_generator', **kwargs)
-        try:
-            self.excitation = build_excitation(self.params, self.groups)
-        except ParameterError as exc:
-            raise NodeFailure(str(exc)) from exc
+        self.excitation = self.build(build_excitation)
         self.fs = self.params['fs']
         self.pub = self.create_publisher(JointTrajectory, EXCITATION, EXCITATION_QOS)
         self.create_subscription(Clock, CLOCK, self._on_clock, LOOP_QOS)
