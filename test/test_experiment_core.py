@@ -103,3 +103,22 @@ def test_in_process_runner_is_deterministic():
     b = run_scenario(CONFIG / 'ds_default.yaml')
     assert np.array_equal(a.frames, b.frames)
     assert np.array_equal(a.program_command, b.program_command)
+
+
+def test_characterisation_scenario_drives_the_reference_with_the_controller_off():
+    """controller: none: the program command is the open-loop reference, sample for sample."""
+    from ds_testbed.build import build_excitation
+    result = run_scenario(CONFIG / 'amd_characterisation.yaml')
+    assert result.status == 'finished'
+    excitation = build_excitation(*result.resolved['signal_generator'])
+    np.testing.assert_array_equal(result.program_command, excitation.reference)
+    lvdt = result.channel('lvdt')
+    assert 0.5 * 0.00254 < np.max(np.abs(lvdt)) < 2 * 0.00254     # the AMD follows it
+
+
+@pytest.mark.parametrize('name', ['ds_multisine', 'amd_only_1dof', 'ds_realtime'])
+def test_every_scenario_runs_in_process_within_the_limits(name):
+    result = run_scenario(CONFIG / f'{name}.yaml')
+    assert result.status == 'finished'
+    m = ds_metrics(result)
+    assert m['force_nrmse'] <= 0.05 and m['valve_peak_v'] < 10.0
