@@ -5,6 +5,7 @@ reading the message knows what to change before anything moves.
 """
 import dataclasses
 import math
+import sys
 from pathlib import Path
 
 import yaml
@@ -53,10 +54,14 @@ def check_range(name, value, low, high):
 
 
 def default_testbed_file():
-    """`config/testbed.yaml` of the source tree, or of the installed share directory."""
+    """`config/testbed.yaml` of the source tree, or of the installed share directory (the
+    environment's prefix for a pip install, the ament index for a colcon install)."""
     here = Path(__file__).resolve().parent.parent / 'config' / 'testbed.yaml'
     if here.exists():
         return here
+    prefix = Path(sys.prefix) / 'share' / 'ds_testbed' / 'config' / 'testbed.yaml'
+    if prefix.exists():
+        return prefix
     try:
         from ament_index_python.packages import get_package_share_directory
         return Path(get_package_share_directory('ds_testbed')) / 'config' / 'testbed.yaml'
