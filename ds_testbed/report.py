@@ -100,9 +100,10 @@ def plot_time_histories(result, metrics, path, title=''):
         panels.append(('PS acceleration [m/s²]', metrics['ps_accel'], 'measured',
                        metrics['ps_accel_imitated'], 'imitated system (eq. 4.25)',
                        f"NRMSE {100 * metrics['ps_accel_nrmse']:.1f} %"))
-    for name in ('table_accel', 'valve_command'):
+    for name, label in (('table_accel', 'table acceleration [m/s²]'),
+                        ('valve_command', 'valve command [V]')):
         if name in result.channels:
-            panels.append((name, result.channel(name), name, None, None, ''))
+            panels.append((label, result.channel(name), name, None, None, ''))
     fig, axes = plt.subplots(len(panels), 1, figsize=(11, 2.6 * len(panels)), sharex=True,
                              squeeze=False)
     for ax, (ylabel, a, la, b, lb, note) in zip(axes[:, 0], panels):
