@@ -50,6 +50,7 @@ class DSControllerNode(TestbedNode):
         self._trip_reported = False
         self.skipped = 0
         self.start_watchdog('sensor frame')
+        self.announce_ready(self.pub, 1)              # hydraulic_controller (+ recorder)
 
     def _on_excitation(self, msg):
         if self.done:
@@ -75,6 +76,7 @@ class DSControllerNode(TestbedNode):
         if self.done:
             return
         k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+        self.loop_started = True
         if self.loop is None:
             try:
                 self.loop = Loop(list(msg.name), self.params['measured_channel'])

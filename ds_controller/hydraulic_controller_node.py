@@ -39,11 +39,13 @@ class HydraulicControllerNode(TestbedNode):
         g = self.block.gains
         self.publish_config({'gains_si': {'ke_v_per_m': g.ke, 'kp_v_per_pa': g.kp}})
         self.start_watchdog('sensor frame')
+        self.announce_ready(self.pub, 1)              # plant_sim (+ recorder)
 
     def _on_frame(self, msg):
         if self.done:
             return
         k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+        self.loop_started = True
         if self._index is None:
             names = list(msg.name)
             self._index = tuple(names.index(c) if c in names else None

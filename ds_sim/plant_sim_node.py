@@ -25,8 +25,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ds_testbed.build import build_plant
 from ds_testbed.ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
-                                   LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
-                                   TestbedNode, main_for, set_stamp)
+                                   LOOP_QOS, SENSORS, VALVE_COMMAND, TestbedNode, main_for,
+                                   set_stamp)
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['PlantSimNode', 'main']
@@ -50,6 +50,7 @@ class PlantSimNode(TestbedNode):
                                  EXCITATION_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
         self.peer_params = {}          # spec name -> resolved params, from /testbed/config
+        self.ready_peers = set()       # loop nodes whose publishers are matched
         self._backlog = []             # excitation held until every node's fs is known
         self._frame_msg = JointState()
         self._frame_msg.name = list(self.plant.channels)
@@ -68,6 +69,7 @@ class PlantSimNode(TestbedNode):
         self._missed_in_row = 0
         self._tick_thread = None
         self.started_at = self.finished_at = None
+        self._created = time.monotonic()
         self.publish_config()
         self._start_timer = self.create_timer(0.05, self._try_start)
         self.start_watchdog('valve command' if not self.wall else 'tick')
@@ -94,19 +96,27 @@ class PlantSimNode(TestbedNode):
             return False
         return True
 
+    def on_peer_ready(self, name):
+        self.ready_peers.add(name)
+
     def _graph_ready(self):
+        """Every loop publisher matched with its readers: this node's sensor publisher here,
+        the controllers' command publishers by their ``ready`` announcements."""
         r = 1 if self.params['with_recorder'] else 0
-        need = {SENSORS: 2 + r, PROGRAM_COMMAND: 1 + r, VALVE_COMMAND: 1 + r,
-                EXCITATION: 1 + r}
-        return all(self.count_subscribers(t) >= n for t, n in need.items()) and \
-            self.count_publishers(VALVE_COMMAND) >= 1 and \
-            self.count_publishers(PROGRAM_COMMAND) >= 1
+        return self.sensors_pub.get_subscription_count() >= 2 + r and \
+            self.count_subscribers(EXCITATION) >= 1 + r and \
+            {'ds_controller', 'hydraulic_controller'} <= self.ready_peers
 
     def _try_start(self):
         if self.done or self.k >= 0:
             return
         if not self._graph_ready() or not self._peers_agree():
             self._ready_since = None
+            if time.monotonic() - self._created > self.params['start_timeout'] and not self.done:
+                missing = [s for s in LOOP_PEERS if s not in self.peer_params]
+                self.finish('failed', f"the graph did not come up within "
+                            f"{self.params['start_timeout']:g} s (start_timeout); no config "
+                            f"from: {missing or 'none missing, subscriptions incomplete'}")
             return
         if self._backlog is not None:            # the stream can be read now that fs agrees
             backlog, self._backlog = self._backlog, None

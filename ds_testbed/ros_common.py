@@ -202,6 +202,27 @@ class TestbedNode(Node):
                 self.stop()
             elif state == 'failed':
                 self.on_peer_failed(status.name, status.message)
+            elif state == 'ready':
+                self.on_peer_ready(status.name)
+
+    def on_peer_ready(self, name):
+        """A loop node's publisher has all its subscribers (the master overrides)."""
+
+    # -- start-up ----------------------------------------------------------------------------
+    def announce_ready(self, publisher, subscribers):
+        """Until the first frame arrives (`loop_started`), announce ``test_state: ready`` on
+        /diagnostics every 0.2 s once `publisher` is matched with `subscribers` readers (its
+        consumers, plus the recorder when ``with_recorder``). Discovery of a reader by the graph
+        is not enough: the match of this very publisher can take seconds longer."""
+        need = subscribers + (1 if self.params.get('with_recorder') else 0)
+        self.loop_started = False
+
+        def tick():
+            if self.loop_started or self.done:
+                timer.cancel()
+            elif publisher.get_subscription_count() >= need:
+                self.report(DiagnosticStatus.OK, 'ready', {'test_state': 'ready'})
+        timer = self.create_timer(0.2, tick)
 
     # -- watchdog ----------------------------------------------------------------------------
     def start_watchdog(self, what):

@@ -64,6 +64,8 @@ _TESTBED = Param('testbed_file', '', "testbed YAML ('' = the package's config/te
 _CLOCK = Param('clock', 'lockstep', "'lockstep' (plant waits for each valve command) or 'wall' "
                '(plant ticks at fs on the wall clock; set it in /** for every node)',
                choices=('lockstep', 'wall'))
+_WITH_RECORDER = Param('with_recorder', False, 'wait for the recorder to subscribe before the '
+                       'first frame (set by the runners that record)')
 _TIMEOUT = Param('timeout', 10.0, 'seconds without the expected message before the test is '
                  'stopped as failed', 0.1, 3600.0)
 
@@ -77,18 +79,20 @@ NODE_PARAMS = {
         Param('substeps', 8, 'integrator sub-steps per sample (nonlinear plant)', 1, 1000),
         Param('seed', 0, 'seed of the sensor-noise generator', 0, 2 ** 31 - 1),
         Param('servovalve', True, 'include the servovalve dynamics (linear plant)'),
-        Param('with_recorder', False, 'wait for the recorder to subscribe before the first frame'),
+        _WITH_RECORDER,
         Param('clock_every', 16, 'publish /clock every n samples (16: 64 Hz at 1024 Hz; loop '
               'messages carry the exact sample time in their stamps)', 1, 100000),
         Param('max_missed', 10, "consecutive missed ticks that trip the test (clock 'wall')",
               1, 100000),
+        Param('start_timeout', 60.0, 'seconds for the other nodes to come up before the test '
+              'is refused', 1.0, 3600.0),
     ),
     'hydraulic_controller': (
-        _FS, _TESTBED, _TIMEOUT, _CLOCK,
+        _FS, _TESTBED, _TIMEOUT, _CLOCK, _WITH_RECORDER,
         Param('valve_saturation', 10.0, 'valve command limit [V]', 0.1, 100.0),
     ),
     'ds_controller': (
-        _FS, _TESTBED, _TIMEOUT, _CLOCK,
+        _FS, _TESTBED, _TIMEOUT, _CLOCK, _WITH_RECORDER,
         Param('controller', 'tf', "design method: 'tf', 'ss' or 'none' (reference only)",
               choices=('tf', 'ss', 'none')),
         Param('measured_channel', 'ps_accel', 'sensor channel fed to H_uw as w',

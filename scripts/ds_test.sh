@@ -43,7 +43,7 @@ stop_all() {   # SIGINT, then SIGTERM, then SIGKILL for whatever is still runnin
     local sig pid
     for sig in INT TERM KILL; do
         wait_all 1 && return
-        for pid in "${PIDS[@]}"; do kill -s "$sig" "$pid" 2>/dev/null; done
+        for pid in "${PIDS[@]}"; do kill -s "$sig" "$pid" 2>/dev/null || true; done
         wait_all 50 && return
     done
 }
@@ -57,22 +57,40 @@ start ds_controller
 start signal_generator
 start plant_sim
 
-# the master ends the test; the others follow its end-of-test status
-RC=0
-wait "${PIDS[plant_sim]}" || RC=$?
+declare -A CODES
+reap() {   # reap <node>: true once it has exited, its status in CODES
+    local node="$1" code=0
+    [ -n "${CODES[$node]+set}" ] && return 0
+    kill -0 "${PIDS[$node]}" 2>/dev/null && return 1
+    wait "${PIDS[$node]}" || code=$?
+    CODES[$node]=$code
+}
+
+# the master ends the test; the others follow its end-of-test status. A node that exits early
+# with an error (e.g. refused parameters) stops the run at once.
+while ! reap plant_sim; do
+    for node in "${!PIDS[@]}"; do
+        if [ "$node" != plant_sim ] && reap "$node" && [ "${CODES[$node]}" != 0 ]; then
+            echo "ds_test.sh: $node exited with status ${CODES[$node]} before the end of the" \
+                 "test; stopping the others" >&2
+            stop_all
+            break 2
+        fi
+    done
+    sleep 0.2
+done
 T1=$(date +%s.%N)
 wait_all 100 || stop_all
 STATUS=0
 : > "$RUN_DIR/exit_codes.txt"
 for node in recorder hydraulic_controller ds_controller signal_generator plant_sim; do
-    code=0
-    wait "${PIDS[$node]}" 2>/dev/null || code=$?
-    [ "$node" = plant_sim ] && code=$RC
+    reap "$node"
+    code=${CODES[$node]}
     echo "$node $code" >> "$RUN_DIR/exit_codes.txt"
     if [ "$code" != 0 ]; then
         STATUS=1
         echo "ds_test.sh: $node exited with status $code (log: $RUN_DIR/$node.log)" >&2
-        tail -n 5 "$RUN_DIR/$node.log" | sed 's/^/    /' >&2
+        { grep -v '\[INFO\]' "$RUN_DIR/$node.log" || true; } | tail -n 5 | sed 's/^/    /' >&2
     fi
 done
 WALL=$(python3 -c "print(f'{$T1 - $T0:.3f}')")

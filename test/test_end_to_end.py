@@ -79,3 +79,15 @@ def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_
     assert 0 < len(result.frames) < 30 * 1024
     assert check_bag(bag) == [] or all('program_command' in p or 'valve_command' in p
                                        for p in check_bag(bag))
+
+
+def test_shell_script_stops_at_once_when_a_node_refuses_its_parameters(tmp_path):
+    data = yaml.safe_load((REPO / 'config' / 'ds_default.yaml').read_text())
+    data['ds_controller']['ros__parameters']['vs.f_hz'] = -5.0
+    scenario = tmp_path / 'bad.yaml'
+    scenario.write_text(yaml.safe_dump(data))
+    out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), str(scenario)],
+                         capture_output=True, text=True, timeout=120, env=os.environ.copy())
+    assert out.returncode != 0
+    assert "ds_controller exited with status 2" in out.stderr
+    assert "'f_hz' = -5.0 is refused" in out.stderr
