@@ -33,6 +33,7 @@ setup(
             'ds-graph = ds_testbed.graph:main',
             'ds-run = ds_testbed.runner:main',
             'ds-report = ds_testbed.report_tool:main',
+            'ds-analyze = ds_testbed.analyze:main',
         ],
     },
 )

@@ -146,3 +146,32 @@ def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     assert int(stats['answered']) + int(stats['missed']) >= len(result.frames) - 2
     assert int(stats['latency_p50_us']) <= int(stats['latency_p99_us']) <= \
         int(stats['latency_max_us'])
+
+
+def test_analyze_characterisation_bag_matches_eq_3_14(tmp_path):
+    """ds-analyze on a recorded characterisation test: u -> LVDT, dP, acceleration agree with
+    the linear model (ZOH) within what the 1024 Hz sampling of the hydraulic loop costs."""
+    from ds_testbed.analyze import analyze
+    path = _scenario(tmp_path, base='amd_characterisation.yaml',
+                     signal_generator={'reference.periods': 3})
+    bag = tmp_path / 'bag'
+    code, _ = run_graph(path, bag=bag, timeout=120)
+    assert code == 0
+    lines = analyze(bag, tmp_path)
+    assert len([x for x in lines if x.startswith('u -> ')]) == 3
+    import csv
+    with open(tmp_path / 'frf.csv', encoding='utf-8') as stream:
+        rows = list(csv.DictReader(stream))
+    for row in rows:
+        ratio = float(row['measured_mag']) / float(row['target_mag'])
+        assert abs(20 * np.log10(ratio)) < 0.5
+        dphi = (float(row['measured_phase_deg']) - float(row['target_phase_deg']) + 180) % 360
+        assert abs(dphi - 180) < 2.0
+    assert (tmp_path / 'frf.png').is_file() and (tmp_path / 'analysis.md').is_file()
+
+
+def test_analyze_refuses_a_foreign_directory_with_a_message(tmp_path, capsys):
+    from ds_testbed.analyze import main
+    (tmp_path / 'notes.txt').write_text('not a bag')
+    assert main([str(tmp_path)]) == 2
+    assert 'ds-analyze: error:' in capsys.readouterr().err
