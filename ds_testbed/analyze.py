@@ -32,6 +32,7 @@ from .build import build_excitation, hydraulic_gains, testbed_models
 from .frf import periodic_frf, welch_frf
 from .metrics import complex_error, magnitude_error_db, phase_error_deg
 from .recorder import BagError, read_bag
+from .report_tool import bag_and_out
 
 __all__ = ['frf_cases', 'analyze', 'main']
 
@@ -144,8 +145,7 @@ def main(argv=None):
     p.add_argument('path', type=Path, help='a run directory (with bag/) or a bag directory')
     p.add_argument('--out', type=Path, help='output directory (default: the run directory)')
     args = p.parse_args(argv)
-    bag = args.path / 'bag' if (args.path / 'bag').is_dir() else args.path
-    out = args.out or (args.path if bag != args.path else bag.parent)
+    bag, out = bag_and_out(args.path, args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
         lines = analyze(bag, out)

@@ -13,7 +13,7 @@ from ds_sim.params import ParameterError
 from .recorder import BagError, check_bag, read_bag
 from .report import ds_metrics, plot_time_histories, summary_lines
 
-__all__ = ['main', 'report_run']
+__all__ = ['main', 'report_run', 'bag_and_out']
 
 
 def report_run(bag, out_dir, wall_time=None):
@@ -43,6 +43,7 @@ def report_run(bag, out_dir, wall_time=None):
     lines.append('bag: one frame per sample, no gaps or duplicates' if not problems else
                  'bag problems: ' + '; '.join(problems))
     out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     plot = out_dir / 'plot.png'
     plot_time_histories(result, metrics, plot, title=str(out_dir.name))
     resolved = {spec: {'params': p, 'groups': g} for spec, (p, g) in result.resolved.items()}
@@ -53,6 +54,13 @@ def report_run(bag, out_dir, wall_time=None):
     return lines, result, problems
 
 
+def bag_and_out(path, out=None):
+    """A run directory (with bag/) or a bag directory -> (bag, output directory)."""
+    path = Path(path)
+    bag = path / 'bag' if (path / 'bag').is_dir() else path
+    return bag, Path(out) if out else (path if bag != path else bag.parent)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog='ds-report', description=__doc__.split('\n\n')[0])
     p.add_argument('path', type=Path, help='a run directory (with bag/) or a bag directory')
@@ -60,8 +68,7 @@ def main(argv=None):
                    'real-time factor')
     p.add_argument('--out', type=Path, help='output directory (default: the run directory)')
     args = p.parse_args(argv)
-    bag = args.path / 'bag' if (args.path / 'bag').is_dir() else args.path
-    out = args.out or (args.path if bag != args.path else bag.parent)
+    bag, out = bag_and_out(args.path, args.out)
     try:
         lines, result, problems = report_run(bag, out, args.wall_time)
     except (BagError, ParameterError, OSError) as exc:
