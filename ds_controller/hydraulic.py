@@ -104,12 +104,20 @@ class HydraulicGains:
 
     @classmethod
     def from_config(cls, mapping):
-        """From a ``hydraulic:`` mapping: either ``ke``/``kp`` in SI or ``ke_knob``/``kp_knob``."""
+        """From a ``hydraulic:`` mapping: either ``ke`` and ``kp`` in SI, or ``ke_knob`` and
+        ``kp_knob`` (with ``calibration``); not a mixture, which would leave one gain unsaid."""
         mapping = dict(mapping)
         kd = mapping.pop('kd', 0.0)
         calibration = mapping.pop('calibration', 'table')
-        if 'ke' in mapping or 'kp' in mapping:
-            return cls(mapping['ke'], mapping.get('kp', 0.0), kd)
+        si = [k for k in ('ke', 'kp') if k in mapping]
+        knobs = [k for k in ('ke_knob', 'kp_knob') if k in mapping]
+        if si:
+            if len(si) < 2 or knobs:
+                name = ({'ke', 'kp'} - set(si)).pop() if len(si) < 2 else knobs[0]
+                raise ParameterError(f'hydraulic.{name}', mapping.get(name),
+                                     'both ke [V/m] and kp [V/Pa] in engineering units, '
+                                     'without knob settings, or both knobs instead')
+            return cls(mapping['ke'], mapping['kp'], kd)
         return cls.from_knobs(mapping.get('ke_knob', 1), mapping.get('kp_knob', 0),
                               calibration, kd)
 

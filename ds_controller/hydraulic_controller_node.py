@@ -7,10 +7,9 @@ import math
 
 from sensor_msgs.msg import JointState
 
-from ds_sim.params import ParameterError
 from ds_testbed.build import build_hydraulic
 from ds_testbed.ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
-                                   NodeFailure, TestbedNode, main_for, set_stamp)
+                                   TestbedNode, main_for, set_stamp)
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['HydraulicControllerNode', 'main']
@@ -21,9 +20,6 @@ class HydraulicControllerNode(TestbedNode):
     def __init__(self, name='hydraulic_controller', **kwargs):
         super().__init__(name, spec_name='hydraulic_controller', **kwargs)
         self.block = self.build(build_hydraulic)
-        if self.block.gains.kd != 0.0:
-            raise NodeFailure(str(ParameterError('hydraulic.kd', self.block.gains.kd,
-                                                 '0 (the testbed has no velocity sensor)')))
         self.fs = self.params['fs']
         self.pub = self.create_publisher(JointState, VALVE_COMMAND, LOOP_QOS)
         self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)

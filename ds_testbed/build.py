@@ -48,17 +48,29 @@ def testbed_models(params, groups):
 
 
 def hydraulic_gains(params, groups):
-    """Gains from the testbed file's ``hydraulic:`` section with the scenario's overrides."""
-    mapping = {**_read_section(_testbed_file(params), 'hydraulic'), **groups.get('hydraulic', {})}
-    if 'ke' in groups.get('hydraulic', {}):
-        mapping.pop('ke_knob', None)
-        mapping.pop('kp_knob', None)
+    """Gains from the testbed file's ``hydraulic:`` section with the scenario's overrides.
+
+    Gains given in engineering units in the scenario replace the file's knob settings (and
+    vice versa). K_d must be 0: the testbed has no velocity sensor, so neither the hydraulic
+    controller nor the in-process runner can apply it, and a design model with it would not be
+    the loop that runs."""
+    file_section = _read_section(_testbed_file(params), 'hydraulic')
+    scenario = groups.get('hydraulic', {})
+    for given, replaced in ((('ke', 'kp'), ('ke_knob', 'kp_knob')),
+                            (('ke_knob', 'kp_knob'), ('ke', 'kp'))):
+        if any(k in scenario for k in given):
+            for k in replaced:
+                file_section.pop(k, None)
+    mapping = {**file_section, **scenario}
     known = {'ke', 'kp', 'kd', 'ke_knob', 'kp_knob', 'calibration'}
     unknown = sorted(set(mapping) - known)
     if unknown:
         raise ParameterError(f'hydraulic.{unknown[0]}', mapping[unknown[0]],
                              f'one of {sorted(known)}')
-    return HydraulicGains.from_config(mapping)
+    gains = HydraulicGains.from_config(mapping)
+    if gains.kd != 0.0:
+        raise ParameterError('hydraulic.kd', gains.kd, '0 (the testbed has no velocity sensor)')
+    return gains
 
 
 def build_plant(params, groups):

@@ -84,7 +84,7 @@ wait_all 100 || stop_all
 STATUS=0
 : > "$RUN_DIR/exit_codes.txt"
 for node in recorder hydraulic_controller ds_controller signal_generator plant_sim; do
-    reap "$node"
+    reap "$node" || CODES[$node]="(still running after SIGKILL)"
     code=${CODES[$node]}
     echo "$node $code" >> "$RUN_DIR/exit_codes.txt"
     if [ "$code" != 0 ]; then

@@ -122,3 +122,23 @@ def test_every_scenario_runs_in_process_within_the_limits(name):
     assert result.status == 'finished'
     m = ds_metrics(result)
     assert m['force_nrmse'] <= 0.05 and m['valve_peak_v'] < 10.0
+
+
+@pytest.mark.parametrize('hydraulic,name', [({'kp': 1e-8}, 'hydraulic.ke'),
+                                            ({'ke': 500.0}, 'hydraulic.kp'),
+                                            ({'ke': 500.0, 'kp': 1e-8, 'ke_knob': 2}, 'ke_knob'),
+                                            ({'kd': 5.0}, 'hydraulic.kd')])
+def test_gains_are_given_whole_or_refused(hydraulic, name):
+    """No gain is left to a default: SI gains come in pairs, and K_d (no velocity sensor on
+    the testbed) is refused for the runner and the nodes alike."""
+    from ds_testbed.build import hydraulic_gains
+    with pytest.raises(ParameterError, match=name):
+        hydraulic_gains({}, {'hydraulic': hydraulic})
+
+
+def test_gains_in_si_replace_the_files_knobs():
+    from ds_testbed.build import hydraulic_gains
+    g = hydraulic_gains({}, {'hydraulic': {'ke': 500.0, 'kp': 1e-8}})
+    assert (g.ke, g.kp) == (500.0, 1e-8)
+    g = hydraulic_gains({}, {'hydraulic': {'kp_knob': 9}})
+    assert g.kp == pytest.approx(0.00283 / 6894.757293168361)
