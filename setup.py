@@ -34,6 +34,7 @@ setup(
             'ds-run = ds_testbed.runner:main',
             'ds-report = ds_testbed.report_tool:main',
             'ds-analyze = ds_testbed.analyze:main',
+            'ds-sweep = ds_testbed.sweep:main',
         ],
     },
 )

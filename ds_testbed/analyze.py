@@ -76,6 +76,22 @@ def _estimate(u, y, fs, signal):
     return welch_frf(u, y, fs, nperseg=min(8192, len(u) // 4))
 
 
+def _compare(result, u, y, target, signal):
+    """Estimate one FRF and compare it with its target over the excited band.
+
+    Returns (complex error, magnitude error, phase error, band, estimate, H, V)."""
+    est = _estimate(u, y, result.fs, signal)
+    H = np.squeeze(est.H)
+    # the simulator holds its inputs over each sample: compare with the ZOH model, exact at
+    # the samples (a continuous target would differ by the hold's half-sample delay)
+    V = np.squeeze(control.c2d(target, 1.0 / result.fs, 'zoh')(
+        np.exp(2j * math.pi * est.freq / result.fs)))
+    lo = 0.5 * (signal.description.get('f_min') or 1.0) + est.freq[0]
+    band = (max(est.freq[0], lo), est.freq[-1])
+    return (complex_error(H, V, est.freq, band), magnitude_error_db(H, V, est.freq, band),
+            phase_error_deg(H, V, est.freq, band), band, est, H, V)
+
+
 def analyze(bag, out_dir):
     """Estimate the test's frequency responses, write CSV/PNG/Markdown; returns summary lines."""
     result = read_bag(bag)
@@ -86,16 +102,7 @@ def analyze(bag, out_dir):
     out_dir = Path(out_dir)
     lines, rows, panels = [], [], []
     for name, u, y, target, signal in cases:
-        est = _estimate(u, y, result.fs, signal)
-        H = np.squeeze(est.H)
-        # the simulator holds its inputs over each sample: compare with the ZOH model, exact at
-        # the samples (a continuous target would differ by the hold's half-sample delay)
-        V = np.squeeze(control.c2d(target, 1.0 / result.fs, 'zoh')(
-            np.exp(2j * math.pi * est.freq / result.fs)))
-        lo = 0.5 * (signal.description.get('f_min') or 1.0) + est.freq[0]
-        band = (max(est.freq[0], lo), est.freq[-1])
-        e = complex_error(H, V, est.freq, band)
-        mag, ph = magnitude_error_db(H, V, est.freq, band), phase_error_deg(H, V, est.freq, band)
+        e, mag, ph, band, est, H, V = _compare(result, u, y, target, signal)
         lines.append(f'{name}: {len(est.freq)} lines, {band[0]:.2f}-{band[1]:.1f} Hz, '
                      f'{est.estimator}; e = {100 * e:.2f} %, |H| error max {mag.max:.2f} dB '
                      f'(rms {mag.rms:.2f}), phase error max {ph.max:.1f} deg')

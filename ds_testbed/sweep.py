@@ -1,0 +1,209 @@
+"""``ds-sweep sweep.yaml``: a parametric study over a base scenario, with the in-process runner.
+
+A sweep file names a base scenario and the parameters to vary, as ``node.parameter`` (a node
+section of the scenario, or ``/**`` for every node)::
+
+    scenario: config/amd_only_1dof.yaml
+    grid:                                   # every combination
+      ds_controller.vs.f_hz: [5.0, 10.0, 20.0, 40.0]
+      /**.hydraulic.kp_knob: [0, 9]
+    cases:                                  # and/or an explicit list
+      - {plant_sim.fidelity: nonlinear, ds_controller.vs.f_hz: 10.0}
+
+Each case runs in a worker process (all cores by default). Its row holds the varied values,
+the status, and the metrics that fit the test: the frequency-response errors of `ds-analyze`
+(complex error, magnitude and phase errors) and the time-history ones of `ds-report` (force and
+PS-acceleration NRMSE, peak valve command). A case that fails is reported in its row, not fatal.
+Writes ``results.csv`` and ``summary.png`` (first metric against the first grid parameter, one
+line per value of the second).
+"""
+import argparse
+import concurrent.futures
+import itertools
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+from ds_sim.params import ParameterError
+
+__all__ = ['load_sweep', 'run_case', 'run_sweep', 'main']
+
+METRICS = ('frf_complex_error', 'frf_magnitude_error_db', 'frf_phase_error_deg', 'force_nrmse',
+           'ps_accel_nrmse', 'valve_peak_v')
+
+
+def load_sweep(path):
+    """(base scenario dict, list of cases as {'node.param': value}, grid keys) of a sweep file."""
+    path = Path(path)
+    try:
+        spec = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParameterError('sweep', str(path), f'a readable YAML file ({exc})') from None
+    unknown = sorted(set(spec) - {'scenario', 'grid', 'cases'})
+    if unknown:
+        raise ParameterError(f'sweep.{unknown[0]}', spec[unknown[0]],
+                             "only 'scenario', 'grid' and 'cases'")
+    if 'scenario' not in spec:
+        raise ParameterError('sweep.scenario', None, 'the base scenario file')
+    base_path = (path.parent / spec['scenario']) if not Path(spec['scenario']).is_absolute() \
+        else Path(spec['scenario'])
+    if not base_path.exists():
+        base_path = Path(spec['scenario'])
+    try:
+        base = yaml.safe_load(base_path.read_text())
+    except OSError as exc:
+        raise ParameterError('sweep.scenario', spec['scenario'], f'a scenario file ({exc})')
+    grid = spec.get('grid') or {}
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise ParameterError(f'sweep.grid.{key}', values, 'a non-empty list of values')
+    keys = list(grid)
+    cases = [dict(zip(keys, combo)) for combo in itertools.product(*grid.values())] if keys \
+        else []
+    for case in spec.get('cases') or []:
+        if not isinstance(case, dict):
+            raise ParameterError('sweep.cases', case, "mappings of 'node.parameter: value'")
+        cases.append(dict(case))
+    if not cases:
+        raise ParameterError('sweep.grid', None, "at least one case ('grid' or 'cases')")
+    for case in cases:
+        for key in case:
+            _split(key)
+    return base, cases, keys
+
+
+def _split(key):
+    node, dot, param = key.partition('.')
+    if not dot or not param:
+        raise ParameterError(f'sweep.{key}', None, "'node.parameter' (node: a section of the "
+                             "scenario or /**)")
+    return node, param
+
+
+def _scenario_with(base, case):
+    data = yaml.safe_load(yaml.safe_dump(base))
+    for key, value in case.items():
+        node, param = _split(key)
+        section = data.setdefault(node, {'ros__parameters': {}})
+        if section.get('ros__parameters') is None:
+            section['ros__parameters'] = {}
+        section['ros__parameters'][param] = value
+    return data
+
+
+def run_case(base, case):
+    """Run one case in process; returns its row (never raises for a failed case)."""
+    from .analyze import _compare, frf_cases
+    from .report import ds_metrics
+    from .runner import run_scenario
+    row = dict(case)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / 'case.yaml'
+            path.write_text(yaml.safe_dump(_scenario_with(base, case)))
+            result = run_scenario(path)
+        row['status'] = result.status if not result.reason else f'{result.status}: {result.reason}'
+        metrics = ds_metrics(result)
+        for name in ('force_nrmse', 'ps_accel_nrmse', 'valve_peak_v'):
+            if name in metrics:
+                row[name] = metrics[name]
+        frfs = frf_cases(result)
+        if frfs and result.status == 'finished':
+            name, u, y, target, signal = frfs[0]
+            e, mag, ph, _band, _est, _H, _V = _compare(result, u, y, target, signal)
+            row.update(frf_complex_error=e, frf_magnitude_error_db=mag.max,
+                       frf_phase_error_deg=ph.max)
+    except (ParameterError, ValueError, KeyError) as exc:
+        row['status'] = f'failed: {exc}'
+    return row
+
+
+def run_sweep(base, cases, workers=None, progress=True):
+    """All cases, in parallel over `workers` processes; rows in case order."""
+    workers = workers or os.cpu_count() or 1
+    rows = [None] * len(cases)
+    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(run_case, base, case): i for i, case in enumerate(cases)}
+        for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
+            i = futures[future]
+            try:
+                rows[i] = future.result()
+            except Exception as exc:  # noqa: BLE001 - a crashed case is a row, not the end
+                rows[i] = {**cases[i], 'status': f'failed: {type(exc).__name__}: {exc}'}
+            if progress:
+                bar = '#' * (30 * done // len(cases))
+                print(f'\r[{bar:<30}] {done}/{len(cases)}', end='', file=sys.stderr, flush=True)
+    if progress:
+        print(file=sys.stderr)
+    return rows
+
+
+def _write(rows, keys, out):
+    columns = list(dict.fromkeys([k for row in rows for k in row if k not in METRICS
+                                  and k != 'status'] + ['status'] +
+                                 [m for m in METRICS if any(m in r for r in rows)]))
+    with open(out / 'results.csv', 'w', encoding='utf-8') as stream:
+        stream.write(','.join(columns) + '\n')
+        for row in rows:
+            stream.write(','.join(_cell(row.get(c, '')) for c in columns) + '\n')
+    metric = next((m for m in METRICS if any(m in r for r in rows)), None)
+    if metric is None or not keys:
+        return None
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    x_key = keys[0]
+    groups = sorted({repr(r.get(keys[1])) for r in rows}) if len(keys) > 1 else ['all']
+    for g in groups:
+        pts = sorted((r[x_key], r[metric]) for r in rows if metric in r and
+                     (len(keys) < 2 or repr(r.get(keys[1])) == g))
+        if pts:
+            ax.plot(*zip(*pts), 'o-', label=f'{keys[1]} = {g}' if len(keys) > 1 else None)
+    ax.set_xlabel(x_key)
+    ax.set_ylabel(metric)
+    ax.grid(alpha=0.3)
+    if len(keys) > 1:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / 'summary.png', dpi=100)
+    plt.close(fig)
+    return out / 'summary.png'
+
+
+def _cell(value):
+    if isinstance(value, float):
+        return f'{value:.6g}' if math.isfinite(value) else str(value)
+    text = str(value)
+    return f'"{text}"' if (',' in text or '"' in text) else text
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog='ds-sweep', description=__doc__.split('\n\n')[0])
+    p.add_argument('sweep', type=Path)
+    p.add_argument('--out', type=Path, default=Path('runs/sweep'))
+    p.add_argument('--workers', type=int, default=None, help='processes (default: all cores)')
+    args = p.parse_args(argv)
+    try:
+        base, cases, keys = load_sweep(args.sweep)
+    except ParameterError as exc:
+        print(f'ds-sweep: error: {exc}', file=sys.stderr)
+        return 2
+    rows = run_sweep(base, cases, args.workers)
+    args.out.mkdir(parents=True, exist_ok=True)
+    plot = _write(rows, keys, args.out)
+    failed = [r for r in rows if not str(r.get('status', '')).startswith('finished')]
+    print(f'{len(rows)} cases, {len(failed)} not finished; results: {args.out / "results.csv"}'
+          + (f', plot: {plot}' if plot else ''))
+    for r in failed:
+        print(f"  {', '.join(f'{k}={r[k]}' for k in r if k in cases[0] or k in keys)}: "
+              f"{r['status']}")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""Parametric sweeps with the in-process runner."""
+from pathlib import Path
+
+import pytest
+
+from ds_sim.params import ParameterError
+from ds_testbed.sweep import load_sweep, main, run_sweep
+
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
+
+
+def _sweep(tmp_path, body):
+    path = tmp_path / 'sweep.yaml'
+    path.write_text(f'scenario: {CONFIG / "amd_only_1dof.yaml"}\n' + body)
+    return path
+
+
+def test_grid_and_cases_run_and_a_failed_case_is_a_row(tmp_path):
+    path = _sweep(tmp_path, 'grid:\n  ds_controller.vs.f_hz: [5.0, 20.0]\n'
+                            '  signal_generator.table.periods: [2]\n'
+                            'cases:\n  - {ds_controller.vs.f_hz: -1.0}\n')
+    base, cases, keys = load_sweep(path)
+    assert len(cases) == 3 and keys == ['ds_controller.vs.f_hz', 'signal_generator.table.periods']
+    rows = run_sweep(base, cases, workers=2, progress=False)
+    assert [r['status'] for r in rows[:2]] == ['finished', 'finished']
+    assert rows[2]['status'].startswith('failed') and 'f_hz' in rows[2]['status']
+    # the 5 Hz VS is imitated better than the 20 Hz one in the sampled loop (docs/design.md)
+    assert rows[0]['frf_complex_error'] < rows[1]['frf_complex_error'] < 0.1
+    assert main([str(path), '--out', str(tmp_path / 'out'), '--workers', '1']) == 0
+    text = (tmp_path / 'out' / 'results.csv').read_text()
+    assert text.count('\n') == 4 and 'frf_complex_error' in text
+    assert (tmp_path / 'out' / 'summary.png').is_file()
+
+
+@pytest.mark.parametrize('body,name', [('grid:\n  fs: [1.0]\n', 'sweep.fs'),
+                                       ('grid:\n  plant_sim.fidelity: []\n', 'grid'),
+                                       ('grids: {}\n', 'sweep.grids'),
+                                       ('', 'sweep.grid')])
+def test_bad_sweep_files_are_refused_by_name(tmp_path, body, name):
+    with pytest.raises(ParameterError, match=name):
+        load_sweep(_sweep(tmp_path, body))
