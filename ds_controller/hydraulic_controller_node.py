@@ -10,6 +10,7 @@ from sensor_msgs.msg import JointState
 from ds_testbed.build import build_hydraulic
 from ds_testbed.ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
                                    TestbedNode, main_for, set_stamp)
+from ds_testbed.runner import Loop
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['HydraulicControllerNode', 'main']
@@ -26,7 +27,7 @@ class HydraulicControllerNode(TestbedNode):
         self.create_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
         self._msg = JointState()
         self._msg.name = ['amd_servovalve']
-        self._index = None
+        self.loop = None
         self.expected = 0
         self._frame = None          # (k, lvdt, dp)
         self._command = None        # (k, u)
@@ -42,19 +43,15 @@ class HydraulicControllerNode(TestbedNode):
             return
         k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
         self.loop_started = True
-        if self._index is None:
-            names = list(msg.name)
-            self._index = tuple(names.index(c) if c in names else None
-                                for c in ('lvdt', 'delta_p'))
+        if self.loop is None:
+            self.loop = Loop(msg.name)
         if self.wall and k > self.expected:           # the command for a frame came too late
             self.skipped += k - self.expected
             self.expected, self._command = k, None
         if k != self.expected or (self._frame is not None and self._frame[0] == k):
             self.fail(f'sensor frame for sample {k} out of order: expected {self.expected}')
             return
-        il, ip = self._index
-        self._frame = (k, 0.0 if il is None else msg.position[il],
-                       0.0 if ip is None else msg.position[ip])
+        self._frame = (k, self.loop.lvdt(msg.position), self.loop.delta_p(msg.position))
         self.feed_watchdog()
         self._answer()
 
