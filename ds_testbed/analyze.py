@@ -11,12 +11,15 @@ and estimates the frequency response that judges the test:
   acceleration, against the plant's linear model (eq. 3.14).
 
 Periodic (multisine) excitation uses `frf.periodic_frf` (period-synchronous H1 with an error
-estimate), anything else `frf.welch_frf`. The target is the model discretised with a zero-order
+estimate, the first period skipped), anything else `frf.welch_frf` (segments of
+min(8192, N/4) samples). The frf_analyzer node estimates live with the same functions
+(`frf_cases`, `compare_cases`, `write_frf`), so its final numbers are these. The target is the model discretised with a zero-order
 hold at fs, which is what the simulator does to its inputs; for a rig's continuous table motion
 the difference is the hold's half-sample delay (22.5 deg at 128 Hz, 1024 Hz sampling). Writes
 ``frf.csv``, ``frf.png`` and ``analysis.md``.
 """
 import argparse
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -33,54 +36,143 @@ from .frf import periodic_frf, welch_frf
 from .metrics import complex_error, magnitude_error_db, phase_error_deg
 from .recorder import BagError, read_bag
 from .report_tool import bag_and_out
+from .scenario import node_parameters
 
-__all__ = ['frf_cases', 'analyze', 'main']
+__all__ = ['TARGETS', 'INPUTS', 'OUTPUTS', 'FRFComparison', 'frf_cases', 'compare_cases',
+           'estimation_blocks', 'write_frf', 'analyze', 'main']
+
+_NODE = node_parameters('frf_analyzer')
+TARGETS = _NODE['target'].choices                # the frf_analyzer node's choices
+INPUTS = _NODE['input_channel'].choices[1:]
+OUTPUTS = _NODE['output_channel'].choices[1:]
+SKIP_PERIODS = 1            # multisine: transient periods discarded
+MAX_NPERSEG = 8192          # Welch: segment length min(8192, N/4) for a record of N samples
+_AMD_OUTPUTS = ('lvdt', 'delta_p', 'amd_accel')
 
 
-def frf_cases(result):
-    """[(name, input signal, output signal, target model (SISO StateSpace), signal)] for a test."""
+def _auto_target(plant_p, ds_p, excitation):
+    if ds_p['controller'] != 'none':
+        return {'amd_on_table': 'vs', 'amd_ps': 'imitated'}.get(plant_p['plant'])
+    if 'reference' in excitation.signals and plant_p['plant'] == 'amd_on_table':
+        return 'eq_3_14'
+    return None
+
+
+def _series(result, name, which):
+    if name == 'program_command':
+        return result.program_command
+    if name == 'amd_force':                         # the force the AMD applies to its base
+        name, sign = 'load_cell', -1.0
+    else:
+        sign = 1.0
+    if name not in result.channels:
+        raise ParameterError(which, name, f'a channel of this test: {list(result.channels)}')
+    return sign * result.channel(name)
+
+
+def frf_cases(result, target='auto', input_channel='', output_channel=''):
+    """[(name, input signal, output signal, target model (SISO StateSpace), signal)] for a test.
+
+    `target` 'auto' chooses from the scenario: AMD alone on the table with a VS -> 'vs'
+    (w = table acceleration -> force -A_p dP, against H_Fw^VS); AMD on the PS with a VS ->
+    'imitated' (a_g -> PS acceleration, against eq. 4.25); controller off with a
+    program-command reference on the table -> 'eq_3_14' (u -> LVDT, dP, acceleration, against
+    the linear model). [] when nothing fits. `input_channel` / `output_channel` ('' = the
+    target's own: for 'vs' the DS controller's measured channel and 'amd_force') replace the
+    channels compared with the target, e.g. ``ps_accel -> amd_force`` against H_Fw^VS on the PS.
+    """
+    for name, value, allowed in (('target', target, TARGETS),
+                                 ('input_channel', input_channel, ('',) + INPUTS),
+                                 ('output_channel', output_channel, ('',) + OUTPUTS)):
+        if value not in allowed:
+            raise ParameterError(name, value, f'one of {list(allowed)}')
     plant_p, plant_g = result.resolved['plant_sim']
     ds_p, ds_g = result.resolved['ds_controller']
     excitation = build_excitation(*result.resolved['signal_generator'])
-    cases = []
-    if ds_p['controller'] != 'none':
+    kind = _auto_target(plant_p, ds_p, excitation) if target == 'auto' else target
+    if kind is None:
+        return []
+    if kind in ('vs', 'imitated'):
+        if ds_p['controller'] == 'none':
+            raise ParameterError('target', kind, 'a test with a VS (ds_controller.controller '
+                                 "'tf' or 'ss')")
         amd, _ = testbed_models(ds_p, ds_g)
         vs = vs_from_config(ds_g.get('vs', {}), amd.proof_mass)
-        table = excitation.signals.get('table')
-        if plant_p['plant'] == 'amd_on_table':
-            cases.append(('w -> force (AMD + controller vs H_Fw^VS)',
-                          result.channel('table_accel'), -result.channel('load_cell'),
-                          vs.ss(), table))
-        elif plant_p['plant'] == 'amd_ps':
+        signal = excitation.signals.get('table')
+        if kind == 'vs':
+            w = 'table_accel' if plant_p['plant'] == 'amd_on_table' else ds_p['measured_channel']
+            pairs = [(w, 'amd_force', vs.ss(), 'AMD + controller vs H_Fw^VS', 'w -> force')]
+        else:
+            if plant_p['plant'] != 'amd_ps':
+                raise ParameterError('target', kind, "a test with the PS (plant_sim.plant "
+                                     "'amd_ps')")
             _, ps = testbed_models(plant_p, plant_g)
-            cases.append(('a_g -> PS acceleration (DS vs imitated system, eq. 4.25)',
-                          result.channel('table_accel'), result.channel('ps_accel'),
-                          imitated_two_dof(vs, ps)[0, 0], table))
-    elif 'reference' in excitation.signals and plant_p['plant'] == 'amd_on_table':
+            pairs = [('table_accel', 'ps_accel', imitated_two_dof(vs, ps)[0, 0],
+                      'DS vs imitated system, eq. 4.25', 'a_g -> PS acceleration')]
+    else:
+        if plant_p['plant'] != 'amd_on_table' or 'reference' not in excitation.signals:
+            raise ParameterError('target', kind, "the AMD on the table (plant_sim.plant "
+                                 "'amd_on_table') driven by a program-command reference")
         amd, _ = testbed_models(plant_p, plant_g)
         gains = hydraulic_gains(*result.resolved['hydraulic_controller'])
         model = amd_linear(amd, gains, servovalve=plant_p['servovalve'])
         iu = model.input_labels.index('u')
-        for out in ('lvdt', 'delta_p', 'amd_accel'):
-            cases.append((f'u -> {out} (AMD vs eq. 3.14)', result.program_command,
-                          result.channel(out), model[model.output_labels.index(out), iu],
-                          excitation.signals['reference']))
+        if output_channel and output_channel not in _AMD_OUTPUTS:
+            raise ParameterError('output_channel', output_channel,
+                                 f"one of {list(_AMD_OUTPUTS)} for target 'eq_3_14'")
+        signal = excitation.signals['reference']
+        pairs = [('program_command', out, model[model.output_labels.index(out), iu],
+                  'AMD vs eq. 3.14', f'u -> {out}') for out in _AMD_OUTPUTS
+                 if out == (output_channel or out)]
+    chosen = target == 'auto' and not input_channel and not output_channel
+    cases = []
+    for inp, out, model, label, short in pairs:
+        inp, out = input_channel or inp, output_channel or out
+        name = f'{short} ({label})' if chosen else f'{inp} -> {out} ({label})'
+        cases.append((name, _series(result, inp, 'input_channel'),
+                      _series(result, out, 'output_channel'), model, signal))
     return cases
 
 
-def _estimate(u, y, fs, signal):
+def _periodic(signal):
     meta = signal.metadata if signal is not None else {}
-    if meta.get('type') == 'multisine' or 'excited_bins' in meta:
-        return periodic_frf(u, y, meta['period_samples'], meta['excited_bins'], skip_periods=1,
-                            fs=fs, start=meta['first_period_start'])
-    return welch_frf(u, y, fs, nperseg=min(8192, len(u) // 4))
+    return meta if meta.get('type') == 'multisine' or 'excited_bins' in meta else None
 
 
-def _compare(result, u, y, target, signal):
+def _nperseg(n):
+    return min(MAX_NPERSEG, n // 4)
+
+
+def _estimate(u, y, fs, signal, n_total=None):
+    meta = _periodic(signal)
+    if meta is not None:
+        return periodic_frf(u, y, meta['period_samples'], meta['excited_bins'],
+                            skip_periods=SKIP_PERIODS, fs=fs, start=meta['first_period_start'])
+    return welch_frf(u, y, fs, nperseg=_nperseg(n_total or len(u)))
+
+
+def estimation_blocks(signal, n, n_total):
+    """(averaging blocks complete in the first `n` of `n_total` samples, samples needed for
+    the next): whole periods after the skipped one for a multisine, Welch segments (of the
+    length `n_total` samples give, half overlap) otherwise."""
+    meta = _periodic(signal)
+    if meta is not None:
+        period, start = meta['period_samples'], meta['first_period_start']
+        blocks = max(0, (n - start) // period - SKIP_PERIODS)
+        return blocks, start + (SKIP_PERIODS + blocks + 1) * period
+    nperseg = _nperseg(n_total)
+    hop = nperseg - nperseg // 2
+    blocks = 0 if n < nperseg or nperseg < 2 else 1 + (n - nperseg) // hop
+    return blocks, nperseg + blocks * hop
+
+
+def _compare(result, u, y, target, signal, n_total=None):
     """Estimate one FRF and compare it with its target over the excited band.
 
-    Returns (complex error, magnitude error, phase error, band, estimate, H, V)."""
-    est = _estimate(u, y, result.fs, signal)
+    Returns (complex error, magnitude error, phase error, band, estimate, H, V). `n_total`:
+    the length of the whole test when `u`, `y` are its first samples (a live estimate uses the
+    Welch segments of the whole record); None = `u` is the whole record."""
+    est = _estimate(u, y, result.fs, signal, n_total)
     H = np.squeeze(est.H)
     # the simulator holds its inputs over each sample: compare with the ZOH model, exact at
     # the samples (a continuous target would differ by the hold's half-sample delay)
@@ -92,32 +184,74 @@ def _compare(result, u, y, target, signal):
             phase_error_deg(H, V, est.freq, band), band, est, H, V)
 
 
-def analyze(bag, out_dir):
-    """Estimate the test's frequency responses, write CSV/PNG/Markdown; returns summary lines."""
-    result = read_bag(bag)
-    cases = frf_cases(result)
-    if not cases:
-        raise ParameterError('bag', str(bag), 'a test with a VS, or with the controller off and '
-                             'a program-command reference (nothing to compare otherwise)')
-    out_dir = Path(out_dir)
-    lines, rows, panels = [], [], []
+@dataclasses.dataclass(frozen=True, eq=False)
+class FRFComparison:
+    """One estimated FRF against its target (`compare_cases`)."""
+
+    name: str
+    error: float            # normalised complex error [-]
+    magnitude: object       # metrics.BandError [dB]
+    phase: object           # metrics.BandError [deg]
+    band: tuple             # [Hz]
+    estimate: object        # frf.FRFEstimate
+    H: np.ndarray
+    V: np.ndarray
+
+    def line(self):
+        """The summary line ds-analyze prints and the frf_analyzer node logs."""
+        return (f'{self.name}: {len(self.estimate.freq)} lines, {self.band[0]:.2f}-'
+                f'{self.band[1]:.1f} Hz, {self.estimate.estimator}; e = {100 * self.error:.2f} '
+                f'%, |H| error max {self.magnitude.max:.2f} dB (rms {self.magnitude.rms:.2f}), '
+                f'phase error max {self.phase.max:.1f} deg')
+
+    def values(self):
+        """The metrics at full precision (repr of the floats), for /diagnostics."""
+        return {'case': self.name, 'complex_error': repr(self.error),
+                'magnitude_error_max_db': repr(self.magnitude.max),
+                'magnitude_error_rms_db': repr(self.magnitude.rms),
+                'phase_error_max_deg': repr(self.phase.max),
+                'phase_error_rms_deg': repr(self.phase.rms), 'lines': len(self.estimate.freq),
+                'averaged': self.estimate.n_periods, 'estimator': self.estimate.estimator}
+
+
+def compare_cases(result, cases, n_total=None):
+    """`FRFComparison` of each case of `frf_cases` (see `_compare` for `n_total`)."""
+    out = []
     for name, u, y, target, signal in cases:
-        e, mag, ph, band, est, H, V = _compare(result, u, y, target, signal)
-        lines.append(f'{name}: {len(est.freq)} lines, {band[0]:.2f}-{band[1]:.1f} Hz, '
-                     f'{est.estimator}; e = {100 * e:.2f} %, |H| error max {mag.max:.2f} dB '
-                     f'(rms {mag.rms:.2f}), phase error max {ph.max:.1f} deg')
-        for f, h, v, c in zip(est.freq, H, V, np.squeeze(est.coherence)):
-            rows.append((name, f, abs(h), math.degrees(np.angle(h)), abs(v),
-                         math.degrees(np.angle(v)), c))
-        panels.append((name, est.freq, H, V))
-    csv = out_dir / 'frf.csv'
+        e, mag, ph, band, est, H, V = _compare(result, u, y, target, signal, n_total)
+        out.append(FRFComparison(name, e, mag, ph, band, est, H, V))
+    return out
+
+
+def write_frf(comparisons, out_dir, stem='frf'):
+    """``<stem>.csv`` (per line: measured and target magnitude and phase, coherence) and
+    ``<stem>.png`` (Figs. 4.7-4.9 style) in `out_dir`; returns their paths."""
+    out_dir = Path(out_dir)
+    csv = out_dir / f'{stem}.csv'
     with open(csv, 'w', encoding='utf-8') as stream:
         stream.write('case,frequency_hz,measured_mag,measured_phase_deg,target_mag,'
                      'target_phase_deg,coherence\n')
-        for row in rows:
-            stream.write(f'"{row[0]}",' + ','.join(f'{x:.8g}' for x in row[1:]) + '\n')
-    png = out_dir / 'frf.png'
-    _plot(panels, png)
+        for c in comparisons:
+            for f, h, v, coh in zip(c.estimate.freq, c.H, c.V,
+                                    np.squeeze(c.estimate.coherence)):
+                row = (f, abs(h), math.degrees(np.angle(h)), abs(v), math.degrees(np.angle(v)),
+                       coh)
+                stream.write(f'"{c.name}",' + ','.join(f'{x:.8g}' for x in row) + '\n')
+    png = out_dir / f'{stem}.png'
+    _plot([(c.name, c.estimate.freq, c.H, c.V) for c in comparisons], png)
+    return csv, png
+
+
+def analyze(bag, out_dir):
+    """Estimate the test's frequency responses, write CSV/PNG/Markdown; returns summary lines."""
+    result = read_bag(bag)
+    comparisons = compare_cases(result, frf_cases(result))
+    if not comparisons:
+        raise ParameterError('bag', str(bag), 'a test with a VS, or with the controller off and '
+                             'a program-command reference (nothing to compare otherwise)')
+    out_dir = Path(out_dir)
+    lines = [c.line() for c in comparisons]
+    csv, png = write_frf(comparisons, out_dir)
     (out_dir / 'analysis.md').write_text('# Frequency responses\n\n' +
                                          '\n'.join(f'- {line}' for line in lines) +
                                          f'\n\n![frf]({png.name})\n')

@@ -1,7 +1,10 @@
 """The one-process runner: every node of a scenario in one process and one EventsExecutor.
 
-``ds-graph scenario.yaml [--bag DIR]`` runs the same nodes as the shell script, with the same
-parameters file, but in one process (the fastest ROS path, and the one the graph tests use).
+``ds-graph scenario.yaml [--bag DIR] [--analyze DIR]`` runs the same nodes as the shell
+script, with the same parameters file, but in one process (the fastest ROS path, and the one
+the graph tests use). ``--analyze DIR`` adds the frf_analyzer node, an observer that the test
+does not wait for, writing its files into DIR; without it the graph is the loop (and the
+recorder) alone.
 """
 import argparse
 import signal
@@ -15,7 +18,7 @@ from .ros_common import NodeFailure, run_nodes
 __all__ = ['node_classes', 'run_graph', 'main']
 
 
-def node_classes(with_recorder):
+def node_classes(with_recorder, with_analyzer=False):
     from ds_controller.ds_controller_node import DSControllerNode
     from ds_controller.hydraulic_controller_node import HydraulicControllerNode
     from ds_sim.plant_sim_node import PlantSimNode
@@ -24,28 +27,36 @@ def node_classes(with_recorder):
     if with_recorder:
         from .recorder_node import RecorderNode
         classes.insert(0, RecorderNode)
+    if with_analyzer:
+        from .frf_analyzer_node import FRFAnalyzerNode
+        classes.insert(0, FRFAnalyzerNode)
     return classes
 
 
-def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=False):
+def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=False,
+              analyzer=None):
     """Run `scenario` through the ROS graph in this process; returns (exit code, nodes).
 
     `bag`: record into this directory (must not exist). `overrides`: extra ``name:=value``
     parameter assignments for every node (e.g. ``'clock:=wall'``). `external_recorder`: wait
-    for a recorder running in another process.
+    for a recorder running in another process. `analyzer`: run the frf_analyzer node too,
+    writing into this directory (its other parameters from the scenario's ``frf_analyzer``
+    section or `overrides`).
     """
     recorded = bool(bag) or external_recorder
     args = ['--ros-args', '--params-file', str(scenario),
             '-p', f'with_recorder:={"true" if recorded else "false"}']
     if bag:
         args += ['-p', f'recorder:output:={bag}']
+    if analyzer:
+        args += ['-p', f'frf_analyzer:output:={analyzer}']
     for item in overrides:
         args += ['-p', item]
     context = rclpy.Context()
     rclpy.init(args=args, context=context)
     nodes = []
     try:
-        for cls in node_classes(bool(bag)):
+        for cls in node_classes(bool(bag), bool(analyzer)):
             nodes.append(cls(context=context))
         code = run_nodes(nodes, timeout=timeout, context=context)
         return code, nodes
@@ -63,6 +74,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog='ds-graph', description=__doc__.split('\n\n')[0])
     p.add_argument('scenario', type=Path)
     p.add_argument('--bag', type=Path, help='record a bag into this (new) directory')
+    p.add_argument('--analyze', type=Path, metavar='DIR', help='run the frf_analyzer node too, '
+                   'writing live_frf.csv/.png/.md into DIR')
     p.add_argument('-p', dest='overrides', action='append', default=[],
                    metavar='NAME:=VALUE', help='parameter for every node')
     args = p.parse_args(argv)
@@ -70,7 +83,7 @@ def main(argv=None):
     # Ctrl-C, so the nodes stop and the bag is closed
     signal.signal(signal.SIGTERM, _interrupt)
     try:
-        code, _ = run_graph(args.scenario, args.bag, args.overrides)
+        code, _ = run_graph(args.scenario, args.bag, args.overrides, analyzer=args.analyze)
     except NodeFailure as exc:
         print(f'ds-graph: error: {exc}', file=sys.stderr)
         return 2

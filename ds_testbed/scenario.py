@@ -109,9 +109,44 @@ NODE_PARAMS = {
               'at 1024 Hz: a test of that length is sent before it starts, so streaming costs '
               'nothing during a wall-clock test)', 1, 10 ** 8),
     ),
+    'hardware_bridge': (
+        _FS, _WITH_RECORDER,
+        Param('rig_description', '', 'scenario file whose plant_sim and hydraulic_controller '
+              'sections describe the rig (channels; published for the analysis of the bag)'),
+        Param('rig_host', '127.0.0.1', "the rig's real-time target (IPv4 address)"),
+        Param('rig_port', 0, "the target's UDP port", 0, 65535),
+        Param('link_timeout', 2.0, 'seconds for the rig to describe itself at configure',
+              0.1, 600.0),
+        Param('frame_timeout', 0.5, 'seconds without a sensor frame, once streaming, that '
+              'trip the interlock', 0.001, 600.0),
+        Param('max_missed', 100, 'consecutive ticks where the rig had no fresh command that '
+              'trip the interlock', 1, 10 ** 8),
+        Param('ramp_in_time', 0.25, 'the command is ramped in from zero over this time [s]',
+              0.0, 60.0),
+        Param('command_volts', 10.0, 'limit of the program command on the wire [V]', 0.01,
+              100.0),
+        Param('clock_every', 16, 'publish /clock every n samples', 1, 100000),
+        Param('start_timeout', 60.0, 'seconds for the other nodes to come up after activate',
+              1.0, 3600.0),
+        Param('autostart', True, 'configure and activate at start (no lifecycle manager)'),
+    ),
     'recorder': (
         Param('output', 'runs/bag', 'bag directory to create (must not exist)'),
         _TIMEOUT,
+    ),
+    'frf_analyzer': (
+        Param('output', 'runs/frf', 'directory for live_frf.csv, .png, .md (created if '
+              'missing; the run directory in ds_test.sh)'),
+        _TIMEOUT,
+        Param('target', 'auto', "what the response is compared with: 'auto' (from the "
+              "scenario, as ds-analyze), 'vs' (H_Fw^VS), 'imitated' (eq. 4.25), 'eq_3_14' "
+              '(the AMD model, controller off)', choices=('auto', 'vs', 'imitated', 'eq_3_14')),
+        Param('input_channel', '', "input of the FRF ('' = the target's own): a sensor "
+              "channel or 'program_command'", choices=('',) + SENSOR_CHANNELS +
+              ('program_command',)),
+        Param('output_channel', '', "output of the FRF ('' = the target's own): a sensor "
+              "channel or 'amd_force' (= -load_cell [N])", choices=('',) + SENSOR_CHANNELS +
+              ('amd_force',)),
     ),
 }
 
@@ -121,7 +156,9 @@ NODE_GROUPS = {
     'hydraulic_controller': ('hydraulic',),
     'ds_controller': ('amd', 'hydraulic', 'vs', 'limit'),
     'signal_generator': ('table', 'reference'),
+    'hardware_bridge': ('calibration', 'offset', 'limit'),
     'recorder': (),
+    'frf_analyzer': (),
 }
 
 
