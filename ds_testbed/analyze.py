@@ -35,11 +35,12 @@ from .build import build_excitation, hydraulic_gains, testbed_models
 from .frf import periodic_frf, welch_frf
 from .metrics import complex_error, magnitude_error_db, phase_error_deg
 from .recorder import BagError, read_bag
+from .report import ds_metrics, time_history_metrics
 from .report_tool import bag_and_out
 from .scenario import node_parameters
 
 __all__ = ['TARGETS', 'INPUTS', 'OUTPUTS', 'FRFComparison', 'frf_cases', 'compare_cases',
-           'estimation_blocks', 'write_frf', 'analyze', 'main']
+           'estimation_blocks', 'write_frf', 'fei_band', 'analyze', 'main']
 
 _NODE = node_parameters('frf_analyzer')
 TARGETS = _NODE['target'].choices                # the frf_analyzer node's choices
@@ -242,8 +243,21 @@ def write_frf(comparisons, out_dir, stem='frf'):
     return csv, png
 
 
-def analyze(bag, out_dir):
-    """Estimate the test's frequency responses, write CSV/PNG/Markdown; returns summary lines."""
+def fei_band(result, cutoff_hz=25.0):
+    """The default FEI band [Hz]: the multisine's (f_min, f_max) for a multisine table
+    excitation, else (0.5, `cutoff_hz`), the band of the paper's low-pass."""
+    table = build_excitation(*result.resolved['signal_generator']).signals.get('table')
+    desc = table.description if table is not None else {}
+    if _periodic(table) is not None and desc.get('f_min') and desc.get('f_max'):
+        return (float(desc['f_min']), float(desc['f_max']))
+    return (0.5, float(cutoff_hz))
+
+
+def analyze(bag, out_dir, delay_window_s=0.05, band=None, cutoff_hz=25.0):
+    """Estimate the test's frequency responses and, for a DS test, its time-history metrics
+    (`report.time_history_metrics`: FEI over `band`, default `fei_band`; delay within
+    +-`delay_window_s` s; raw and low-passed at `cutoff_hz`); write ``frf.csv``, ``frf.png``,
+    ``time_history.csv`` and ``analysis.md``; returns the summary lines."""
     result = read_bag(bag)
     comparisons = compare_cases(result, frf_cases(result))
     if not comparisons:
@@ -252,10 +266,31 @@ def analyze(bag, out_dir):
     out_dir = Path(out_dir)
     lines = [c.line() for c in comparisons]
     csv, png = write_frf(comparisons, out_dir)
-    (out_dir / 'analysis.md').write_text('# Frequency responses\n\n' +
-                                         '\n'.join(f'- {line}' for line in lines) +
-                                         f'\n\n![frf]({png.name})\n')
-    return lines + [f'csv: {csv}', f'plot: {png}', f'summary: {out_dir / "analysis.md"}']
+    histories = time_history_metrics(result, ds_metrics(result), band or
+                                     fei_band(result, cutoff_hz), delay_window_s, cutoff_hz)
+    th_lines = [h.line() for h in histories]
+    md = '# Frequency responses\n\n' + '\n'.join(f'- {line}' for line in lines) + \
+        f'\n\n![frf]({png.name})\n'
+    written = [f'csv: {csv}', f'plot: {png}']
+    if histories:
+        th_csv = out_dir / 'time_history.csv'
+        with open(th_csv, 'w', encoding='utf-8') as stream:
+            stream.write('pair,filter,units,j2_percent,j3_percent,delay_s,fei_amplitude,'
+                         'fei_phase_deg,fei_f_eq_hz,fei_delay_s,fei_band_low_hz,'
+                         'fei_band_high_hz\n')
+            b = band or fei_band(result, cutoff_hz)
+            for h in histories:
+                stream.write(f'"{h.name}",{h.filtered},{h.units},' + ','.join(
+                    f'{x:.8g}' for x in (h.j2, h.j3, h.delay_s, h.fei.amplitude,
+                                         h.fei.phase_deg, h.fei.f_eq, h.fei.delay_s, *b))
+                             + '\n')
+        md += ('\n# Time histories\n\nJ2, J3, cross-correlation delay (window '
+               f'+-{delay_window_s:g} s) and frequency evaluation index (band {b[0]:g}-'
+               f'{b[1]:g} Hz); formulas in docs/analysis.md.\n\n' +
+               '\n'.join(f'- {line}' for line in th_lines) + '\n')
+        written.append(f'time histories: {th_csv}')
+    (out_dir / 'analysis.md').write_text(md)
+    return lines + th_lines + written + [f'summary: {out_dir / "analysis.md"}']
 
 
 def _plot(panels, path):
@@ -285,11 +320,18 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog='ds-analyze', description=__doc__.split('\n\n')[0])
     p.add_argument('path', type=Path, help='a run directory (with bag/) or a bag directory')
     p.add_argument('--out', type=Path, help='output directory (default: the run directory)')
+    p.add_argument('--delay-window', type=float, default=0.05, metavar='S',
+                   help='largest delay searched by cross-correlation [s] (default 0.05)')
+    p.add_argument('--fei-band', type=float, nargs=2, metavar=('LOW', 'HIGH'),
+                   help='band of the frequency evaluation index [Hz] (default: the '
+                   "multisine's f_min-f_max, else 0.5 Hz to the low-pass cutoff)")
+    p.add_argument('--cutoff', type=float, default=25.0, metavar='HZ',
+                   help='cutoff of the 6-pole zero-phase low-pass [Hz] (default 25)')
     args = p.parse_args(argv)
     bag, out = bag_and_out(args.path, args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
-        lines = analyze(bag, out)
+        lines = analyze(bag, out, args.delay_window, args.fei_band, args.cutoff)
     except (BagError, ParameterError, OSError, KeyError) as exc:
         print(f'ds-analyze: error: {exc}', file=sys.stderr)
         return 2

@@ -203,8 +203,7 @@ def nrmse_j2(measured, target):
     """Normalised rms error, RTHS-benchmark J2 [%]:
     ``J2 = 100 * std(x_m - x_t) / std(x_t)`` (population std, ddof = 0, means removed).
 
-    Unlike `ds_testbed.report.nrmse` (rms of the raw difference over rms of the target, as a
-    fraction), a constant offset does not count here.
+    A constant offset does not count. `ds_testbed.report` reports it as a fraction (NRMSE).
     """
     m, t = _series(measured, target)
     s = float(np.std(t))

@@ -3,27 +3,35 @@
 For a DS test with a PS (plant ``amd_ps``):
 
 - the force the AMD applies to the PS, -A_p dP, against the force the VS would apply for the
-  *measured* PS acceleration w (section 4.5.3, Fig. 4.21): NRMSE = rms(F_AMD - F_VS)/rms(F_VS);
+  *measured* PS acceleration w (section 4.5.3, Fig. 4.21): NRMSE = J2 / 100 =
+  std(F_AMD - F_VS)/std(F_VS) (`metrics.nrmse_j2`, as a fraction);
 - the PS acceleration against the imitated system (eq. 4.25) driven by the measured table
   acceleration a_g (Fig. 4.20): peaks and NRMSE.
 
 For the AMD alone on the table the first metric applies with w = table acceleration.
+`time_history_metrics` adds, for each pair, J2, J3, the delay and the frequency evaluation
+index, raw and after the 25 Hz zero-phase low-pass (ds-analyze).
 """
+import dataclasses
+
 import control
 import numpy as np
 import scipy.signal
 
 from ds_controller.vs import vs_from_config
 from ds_sim.amd_ps import imitated_two_dof
+from ds_sim.params import ParameterError
 from .build import testbed_models
+from .frf import butter_filtfilt
+from .metrics import estimate_delay, frequency_evaluation_index, nrmse_j2, peak_error_j3
 
-__all__ = ['nrmse', 'ds_metrics', 'summary_lines', 'plot_time_histories']
+__all__ = ['ds_metrics', 'summary_lines', 'plot_time_histories', 'TimeHistoryMetrics',
+           'time_history_metrics']
 
 
-def nrmse(measured, target):
-    """rms(measured - target) / rms(target)."""
-    measured, target = np.asarray(measured), np.asarray(target)
-    return float(np.sqrt(np.mean((measured - target) ** 2) / np.mean(target ** 2)))
+def _nrmse(measured, target):
+    """J2 as a fraction: std(measured - target) / std(target)."""
+    return nrmse_j2(measured, target) / 100.0
 
 
 def _simulate(sys, u, fs):
@@ -48,7 +56,7 @@ def ds_metrics(result):
     force_vs = _simulate(vs.ss(), w, result.fs)[:, 0]
     force_amd = -result.channel('load_cell')
     out.update(force_amd=force_amd, force_vs=force_vs,
-               force_nrmse=nrmse(force_amd, force_vs),
+               force_nrmse=_nrmse(force_amd, force_vs),
                force_peak_amd_n=float(np.max(np.abs(force_amd))),
                force_peak_vs_n=float(np.max(np.abs(force_vs))))
     if plant_p['plant'] == 'amd_ps':
@@ -57,7 +65,7 @@ def ds_metrics(result):
                              result.fs)[:, 0]
         measured = result.channel('ps_accel')
         out.update(ps_accel=measured, ps_accel_imitated=imitated,
-                   ps_accel_nrmse=nrmse(measured, imitated),
+                   ps_accel_nrmse=_nrmse(measured, imitated),
                    ps_accel_peak=float(np.max(np.abs(measured))),
                    ps_accel_peak_imitated=float(np.max(np.abs(imitated))))
     return out
@@ -118,3 +126,55 @@ def plot_time_histories(result, metrics, path, title=''):
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+# (name, measured key, target key, units) of the time-history pairs `ds_metrics` provides
+_PAIRS = (('AMD force vs VS force from the measured w', 'force_amd', 'force_vs', 'N'),
+          ('PS acceleration vs imitated system (eq. 4.25)', 'ps_accel', 'ps_accel_imitated',
+           'm/s^2'))
+
+
+@dataclasses.dataclass(frozen=True)
+class TimeHistoryMetrics:
+    """A measured history against its target (`time_history_metrics`)."""
+
+    name: str
+    filtered: str           # 'raw' or e.g. 'low-pass 25 Hz'
+    units: str
+    j2: float               # 100 std(x_m - x_t) / std(x_t) [%]
+    j3: float               # 100 max|x_m - x_t| / max|x_t| [%]
+    delay_s: float          # cross-correlation delay of x_m behind x_t [s]
+    fei: object             # metrics.FEIResult over the band
+
+    def line(self):
+        return (f'{self.name} ({self.filtered}): J2 {self.j2:.2f} %, J3 {self.j3:.2f} %, delay '
+                f'{1e3 * self.delay_s:.2f} ms; FEI amplitude {self.fei.amplitude:.4f}, phase '
+                f'{self.fei.phase_deg:.2f} deg, f_eq {self.fei.f_eq:.2f} Hz, equivalent delay '
+                f'{1e3 * self.fei.delay_s:.2f} ms')
+
+
+def time_history_metrics(result, metrics, band, delay_window_s=0.05, cutoff_hz=25.0,
+                         order=6):
+    """J2, J3, delay and FEI of each pair of `ds_metrics` (AMD force against the VS force from
+    the measured w; PS acceleration against the imitated system), raw and with both histories
+    low-passed by the zero-phase Butterworth `frf.butter_filtfilt(x, cutoff_hz, fs, order)`
+    (the paper's 6-pole 25 Hz filtfilt, section 3.5.3). The delay is searched over
+    +-`delay_window_s` [s]; the FEI is taken over `band` (f_low, f_high) [Hz].
+    Returns a list of `TimeHistoryMetrics`, [] for a test without a VS."""
+    if isinstance(delay_window_s, bool) or not isinstance(delay_window_s, (int, float)) or \
+            not np.isfinite(delay_window_s) or delay_window_s <= 0:
+        raise ParameterError('delay_window_s', delay_window_s, '> 0 s')
+    out = []
+    for name, m_key, t_key, units in _PAIRS:
+        if m_key not in metrics:
+            continue
+        m, t = metrics[m_key], metrics[t_key]
+        for filtered, (xm, xt) in (('raw', (m, t)),
+                                   (f'low-pass {cutoff_hz:g} Hz',
+                                    (butter_filtfilt(m, cutoff_hz, result.fs, order),
+                                     butter_filtfilt(t, cutoff_hz, result.fs, order)))):
+            out.append(TimeHistoryMetrics(
+                name, filtered, units, nrmse_j2(xm, xt), peak_error_j3(xm, xt),
+                estimate_delay(xt, xm, fs=result.fs, max_lag_s=delay_window_s),
+                frequency_evaluation_index(xm, xt, result.fs, band)))
+    return out

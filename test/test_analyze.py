@@ -53,3 +53,41 @@ def test_a_channel_the_plant_lacks_is_refused_by_name(tmp_path):
     result = _run(tmp_path, 'amd_only_1dof.yaml', signal_generator={'table.periods': 2})
     with pytest.raises(ParameterError, match="'input_channel' = 'ps_accel'"):
         frf_cases(result, input_channel='ps_accel')
+
+
+def test_time_history_metrics_find_a_known_delay_and_the_filter_removes_high_frequency_error(
+        ds_multisine):
+    """Measured = the VS force delayed by 7 samples, plus a 200 Hz sine of 10 % of its std:
+    the cross-correlation delay is 7 samples, the FEI amplitude 1 and its equivalent delay
+    7 samples too (a pure delay has phase -2 pi f tau at every line); the raw J2 carries the
+    sine (100 * 0.1 * std / sqrt(2)-ish on top of the delay error), the 25 Hz low-passed J2
+    only the delay error."""
+    import numpy as np
+    from ds_testbed.report import ds_metrics, time_history_metrics
+    fs = ds_multisine.fs
+    m = ds_metrics(ds_multisine)
+    target = m['force_vs']
+    delayed = np.concatenate([np.zeros(7), target[:-7]])
+    sine = 0.1 * np.std(target) * np.sin(2 * np.pi * 200.0 * np.arange(target.size) / fs)
+    metrics = {'force_amd': delayed + sine, 'force_vs': target}
+    raw, low = time_history_metrics(ds_multisine, metrics, (1.0, 100.0), delay_window_s=0.02)
+    assert raw.filtered == 'raw' and low.filtered == 'low-pass 25 Hz'
+    for h in (raw, low):
+        assert abs(h.delay_s * fs - 7.0) < 0.05
+        assert abs(h.fei.delay_s * fs - 7.0) < 0.1
+        assert abs(h.fei.amplitude - 1.0) < 0.01
+    delay_only = time_history_metrics(ds_multisine, {'force_amd': delayed, 'force_vs': target},
+                                      (1.0, 100.0))[1]
+    assert low.j2 == pytest.approx(delay_only.j2, rel=0.01)
+    expected_raw = np.hypot(delay_only.j2, 100 * 0.1 / np.sqrt(2))
+    assert raw.j2 == pytest.approx(expected_raw, rel=0.05)
+
+
+def test_report_nrmse_is_j2_as_a_fraction(ds_multisine):
+    from ds_testbed.metrics import nrmse_j2
+    from ds_testbed.report import ds_metrics
+    m = ds_metrics(ds_multisine)
+    assert m['ps_accel_nrmse'] == nrmse_j2(m['ps_accel'], m['ps_accel_imitated']) / 100
+    with pytest.raises(ParameterError, match='delay_window_s'):
+        from ds_testbed.report import time_history_metrics
+        time_history_metrics(ds_multisine, m, (1.0, 100.0), delay_window_s=0.0)

@@ -69,6 +69,17 @@ def test_ds_analyze_on_the_default_scenario_bag_reproduces_the_live_numbers(tmp_
     assert int(final[0]['frames']) == len(result.frames)
     assert (live / 'live_frf.csv').read_text() == (offline / 'frf.csv').read_text()
     assert (live / 'live_frf.png').is_file() and (live / 'live_frf.md').is_file()
+    # the time-history metrics of the DS test: both pairs, raw and low-passed; J2 is the
+    # NRMSE ds-report prints
+    from ds_testbed.report import ds_metrics
+    with open(offline / 'time_history.csv', encoding='utf-8') as stream:
+        rows = list(csv.DictReader(stream))
+    assert [(r['pair'][:5], r['filter']) for r in rows] == [
+        ('AMD f', 'raw'), ('AMD f', 'low-pass 25 Hz'), ('PS ac', 'raw'), ('PS ac', 'low-pass 25 Hz')]
+    m = ds_metrics(result)
+    assert float(rows[0]['j2_percent']) == pytest.approx(100 * m['force_nrmse'], rel=1e-7)
+    assert float(rows[2]['j2_percent']) == pytest.approx(100 * m['ps_accel_nrmse'], rel=1e-7)
+    assert '# Time histories' in (offline / 'analysis.md').read_text()
 
 
 def test_multisine_estimate_is_updated_as_periods_complete(tmp_path):
