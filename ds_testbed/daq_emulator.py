@@ -1,0 +1,397 @@
+"""daq_emulator: the rig's real-time target, played on 127.0.0.1 (docs/daq_protocol.md).
+
+It runs what the rig is made of: the `ds_sim` testbed plant (the scenario's ``plant_sim``
+section: AMD + PS, linear or nonlinear, noise, quantisation) with the analog MTS 458 loop of
+eq. 3.12 (the ``hydraulic_controller`` section) closed at `substeps` x fs, and the shake table
+playing its own record (the ``signal_generator`` section, as a shake-table controller plays its
+file). It ticks at fs on the wall clock: at tick k it takes the latest command received (the
+answer to frame k-1 if it came in time, else the previous one, held), sends sensor frame k in
+volts, and integrates to t_k+1 with that command. So a command acts one sample later than in
+plant_sim, whose loop is synchronous (the I/O latency of a real target).
+
+Fault injection (`FaultPlan`): drop, delay, duplicate, reorder or corrupt (checksum) sensor
+packets at a rate; stop sending for a time; a NaN in one channel at one time; a drifting clock.
+
+    daq_emulator SCENARIO [--port 0] [--drop 0.05] [--stop-at 2 --stop-for 3] ...
+
+Exit status: 0 the record was played (or the bridge stopped it), 1 no bridge came, 2 bad input.
+"""
+import argparse
+import dataclasses
+import gc
+import heapq
+import sys
+import threading
+import time
+
+import numpy as np
+
+from ds_sim.params import ParameterError
+from .build import (build_ds_controller, build_excitation, build_hydraulic, build_plant,
+                    testbed_models)
+from .daq_protocol import (COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO, SENSORS,
+                           START, STOP, TABLE_3_2, VERSION, Packet, ProtocolError,
+                           RigDescription, UdpTransport, decode, encode, record_fingerprint)
+from .runner import Loop, RunResult, resolve_scenario
+from .timing import sample_time_ns
+
+__all__ = ['FaultPlan', 'RigModel', 'DaqEmulator', 'run_rig_in_process', 'main']
+
+
+@dataclasses.dataclass
+class FaultPlan:
+    """Faults the emulator injects into its sensor packets. Rates are per packet, in [0, 1];
+    times in seconds of rig time (-1: never)."""
+
+    drop: float = 0.0            # packet not sent
+    delay: float = 0.0           # packet sent `delay_time` later
+    delay_time: float = 0.005
+    duplicate: float = 0.0       # packet sent twice
+    reorder: float = 0.0         # packet sent after the next one
+    corrupt: float = 0.0         # checksum damaged
+    stop_at: float = -1.0        # stop sending (the rig keeps ticking) ...
+    stop_for: float = 0.0        # ... for this long
+    nan_at: float = -1.0         # one frame with a NaN ...
+    nan_channel: str = 'ps_accel'
+    drift_ppm: float = 0.0       # the rig's clock runs (1 + drift_ppm 1e-6) slow
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ('drop', 'delay', 'duplicate', 'reorder', 'corrupt'):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ParameterError(name, value, 'a rate in [0, 1]')
+        for name in ('delay_time', 'stop_for'):
+            if not 0.0 <= getattr(self, name) <= 3600.0:
+                raise ParameterError(name, getattr(self, name), 'in [0, 3600] s')
+        if not -1e5 <= self.drift_ppm <= 1e5:
+            raise ParameterError('drift_ppm', self.drift_ppm, 'in [-1e5, 1e5] ppm')
+
+
+class RigModel:
+    """The plant and the analog loop of a resolved scenario, stepped one DAQ sample at a time:
+    ``reset() -> frame(0)``, ``step(u) -> frame(k+1)`` with the program command u [m] held over
+    the sample, the valve command of eq. 3.12 recomputed at each of `substeps` sub-steps from the
+    sub-step's LVDT and dP, and the table acceleration a_g(k) held (as plant_sim holds it)."""
+
+    def __init__(self, resolved, substeps=8):
+        plant_p, plant_g = resolved['plant_sim']
+        self.fs = plant_p['fs']
+        self.substeps = substeps
+        fast = {**plant_p, 'fs': self.fs * substeps,
+                'substeps': max(1, -(-plant_p['substeps'] // substeps))}
+        self.plant = build_plant(fast, plant_g)
+        self.hydraulic = build_hydraulic(*resolved['hydraulic_controller'])
+        self.table = build_excitation(*resolved['signal_generator']).table
+        self.channels = self.plant.channels
+        self.loop = Loop(self.channels)
+        self.k = 0
+
+    def __len__(self):
+        return len(self.table)
+
+    def reset(self):
+        self.k = 0
+        self.frame = self.plant.reset(self.table[0])
+        return self.frame
+
+    def step(self, u):
+        k, table, frame = self.k, self.table, self.frame
+        lvdt, dp = self.loop.lvdt, self.loop.delta_p
+        for j in range(self.substeps):
+            uv = self.hydraulic.step(u, lvdt(frame), 0.0, dp(frame))
+            nxt = table[k + 1] if j == self.substeps - 1 else table[k]
+            frame = self.plant.step(uv, table[k], nxt)
+        self.frame, self.k = frame, k + 1
+        return frame
+
+
+def run_rig_in_process(scenario, substeps=8):
+    """The rig test with every command in time, no ROS, no wall clock: `RigModel` with the DS
+    controller answering each frame and its command applied from the next tick on. The
+    reference that separates what the rig's timing does (one sample of I/O latency,
+    sub-stepping) from what a real-time run adds (misses). Returns a `RunResult`."""
+    resolved = resolve_scenario(scenario)
+    model = RigModel(resolved, substeps)
+    ds_p, ds_g = resolved['ds_controller']
+    ds = build_ds_controller(ds_p, ds_g)
+    area = testbed_models(*resolved['plant_sim'])[0].piston_area
+    loop = Loop(model.channels, ds_p['measured_channel'])
+    n = len(model)
+    frames, commands = np.empty((n, len(model.channels))), np.zeros(n)
+    frame, u_applied = model.reset(), 0.0
+    status, reason = 'finished', ''
+    for k in range(n):
+        frames[k] = frame
+        commands[k] = ds.step(frame[loop.iw], 0.0, loop.lvdt(frame),
+                              area * loop.delta_p(frame))
+        if ds.interlock.tripped and commands[k] == 0.0:
+            status, reason = 'tripped', ds.interlock.reason
+            frames, commands = frames[:k + 1], commands[:k + 1]
+            break
+        if k + 1 < n:
+            frame = model.step(u_applied)           # the answer to frame k-1
+        u_applied = commands[k]
+    return RunResult(model.channels, frames, commands, model.fs, status, reason, resolved)
+
+
+class _Sender:
+    """Sends sensor packets through the `FaultPlan` (drop, delay, duplicate, reorder, corrupt,
+    stop); counts what it did."""
+
+    def __init__(self, transport, plan, fs):
+        self.transport, self.plan = transport, plan
+        self.rng = np.random.default_rng(plan.seed)
+        self.stop = (round(plan.stop_at * fs), round((plan.stop_at + plan.stop_for) * fs)) \
+            if plan.stop_at >= 0 else (-1, -1)
+        self.delayed = []            # heap of (due time, sample, bytes)
+        self.held = None             # a packet to send after the next one
+        self.counts = dict.fromkeys(('sent', 'dropped', 'delayed', 'duplicated', 'reordered',
+                                     'corrupted', 'silenced'), 0)
+
+    def send(self, k, data, now):
+        plan, draw, counts = self.plan, self.rng.random(5), self.counts
+        while self.delayed and self.delayed[0][0] <= now:
+            self._out(heapq.heappop(self.delayed)[2])
+        if self.stop[0] <= k < self.stop[1]:
+            counts['silenced'] += 1
+            return
+        if draw[0] < plan.drop:
+            counts['dropped'] += 1
+            return
+        if draw[1] < plan.corrupt:
+            data = data[:-1] + bytes([data[-1] ^ 0xFF])
+            counts['corrupted'] += 1
+        if draw[2] < plan.delay:
+            heapq.heappush(self.delayed, (now + plan.delay_time, k, data))
+            counts['delayed'] += 1
+            return
+        if self.held is None and draw[3] < plan.reorder:
+            self.held = data
+            counts['reordered'] += 1
+            return
+        self._out(data)
+        if draw[4] < plan.duplicate:
+            self._out(data)
+            counts['duplicated'] += 1
+        if self.held is not None:
+            held, self.held = self.held, None
+            self._out(held)
+
+    def flush(self):
+        """Send what is still delayed or held (at the end of the record)."""
+        for _, _, data in sorted(self.delayed):
+            self._out(data)
+        self.delayed = []
+        if self.held is not None:
+            self._out(self.held)
+            self.held = None
+
+    def _out(self, data):
+        self.transport.send(data)
+        self.counts['sent'] += 1
+
+
+class DaqEmulator:
+    """The rig's target: answers HELLO with its `RigDescription`, ticks after START, applies
+    the latest command at each tick, ends with END after the record (or at STOP).
+
+    `applied_index[k]`, `applied_volts[k]`: the command the rig applied from tick k on."""
+
+    def __init__(self, scenario, transport, substeps=8, faults=None, calibration=None,
+                 offset=None, version=VERSION):
+        resolved = resolve_scenario(scenario)
+        self.model = RigModel(resolved, substeps)
+        self.fs = self.model.fs
+        self.transport = transport
+        self.plan = faults or FaultPlan()
+        self.version = version
+        channels = self.model.channels
+        cal = {**TABLE_3_2, **(calibration or {})}
+        off = dict(offset or {})
+        for label, given in (('calibration', calibration or {}), ('offset', off)):
+            for name, value in given.items():
+                if name not in channels and not (label, name) == ('calibration',
+                                                                  'program_command'):
+                    raise ParameterError(f'{label}.{name}', value, f'a channel: {channels}')
+        self.calibration = np.array([cal[c] for c in channels])
+        self.offset = np.array([off.get(c, 0.0) for c in channels])
+        n, crc = record_fingerprint(self.model.table)
+        self.description = RigDescription(self.fs, tuple(channels), tuple(self.calibration),
+                                          tuple(self.offset),
+                                          cal.get('program_command', COMMAND_CALIBRATION), n,
+                                          crc)
+        self.applied_index = np.full(len(self.model), -1, dtype=np.int64)
+        self.applied_volts = np.zeros(len(self.model))
+        self._lock = threading.Lock()
+        self._latest = (-1, 0.0)         # (sample answered, volts)
+        self._started = threading.Event()
+        self._stopped = threading.Event()
+        self.rejected = 0                # command packets refused (damaged, NaN, ours not)
+        self.stopped_at = None
+        self.ticks = 0
+
+    # -- the receive side (its own thread) ---------------------------------------------------
+    def _receive_loop(self):
+        while not self._stopped.is_set():
+            data = self.transport.receive(0.1)
+            if data is None:
+                continue
+            try:
+                packet = decode(data, self.version)
+            except ProtocolError:
+                self.rejected += 1
+                continue
+            if packet.type == HELLO:
+                reply = self.description.packet()
+                reply.version = self.version
+                self.transport.send(encode(reply))
+            elif packet.type == START:
+                self._started.set()
+            elif packet.type == STOP:
+                self._stopped.set()
+            elif packet.type == COMMAND:
+                volts = packet.values[0] if len(packet.values) == 1 else float('nan')
+                if not np.isfinite(volts):
+                    self.rejected += 1
+                    continue
+                with self._lock:
+                    if packet.sample > self._latest[0]:
+                        self._latest = (packet.sample, volts)
+
+    def serve(self, start_timeout=120.0):
+        """Answer hellos, wait for START, play the record; returns the exit status."""
+        receiver = threading.Thread(target=self._receive_loop, daemon=True)
+        receiver.start()
+        try:
+            if not self._started.wait(start_timeout):
+                print(f'daq_emulator: no START within {start_timeout:g} s', file=sys.stderr)
+                return 1
+            self._tick_loop()
+        finally:
+            self._stopped.set()
+            receiver.join(timeout=1.0)
+        return 0
+
+    # -- the tick --------------------------------------------------------------------------
+    def _tick_loop(self):
+        model, plan, fs = self.model, self.plan, self.fs
+        sender = self.sender = _Sender(self.transport, plan, fs)
+        nan_k = round(plan.nan_at * fs) if plan.nan_at >= 0 else -1
+        nan_i = model.channels.index(plan.nan_channel) if plan.nan_channel in \
+            model.channels else 0
+        period = (1.0 + plan.drift_ppm * 1e-6) / fs
+        cal, off, cmd_cal = self.calibration, self.offset, self.description.command_calibration
+        frame = model.reset()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        sys.setswitchinterval(1e-4)
+        seq = 0
+        start = time.perf_counter()
+        for k in range(len(model)):
+            if self._stopped.is_set():
+                self.stopped_at = k
+                break
+            delay = start + k * period - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            with self._lock:
+                index, volts = self._latest
+            self.applied_index[k], self.applied_volts[k] = index, volts
+            values = frame / cal + off
+            if k == nan_k:
+                values[nan_i] = float('nan')
+            seq += 1
+            sender.send(k, encode(Packet(SENSORS, seq, k, sample_time_ns(k, fs), index,
+                                         values, version=self.version)), time.perf_counter())
+            self.ticks = k + 1
+            if k + 1 < len(model):
+                frame = model.step(volts * cmd_cal)
+        gc.enable()
+        sender.flush()
+        end = encode(Packet(END, seq + 1, self.ticks, sample_time_ns(self.ticks, fs),
+                            version=self.version))
+        for _ in range(3):                   # UDP: say it more than once
+            self.transport.send(end)
+
+    def save(self, path):
+        np.savez(path, applied_index=self.applied_index[:self.ticks],
+                 applied_volts=self.applied_volts[:self.ticks],
+                 **{k: v for k, v in self.sender.counts.items()}, rejected=self.rejected)
+
+
+def _mapping(items, flag):
+    out = {}
+    for item in items or ():
+        name, sep, value = item.partition('=')
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise ParameterError(flag, item, 'CHANNEL=number') from None
+        if not sep:
+            raise ParameterError(flag, item, 'CHANNEL=number')
+    return out
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog='daq_emulator', description=__doc__.split('\n\n')[0])
+    p.add_argument('scenario', help='the scenario file: plant_sim, hydraulic_controller and '
+                   'signal_generator sections describe the rig')
+    p.add_argument('--host', default='127.0.0.1')
+    p.add_argument('--port', type=int, default=0, help='UDP port (0: ephemeral, printed)')
+    p.add_argument('--port-file', help='write the bound port here once listening')
+    p.add_argument('--substeps', type=int, default=8, help='analog-loop sub-steps per sample')
+    p.add_argument('--calibration', action='append', metavar='CHANNEL=SI_PER_V',
+                   help="override a Table 3.2 factor (also 'program_command' [m/V])")
+    p.add_argument('--offset', action='append', metavar='CHANNEL=V')
+    p.add_argument('--protocol-version', type=int, default=VERSION)
+    p.add_argument('--start-timeout', type=float, default=120.0)
+    p.add_argument('--record', help='save the applied commands and fault counts (.npz)')
+    for f in dataclasses.fields(FaultPlan):
+        p.add_argument('--' + f.name.replace('_', '-'), type=type(f.default), default=f.default)
+    args = p.parse_args(argv)
+    try:
+        if not 1 <= args.substeps <= 1000:
+            raise ParameterError('substeps', args.substeps, 'in [1, 1000]')
+        if not 0 <= args.port <= 65535:
+            raise ParameterError('port', args.port, 'in [0, 65535]')
+        if args.host != '127.0.0.1':
+            raise ParameterError('host', args.host, "127.0.0.1 (the emulator stays on this "
+                                 "machine)")
+        faults = FaultPlan(**{f.name: getattr(args, f.name)
+                              for f in dataclasses.fields(FaultPlan)})
+        transport = UdpTransport((args.host, args.port))
+        emulator = DaqEmulator(args.scenario, transport, args.substeps, faults,
+                               _mapping(args.calibration, '--calibration'),
+                               _mapping(args.offset, '--offset'), args.protocol_version)
+    except (ParameterError, OSError) as exc:
+        print(f'daq_emulator: error: {exc}', file=sys.stderr)
+        return 2
+    port = transport.address[1]
+    if args.port_file:
+        with open(args.port_file, 'w', encoding='utf-8') as stream:
+            stream.write(f'{port}\n')
+    print(f'daq_emulator: listening on {args.host}:{port}, {len(emulator.model)} samples at '
+          f'{emulator.fs:g} Hz, channels {list(emulator.model.channels)}', flush=True)
+    try:
+        code = emulator.serve(args.start_timeout)
+    except KeyboardInterrupt:
+        code = 130
+    finally:
+        transport.close()
+    if emulator.ticks:
+        late = int(np.sum(emulator.applied_index[1:emulator.ticks] !=
+                          np.arange(emulator.ticks - 1)))
+        how = f'stopped by the bridge at sample {emulator.stopped_at}' \
+            if emulator.stopped_at is not None else 'record played'
+        print(f'daq_emulator: {how}: {emulator.ticks} ticks, {late} held (no command in '
+              f'time), faults {emulator.sender.counts}, rejected commands {emulator.rejected}',
+              flush=True)
+        if args.record:
+            emulator.save(args.record)
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,205 @@
+"""The link between the hardware bridge and the rig's real-time target (docs/daq_protocol.md).
+
+A packet is a fixed little-endian header, ``count`` float64 values, an optional UTF-8 text and
+a CRC-32 of everything before it::
+
+    magic 'DSTB' | version u16 | type u8 | flags u8 | sequence u32 | sample i64 |
+    time_ns i64 | aux i64 | count u16 | text_length u16 | values f64[count] | text | crc32 u32
+
+Sensor frames go from the rig each tick (values in volts, `aux` = the sample index of the
+command the rig applies from this tick on, -1 for none); command frames go back echoing the
+sample index of the frame they answer (values: the program command in volts). The hello and its
+answer carry the rig's description (fs, channels, calibrations, the table record's length and
+fingerprint). `Transport` is the small interface a TCP, shared-memory or vendor link would
+implement; `UdpTransport` is the one we have.
+"""
+import dataclasses
+import math
+import socket
+import struct
+import zlib
+
+import numpy as np
+
+__all__ = ['VERSION', 'HELLO', 'DESCRIPTION', 'START', 'STOP', 'SENSORS', 'COMMAND', 'END',
+           'FLAG_NAN', 'Packet', 'ProtocolError', 'encode', 'decode', 'RigDescription',
+           'TABLE_3_2', 'COMMAND_CALIBRATION', 'record_fingerprint', 'Transport',
+           'UdpTransport']
+
+VERSION = 1
+MAGIC = b'DSTB'
+HEADER = struct.Struct('<4sHBBIqqqHH')
+CRC = struct.Struct('<I')
+MAX_PACKET = 65507                       # the largest UDP payload
+
+HELLO, DESCRIPTION, START, STOP, SENSORS, COMMAND, END = range(1, 8)
+TYPE_NAMES = {HELLO: 'hello', DESCRIPTION: 'description', START: 'start', STOP: 'stop',
+              SENSORS: 'sensors', COMMAND: 'command', END: 'end'}
+FLAG_NAN = 1                             # informational: the rig knows a value is not a number
+
+# Table 3.2, in SI units per volt (the valve command is read back in volts)
+_INCH, _PSI, _G, _LB = 0.0254, 6894.757293168361, 9.80665, 4.4482216152605
+TABLE_3_2 = {'lvdt': 0.4 * _INCH, 'delta_p': 498.8 * _PSI, 'amd_accel': _G, 'ps_accel': _G,
+             'table_accel': _G, 'valve_command': 1.0, 'load_cell': 1000 * _LB}
+COMMAND_CALIBRATION = TABLE_3_2['lvdt']  # m/V: the MTS 458 program command is in LVDT volts
+RECORD_CHECK_SAMPLES = 16384             # samples of the table record in its fingerprint
+
+
+class ProtocolError(ValueError):
+    """A packet that is not one of ours, damaged, or of another protocol version."""
+
+
+@dataclasses.dataclass
+class Packet:
+    type: int
+    sequence: int = 0
+    sample: int = 0
+    time_ns: int = 0
+    aux: int = 0
+    values: tuple = ()
+    text: str = ''
+    flags: int = 0
+    version: int = VERSION
+
+
+def encode(packet):
+    text = packet.text.encode('utf-8')
+    values = np.asarray(packet.values, dtype='<f8')
+    body = HEADER.pack(MAGIC, packet.version, packet.type, packet.flags,
+                       packet.sequence & 0xFFFFFFFF, packet.sample, packet.time_ns, packet.aux,
+                       len(values), len(text)) + values.tobytes() + text
+    return body + CRC.pack(zlib.crc32(body))
+
+
+def decode(data, version=VERSION):
+    """Packet from bytes; `ProtocolError` says what is wrong (never another exception)."""
+    if len(data) < HEADER.size + CRC.size:
+        raise ProtocolError(f'{len(data)} bytes: shorter than a header')
+    magic, ver, kind, flags, seq, sample, time_ns, aux, count, text_len = \
+        HEADER.unpack_from(data)
+    if magic != MAGIC:
+        raise ProtocolError(f'magic {magic!r}, not {MAGIC!r}: not a ds_testbed packet')
+    size = HEADER.size + 8 * count + text_len + CRC.size
+    if len(data) != size:
+        raise ProtocolError(f'{len(data)} bytes where the header says {size}')
+    if CRC.unpack_from(data, size - CRC.size)[0] != zlib.crc32(data[:size - CRC.size]):
+        raise ProtocolError('checksum mismatch')
+    if ver != version:
+        raise ProtocolError(f'protocol version {ver}, this side speaks {version}')
+    if kind not in TYPE_NAMES:
+        raise ProtocolError(f'unknown packet type {kind}')
+    values = np.frombuffer(data, dtype='<f8', count=count, offset=HEADER.size)
+    try:
+        text = bytes(data[HEADER.size + 8 * count:size - CRC.size]).decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ProtocolError(f'text is not UTF-8 ({exc})') from None
+    return Packet(kind, seq, sample, time_ns, aux, tuple(values.tolist()), text, flags, ver)
+
+
+def record_fingerprint(table):
+    """(length, CRC-32 of the first `RECORD_CHECK_SAMPLES` samples as float64): how the bridge
+    checks that the rig plays the record the signal generator streams."""
+    head = np.asarray(table[:RECORD_CHECK_SAMPLES], dtype='<f8')
+    return len(table), zlib.crc32(head.tobytes())
+
+
+@dataclasses.dataclass(frozen=True)
+class RigDescription:
+    """What the rig says of itself in its DESCRIPTION packet."""
+
+    fs: float
+    channels: tuple
+    calibration: tuple          # SI unit per volt, per channel
+    offset: tuple               # volts, per channel: SI = calibration * (volts - offset)
+    command_calibration: float  # m/V of the program command
+    record_samples: int
+    record_crc: int
+
+    def packet(self):
+        values = (self.fs, self.command_calibration, *self.calibration, *self.offset)
+        return Packet(DESCRIPTION, sample=self.record_samples, aux=self.record_crc,
+                      values=values, text=','.join(self.channels))
+
+    @classmethod
+    def from_packet(cls, packet):
+        channels = tuple(packet.text.split(',')) if packet.text else ()
+        n = len(channels)
+        if len(packet.values) != 2 + 2 * n:
+            raise ProtocolError(f'description of {n} channels carries {len(packet.values)} '
+                                f'values, expected {2 + 2 * n}')
+        v = packet.values
+        return cls(v[0], channels, tuple(v[2:2 + n]), tuple(v[2 + n:]), v[1], packet.sample,
+                   packet.aux)
+
+    def mismatches(self, fs, channels, calibration, offset, command_calibration):
+        """What disagrees with the bridge's configuration, one line each (empty: agreed)."""
+        out = []
+        if self.fs != fs:
+            out.append(f'sample rate: rig {self.fs:g} Hz, bridge fs = {fs:g} Hz')
+        if tuple(channels) != self.channels:
+            out.append(f'channels: rig sends {len(self.channels)} {list(self.channels)}, '
+                       f'the rig description expects {len(channels)} {list(channels)}')
+            return out
+        for name, rig, ours in zip(channels, self.calibration, calibration):
+            if not math.isclose(rig, ours, rel_tol=1e-9):
+                out.append(f'calibration.{name}: rig {rig:.9g}, bridge {ours:.9g} per V')
+        for name, rig, ours in zip(channels, self.offset, offset):
+            if not math.isclose(rig, ours, rel_tol=1e-9, abs_tol=1e-12):
+                out.append(f'offset.{name}: rig {rig:.9g} V, bridge {ours:.9g} V')
+        if not math.isclose(self.command_calibration, command_calibration, rel_tol=1e-9):
+            out.append(f'calibration.program_command: rig {self.command_calibration:.9g}, '
+                       f'bridge {command_calibration:.9g} m/V')
+        return out
+
+
+class Transport:
+    """A datagram link to one peer: `send(bytes)`, `receive(timeout) -> bytes or None`,
+    `close()`. Implementations must allow `send` and `receive` from two threads."""
+
+    def send(self, data):
+        raise NotImplementedError
+
+    def receive(self, timeout):
+        raise NotImplementedError
+
+    def close(self):
+        raise NotImplementedError
+
+
+class UdpTransport(Transport):
+    """UDP on `bind` (host, port; port 0 = ephemeral). `peer` is where `send` goes; a server
+    (``peer=None``) answers whoever sent it the last datagram."""
+
+    def __init__(self, bind=('127.0.0.1', 0), peer=None):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.bind(bind)
+        self.peer = peer
+        self._server = peer is None
+        self.address = self.sock.getsockname()
+
+    def send(self, data):
+        if self.peer is not None:
+            try:
+                self.sock.sendto(data, self.peer)
+            except OSError:
+                pass                        # e.g. ICMP port unreachable: like a lost datagram
+
+    def receive(self, timeout):
+        self.sock.settimeout(timeout)
+        while True:
+            try:
+                data, sender = self.sock.recvfrom(MAX_PACKET)
+            except (socket.timeout, BlockingIOError):
+                return None
+            except ConnectionRefusedError:
+                continue                    # the peer's port is closed: keep listening
+            except OSError:
+                return None                 # closed under us
+            if self._server:
+                self.peer = sender
+            return data
+
+    def close(self):
+        self.sock.close()
+

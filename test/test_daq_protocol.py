@@ -1,0 +1,173 @@
+"""The DAQ link protocol and the rig model, without ROS."""
+import struct
+import zlib
+
+import numpy as np
+import pytest
+
+from ds_testbed.daq_emulator import FaultPlan, RigModel, _Sender, run_rig_in_process
+from ds_testbed.daq_protocol import (COMMAND, SENSORS, TABLE_3_2, VERSION, Packet,
+                                     ProtocolError, RigDescription, UdpTransport, decode,
+                                     encode)
+from ds_testbed.metrics import nrmse_j2
+from ds_testbed.report import ds_metrics
+from ds_testbed.runner import resolve_scenario, run_scenario
+
+from test_graph import CONFIG, _scenario
+
+
+def test_a_packet_round_trips_bit_exactly():
+    values = (0.1, -2.5e6, float('inf'), 1e-300, -0.0)
+    p = Packet(SENSORS, sequence=7, sample=123456789, time_ns=120563465820, aux=123456788,
+               values=values, text='lvdt,delta_p')
+    data = encode(p)
+    assert len(data) == 40 + 8 * len(values) + len('lvdt,delta_p') + 4
+    q = decode(data)
+    assert (q.type, q.sequence, q.sample, q.time_ns, q.aux, q.text) == \
+        (SENSORS, 7, 123456789, 120563465820, 123456788, 'lvdt,delta_p')
+    assert np.array_equal(np.array(q.values), np.array(values))
+    assert np.isnan(decode(encode(Packet(COMMAND, values=(float('nan'),)))).values[0])
+
+
+def test_the_header_layout_is_the_documented_one():
+    data = encode(Packet(COMMAND, sequence=1, sample=5, time_ns=4882813, values=(0.25,)))
+    magic, version, kind, flags, seq, sample, t, aux, count, text = \
+        struct.unpack_from('<4sHBBIqqqHH', data)
+    assert (magic, version, kind, seq, sample, t, count, text) == \
+        (b'DSTB', VERSION, COMMAND, 1, 5, 4882813, 1, 0)
+    assert struct.unpack_from('<d', data, 40)[0] == 0.25
+    assert struct.unpack_from('<I', data, 48)[0] == zlib.crc32(data[:48])
+
+
+@pytest.mark.parametrize('damage,match', [
+    (lambda d: d[:20], 'shorter than a header'),
+    (lambda d: b'XXXX' + d[4:], 'magic'),
+    (lambda d: d + b'\0', 'header says'),
+    (lambda d: d[:-1] + bytes([d[-1] ^ 1]), 'checksum'),
+    (lambda d: d[:45] + bytes([d[45] ^ 0x10]) + d[46:], 'checksum'),
+])
+def test_a_damaged_packet_is_refused_with_a_reason(damage, match):
+    data = encode(Packet(SENSORS, sample=3, values=(1.0, 2.0)))
+    with pytest.raises(ProtocolError, match=match):
+        decode(damage(data))
+
+
+def test_another_protocol_version_is_refused_by_number():
+    data = encode(Packet(SENSORS, version=VERSION + 1))
+    with pytest.raises(ProtocolError, match=f'version {VERSION + 1}, this side speaks '
+                       f'{VERSION}'):
+        decode(data)
+
+
+def test_random_bytes_never_raise_anything_but_protocol_error():
+    rng = np.random.default_rng(1)
+    good = encode(Packet(SENSORS, sample=9, values=tuple(range(7)), text='a,b'))
+    for i in range(3000):
+        if i % 2:
+            data = rng.bytes(int(rng.integers(0, 200)))
+        else:                                      # a valid packet with a few bytes changed
+            buf = bytearray(good)
+            for j in rng.integers(0, len(buf), size=int(rng.integers(1, 4))):
+                buf[j] = int(rng.integers(0, 256))
+            data = bytes(buf)
+        try:
+            decode(data)
+        except ProtocolError:
+            pass
+
+
+def test_rig_description_round_trips_and_names_each_mismatch():
+    channels = ('lvdt', 'delta_p', 'ps_accel')
+    cal = tuple(TABLE_3_2[c] for c in channels)
+    d = RigDescription(1024.0, channels, cal, (0.0, 0.01, 0.0), 0.01016, 4096, 12345)
+    back = RigDescription.from_packet(decode(encode(d.packet())))
+    assert back == d
+    assert d.mismatches(1024.0, channels, cal, (0.0, 0.01, 0.0), 0.01016) == []
+    problems = d.mismatches(2048.0, channels, (0.02,) + cal[1:], (0.0, 0.0, 0.0), 0.02)
+    assert any('sample rate' in p for p in problems)
+    assert any('calibration.lvdt' in p for p in problems)
+    assert any('offset.delta_p' in p for p in problems)
+    assert any('calibration.program_command' in p for p in problems)
+    problems = d.mismatches(1024.0, channels[:2], cal[:2], (0.0, 0.0), 0.01016)
+    assert problems and 'rig sends 3' in problems[0] and 'expects 2' in problems[0]
+
+
+def test_udp_transport_on_loopback_answers_its_last_sender():
+    server = UdpTransport()
+    client = UdpTransport(peer=server.address)
+    try:
+        client.send(b'ping')
+        assert server.receive(2.0) == b'ping'
+        server.send(b'pong')
+        assert client.receive(2.0) == b'pong'
+        assert client.receive(0.01) is None
+    finally:
+        server.close()
+        client.close()
+
+
+class _Collect:
+    def __init__(self):
+        self.sent = []
+
+    def send(self, data):
+        self.sent.append(data)
+
+
+def test_fault_sender_does_what_its_counts_say():
+    out = _Collect()
+    sender = _Sender(out, FaultPlan(drop=0.1, duplicate=0.1, reorder=0.1, corrupt=0.1,
+                                    stop_at=0.5, stop_for=0.25, seed=3), fs=1000.0)
+    for k in range(2000):
+        sender.send(k, encode(Packet(SENSORS, sample=k)), now=k / 1000.0)
+    sender.flush()
+    c = sender.counts
+    assert c['silenced'] == 250
+    assert len(out.sent) == c['sent'] == 2000 - 250 - c['dropped'] + c['duplicated']
+    damaged = 0
+    samples = []
+    for data in out.sent:
+        try:
+            samples.append(decode(data).sample)
+        except ProtocolError:
+            damaged += 1
+    assert c['corrupted'] <= damaged <= c['corrupted'] + c['duplicated']   # a copy of one
+    assert not any(500 <= k < 750 for k in samples)
+    backwards = sum(1 for a, b in zip(samples, samples[1:]) if b < a)
+    assert 0 < backwards <= c['reordered']
+    assert 0.05 < c['dropped'] / 1750 < 0.15
+
+
+def test_fault_plan_refuses_a_rate_outside_0_1():
+    from ds_sim.params import ParameterError
+    with pytest.raises(ParameterError, match='drop'):
+        FaultPlan(drop=1.5)
+
+
+def test_rig_model_with_one_substep_and_no_latency_is_plant_sim():
+    """RigModel stepping the analog loop once per sample is the simulated plant and hydraulic
+    controller of the in-process runner: frames equal when it gets the same commands."""
+    resolved = resolve_scenario(CONFIG / 'ds_default.yaml')
+    ref = run_scenario(CONFIG / 'ds_default.yaml', resolved)
+    model = RigModel(resolved, substeps=1)
+    frames = [model.reset()]
+    for k in range(2000):
+        frames.append(model.step(ref.program_command[k]).copy())
+    frames = np.array(frames)
+    scale = np.max(np.abs(ref.frames[:2001]), axis=0) + 1e-30
+    assert np.all(np.max(np.abs(frames - ref.frames[:2001]), axis=0) <= 1e-9 * scale)
+
+
+def test_the_rigs_io_latency_costs_what_the_docs_say(tmp_path):
+    """The default DS test with every command one sample late (the rig) and the analog loop at
+    8 x fs: the AMD still imitates the VS (force NRMSE <= 5 %), and the PS acceleration
+    differs from plant_sim's by the documented amount (docs/daq_protocol.md)."""
+    path = _scenario(tmp_path, signal_generator={'table.post_roll': 0.5})
+    ref = run_scenario(path)
+    rig = run_rig_in_process(path, substeps=8)
+    assert rig.status == 'finished' and len(rig.frames) == len(ref.frames)
+    m = ds_metrics(rig)
+    assert m['force_nrmse'] <= 0.05
+    assert 2.0 <= nrmse_j2(rig.channel('ps_accel'), ref.channel('ps_accel')) <= 10.0   # %
+    assert nrmse_j2(rig.channel('load_cell'), ref.channel('load_cell')) <= 8.0
+    assert abs(m['ps_accel_peak'] / ds_metrics(ref)['ps_accel_peak'] - 1) <= 0.06
