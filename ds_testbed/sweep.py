@@ -1,4 +1,4 @@
-"""``ds-sweep sweep.yaml``: a parametric study over a base scenario, with the in-process runner.
+"""``ds-sweep sweep.yaml [--graph]``: a parametric study over a base scenario.
 
 A sweep file names a base scenario and the parameters to vary, as ``node.parameter`` (a node
 section of the scenario, or ``/**`` for every node)::
@@ -10,7 +10,10 @@ section of the scenario, or ``/**`` for every node)::
     cases:                                  # and/or an explicit list
       - {plant_sim.fidelity: nonlinear, ds_controller.vs.f_hz: 10.0}
 
-Each case runs in a worker process (all cores by default). Its row holds the varied values,
+Each case runs in a worker process (all cores by default), with the in-process runner, or
+with ``--graph`` through the ROS graph (ds-graph in a subprocess per case, each on a ROS domain
+of its own, 101-232, with discovery on this machine only; the row is computed from its bag,
+the same way). Its row holds the varied values,
 the status, and the metrics that fit the test: the frequency-response errors of `ds-analyze`
 (complex error, magnitude and phase errors) and the time-history ones of `ds-report` (force and
 PS-acceleration NRMSE, peak valve command). A case that fails is reported in its row, not fatal.
@@ -22,6 +25,7 @@ import concurrent.futures
 import itertools
 import math
 import os
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -95,39 +99,90 @@ def _scenario_with(base, case):
     return data
 
 
-def run_case(base, case):
-    """Run one case in process; returns its row (never raises for a failed case)."""
+def _row(case, result):
+    """The row of a case from its sample data (in process or from the bag of a graph run)."""
     from .analyze import _compare, frf_cases
     from .report import ds_metrics
-    from .runner import run_scenario
     row = dict(case)
+    row['status'] = result.status if result.status == 'finished' else \
+        f'{result.status}: {result.reason}'
+    metrics = ds_metrics(result)
+    for name in ('force_nrmse', 'ps_accel_nrmse', 'valve_peak_v'):
+        if name in metrics:
+            row[name] = metrics[name]
+    frfs = frf_cases(result)
+    if frfs and result.status == 'finished':
+        name, u, y, target, signal = frfs[0]
+        e, mag, ph, _band, _est, _H, _V = _compare(result, u, y, target, signal)
+        row.update(frf_complex_error=e, frf_magnitude_error_db=mag.max,
+                   frf_phase_error_deg=ph.max)
+    return row
+
+
+def _run_graph(path, bag, domain_id, timeout):
+    """`path` through the ROS graph (ds-graph) in a subprocess on its own ROS domain, discovery
+    on this machine only; returns the bag's `RunResult`, or raises ValueError saying why
+    there is none."""
+    from .recorder import BagError, read_bag
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', MPLBACKEND='Agg')
+    try:
+        proc = subprocess.run([sys.executable, '-m', 'ds_testbed.graph', str(path), '--bag',
+                               str(bag)], env=env, capture_output=True, text=True,
+                              timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise ValueError(f'ds-graph did not end within {timeout:g} s') from None
+    try:
+        return read_bag(bag)
+    except BagError:
+        # refused at start-up: no frames; the row says why, as the in-process case does
+        last = proc.stderr.strip().splitlines() or [f'ds-graph exit code {proc.returncode}']
+        raise ValueError(last[-1].removeprefix('ds-graph: error: ')) from None
+
+
+def run_case(base, case, graph=False, domain_id=None, graph_timeout=600.0):
+    """Run one case, in process or (`graph`) through the ROS graph in a subprocess on ROS
+    domain `domain_id`; returns its row (never raises for a failed case)."""
+    from .runner import run_scenario
     try:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / 'case.yaml'
             path.write_text(yaml.safe_dump(_scenario_with(base, case)))
-            result = run_scenario(path)
-        row['status'] = result.status if not result.reason else f'{result.status}: {result.reason}'
-        metrics = ds_metrics(result)
-        for name in ('force_nrmse', 'ps_accel_nrmse', 'valve_peak_v'):
-            if name in metrics:
-                row[name] = metrics[name]
-        frfs = frf_cases(result)
-        if frfs and result.status == 'finished':
-            name, u, y, target, signal = frfs[0]
-            e, mag, ph, _band, _est, _H, _V = _compare(result, u, y, target, signal)
-            row.update(frf_complex_error=e, frf_magnitude_error_db=mag.max,
-                       frf_phase_error_deg=ph.max)
+            if graph:
+                domain = _domain_ids(1)[0] if domain_id is None else domain_id
+                result = _run_graph(path, Path(tmp) / 'bag', domain, graph_timeout)
+            else:
+                result = run_scenario(path)
+        return _row(case, result)
     except (ParameterError, ValueError, KeyError) as exc:
-        row['status'] = f'failed: {exc}'
-    return row
+        return {**case, 'status': f'failed: {exc}'}
 
 
-def run_sweep(base, cases, workers=None, progress=True):
-    """All cases, in parallel over `workers` processes; rows in case order."""
-    workers = workers or os.cpu_count() or 1
+GRAPH_DOMAINS = range(215, 233)     # ROS domains of graph cases (see `_domain_ids`)
+
+
+def _domain_ids(n):
+    """ROS domains for `n` graph cases, in turn from `GRAPH_DOMAINS`, starting from this
+    process's pid: 215-232 are the domains above the 1-100 the tests and scripts draw from
+    their pid whose DDS ports stay clear of Linux's ephemeral ports (32768-60999), as ROS's
+    domain-ID guide says. Cases 18 apart share a domain, so at most 18 run at once."""
+    k = len(GRAPH_DOMAINS)
+    return [GRAPH_DOMAINS[(os.getpid() + i) % k] for i in range(n)]
+
+
+def run_sweep(base, cases, workers=None, progress=True, graph=False):
+    """All cases, in parallel over `workers` processes; rows in case order. `graph`: each case
+    through the ROS graph (`run_case`), on a ROS domain of its own."""
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    most = len(GRAPH_DOMAINS) if graph else None
+    if not 1 <= workers <= (most or workers):
+        raise ParameterError('workers', workers, 'an integer >= 1' + (
+            f' and <= {most} through the graph (one ROS domain each)' if most else ''))
     rows = [None] * len(cases)
+    domains = _domain_ids(len(cases))
     with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_case, base, case): i for i, case in enumerate(cases)}
+        futures = {pool.submit(run_case, base, case, graph, domains[i]): i
+                   for i, case in enumerate(cases)}
         for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
             i = futures[future]
             try:
@@ -187,13 +242,20 @@ def main(argv=None):
     p.add_argument('sweep', type=Path)
     p.add_argument('--out', type=Path, default=Path('runs/sweep'))
     p.add_argument('--workers', type=int, default=None, help='processes (default: all cores)')
+    p.add_argument('--graph', action='store_true', help='run each case through the ROS graph '
+                   '(ds-graph in a subprocess, a ROS domain of its own, discovery on this '
+                   'machine only) instead of the in-process runner')
     args = p.parse_args(argv)
     try:
         base, cases, keys = load_sweep(args.sweep)
     except ParameterError as exc:
         print(f'ds-sweep: error: {exc}', file=sys.stderr)
         return 2
-    rows = run_sweep(base, cases, args.workers)
+    try:
+        rows = run_sweep(base, cases, args.workers, graph=args.graph)
+    except ParameterError as exc:
+        print(f'ds-sweep: error: {exc}', file=sys.stderr)
+        return 2
     args.out.mkdir(parents=True, exist_ok=True)
     plot = _write(rows, keys, args.out)
     failed = [r for r in rows if not str(r.get('status', '')).startswith('finished')]

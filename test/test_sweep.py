@@ -39,3 +39,32 @@ def test_grid_and_cases_run_and_a_failed_case_is_a_row(tmp_path):
 def test_bad_sweep_files_are_refused_by_name(tmp_path, body, name):
     with pytest.raises(ParameterError, match=name):
         load_sweep(_sweep(tmp_path, body))
+
+
+def test_a_sweep_through_the_graph_gives_the_rows_of_the_in_process_sweep(tmp_path):
+    """Two cases (VS 5 and 20 Hz, 2 multisine periods) and a refused one, in process and with
+    graph=True (each case ds-graph in a subprocess on its own ROS domain). The graph reproduces the runner to
+    1e-12 of each channel's scale (test_graph); the metrics are smooth functions of the
+    samples, so the rows agree to 1e-9 relative, far below the 6 digits of results.csv."""
+    path = _sweep(tmp_path, 'grid:\n  ds_controller.vs.f_hz: [5.0, 20.0]\n'
+                            '  signal_generator.table.periods: [2]\n'
+                            'cases:\n  - {ds_controller.vs.f_hz: -1.0}\n')
+    base, cases, _ = load_sweep(path)
+    ref = run_sweep(base, cases, workers=1, progress=False)
+    got = run_sweep(base, cases, workers=1, progress=False, graph=True)
+    assert [r['status'] for r in got[:2]] == ['finished', 'finished']
+    assert got[2]['status'] == ref[2]['status'] and 'f_hz' in got[2]['status']
+    for a, b in zip(ref, got):
+        assert a.keys() == b.keys()
+        for key, value in a.items():
+            if isinstance(value, float):
+                assert b[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+            else:
+                assert b[key] == value, key
+
+
+def test_too_many_graph_workers_are_refused_by_name(tmp_path):
+    base, cases, _ = load_sweep(_sweep(tmp_path, 'grid:\n  ds_controller.vs.f_hz: [5.0]\n'))
+    with pytest.raises(ParameterError, match="'workers' = 19"):
+        run_sweep(base, cases, workers=19, progress=False, graph=True)
+    assert main([str(tmp_path / 'sweep.yaml'), '--workers', '0']) == 2
