@@ -39,6 +39,7 @@ setup(
             'ds-report = ds_testbed.report_tool:main',
             'ds-analyze = ds_testbed.analyze:main',
             'ds-sweep = ds_testbed.sweep:main',
+            'ds-reproduce = ds_testbed.reproduction:main',
         ],
     },
 )

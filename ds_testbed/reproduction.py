@@ -1,0 +1,666 @@
+"""``ds-reproduce``: the experiment families of chapter 4, regenerated in simulation.
+
+Each family is a list of cases, each a scenario of `config/` with a few parameters changed (the
+notation of the sweep files, ``node.parameter: value``). The cases run in parallel with the
+in-process runner; each case's frequency response (`analyze`), valve command, program command
+and time-history metrics are kept, plotted in the style of the paper's figure and judged by
+the checks the analysis issue sets. ``docs/reproduction.md`` is written with the figures and a
+table of metrics, each beside what the dissertation reports.
+
+1. AMD alone, 1-DOF VS 5-40 Hz, knobs (1, 0) and (1, 9) (Figs. 4.7-4.9), the linear plant
+   (checked against the sampled-data prediction of the design, and run as a `ds-sweep`
+   whose table must agree with the per-run results) and the nonlinear one.
+2. 5 Hz VS with 5, 2 and 1 % damping (Figs. 4.11-4.12) and the 2 Hz VS (Fig. 4.13), nonlinear
+   plant, 0.5 g: servovalve saturation and the reduced resonant peak.
+3. The controller designed without the servovalve model, eq. 3.13 (Fig. 4.14).
+4. Two-DOF VS, realistic (10, 20 Hz) and exaggerated (3, 5, 10 Hz) (Figs. 4.15-4.16).
+5. DS with the PS, 5/7/10 Hz VS: multisine (Fig. 4.19) and time-compressed El Centro
+   (Figs. 4.20-4.21).
+6. Limit cycles: 1 and 3 Hz VS on the PS under a small excitation, 100 lb friction, knobs 0
+   and 9, and friction off (Fig. 4.24).
+"""
+import argparse
+import concurrent.futures
+import dataclasses
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import control
+import numpy as np
+import scipy.signal
+import yaml
+
+from ds_controller.design import matching_error
+from ds_sim.amd import amd_open_loop
+from ds_sim.params import ParameterError
+from .analyze import _compare, frf_cases
+from .build import build_ds_controller, hydraulic_gains, testbed_models
+from .frf import butter_filtfilt
+from .metrics import estimate_delay, nrmse_j2, peak_error_j3, peak_errors
+from .report import ds_metrics
+from .runner import run_scenario
+from .scenario import config_dir
+from .sweep import _scenario_with, _write as write_sweep, load_sweep, run_sweep
+
+__all__ = ['Case', 'cases', 'run_case', 'reproduce', 'main']
+
+G = 9.80665
+SATURATED = 0.999        # |valve| >= 0.999 x the 10 V limit counts as saturated
+SWEEP_FILE = 'sweeps/amd_only_1dof.yaml'
+TAIL_S = 4.0            # family 6: the limit cycle is measured over the last 4 s
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    family: int
+    label: str
+    base: str                       # scenario file in config/
+    overrides: tuple                # (('node.parameter', value), ...)
+    twin: tuple = ()                # overrides of a reference run (family 6: the linear plant)
+
+    def scenario(self, overrides=None):
+        base = yaml.safe_load((config_dir() / self.base).read_text())
+        return _scenario_with(base, dict(self.overrides if overrides is None else overrides))
+
+
+def _kp(knob):
+    return ('/**.hydraulic.kp_knob', knob)
+
+
+def cases():
+    """Every case of the six families, in the order of the chapter."""
+    out = []
+    _, grid, _ = load_sweep(config_dir() / SWEEP_FILE)
+    for fidelity in ('linear', 'nonlinear'):
+        for row in grid:
+            f, knob = row['ds_controller.vs.f_hz'], row['/**.hydraulic.kp_knob']
+            out.append(Case(1, f'{f:g} Hz, K_p knob {knob}, {fidelity}', 'amd_only_1dof.yaml',
+                            tuple(row.items()) + (('plant_sim.fidelity', fidelity),)))
+    half_g = ('signal_generator.table.amplitude', 0.5 * G)
+    nonlinear = ('plant_sim.fidelity', 'nonlinear')
+    for f, zetas in ((5.0, (0.05, 0.02, 0.01)), (2.0, (0.05,))):
+        for knob in (0, 9):
+            for zeta in zetas:
+                out.append(Case(2, f'{f:g} Hz, {100 * zeta:g} %, K_p knob {knob}',
+                                'amd_only_1dof.yaml',
+                                (('ds_controller.vs.f_hz', f), ('ds_controller.vs.zeta', zeta),
+                                 _kp(knob), half_g, nonlinear)))
+    for f in (5.0, 10.0, 15.0, 20.0):
+        out.append(Case(3, f'{f:g} Hz, design without servovalve', 'amd_only_1dof.yaml',
+                        (('ds_controller.vs.f_hz', f), ('ds_controller.servovalve', False),
+                         ('signal_generator.table.amplitude', 0.2 * G))))
+    for kind, freqs, knobs in (('two_dof_realistic', (10.0, 20.0), (0,)),
+                               ('two_dof_exaggerated', (3.0, 5.0, 10.0), (0, 9))):
+        for f in freqs:
+            for knob in knobs:
+                out.append(Case(4, f'{kind[8:]} {f:g} Hz, K_p knob {knob}', 'amd_only_1dof.yaml',
+                                (('ds_controller.vs.type', kind), ('ds_controller.vs.f_hz', f),
+                                 _kp(knob), ('signal_generator.table.amplitude', 0.2 * G),
+                                 nonlinear)))
+    for f, amp, f_max in ((5.0, 0.5, 100.0), (7.0, 0.7, 30.0), (10.0, 0.5, 100.0)):
+        out.append(Case(5, f'{f:g} Hz VS, multisine {amp:g} g', 'ds_multisine.yaml',
+                        (('ds_controller.vs.f_hz', f), ('signal_generator.table.amplitude',
+                                                        amp * G),
+                         ('signal_generator.table.f_max', f_max), nonlinear)))
+    for f, amp in ((5.0, 0.9), (7.0, 1.4), (7.0, 1.2), (10.0, 1.4)):
+        out.append(Case(5, f'{f:g} Hz VS, El Centro {amp:g} g', 'ds_default.yaml',
+                        (('ds_controller.vs.f_hz', f), ('signal_generator.table.amplitude',
+                                                        amp * G), nonlinear)))
+    for f in (1.0, 3.0):
+        for knob in (0, 9):
+            for amp, friction in ((0.001, True), (0.001, False), (0.01, True)):
+                common = (('ds_controller.vs.f_hz', f), _kp(knob),
+                          ('signal_generator.table.amplitude', amp * G),
+                          ('signal_generator.table.periods', 3),
+                          ('signal_generator.table.post_roll', TAIL_S + 12.0))
+                fric = () if friction else (('plant_sim.amd.friction_force', 0.0),)
+                out.append(Case(6, f'{f:g} Hz, K_p knob {knob}, {amp:g} g, friction '
+                                   f'{"100 lb" if friction else "off"}', 'ds_multisine.yaml',
+                                common + (nonlinear,) + fric,
+                                twin=common + (('plant_sim.fidelity', 'linear'),)))
+    return out
+
+
+def _run(scenario):
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / 'case.yaml'
+        path.write_text(yaml.safe_dump(scenario))
+        return run_scenario(path)
+
+
+def sampled_loop_prediction(result, freq):
+    """The w -> force response the simulated loop should show on the linear plant (at `freq`).
+
+    Everything runs at fs as the simulator does it: the plant (eq. 3.10 with the servovalve)
+    holds the valve command and w over each sample (ZOH), the hydraulic controller closes
+    eq. 3.12 on the sampled LVDT and dP, v_k = K_e (u_k - x_k) - K_p dP_k, and the DS
+    controller gives u_k = H_uw^d(z) w_k. With the closed inner loop x_{k+1} = A_cl x_k +
+    B_v K_e u_k + B_w w_k: ``F(z) = G_Fu(z) H_uw^d(z) + G_Fw(z)``, z = exp(j 2 pi f / fs).
+    """
+    plant_p, plant_g = result.resolved['plant_sim']
+    amd, _ = testbed_models(plant_p, plant_g)
+    gains = hydraulic_gains(*result.resolved['hydraulic_controller'])
+    T = 1.0 / result.fs
+    d = control.c2d(amd_open_loop(amd, servovalve=plant_p['servovalve']), T, 'zoh')
+    out, inp = list(d.output_labels), list(d.input_labels)
+    bv, bw = d.B[:, [inp.index('valve_command')]], d.B[:, [inp.index('w')]]
+    feedback = -(gains.ke * d.C[[out.index('lvdt')]] + gains.kp * d.C[[out.index('delta_p')]])
+    iy = out.index('force')
+    loop = control.ss(d.A + bv @ feedback, np.hstack([gains.ke * bv, bw]), d.C[[iy]],
+                      np.zeros((1, 2)), T)
+    z = np.exp(2j * math.pi * np.asarray(freq) * T)
+    g = loop(z)
+    design = build_ds_controller(*result.resolved['ds_controller']).design
+    return np.squeeze(g[0, 0]) * np.squeeze(design.discrete(z)) + np.squeeze(g[0, 1])
+
+
+def _decimated(x, fs, every=4):
+    return np.asarray(x[::every]), fs / every
+
+
+def run_case(case):
+    """Run a case; returns a dict of what the report needs (never raises for a failed run)."""
+    out = {'case': case, 'status': 'failed', 'reason': ''}
+    try:
+        result = _run(case.scenario())
+        out.update(status=result.status, reason=result.reason, fs=result.fs)
+        valve = result.channel('valve_command')
+        out['valve'] = _decimated(valve, result.fs)
+        out['valve_peak_v'] = float(np.max(np.abs(valve)))
+        limit = result.resolved['hydraulic_controller'][0]['valve_saturation']
+        out['saturated_pct'] = 100.0 * float(np.mean(np.abs(valve) >= SATURATED * limit))
+        if result.status != 'finished':
+            return out
+        frfs = frf_cases(result)
+        if frfs:
+            _name, u, y, target, signal = frfs[0]
+            e, mag, ph, band, est, H, V = _compare(result, u, y, target, signal)
+            vs_f = _vs_frequency(result)
+            out.update(freq=est.freq, H=H, V=V, e=e, mag_db=mag.max, phase_deg=ph.max,
+                       band=band)
+            if 0.7 * vs_f >= est.freq[0]:          # the peak's neighbourhood was excited
+                out['peak'] = peak_errors(H, V, est.freq, vs_f, 0.3 * vs_f)
+            if case.family == 1 and result.resolved['plant_sim'][0]['fidelity'] == 'linear':
+                m = (est.freq >= band[0]) & (est.freq <= band[1])
+                P = sampled_loop_prediction(result, est.freq)
+                out['e_predicted'] = float(np.max(np.abs(P[m] - V[m])) / np.max(np.abs(V[m])))
+                out['e_design'] = matching_error(
+                    build_ds_controller(*result.resolved['ds_controller']).design, sampled=True)
+        if case.family == 5:
+            out.update(_time_histories(result))
+        if case.twin:
+            out.update(_limit_cycle(result, _run(case.scenario(case.twin))))
+    except (ParameterError, ValueError, KeyError) as exc:
+        out['reason'] = f'{type(exc).__name__}: {exc}'
+    return out
+
+
+def _vs_frequency(result):
+    from ds_controller.vs import vs_from_config
+    ds_p, ds_g = result.resolved['ds_controller']
+    amd, _ = testbed_models(ds_p, ds_g)
+    return float(vs_from_config(ds_g.get('vs', {}), amd.proof_mass).natural_frequencies()[0])
+
+
+def _time_histories(result):
+    """Figs. 4.20-4.21: PS acceleration against the imitated system, AMD force against the VS
+    force for the measured acceleration, raw and 6-pole 25 Hz zero-phase low-passed."""
+    m = ds_metrics(result)
+    filtered = butter_filtfilt(m['force_amd'], 25.0, result.fs)
+    pairs = {'ps_accel': (m['ps_accel'], m['ps_accel_imitated']),
+             'force': (m['force_amd'], m['force_vs']),
+             'force_25hz': (filtered, m['force_vs'])}
+    out = {}
+    for name, (x, t) in pairs.items():
+        out[f'{name}_j2'] = nrmse_j2(x, t)
+        out[f'{name}_j3'] = peak_error_j3(x, t)
+        out[f'{name}_series'] = (_decimated(x, result.fs)[0], _decimated(t, result.fs)[0])
+    out['force_delay_ms'] = 1e3 * estimate_delay(m['force_vs'], m['force_amd'], result.fs,
+                                                 max_lag_s=0.05)
+    out['series_fs'] = result.fs / 4
+    return out
+
+
+def _limit_cycle(result, linear):
+    """Fig. 4.24: the part of the program command the linear plant does not explain,
+    d = u - u_linear, over the last `TAIL_S` seconds, long after the excitation stopped: a
+    self-sustained oscillation persists there, a forced difference has died out. Returns its
+    rms [m] and dominant frequency [Hz], and u, u_linear (decimated) for the figure."""
+    u, u_lin = result.program_command, linear.program_command
+    d = u[-int(TAIL_S * result.fs):] - u_lin[-int(TAIL_S * result.fs):]
+    f, p = scipy.signal.welch(d, result.fs, nperseg=d.size)
+    return {'u_oscillation_rms': float(np.sqrt(np.mean(d ** 2))),
+            'u_oscillation_hz': float(f[np.argmax(p)]),
+            'u_series': (_decimated(u, result.fs)[0], _decimated(u_lin, result.fs)[0]),
+            'series_fs': result.fs / 4}
+
+
+# --------------------------------------------------------------------------- checks
+def _by(results, family):
+    return [r for r in results if r['case'].family == family]
+
+
+def _find(results, family, *words):
+    found = [r for r in _by(results, family) if all(w in r['case'].label for w in words)]
+    if len(found) != 1:
+        raise KeyError(f'family {family}: {len(found)} cases match {words}')
+    return found[0]
+
+
+def _grid_key(row):
+    return (float(row['ds_controller.vs.f_hz']), int(row['/**.hydraulic.kp_knob']))
+
+
+def checks(results, sweep_rows):
+    """[(family, what, passed, detail)]: the acceptance of the analysis issue, for the families
+    in `results`; `sweep_rows`: family 1's table as `ds-sweep` wrote it."""
+    out = []
+
+    def check(family, what, passed, detail):
+        out.append((family, what, bool(passed), detail))
+
+    for r in _by(results, 1):
+        if not r['case'].label.endswith(', linear'):
+            continue
+        ok = r['status'] == 'finished' and 'e' in r
+        check(1, f"{r['case'].label}: e equals the sampled-loop prediction (+-0.1 points) and "
+              "is within the design-stage sampled-loop error of the core issue",
+              ok and abs(r['e'] - r['e_predicted']) <= 0.001 and r['e'] <= r['e_design'],
+              f"e = {100 * r['e']:.2f} %, predicted {100 * r['e_predicted']:.2f} %, design "
+              f"stage {100 * r['e_design']:.2f} %" if ok else r['status'] + ' ' + r['reason'])
+    if sweep_rows:
+        linear = {_grid_key(dict(r['case'].overrides)): r.get('e', math.nan)
+                  for r in _by(results, 1) if r['case'].label.endswith(', linear')}
+        mismatched = [key for key, e in ((_grid_key(row), row.get('frf_complex_error'))
+                                         for row in sweep_rows)
+                      if e is None or not math.isclose(e, linear.get(key, math.nan),
+                                                       rel_tol=1e-5)]
+        check(1, f'ds-sweep of the {len(sweep_rows)} runs: its table matches the per-run '
+              'results (6 significant digits)', len(sweep_rows) == len(linear) and not mismatched,
+              f'{len(sweep_rows)} rows, mismatched (f_hz, kp_knob): {mismatched or "none"}')
+    for knob in (0, 9) if _by(results, 2) else ():
+        runs = [_find(results, 2, f'5 Hz, {z} %', f'knob {knob}') for z in (5, 2, 1)]
+        sat = [r['saturated_pct'] for r in runs]
+        check(2, f'K_p knob {knob}: the valve saturates at 2 % and 1 % VS damping, not at 5 %',
+              sat[0] == 0.0 and sat[1] > 0.0 and sat[2] > 0.0,
+              'saturated ' + ', '.join(f'{s:.2f} %' for s in sat) + ' of the samples; peaks '
+              + ', '.join(f"{r['valve_peak_v']:.2f} V" for r in runs))
+        ratio = [r['peak'].peak_F / r['peak'].peak_V if 'peak' in r else math.nan for r in runs]
+        check(2, f'K_p knob {knob}: the resonant peak (measured/target) drops as damping drops',
+              ratio[0] > ratio[1] > ratio[2],
+              'measured/target peak ' + ', '.join(f'{x:.3f}' for x in ratio))
+    for f in (1, 3) if _by(results, 6) else ():
+        osc = {(knob, fr): _find(results, 6, f'{f} Hz', f'knob {knob}', '0.001 g', fr).get(
+            'u_oscillation_rms', math.nan) for knob in (0, 9) for fr in ('100 lb', 'off')}
+        check(6, f'{f} Hz VS, 0.001 g, friction on: the u oscillation is smaller with K_p knob 9 '
+              'than with knob 0', osc[(9, '100 lb')] < osc[(0, '100 lb')],
+              f"rms {1e3 * osc[(0, '100 lb')]:.4f} mm (knob 0), "
+              f"{1e3 * osc[(9, '100 lb')]:.4f} mm (knob 9)")
+        worst_off = max(osc[(0, 'off')], osc[(9, 'off')])
+        check(6, f'{f} Hz VS, 0.001 g: no oscillation with friction off (< 5 % of friction on, '
+              'knob 0)', worst_off < 0.05 * osc[(0, '100 lb')],
+              f'rms {1e3 * worst_off:.5f} mm at most with friction off')
+    for r in results:       # a trip is a result (reported in the tables), an error is not
+        if r['case'].family in (3, 4, 5) and r['status'] not in ('finished', 'tripped'):
+            check(r['case'].family, f"{r['case'].label} runs", False,
+                  f"{r['status']}: {r['reason']}")
+    return out
+
+
+# --------------------------------------------------------------------------- figures
+def _pyplot():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _frf_axes(ax_mag, ax_ph, r, db=False, label='measured', color='tab:red', target=True):
+    if 'H' not in r:
+        ax_mag.set_title(f"{r['case'].label}\n{r['status']}", fontsize=8)
+        return
+    f = r['freq']
+    mag = (lambda x: 20 * np.log10(np.abs(x))) if db else np.abs
+    plot = ax_mag.semilogx if db else ax_mag.loglog
+    plot(f, mag(r['H']), color=color, lw=0.8, label=label)
+    ax_ph.semilogx(f, np.degrees(np.angle(r['H'])), color=color, lw=0.8)
+    if target:
+        plot(f, mag(r['V']), '--', color='tab:blue', lw=0.9, label='target')
+        ax_ph.semilogx(f, np.degrees(np.angle(r['V'])), '--', color='tab:blue', lw=0.9)
+    ax_mag.set_title(r['case'].label, fontsize=8)
+    for ax in (ax_mag, ax_ph):
+        ax.grid(True, which='both', alpha=0.3)
+        ax.tick_params(labelsize=7)
+    ax_ph.set_ylim(-200, 200)
+
+
+def frf_grid(groups, path, ncols=4, db=False, ylabel='|F/w| [kg]'):
+    """Magnitude above phase per case; `groups` = [[result, overlay results...], ...], the
+    overlays (e.g. the nonlinear plant) drawn thinner, the target dashed (Figs. 4.7-4.16)."""
+    plt = _pyplot()
+    nrows = math.ceil(len(groups) / ncols)
+    fig, axes = plt.subplots(2 * nrows, ncols, figsize=(3.4 * ncols, 4.4 * nrows),
+                             squeeze=False)
+    for i, group in enumerate(groups):
+        row, col = 2 * (i // ncols), i % ncols
+        for j, r in enumerate(group):
+            _frf_axes(axes[row, col], axes[row + 1, col], r, db, target=(j == 0),
+                      label=r['case'].label.split(', ')[-1] if len(group) > 1 else 'measured',
+                      color=('tab:red', 'tab:orange', 'tab:green')[j])
+        axes[row, col].legend(fontsize=6)
+        axes[row, col].set_ylabel(ylabel + (' [dB]' if db else ''), fontsize=7)
+        axes[row + 1, col].set_ylabel('phase [deg]', fontsize=7)
+        axes[row + 1, col].set_xlabel('frequency [Hz]', fontsize=7)
+    for i in range(len(groups), nrows * ncols):
+        axes[2 * (i // ncols), i % ncols].axis('off')
+        axes[2 * (i // ncols) + 1, i % ncols].axis('off')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def valve_rows(results, path):
+    """Per case: magnitude, phase and the valve-command time series (Figs. 4.11-4.13)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(results), 3, figsize=(13, 2.6 * len(results)), squeeze=False)
+    for i, r in enumerate(results):
+        _frf_axes(axes[i, 0], axes[i, 1], r)
+        v, fs = r['valve']
+        axes[i, 2].plot(np.arange(v.size) / fs, v, lw=0.4, color='tab:red')
+        axes[i, 2].axhline(10, color='k', lw=0.6, ls=':')
+        axes[i, 2].axhline(-10, color='k', lw=0.6, ls=':')
+        axes[i, 2].set_title(f"valve command, peak {r['valve_peak_v']:.2f} V, "
+                             f"saturated {r['saturated_pct']:.2f} %", fontsize=8)
+        axes[i, 2].set_ylabel('[V]', fontsize=7)
+        axes[i, 0].legend(fontsize=6)
+    axes[-1, 2].set_xlabel('time [s]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def time_rows(results, path):
+    """PS acceleration against the imitated system, AMD force (raw and 25 Hz low-passed)
+    against the VS force from the measured acceleration (Figs. 4.20-4.21)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(results), 2, figsize=(13, 2.8 * len(results)), squeeze=False)
+    for i, r in enumerate(results):
+        if 'ps_accel_series' not in r:
+            axes[i, 0].set_title(f"{r['case'].label}: {r['status']}", fontsize=8)
+            continue
+        fs = r['series_fs']
+        x, t = r['ps_accel_series']
+        time = np.arange(x.size) / fs
+        axes[i, 0].plot(time, x / G, color='tab:red', lw=0.5, label='DS (PS)')
+        axes[i, 0].plot(time, t / G, '--', color='tab:blue', lw=0.6, label='imitated system')
+        axes[i, 0].set_title(f"{r['case'].label}: PS acceleration, J2 {r['ps_accel_j2']:.1f} %",
+                             fontsize=8)
+        axes[i, 0].set_ylabel('[g]', fontsize=7)
+        raw, vs = r['force_series']
+        low, _ = r['force_25hz_series']
+        axes[i, 1].plot(time, raw / 1e3, color='tab:red', lw=0.4, label='AMD force')
+        axes[i, 1].plot(time, low / 1e3, color='k', lw=0.6, label='AMD force, 25 Hz low-pass')
+        axes[i, 1].plot(time, vs / 1e3, '--', color='tab:blue', lw=0.6, label='VS force')
+        axes[i, 1].set_title(f"force: J2 {r['force_j2']:.1f} % raw, {r['force_25hz_j2']:.1f} % "
+                             '25 Hz low-passed', fontsize=8)
+        axes[i, 1].set_ylabel('[kN]', fontsize=7)
+        for ax in axes[i]:
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=6, loc='upper right')
+    for ax in axes[-1]:
+        ax.set_xlabel('time [s]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def limit_cycle_grid(results, path):
+    """Program command with the nonlinear plant against the linear plant's (Fig. 4.24)."""
+    plt = _pyplot()
+    ncols = 3
+    nrows = math.ceil(len(results) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(14, 2.3 * nrows), squeeze=False)
+    for ax, r in zip(axes.flat, results):
+        ax.set_title(r['case'].label, fontsize=8)
+        if 'u_series' not in r:
+            continue
+        u, u_lin = r['u_series']
+        time = np.arange(u.size) / r['series_fs']
+        ax.plot(time, 1e3 * u, color='tab:red', lw=0.5, label='nonlinear plant')
+        ax.plot(time, 1e3 * u_lin, '--', color='tab:blue', lw=0.5, label='linear plant')
+        ax.axvspan(time[-1] - TAIL_S, time[-1], color='0.9')
+        ax.set_title(f"{r['case'].label}: tail rms {1e3 * r['u_oscillation_rms']:.3f} mm",
+                     fontsize=8)
+        ax.set_ylabel('u [mm]', fontsize=7)
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=6)
+    for ax in axes[-1]:
+        ax.set_xlabel('time [s] (shaded: the tail measured)', fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- report
+PAPER = {
+    1: 'Figs. 4.7-4.9, 0.5 g multisine: the AMD + controller matches H_Fw^VS near the natural '
+       'frequency for every VS and both knob settings. For 5-15 Hz with K_p knob 0 the response '
+       'deviates above 20 Hz (harmonics near the 27 Hz oil column), less with knob 9; 20-30 Hz: '
+       'no significant deviation; 35-40 Hz: a deviation left of the natural frequency. No error '
+       'figures are given.',
+    2: 'Figs. 4.11-4.13, 0.5 g: at 5 % the valve command stays near 50 % of saturation and the '
+       'response matches; at 2 % it just saturates and the resonant peak is not reached; at '
+       '1 % it saturates over long periods, the peak is much lower and narrower, with a third '
+       'harmonic. The 2 Hz VS saturates for long durations; its peak is smaller.',
+    3: 'Fig. 4.14: designed from eq. 3.13 (no servovalve), the 5-20 Hz VS are still '
+       'represented closely.',
+    4: 'Fig. 4.15: realistic 2-DOF, the first mode is well represented; the second peak is '
+       'about 100 times smaller and dominated by harmonics. Fig. 4.16: exaggerated 2-DOF, both '
+       'modes represented; the 3 and 5 Hz peaks are shorter (flow demand); harmonics near the '
+       'oil column with knob 0, mitigated with knob 9.',
+    5: 'Fig. 4.19: PS acceleration / a_g matches the imitated system, the VS peak off by about '
+       '0.5 Hz (the bearings). Figs. 4.20-4.21 (El Centro, 0.9 g for 5 Hz, 1.4 g for 7 and '
+       '10 Hz): the PS acceleration mismatches, mostly in the transients (bearings); the AMD '
+       'force matches the VS force from the measured acceleration, with high-frequency content '
+       'at the oil column that a 25 Hz low-pass removes.',
+    6: 'Figs. 4.23-4.24: for small excitation, 1 and 3 Hz VS, the program command u shows '
+       'self-sustained oscillations, much smaller with the K_p knob at its maximum; the model '
+       'with 100 lb friction shows the same effect with a lower amplitude than the rig.',
+}
+
+TITLES = {1: 'AMD alone, 1-DOF VS 5-40 Hz (Figs. 4.7-4.9)',
+          2: 'Servovalve saturation: 5 Hz VS at 5, 2, 1 % and the 2 Hz VS (Figs. 4.11-4.13)',
+          3: 'Controller designed without the servovalve model (Fig. 4.14)',
+          4: 'Two-DOF VS, realistic and exaggerated (Figs. 4.15-4.16)',
+          5: 'DS with the PS: multisine and El Centro (Figs. 4.19-4.21)',
+          6: 'Limit cycles from friction (Figs. 4.23-4.24)'}
+
+
+def _pct(x):
+    return '' if x is None or (isinstance(x, float) and math.isnan(x)) else f'{100 * x:.1f} %'
+
+
+def _table(headers, rows):
+    lines = ['| ' + ' | '.join(headers) + ' |', '|' + '---|' * len(headers)]
+    lines += ['| ' + ' | '.join(str(c) for c in row) + ' |' for row in rows]
+    return '\n'.join(lines)
+
+
+def _frf_row(r):
+    if 'e' not in r:
+        return [r['case'].label, f"{r['status']} {r['reason']}".strip(), '', '', '', '']
+    p = r['peak']
+    return [r['case'].label, _pct(r['e']), f"{r['mag_db']:.2f}", f"{r['phase_deg']:.1f}",
+            f'{p.freq_error_hz:+.2f}', f'{p.height_error_db:+.2f}']
+
+
+FRF_HEADERS = ['case', 'e', '|H| err max [dB]', 'phase err max [deg]', 'peak f err [Hz]',
+               'peak height err [dB]']
+
+
+def _section(family, results, out_dir, sweep_rows):
+    """Markdown of one family; writes its figures into out_dir/reproduction/."""
+    fig_dir = out_dir / 'reproduction'
+    runs = _by(results, family)
+    text = [f'## {family}. {TITLES[family]}', '', f'**Paper.** {PAPER[family]}', '']
+    figures = []
+    if family == 1:
+        rows = []
+        for knob in (0, 9):
+            lin = [r for r in runs if f'knob {knob}, linear' in r['case'].label]
+            non = [r for r in runs if f'knob {knob}, nonlinear' in r['case'].label]
+            name = f'fig4_7-4_9_kp{knob}.png'
+            frf_grid([[a, b] for a, b in zip(lin, non)], fig_dir / name)
+            figures.append(name)
+            for a, b in zip(lin, non):
+                rows.append([a['case'].label.rsplit(',', 1)[0], _pct(a.get('e')),
+                             _pct(a.get('e_predicted')), _pct(a.get('e_design')), _pct(b.get('e')),
+                             f"{b['peak'].height_error_db:+.2f}" if 'peak' in b else b['status'],
+                             f"{b['valve_peak_v']:.2f}" if 'valve_peak_v' in b else ''])
+        text.append(_table(['VS, knobs', 'e linear plant', 'e predicted (simulated loop)',
+                            'e design stage (docs/design.md)', 'e nonlinear plant', 'nonlinear peak height err [dB]',
+                            'nonlinear valve peak [V]'], rows))
+        text += ['', f'The same 16 linear runs through `ds-sweep {SWEEP_FILE}` '
+                 f'({len(sweep_rows)} rows, `reproduction/sweep_results.csv`).']
+    elif family == 2:
+        for knob, fig in ((0, '4_11'), (9, '4_12')):
+            name = f'fig{fig}_kp{knob}.png'
+            valve_rows([r for r in runs if r['case'].label.startswith('5 Hz')
+                        and f'knob {knob}' in r['case'].label], fig_dir / name)
+            figures.append(name)
+        valve_rows([r for r in runs if r['case'].label.startswith('2 Hz')],
+                   fig_dir / 'fig4_13.png')
+        figures.append('fig4_13.png')
+        text.append(_table(['case', 'valve peak [V]', 'saturated samples',
+                            'measured/target peak', 'peak height err [dB]', 'e'],
+                           [[r['case'].label, f"{r.get('valve_peak_v', math.nan):.2f}",
+                             f"{r.get('saturated_pct', math.nan):.2f} %",
+                             f"{r['peak'].peak_F / r['peak'].peak_V:.3f}" if 'peak' in r
+                             else r['status'], f"{r['peak'].height_error_db:+.2f}"
+                             if 'peak' in r else '', _pct(r.get('e'))] for r in runs]))
+    elif family in (3, 4):
+        name = 'fig4_14.png' if family == 3 else 'fig4_15-4_16.png'
+        frf_grid([[r] for r in runs], fig_dir / name, ncols=4, db=(family == 4))
+        figures.append(name)
+        text.append(_table(FRF_HEADERS, [_frf_row(r) for r in runs]))
+    elif family == 5:
+        multi = [r for r in runs if 'multisine' in r['case'].label]
+        quake = [r for r in runs if 'El Centro' in r['case'].label]
+        frf_grid([[r] for r in multi], fig_dir / 'fig4_19.png', ncols=3,
+                 ylabel='|a_PS / a_g| [-]')
+        time_rows(quake, fig_dir / 'fig4_20-4_21.png')
+        figures += ['fig4_19.png', 'fig4_20-4_21.png']
+        text += [_table(FRF_HEADERS, [_frf_row(r) for r in multi]), '',
+                 _table(['case', 'PS accel J2', 'PS accel J3', 'force J2 raw', 'force J3 raw',
+                         'force J2 25 Hz', 'force J3 25 Hz', 'force delay [ms]'],
+                        [[r['case'].label] + ([f"{r[k]:.1f} %" for k in (
+                            'ps_accel_j2', 'ps_accel_j3', 'force_j2', 'force_j3',
+                            'force_25hz_j2', 'force_25hz_j3')] + [f"{r['force_delay_ms']:.2f}"]
+                            if 'force_j2' in r else [r['status']] + [''] * 6) for r in quake])]
+    elif family == 6:
+        limit_cycle_grid(runs, fig_dir / 'fig4_24.png')
+        figures.append('fig4_24.png')
+        text.append(_table(['case', 'u - u_linear rms [mm]', 'dominant frequency [Hz]',
+                            'valve peak [V]'],
+                           [[r['case'].label, f"{1e3 * r.get('u_oscillation_rms', math.nan):.4f}",
+                             f"{r.get('u_oscillation_hz', math.nan):.2f}",
+                             f"{r.get('valve_peak_v', math.nan):.2f}"] for r in runs]))
+    text += [''] + [f'![{name}](reproduction/{name})' for name in figures] + ['']
+    return text
+
+
+def write_report(results, sweep_rows, found, out_dir, families):
+    out_dir = Path(out_dir)
+    (out_dir / 'reproduction').mkdir(parents=True, exist_ok=True)
+    text = ['# Chapter 4 regenerated in simulation', '',
+            'Written by `scripts/reproduce.sh` (`ds-reproduce`); do not edit by hand. '
+            'The discussion of where simulation and paper differ is in '
+            '[reproduction_notes.md](reproduction_notes.md).', '',
+            'Metrics (docs/analysis.md): e = max|F - V| / max|V| over the excited band, '
+            'against the target discretised with a zero-order hold (the simulator holds its '
+            'inputs); peak errors at the first VS mode; J2 = 100 std(x_m - x_t)/std(x_t), '
+            'J3 = 100 max|x_m - x_t| / max|x_t|.', '', '## Checks', '',
+            _table(['family', 'check', 'result', 'measured'],
+                   [[f, what, 'pass' if ok else '**FAIL**', detail]
+                    for f, what, ok, detail in found]), '']
+    for family in families:
+        text += _section(family, results, out_dir, sweep_rows)
+    path = out_dir / 'reproduction.md'
+    path.write_text('\n'.join(text))
+    return path
+
+
+def _read_csv(path):
+    import csv
+    with open(path, encoding='utf-8') as stream:
+        return [{k: (float(v) if k != 'status' and v not in ('', None) else v)
+                 for k, v in row.items()} for row in csv.DictReader(stream)]
+
+
+def reproduce(out_dir, families=(1, 2, 3, 4, 5, 6), workers=None, progress=True):
+    """Run the families, write the report; returns (report path, checks)."""
+    out_dir = Path(out_dir)
+    todo = [c for c in cases() if c.family in families]
+    results = [None] * len(todo)
+    sweep_rows = []
+    if 1 in families:
+        sweep_dir = out_dir / 'reproduction' / 'sweep'
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        base, grid, keys = load_sweep(config_dir() / SWEEP_FILE)
+        write_sweep(run_sweep(base, grid, workers=workers, progress=progress), keys, sweep_dir)
+        sweep_rows = _read_csv(sweep_dir / 'results.csv')
+    with concurrent.futures.ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+        futures = {pool.submit(run_case, c): i for i, c in enumerate(todo)}
+        for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
+            results[futures[future]] = future.result()
+            if progress:
+                print(f'\rds-reproduce: {done}/{len(todo)} cases', end='', file=sys.stderr,
+                      flush=True)
+    if progress:
+        print(file=sys.stderr)
+    found = checks(results, sweep_rows)
+    return write_report(results, sweep_rows, found, out_dir, families), found
+
+
+def _families(text):
+    try:
+        chosen = sorted({int(x) for x in text.split(',')})
+    except ValueError:
+        chosen = []
+    if not chosen or not set(chosen) <= set(TITLES):
+        raise argparse.ArgumentTypeError(f"'{text}': comma-separated family numbers of 1-6")
+    return tuple(chosen)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog='ds-reproduce', description=__doc__.split('\n\n')[0])
+    p.add_argument('--out', type=Path, default=Path('docs'),
+                   help='directory for reproduction.md and reproduction/ (default: docs)')
+    p.add_argument('--families', type=_families, default=tuple(TITLES),
+                   help='comma-separated families to run (default: 1,2,3,4,5,6)')
+    p.add_argument('--workers', type=int, default=None,
+                   help='worker processes (default: one per core)')
+    args = p.parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        p.error(f'--workers {args.workers}: must be >= 1')
+    try:
+        path, found = reproduce(args.out, args.families, args.workers)
+    except (ParameterError, OSError) as exc:
+        print(f'ds-reproduce: error: {exc}', file=sys.stderr)
+        return 2
+    failed = [c for c in found if not c[2]]
+    for family, what, ok, detail in found:
+        print(f"{'pass' if ok else 'FAIL'}  [{family}] {what}: {detail}")
+    print(f'report: {path}')
+    if failed:
+        print(f'ds-reproduce: {len(failed)} of {len(found)} checks failed', file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
