@@ -2,7 +2,7 @@
 
 An observer, like the recorder: it subscribes to the sensor frames and the configs, never
 answers the loop, and the master does not wait for it (a graph without it runs the same test).
-From the configs (transient local: it may join late) it rebuilds the test exactly as
+From the configs (transient local: they reach it whenever it starts) it rebuilds the test as
 ``ds-analyze`` does from a bag: the excitation (``build_excitation`` on the signal_generator's
 resolved parameters, the function the generator itself runs, so it adds no reader to the
 excitation topic), the cases and their targets (`ds_testbed.analyze.frf_cases`: by default
@@ -22,6 +22,11 @@ function on the same samples as ``ds-analyze`` on the bag, so the same numbers -
 summary lines, publishes them on /diagnostics (full-precision values, recorded in the bag) and
 writes ``live_frf.csv``, ``live_frf.png`` and ``live_frf.md`` into ``output``.
 
+It needs every frame from sample 0: started after the first frame, it says so and does not
+estimate. The master does not count it among the readers it waits for (plant_sim checks its
+own sensor publisher's match count against the controllers and the recorder), so in separate
+processes start it with the others, before the master sends frame 0.
+
 Errors of its own (a test with nothing to compare, a channel the plant lacks, frames lost)
 are reported on /diagnostics without a ``test_state``, so they never end the test; the node
 then exits 1 at the end. Bad parameters: exit 2 at start-up. Console script ``frf_analyzer``.
@@ -34,6 +39,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
@@ -43,7 +49,7 @@ from .recorder import _JointStates, check_sample_stamps
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, MASTERS, SENSORS, TestbedNode,
                          main_for)
 from .runner import RunResult
-from sensor_msgs.msg import JointState
+from .timing import sample_index
 
 __all__ = ['FRFAnalyzerNode', 'main', 'TEST_SPECS', 'DRAIN_PERIOD']
 
@@ -80,6 +86,7 @@ class FRFAnalyzerNode(TestbedNode):
         self.master = None                 # (state, message, values) of the end of the test
         self._ended_at = None
         self._last_frame = None            # monotonic time of the last frame
+        self._first_stamp = None           # of the first frame received [ns]
         self._finalised = False
         self._decode = _JointStates()
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
@@ -116,7 +123,13 @@ class FRFAnalyzerNode(TestbedNode):
             excitation = build_excitation(*self.resolved['signal_generator'])
             reference = excitation.reference if ds_p.get('use_reference') else \
                 np.zeros(len(excitation))
-            self.test = _Test(float(plant_p['fs']), len(excitation), None, reference)
+            fs = float(plant_p['fs'])
+            first = sample_index(self._first_stamp, fs)
+            if first != 0:
+                raise ParameterError('frf_analyzer', f'first frame at sample {first}',
+                                     'every frame from sample 0: start the analyser before '
+                                     'the test starts')
+            self.test = _Test(fs, len(excitation), None, reference)
             cases = self._cases(self._partial())
             if not cases:
                 raise ParameterError('target', self.params['target'],
@@ -156,7 +169,7 @@ class FRFAnalyzerNode(TestbedNode):
                 self._refuse(f'a sensor frame it cannot decode: {exc}')
             return
         if self.channels is None:
-            self.channels = names
+            self.channels, self._first_stamp = names, stamp
             self._setup()
         elif names != self.channels:
             if not self.error:
