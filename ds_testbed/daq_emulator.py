@@ -82,7 +82,8 @@ class RigModel:
                 'substeps': max(1, -(-plant_p['substeps'] // substeps))}
         self.plant = build_plant(fast, plant_g)
         self.hydraulic = build_hydraulic(*resolved['hydraulic_controller'])
-        self.table = build_excitation(*resolved['signal_generator']).table
+        self.excitation = build_excitation(*resolved['signal_generator'])
+        self.table = self.excitation.table
         self.channels = self.plant.channels
         self.loop = Loop(self.channels)
         self.k = 0
@@ -119,12 +120,12 @@ def run_rig_in_process(scenario, substeps=8):
     loop = Loop(model.channels, ds_p['measured_channel'])
     n = len(model)
     frames, commands = np.empty((n, len(model.channels))), np.zeros(n)
+    reference = model.excitation.reference if ds_p['use_reference'] else np.zeros(n)
     frame, u_applied = model.reset(), 0.0
     status, reason = 'finished', ''
     for k in range(n):
         frames[k] = frame
-        commands[k] = ds.step(frame[loop.iw], 0.0, loop.lvdt(frame),
-                              area * loop.delta_p(frame))
+        commands[k] = ds.step(frame[loop.iw], reference[k], loop.lvdt(frame), area * loop.delta_p(frame))
         if ds.interlock.tripped and commands[k] == 0.0:
             status, reason = 'tripped', ds.interlock.reason
             frames, commands = frames[:k + 1], commands[:k + 1]
@@ -238,14 +239,16 @@ class DaqEmulator:
             if data is None:
                 continue
             try:
-                packet = decode(data, self.version)
+                packet = decode(data, None)
             except ProtocolError:
                 self.rejected += 1
                 continue
-            if packet.type == HELLO:
+            if packet.type == HELLO:        # any version: the answer tells the bridge ours
                 reply = self.description.packet()
                 reply.version = self.version
                 self.transport.send(encode(reply))
+            elif packet.version != self.version:
+                self.rejected += 1
             elif packet.type == START:
                 self._started.set()
             elif packet.type == STOP:

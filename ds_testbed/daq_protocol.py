@@ -72,7 +72,8 @@ def encode(packet):
 
 
 def decode(data, version=VERSION):
-    """Packet from bytes; `ProtocolError` says what is wrong (never another exception)."""
+    """Packet from bytes; `ProtocolError` says what is wrong (never another exception).
+    `version`: the only protocol version accepted (None: any, for a hello)."""
     if len(data) < HEADER.size + CRC.size:
         raise ProtocolError(f'{len(data)} bytes: shorter than a header')
     magic, ver, kind, flags, seq, sample, time_ns, aux, count, text_len = \
@@ -84,7 +85,7 @@ def decode(data, version=VERSION):
         raise ProtocolError(f'{len(data)} bytes where the header says {size}')
     if CRC.unpack_from(data, size - CRC.size)[0] != zlib.crc32(data[:size - CRC.size]):
         raise ProtocolError('checksum mismatch')
-    if ver != version:
+    if version is not None and ver != version:
         raise ProtocolError(f'protocol version {ver}, this side speaks {version}')
     if kind not in TYPE_NAMES:
         raise ProtocolError(f'unknown packet type {kind}')

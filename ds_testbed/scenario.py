@@ -121,6 +121,8 @@ NODE_PARAMS = {
               'trip the interlock', 0.001, 600.0),
         Param('max_missed', 100, 'consecutive ticks where the rig had no fresh command that '
               'trip the interlock', 1, 10 ** 8),
+        Param('max_command_age', 2, 'a command answering a frame this many samples older than '
+              'the latest is not sent (the rig holds the last one)', 0, 1000),
         Param('ramp_in_time', 0.25, 'the command is ramped in from zero over this time [s]',
               0.0, 60.0),
         Param('command_volts', 10.0, 'limit of the program command on the wire [V]', 0.01,

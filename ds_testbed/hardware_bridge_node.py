@@ -1,0 +1,620 @@
+"""hardware_bridge: the ROS side of the link to the rig's real-time target (a lifecycle node).
+
+It replaces plant_sim and hydraulic_controller in a rig run (the analog K_e/K_p loop is in the
+rig), with the same topics, types, units, QoS and channel names as plant_sim, and it is the
+master of the test (`ds_testbed.topics.MASTERS`). The rig owns the clock: each sensor frame is
+published on /testbed/sensors as it arrives (stamp = its sample time, values converted from
+volts with ``calibration.*`` and ``offset.*``, Table 3.2 by default); the DS controller's
+program_command(k) goes through this node's own interlock and back to the rig as a command
+frame echoing k. Protocol: docs/daq_protocol.md.
+
+Lifecycle (standard services ``~/change_state``, ``~/get_state``, ...; with ``autostart`` the
+node drives configure -> activate itself):
+
+- configure: open the link, ask the rig to describe itself, refuse a protocol version, sample
+  rate, channel list or calibration that disagrees with this node's configuration;
+- activate: once the graph is up and the generator's excitation matches the rig's record,
+  START; the command is ramped in from zero over ``ramp_in_time``;
+- deactivate: ramp the command to zero, STOP the rig; the test ends as failed (stopped early);
+- cleanup / shutdown: close the link (cleanup also resets a latched interlock).
+
+Faults: frames lost, duplicated, out of order (older than the last published: not published),
+damaged (checksum) or malformed are counted and dropped; a frame with a NaN is not published
+and trips the interlock; `max_missed` ticks in a row where the rig had no fresh command (the
+rig says which command it applied) trip it; no frame for `frame_timeout` trips it. A trip ramps
+the command to zero over ``limit.ramp_time``, latches, is reported, STOPs the rig and fails the
+test. Exit status: 0 finished, 1 tripped or failed, 2 refused (parameters, protocol mismatch).
+"""
+import gc
+import math
+import sys
+import threading
+import time
+from array import array
+
+import numpy as np
+import yaml
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from ds_controller.safety import Interlock, SafetyLimits
+from ds_sim.params import ParameterError, check_positive, from_mapping
+from ds_sim.testbed import PLANT_CHANNELS
+from .build import testbed_models
+from .daq_protocol import (COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
+                           RECORD_CHECK_SAMPLES, SENSORS as SENSOR_FRAME, START, STOP,
+                           TABLE_3_2, Packet, ProtocolError, RigDescription, UdpTransport,
+                           decode, encode, record_fingerprint)
+from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
+                         PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for,
+                         set_stamp)
+from .runner import Loop
+from .scenario import load_scenario, resolve
+from .timing import sample_index, sample_time_ns, stamp_to_ns
+
+__all__ = ['HardwareBridgeNode', 'BridgeInterlock', 'main']
+
+LOOP_PEERS = ('ds_controller', 'signal_generator')
+REFUSED = 2                      # exit status of a refused configuration
+
+
+class BridgeInterlock(Interlock):
+    """`Interlock` that can also be tripped by the link (watchdog, NaN frame, missed ticks)."""
+
+    def trip(self, reason):
+        if not self.tripped:
+            self.tripped = True
+            self.reason = reason
+            self._ramp_step = abs(self._last) / max(1.0, self.limits.ramp_time * self.fs)
+
+
+class HardwareBridgeNode(TestbedNode, LifecycleNode):
+    """The hardware_bridge node (parameters: `ds_testbed.scenario.NODE_PARAMS`)."""
+
+    def __init__(self, name='hardware_bridge', **kwargs):
+        super().__init__(name, spec_name='hardware_bridge', **kwargs)
+        p = self.params
+        self.fs = p['fs']
+        if p['rig_port'] == 0:
+            raise NodeFailure("'rig_port' = 0 is refused: give the rig's UDP port, in "
+                              '[1, 65535]')
+        self.rig = self._rig_description(p['rig_description'])
+        plant_p, plant_g = self.rig['plant_sim']
+        self.channels = PLANT_CHANNELS[plant_p['plant']]
+        self.loop = Loop(self.channels)
+        try:
+            self.area = testbed_models(plant_p, plant_g)[0].piston_area
+            self.limits = from_mapping(SafetyLimits, self.groups.get('limit', {}), 'limit')
+        except ParameterError as exc:
+            raise NodeFailure(str(exc)) from exc
+        self.calibration, self.offset, self.command_calibration = self._calibrations()
+        self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)
+        self.clock_pub = self.create_publisher(Clock, CLOCK, LOOP_QOS)
+        self.create_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
+        self.create_subscription(JointTrajectory, EXCITATION, self._on_excitation,
+                                 EXCITATION_QOS)
+        self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
+        self._frame_msg = JointState(name=list(self.channels))
+        self._clock_msg = Clock()
+        self.peer_params, self.ready_peers = {}, set()
+        self.table = array('d')             # the generator's table stream, to check the rig's
+        self.table_total = None
+        self.transport = self.description = None
+        self.end_reason = ''
+        self.interlock = BridgeInterlock(self.limits, self.fs)
+        self._lock = threading.Lock()       # interlock, command sending, the latest frame
+        self._receiver = None
+        self._running = False               # the receive thread runs
+        self._ending = None                 # (state, reason, exit code) for the executor
+        self._start_timer = None
+        self.reset_counters()
+        self.publish_config()
+        self._publish_rig_configs()
+        self.create_timer(0.02, self._poll)
+        self.create_timer(1.0, self._report_running)
+        if p['autostart']:
+            self._autostart_timer = self.create_timer(0.05, self._autostart)
+
+    # -- configuration -----------------------------------------------------------------------
+    def _rig_description(self, path):
+        """The rig as the scenario describes it: its plant_sim and hydraulic_controller
+        sections, resolved (published to the bag, so a rig test is analysed like a sim one)."""
+        if not path:
+            raise NodeFailure("'rig_description' is refused: '' (give the scenario file whose "
+                              'plant_sim and hydraulic_controller sections describe the rig)')
+        try:
+            raw = load_scenario(path)
+            rig = {spec: resolve(spec, raw[spec]) for spec in
+                   ('plant_sim', 'hydraulic_controller')}
+        except ParameterError as exc:
+            raise NodeFailure(f'rig_description {path}: {exc}') from exc
+        for spec, (params, _) in rig.items():
+            params['clock'] = 'wall'        # the rig ticks on its own clock
+            if params['fs'] != self.fs:
+                raise NodeFailure(f"parameter 'fs' disagrees: hardware_bridge {self.fs:g} Hz, "
+                                  f"rig description {spec} {params['fs']:g} Hz")
+        return rig
+
+    def _calibrations(self):
+        cal = {**TABLE_3_2, 'program_command': COMMAND_CALIBRATION}
+        off = dict.fromkeys(self.channels, 0.0)
+        for label, table in (('calibration', cal), ('offset', off)):
+            for name, value in self.groups.get(label, {}).items():
+                if name not in table:
+                    raise NodeFailure(str(ParameterError(
+                        f'{label}.{name}', value, f'one of {sorted(table)}')))
+                try:
+                    table[name] = check_positive(f'{label}.{name}', value) \
+                        if label == 'calibration' else float(value)
+                except (ParameterError, TypeError, ValueError) as exc:
+                    raise NodeFailure(f'{label}.{name} = {value!r}: a number ({exc})') from exc
+        return (np.array([cal[c] for c in self.channels]),
+                np.array([off[c] for c in self.channels]), cal['program_command'])
+
+    def _publish_rig_configs(self):
+        for spec, (params, groups) in self.rig.items():
+            body = {'node': self.get_name(), 'spec': spec, 'params': params, 'groups': groups,
+                    'described_by': f"rig_description {self.params['rig_description']}"}
+            self.config_pub.publish(String(data=yaml.safe_dump(body, sort_keys=False)))
+
+    def _on_config(self, msg):
+        try:
+            body = yaml.safe_load(msg.data)
+            if body['node'] != self.get_name():
+                self.peer_params[body['spec']] = body['params']
+        except (yaml.YAMLError, KeyError, TypeError):
+            self.get_logger().warning('ignored a /testbed/config message that is not ours')
+
+    def on_peer_ready(self, name):
+        self.ready_peers.add(name)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def _autostart(self):
+        self._autostart_timer.cancel()
+        if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+            self.trigger_activate()              # else refused: on_configure ended the test
+
+    def on_configure(self, state):
+        p = self.params
+        self.transport = UdpTransport(peer=(p['rig_host'], p['rig_port']))
+        where = f"{p['rig_host']}:{p['rig_port']}"
+        try:
+            self.description = self._hello(where)
+            problems = self.description.mismatches(self.fs, self.channels, self.calibration,
+                                                   self.offset, self.command_calibration)
+            if problems:
+                raise ProtocolError('; '.join(problems))
+        except ProtocolError as exc:
+            self._refuse(f'the rig at {where} is refused: {exc}')
+            return TransitionCallbackReturn.FAILURE
+        d = self.description
+        self.get_logger().info(f'rig at {where}: {len(d.channels)} channels at {d.fs:g} Hz, '
+                               f'record of {d.record_samples} samples')
+        self.interlock = BridgeInterlock(self.limits, self.fs)
+        self.publish_config({'rig': {'address': where, 'record_samples': d.record_samples,
+                                     'channels': list(d.channels)}})
+        return TransitionCallbackReturn.SUCCESS
+
+    def _hello(self, where):
+        deadline = time.monotonic() + self.params['link_timeout']
+        while time.monotonic() < deadline:
+            self.transport.send(encode(Packet(HELLO)))
+            data = self.transport.receive(0.2)
+            if data is None:
+                continue
+            packet = decode(data)           # a version mismatch is refused here
+            if packet.type == DESCRIPTION:
+                return RigDescription.from_packet(packet)
+        raise ProtocolError(f"no description from the rig within {self.params['link_timeout']:g}"
+                            ' s (link_timeout): is the target running at this address?')
+
+    def finish(self, state='finished', reason=''):
+        self.end_reason = reason
+        super().finish(state, reason)
+
+    def _refuse(self, reason):
+        self._close_link()
+        self.get_logger().error(reason)
+        if not self.done:
+            self.finish('failed', reason)
+        self.exit_code = REFUSED
+
+    def on_activate(self, state):
+        self._start_timer = self.create_timer(0.05, self._try_start)
+        self._activated_at = time.monotonic()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state):
+        if self._start_timer is not None:
+            self._start_timer.cancel()
+        if self._running:
+            with self._lock:
+                self._trip('deactivated by the lifecycle manager')
+                self._stop_reason = 'deactivated'
+            deadline = time.monotonic() + self.limits.ramp_time + 2.0
+            while self._running and time.monotonic() < deadline:
+                time.sleep(0.01)
+            self._close_link()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state):
+        self._close_link()
+        self.interlock = BridgeInterlock(self.limits, self.fs)      # the deliberate reset
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state):
+        self._close_link()
+        self.stop()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _close_link(self):
+        self._running = False
+        if self._receiver is not None and self._receiver is not threading.current_thread():
+            self._receiver.join(timeout=1.0)
+        self._receiver = None
+        if self.transport is not None:
+            self.transport.close()
+            self.transport = None
+
+    # -- start -------------------------------------------------------------------------------
+    def _on_excitation(self, msg):
+        if not msg.points:
+            self.table_total = len(self.table)
+        elif sample_index(stamp_to_ns(msg.header.stamp), self.fs) == len(self.table):
+            j = list(msg.joint_names).index('shake_table') \
+                if 'shake_table' in msg.joint_names else None
+            self.table.extend(0.0 if j is None else p.accelerations[j] for p in msg.points)
+
+    def _record_agrees(self):
+        """None while the generator's stream is too short to tell; else the problem ('' if
+        the rig plays the record the generator streams)."""
+        d = self.description
+        if len(self.table) < min(d.record_samples, RECORD_CHECK_SAMPLES) and \
+                self.table_total is None:
+            return None
+        n = self.table_total if self.table_total is not None else d.record_samples
+        if (n, record_fingerprint(self.table)[1]) != (d.record_samples, d.record_crc):
+            return (f'the rig plays a table record of {d.record_samples} samples that differs '
+                    f'from the signal generator\'s ({n} samples): check both use this scenario')
+        return ''
+
+    def _peers_problem(self):
+        """None while a peer's config is missing, else '' or what disagrees."""
+        if not all(spec in self.peer_params for spec in LOOP_PEERS):
+            return None
+        for spec in LOOP_PEERS:
+            fs = self.peer_params[spec].get('fs')
+            if fs != self.fs:
+                return (f"parameter 'fs' disagrees between nodes: hardware_bridge "
+                        f"{self.fs:g} Hz, {spec} {fs} Hz (set it in /**)")
+        if self.peer_params['ds_controller'].get('clock') != 'wall':
+            return ("ds_controller runs with clock 'lockstep': a rig test needs clock: wall "
+                    'in /** (the rig owns the clock)')
+        return ''
+
+    def _try_start(self):
+        if self.done or self._running:
+            return
+        r = 1 if self.params['with_recorder'] else 0
+        ready = self.sensors_pub.get_subscription_count() >= 1 + r and \
+            self.count_subscribers(EXCITATION) >= 1 + r and 'ds_controller' in self.ready_peers
+        peers = self._peers_problem()
+        record = self._record_agrees() if ready and peers == '' else None
+        problem = next((x for x in (peers, record) if x), None)
+        if problem:
+            self._start_timer.cancel()
+            self._refuse(problem)
+            return
+        if not ready or peers is None or record is None:
+            if time.monotonic() - self._activated_at > self.params['start_timeout']:
+                self._start_timer.cancel()
+                missing = [s for s in LOOP_PEERS if s not in self.peer_params]
+                self.finish('failed', f"the graph did not come up within "
+                            f"{self.params['start_timeout']:g} s (start_timeout); no config "
+                            f"from: {missing or 'none missing, subscriptions incomplete'}")
+            return
+        self._start_timer.cancel()
+        self._start_streaming()
+
+    def _start_streaming(self):
+        gc.collect()
+        gc.freeze()                          # as plant_sim's wall clock: no collector pauses
+        gc.disable()
+        sys.setswitchinterval(1e-4)
+        self.reset_counters()
+        self._running = True
+        self._receiver = threading.Thread(target=self._receive_loop, daemon=True)
+        self._receiver.start()
+        self.started_at = time.monotonic()
+        self.transport.send(encode(Packet(START)))
+
+    def reset_counters(self):
+        self.k = -1                          # last published frame
+        self.frame = None                    # its values in SI
+        self.received_at = {}                # sample -> perf_counter at arrival
+        self.arrivals = array('d')          # perf_counter at arrival of published frames
+        self.arrival_k = array('q')         # ... and their sample indices
+        self.latency = array('d')
+        self.last_command_k = -1
+        self.counts = dict.fromkeys(('skipped', 'duplicates', 'out_of_order', 'checksum_errors',
+                                     'malformed', 'nan_frames', 'missed', 'late_commands'), 0)
+        self._missed_in_row = 0
+        self.trip_sample = None             # the last frame before a trip of the link
+        self._stop_reason = None
+        self._trip_reported = False
+        self.started_at = self.finished_at = None
+
+    # -- the receive thread ------------------------------------------------------------------
+    def _receive_loop(self):
+        try:
+            self._receive()
+        except Exception as exc:  # noqa: BLE001 - reported as the end of the test, not lost
+            self._end('failed', f'hardware_bridge receive thread: {type(exc).__name__}: {exc}',
+                      1)
+
+    def _receive(self):
+        timeout = self.params['frame_timeout']
+        last = time.perf_counter()
+        while self._running:
+            data = self.transport.receive(min(timeout, 0.05))
+            now = time.perf_counter()
+            if data is None:
+                if now - last > timeout:
+                    self._link_lost(f'no sensor frame for {timeout:g} s (frame_timeout)')
+                    return
+                continue
+            try:
+                packet = decode(data)
+            except ProtocolError as exc:
+                self.counts['checksum_errors' if 'checksum' in str(exc) else 'malformed'] += 1
+                continue
+            if packet.type == END:
+                if self.interlock.tripped:      # the record ended during the ramp
+                    self._end('failed', f'interlock tripped: {self.interlock.reason}; the '
+                              'record ended during the ramp to zero', 1)
+                else:
+                    self._end('finished', '', 0)
+                return
+            if packet.type != SENSOR_FRAME or len(packet.values) != len(self.channels):
+                self.counts['malformed'] += 1
+                continue
+            last = now
+            if self._on_frame(packet, now):
+                return
+
+    def _on_frame(self, packet, now):
+        """Publish one sensor frame; True once the test is over for the link."""
+        k, counts = packet.sample, self.counts
+        if k <= self.k:
+            counts['duplicates' if k == self.k else 'out_of_order'] += 1
+            return False
+        values = self.calibration * (np.asarray(packet.values) - self.offset)
+        with self._lock:
+            if k > self.k + 1:
+                counts['skipped'] += k - self.k - 1     # lost, or late: never published
+            self.k = k
+            finite = bool(np.all(np.isfinite(values)))
+            if not finite:
+                counts['nan_frames'] += 1
+                bad = [c for c, v in zip(self.channels, values) if not math.isfinite(v)]
+                self._trip(f'sensor frame {k}: {bad} not a number (frame not '
+                                    'published)')
+            elif k >= 1 and packet.aux != k - 1 and not self.interlock.tripped:
+                counts['missed'] += 1
+                self._missed_in_row += 1
+                if self._missed_in_row >= self.params['max_missed']:
+                    self._trip(f'{self._missed_in_row} ticks in a row without a fresh '
+                                        'command (max_missed)')
+            else:
+                self._missed_in_row = 0
+            if finite:
+                self.frame = values
+                self.received_at[k] = now
+                self.received_at.pop(k - 4, None)
+                self.arrivals.append(now)
+                self.arrival_k.append(k)
+                self._publish(k, values)
+            if self.interlock.tripped:
+                return self._ramp_down(k)
+        return False
+
+    def _publish(self, k, values):
+        ns = sample_time_ns(k, self.fs)
+        msg = self._frame_msg
+        set_stamp(msg.header.stamp, ns)
+        msg.position = values.tolist()
+        self.sensors_pub.publish(msg)
+        if k % self.params['clock_every'] == 0:
+            set_stamp(self._clock_msg.clock, ns)
+            self.clock_pub.publish(self._clock_msg)
+
+    def _trip(self, reason):
+        """Trip the interlock for a reason of the link (callers hold the lock)."""
+        if not self.interlock.tripped:
+            self.trip_sample = self.k
+            self.interlock.trip(f'{reason} at sample {self.k}')
+
+    def _ramp_down(self, k):
+        """After a trip, the command for frame k is the interlock's ramp; at zero, STOP."""
+        u = self.interlock.step(0.0)
+        self._send_command(k, u)
+        if u != 0.0:
+            return False
+        self.transport.send(encode(Packet(STOP)))
+        if self._stop_reason == 'deactivated':
+            self._end('failed', f'deactivated at sample {k}, before the end of the record; '
+                      'command ramped to zero', 1)
+        else:
+            self._end('failed', f'interlock tripped: {self.interlock.reason}; command ramped '
+                      'to zero', 1)
+        return True
+
+    def _link_lost(self, reason):
+        """No frames: ramp down on this side's clock at fs, then STOP."""
+        with self._lock:
+            self._trip(reason)         # from now on no command of the controller
+        k = self.k
+        while True:
+            k += 1
+            u = self.interlock.step(0.0)
+            self._send_command(k, u)
+            if u == 0.0:
+                break
+            time.sleep(1.0 / self.fs)
+        self.transport.send(encode(Packet(STOP)))
+        self._end('failed', f'interlock tripped: {self.interlock.reason}; command ramped to '
+                  'zero', 1)
+
+    def _send_command(self, k, u):
+        self.transport.send(encode(Packet(COMMAND, k + 1, k, sample_time_ns(k, self.fs),
+                                          values=(u / self.command_calibration,))))
+
+    def _clock_drift_ppm(self, k, t):
+        """The rig's clock against ours: how the earliest arrival (the least delayed frame)
+        of the last quarter of the frames is later than that of the first quarter, over the
+        rig time between them; robust to stalls of this process, which only delay frames."""
+        late = t - k / self.fs
+        q = len(k) // 4
+        i, j = np.argmin(late[:q]), len(k) - q + np.argmin(late[-q:])
+        return (late[j] - late[i]) / ((k[j] - k[i]) / self.fs) * 1e6
+
+    def _end(self, state, reason, code):
+        self._running = False
+        self._ending = (state, reason, code)
+
+    # -- the command path (executor thread) --------------------------------------------------
+    def _on_command(self, msg):
+        if not self._running:
+            return
+        k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+        u = msg.position[0] if len(msg.position) == 1 else float('nan')
+        with self._lock:
+            if self.interlock.tripped or k <= self.last_command_k or self.frame is None:
+                return
+            self.last_command_k = k
+            if k != self.k:                             # a newer frame is already out
+                self.counts['late_commands'] += 1
+                if k < self.k - self.params['max_command_age']:
+                    return                              # too old to help: the rig holds
+            volts = u / self.command_calibration
+            if abs(volts) > self.params['command_volts']:      # a NaN fails here too
+                self._trip(f'program command {u!r} m = {volts:.4g} V beyond '
+                                    f"+-{self.params['command_volts']:g} V (command_volts)")
+                return
+            ramp_in = self.params['ramp_in_time'] * self.fs
+            gain = 1.0 if ramp_in <= 0 else min(1.0, k / ramp_in)
+            frame = self.frame
+            self.interlock.k = k                # its trip reasons name the frame's sample
+            u_out = self.interlock.step(gain * u, self.loop.lvdt(frame),
+                                        self.area * self.loop.delta_p(frame))
+            if self.interlock.tripped:
+                return                              # the ramp goes out with the next frames
+            self._send_command(k, u_out)
+            sent = self.received_at.get(k)
+            if sent is not None:
+                self.latency.append(time.perf_counter() - sent)
+
+    # -- the executor side of the end, and diagnostics ---------------------------------------
+    def _poll(self):
+        lock = self.interlock
+        if lock.tripped and not self._trip_reported:
+            self._trip_reported = True
+            self.get_logger().error(f'interlock tripped: {lock.reason}')
+            self.report(DiagnosticStatus.ERROR, f'interlock tripped: {lock.reason}',
+                        {'interlock': 'tripped', 'test_state': 'running'})
+        if self._ending is not None and not self.done:
+            state, reason, code = self._ending
+            self.finished_at = time.monotonic()
+            self.finish(state, reason)
+            self.exit_code = max(self.exit_code, code)
+
+    def _report_running(self):
+        if self._running and not self.done:
+            self.report(DiagnosticStatus.OK, 'running',
+                        {'test_state': 'running', **self.statistics()})
+
+    def on_peer_failed(self, name, reason):
+        if self._running:
+            with self._lock:
+                self._trip(f'{name} failed: {reason}')
+        elif not self.done:
+            self.finish('failed', f'{name}: {reason}')
+
+    def on_stop(self):
+        if self._running and self.transport is not None:
+            with self._lock:
+                self.transport.send(encode(Packet(STOP)))   # Ctrl-C: the rig stops too
+        self._close_link()
+        gc.enable()
+
+    def statistics(self):
+        stats = {'samples': self.k + 1, **self.counts,
+                 'interlock': 'tripped' if self.interlock.tripped else 'ok',
+                 'reason': self.interlock.reason}
+        if self.started_at is not None:
+            elapsed = (self.finished_at or time.monotonic()) - self.started_at
+            stats['real_time_factor'] = f'{(self.k + 1) / self.fs / elapsed:.3f}'
+        with self._lock:                    # the receive thread appends to these
+            lat = np.array(self.latency)
+            k, t = np.array(self.arrival_k), np.array(self.arrivals)
+        if len(lat):
+            p50, p99 = np.percentile(lat, [50, 99]) * 1e6
+            stats.update(latency_p50_us=f'{p50:.0f}', latency_p99_us=f'{p99:.0f}',
+                         latency_max_us=f'{lat.max() * 1e6:.0f}', answered=len(lat))
+        if len(t) > 2 * self.fs:
+            stats['rig_clock_ppm'] = f'{self._clock_drift_ppm(k, t):.0f}'
+        return stats
+
+
+def main(args=None):
+    return main_for(HardwareBridgeNode, args)
+
+
+# -- running a rig test in one process (the tests and the benchmark) ---------------------------
+def start_emulator(scenario, *options, record=None):
+    """Start ``daq_emulator`` on an ephemeral 127.0.0.1 port; returns (process, port)."""
+    import subprocess
+    cmd = [sys.executable, '-m', 'ds_testbed.daq_emulator', str(scenario), '--port', '0',
+           *map(str, options)] + (['--record', str(record)] if record else [])
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    if 'listening on' not in line:
+        proc.wait(timeout=30)
+        raise RuntimeError(f'daq_emulator did not start: {line}{proc.stderr.read()}')
+    return proc, int(line.split('listening on ')[1].split(',')[0].rsplit(':', 1)[1])
+
+
+def run_rig_graph(scenario, port, bag=None, overrides=(), timeout=None, nodes_out=None):
+    """The rig graph (hardware_bridge, ds_controller, signal_generator, and the recorder with
+    `bag`) in this process, against a target at 127.0.0.1:`port`, every node on ``clock:
+    wall``; returns the worst exit code. `nodes_out` (a list) receives the nodes."""
+    import rclpy
+    from ds_controller.ds_controller_node import DSControllerNode
+    from .recorder_node import RecorderNode
+    from .ros_common import run_nodes
+    from .signal_generator_node import SignalGeneratorNode
+    args = ['--ros-args', '--params-file', str(scenario), '-p', 'clock:=wall',
+            '-p', f'with_recorder:={"true" if bag else "false"}',
+            '-p', f'hardware_bridge:rig_port:={port}',
+            '-p', f'hardware_bridge:rig_description:={scenario}']
+    if bag:
+        args += ['-p', f'recorder:output:={bag}']
+    for item in overrides:
+        args += ['-p', item]
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context)
+    nodes = [] if nodes_out is None else nodes_out
+    classes = ([RecorderNode] if bag else []) + [DSControllerNode, SignalGeneratorNode,
+                                                 HardwareBridgeNode]
+    try:
+        for cls in classes:
+            nodes.append(cls(context=context))
+        return run_nodes(nodes, timeout=timeout, context=context)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -1,0 +1,372 @@
+"""hardware_bridge against the DAQ emulator (a separate process on 127.0.0.1, ephemeral port):
+the rig run, the lifecycle services, refusals at configure, and one test per injected fault.
+
+Timing is not asserted: the tests tolerate any number of late commands (``max_missed`` huge,
+the bridge's rate limit relaxed, ``frame_timeout`` 2 s unless the watchdog is tested), so a
+loaded machine does not fail them; fault tests drive the AMD open loop (rig_open_loop.yaml: no
+feedback through the link to destabilise), inject faults large enough to be unambiguous and
+check the counters against what the emulator says it did."""
+import re
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from ds_testbed.daq_emulator import run_rig_in_process
+from ds_testbed.daq_protocol import COMMAND_CALIBRATION
+from ds_testbed.hardware_bridge_node import run_rig_graph, start_emulator
+from ds_testbed.metrics import nrmse_j2
+from ds_testbed.recorder import check_bag, read_bag
+from ds_testbed.report import ds_metrics
+
+from test_graph import CONFIG, _scenario
+
+FS = 1024
+# a loaded machine stalls this process for up to ~0.1 s: the rig holds the command, misses
+# pile up, and the next command jumps (a rate the interlock would rightly refuse)
+TOLERANT = ('hardware_bridge:max_missed:=100000000', 'hardware_bridge:limit.rate:=1000.0',
+            'hardware_bridge:frame_timeout:=2.0')
+
+
+def _open_loop(directory, name='open_loop.yaml', **sections):
+    """config/rig_open_loop.yaml (the AMD driven open loop by a 5 mm reference sine, the
+    table shaking a sine, 4 s) with `sections` merged in."""
+    return _scenario(directory, base='rig_open_loop.yaml', name=name, **sections)
+
+
+@pytest.fixture(scope='module')
+def sine(tmp_path_factory):
+    """The link-test scenario: no feedback through the link, so late commands on a loaded
+    machine hold the command and cannot destabilise anything."""
+    return _open_loop(tmp_path_factory.mktemp('rig'))
+
+
+def rig_run(scenario, tmp_path, *faults, overrides=TOLERANT, timeout=180):
+    """Emulator with `faults` + the rig graph with a recorder; (exit code, bag result, bridge
+    node, emulator record, emulator stdout)."""
+    record = tmp_path / 'emulator.npz'
+    bag = tmp_path / 'bag'
+    proc, port = start_emulator(scenario, *faults, record=record)
+    nodes = []
+    try:
+        code = run_rig_graph(scenario, port, bag=bag, overrides=overrides, timeout=timeout,
+                             nodes_out=nodes)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    bridge = nodes[-1]                              # run_rig_graph starts it last
+    emulator = dict(np.load(record)) if record.exists() else {}
+    return code, read_bag(bag), bridge, emulator, out, bag
+
+
+def _stats(result):
+    return {k: int(v) for k, v in result.statistics.items() if v.lstrip('-').isdigit()}
+
+
+def assert_ramp_to_zero(volts, ramp_time=0.5, slack=5):
+    """The commands the rig applied from the second tick after a trip (when only the
+    interlock's commands can reach it): a ramp to zero, not a step. Monotone, no change
+    larger than `slack` ramp steps (ticks where the rig held a command, then took two steps
+    at once, are allowed; a step to zero would be 512 ramp steps at once)."""
+    ramp = np.asarray(volts)
+    assert abs(ramp[0]) > 1e-3 and ramp[-1] == 0.0      # something was moving, and stopped
+    step = abs(ramp[0]) / (ramp_time * FS - 2)
+    assert np.all(np.abs(np.diff(ramp)) <= slack * step * (1 + 1e-6))
+    assert np.all(np.diff(np.abs(ramp)) <= 1e-15)
+    assert np.argmax(ramp == 0.0) >= ramp_time * FS / slack
+
+
+# -- the rig run (acceptance 1) ----------------------------------------------------------------
+def test_rig_run_matches_the_sim_wall_clock_run(tmp_path):
+    """The default DS scenario (shortened post-roll) through bridge + emulator, against the
+    same scenario with plant_sim on the wall clock. Tolerances (docs/daq_protocol.md): the
+    rig applies each command one sample later and closes the analog loop at 8 x fs, which
+    alone moves the PS acceleration by 7.6 % J2 and the AMD force by 5.6 %; late commands
+    (held by the rig, or by plant_sim) add their share on a loaded machine."""
+    from ds_testbed.graph import run_graph
+    # at 0.5 g, not 0.9 g: with many late commands on a loaded machine the 0.9 g record
+    # once exceeded the 24.5 kN force limit (24.8 kN); the plant is linear, so J2 errors are
+    # those of 0.9 g
+    path = _scenario(tmp_path, signal_generator={'table.post_roll': 0.5,
+                                                 'table.pre_roll': 0.25,
+                                                 'table.amplitude': 4.903})
+    code, rig, bridge, emulator, _, bag = rig_run(path, tmp_path)
+    assert code == 0 and rig.status == 'finished'
+    assert check_bag(bag) == []                     # one frame and one command per sample
+    sim_bag = tmp_path / 'sim_bag'
+    sim_code, _ = run_graph(path, bag=sim_bag, timeout=300,
+                            overrides=('clock:=wall', 'plant_sim:max_missed:=100000'))
+    sim = read_bag(sim_bag)
+    assert sim_code == 0 and len(sim.frames) == len(rig.frames)
+    assert rig.channels == sim.channels
+    m_rig, m_sim = ds_metrics(rig), ds_metrics(sim)
+    assert m_rig['force_nrmse'] <= 0.10             # the AMD still imitates the VS
+    assert nrmse_j2(rig.channel('ps_accel'), sim.channel('ps_accel')) <= 25.0
+    assert nrmse_j2(rig.channel('load_cell'), sim.channel('load_cell')) <= 20.0
+    assert abs(m_rig['ps_accel_peak'] / m_sim['ps_accel_peak'] - 1) <= 0.15
+    # the part that is the rig's timing, not the machine's load: the in-process rig reference
+    ideal = run_rig_in_process(path)
+    missed = _stats(rig)['missed'] / len(rig.frames)
+    assert nrmse_j2(rig.channel('ps_accel'), ideal.channel('ps_accel')) <= 5.0 + 100 * missed
+    # what the rig applied is what the bridge sent: the commands of the bag, in volts
+    applied = emulator['applied_index']
+    ok = applied[1:] == np.arange(len(applied) - 1)
+    sent = rig.program_command[:-1][ok] / COMMAND_CALIBRATION
+    gain = np.minimum(1.0, np.arange(len(applied) - 1)[ok] / (0.25 * FS))   # ramp-in
+    np.testing.assert_allclose(emulator['applied_volts'][1:][ok], gain * sent, rtol=1e-12,
+                               atol=1e-15)
+    assert {'plant_sim', 'hydraulic_controller', 'hardware_bridge'} <= set(rig.resolved)
+
+
+# -- lifecycle ---------------------------------------------------------------------------------
+def _call(client, request, timeout=30.0):
+    """A service call from the test thread while an executor spins in another."""
+    assert client.wait_for_service(timeout_sec=timeout), client.srv_name
+    future = client.call_async(request)
+    end = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < end:
+        time.sleep(0.01)
+    assert future.done(), client.srv_name
+    return future.result()
+
+
+def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(sine, tmp_path):
+    """autostart off: an external manager drives the bridge through the standard services.
+    Deactivate ramps the command to zero (the rig's applied command shows it) and stops the
+    rig; cleanup and shutdown close the link."""
+    import rclpy
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    from rclpy.experimental import EventsExecutor
+
+    from ds_controller.ds_controller_node import DSControllerNode
+    from ds_testbed.hardware_bridge_node import HardwareBridgeNode
+    from ds_testbed.signal_generator_node import SignalGeneratorNode
+    long = _open_loop(tmp_path, signal_generator={'table.duration': 30.0,
+                                                  'reference.duration': 30.0})
+    record = tmp_path / 'emulator.npz'
+    proc, port = start_emulator(long, record=record)
+    context = rclpy.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(long), '-p', 'clock:=wall',
+                     '-p', f'hardware_bridge:rig_port:={port}',
+                     '-p', f'hardware_bridge:rig_description:={long}',
+                     '-p', 'hardware_bridge:autostart:=false', *sum((['-p', o] for o in
+                                                                     TOLERANT), [])],
+               context=context)
+    nodes = [DSControllerNode(context=context), SignalGeneratorNode(context=context),
+             HardwareBridgeNode(context=context)]
+    manager = rclpy.create_node('lifecycle_manager', context=context)
+    executor = EventsExecutor(context=context)
+    for n in nodes + [manager]:
+        executor.add_node(n)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+    get_state = manager.create_client(GetState, '/hardware_bridge/get_state')
+    change_state = manager.create_client(ChangeState, '/hardware_bridge/change_state')
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    bridge = nodes[2]
+
+    def state():
+        return _call(get_state, GetState.Request()).current_state.label
+
+    def change(transition):
+        return _call(change_state,
+                     ChangeState.Request(transition=Transition(id=transition))).success
+    try:
+        assert state() == 'unconfigured'
+        assert change(Transition.TRANSITION_CONFIGURE)
+        assert state() == 'inactive'
+        assert bridge.description.channels == bridge.channels
+        assert change(Transition.TRANSITION_ACTIVATE)
+        assert state() == 'active'
+        end = time.monotonic() + 60
+        while bridge.k < 2 * FS and time.monotonic() < end:     # two seconds of streaming
+            time.sleep(0.05)
+        assert bridge.k >= 2 * FS
+        assert change(Transition.TRANSITION_DEACTIVATE)
+        assert state() == 'inactive'
+        end = time.monotonic() + 10
+        while not bridge.done and time.monotonic() < end:     # the end is announced
+            time.sleep(0.02)
+        assert 'deactivated' in bridge.end_reason and bridge.exit_code == 1
+        assert change(Transition.TRANSITION_CLEANUP)
+        assert state() == 'unconfigured' and bridge.transport is None
+        assert change(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
+        assert state() == 'finalized'
+    finally:
+        stop.set()
+        spinner.join(timeout=5)
+        for n in nodes + [manager]:
+            n.destroy_node()
+        executor.shutdown(timeout_sec=0.1)
+        rclpy.try_shutdown(context=context)
+        out, err = proc.communicate(timeout=60)
+    assert 'stopped by the bridge' in out, out + err
+    volts = np.load(record)['applied_volts']
+    assert len(volts) < 30 * FS
+    assert_ramp_to_zero(volts[bridge.trip_sample + 2:])
+
+
+# -- refusals at configure (acceptance 3) ------------------------------------------------------
+@pytest.mark.parametrize('emulator_args,match', [
+    (('--protocol-version', '2'), 'protocol version 2'),
+    (('--calibration', 'lvdt=0.0254'), 'calibration.lvdt: rig 0.0254'),
+    (('--offset', 'delta_p=0.05'), 'offset.delta_p'),
+    (('--calibration', 'program_command=0.02'), 'calibration.program_command'),
+], ids=['version', 'calibration', 'offset', 'command-calibration'])
+def test_a_protocol_mismatch_is_refused_at_configure(sine, tmp_path, emulator_args, match):
+    proc, port = start_emulator(sine, *emulator_args, '--start-timeout', '10')
+    nodes = []
+    try:
+        code = run_rig_graph(sine, port, timeout=60, nodes_out=nodes)
+    finally:
+        proc.kill()
+        proc.wait()
+    bridge = nodes[-1]
+    assert code == 2
+    assert 'is refused' in bridge.end_reason and match in bridge.end_reason, bridge.end_reason
+
+
+def test_a_rig_with_other_channels_is_refused_at_configure(sine, tmp_path):
+    other = _open_loop(tmp_path, name='table_only.yaml', plant_sim={'plant': 'amd_on_table'})
+    proc, port = start_emulator(other, '--start-timeout', '10')
+    nodes = []
+    try:
+        code = run_rig_graph(sine, port, timeout=60, nodes_out=nodes)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert code == 2
+    assert 'rig sends 6' in nodes[-1].end_reason and 'expects 7' in nodes[-1].end_reason
+
+
+def test_no_rig_at_the_address_is_refused_after_link_timeout(sine, tmp_path):
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:   # a port nobody answers on
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+        nodes = []
+        code = run_rig_graph(sine, port, timeout=60, nodes_out=nodes,
+                             overrides=('hardware_bridge:link_timeout:=1.0',))
+    assert code == 2 and 'link_timeout' in nodes[-1].end_reason
+
+
+def test_a_rig_playing_another_record_is_refused_before_start(sine, tmp_path):
+    other = _open_loop(tmp_path, name='other.yaml', signal_generator={'table.frequency': 4.0})
+    proc, port = start_emulator(other, '--start-timeout', '10')
+    nodes = []
+    try:
+        code = run_rig_graph(sine, port, timeout=60, nodes_out=nodes)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert code == 2 and 'differs' in nodes[-1].end_reason
+
+
+@pytest.mark.parametrize('override,name', [
+    ('hardware_bridge:rig_port:=0', 'rig_port'),
+    ('hardware_bridge:calibration.lvdt:=-1.0', 'calibration.lvdt'),
+    ('hardware_bridge:calibration.strain:=1.0', 'calibration.strain'),
+    ('hardware_bridge:max_missed:=0', 'max_missed'),
+])
+def test_bad_bridge_parameters_are_refused_by_name(sine, override, name):
+    from ds_testbed.ros_common import NodeFailure
+    with pytest.raises(NodeFailure, match=re.escape(name)):
+        run_rig_graph(sine, 9, timeout=30, overrides=(override,))
+
+
+# -- faults (acceptance 2) ---------------------------------------------------------------------
+def test_dropped_frames_are_counted_and_held_over(sine, tmp_path):
+    code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--drop', '0.05')
+    s = _stats(result)
+    assert code == 0 and result.status == 'finished'
+    dropped = int(emulator['dropped'])
+    assert dropped > 0.02 * len(emulator['applied_volts'])
+    assert dropped - 1 <= s['skipped'] <= dropped     # the last frame has no newer one
+    gaps = [p for p in check_bag(bag) if '/testbed/sensors' in p and 'missing' in p]
+    assert gaps                                  # the bag shows the holes, and reads back
+    assert s['missed'] >= int(emulator['dropped'])     # no frame, no command: the rig held
+
+
+def test_delayed_frames_arriving_after_newer_ones_are_not_published(sine, tmp_path):
+    code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--delay', '0.03',
+                                                '--delay-time', '0.02')
+    s = _stats(result)
+    assert code == 0 and result.status == 'finished'
+    delayed = int(emulator['delayed'])
+    assert delayed > 0.01 * len(emulator['applied_volts'])
+    assert 0.5 * delayed <= s['out_of_order'] <= delayed
+    assert s['skipped'] >= s['out_of_order']
+    stamps = [p for p in check_bag(bag) if 'out of order' in p or 'duplicated' in p]
+    assert stamps == []                          # what was published is in order
+
+
+def test_duplicated_frames_are_dropped_and_counted(sine, tmp_path):
+    code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--duplicate', '0.05')
+    s = _stats(result)
+    assert code == 0 and result.status == 'finished'
+    assert s['duplicates'] == int(emulator['duplicated']) > 0
+    assert check_bag(bag) == []                  # one frame per sample, none twice
+
+
+def test_reordered_frames_are_counted_and_the_older_dropped(sine, tmp_path):
+    code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--reorder', '0.05')
+    s = _stats(result)
+    assert code == 0 and result.status == 'finished'
+    reordered = int(emulator['reordered'])
+    assert reordered > 0 and reordered - 1 <= s['out_of_order'] <= reordered
+    assert s['skipped'] == s['out_of_order']
+    assert not [p for p in check_bag(bag) if 'out of order' in p]
+
+
+def test_corrupt_checksums_are_counted_and_dropped(sine, tmp_path):
+    code, result, _, emulator, _, _ = rig_run(sine, tmp_path, '--corrupt', '0.05')
+    s = _stats(result)
+    assert code == 0 and result.status == 'finished'
+    assert s['checksum_errors'] == int(emulator['corrupted']) > 0
+    assert s['checksum_errors'] - 1 <= s['skipped'] <= s['checksum_errors']
+
+
+def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine, tmp_path):
+    code, result, bridge, emulator, _, bag = rig_run(
+        sine, tmp_path, '--stop-at', '2.0', '--stop-for', '3.0',
+        overrides=TOLERANT[:2] + ('hardware_bridge:frame_timeout:=0.5',))
+    assert code == 1 and result.status == 'failed'
+    assert 'no sensor frame for 0.5 s' in result.reason and 'ramped to zero' in result.reason
+    assert len(result.frames) <= 2 * FS + 1       # nothing after the silence began
+    assert bridge.trip_sample == 2 * FS - 1
+    assert_ramp_to_zero(emulator['applied_volts'][2 * FS + 1:])   # the rig kept ticking
+    assert not [p for p in check_bag(bag) if 'out of order' in p or 'duplicated' in p]
+
+
+def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine, tmp_path):
+    code, result, bridge, emulator, out, bag = rig_run(sine, tmp_path, '--nan-at', '2.0',
+                                                  '--nan-channel', 'ps_accel')
+    s = _stats(result)
+    assert code == 1 and result.status == 'failed'
+    assert "sensor frame 2048: ['ps_accel'] not a number" in result.reason
+    assert s['nan_frames'] == 1
+    assert np.all(np.isfinite(result.frames))
+    assert any('samples 2048..2048 missing' in p for p in check_bag(bag))
+    assert bridge.trip_sample == 2048
+    assert_ramp_to_zero(emulator['applied_volts'][2048 + 2:])
+    assert 'stopped by the bridge' in out
+
+
+def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tmp_path):
+    """A rig clock 2 % slow: stamps are the rig's sample times (on the grid), the test takes
+    2 % longer, and the bridge estimates the drift from the arrival times."""
+    code, result, _, _, _, bag = rig_run(sine, tmp_path, '--drift-ppm', '20000')
+    s = _stats(result)
+    assert code == 0 and result.status == 'finished'
+    assert check_bag(bag) == []
+    assert 15000 <= s['rig_clock_ppm'] <= 25000
