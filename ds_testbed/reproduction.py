@@ -384,13 +384,10 @@ def valve_rows(results, path):
 
 def time_rows(results, path):
     """PS acceleration against the imitated system, AMD force (raw and 25 Hz low-passed)
-    against the VS force from the measured acceleration (Figs. 4.20-4.21)."""
+    against the VS force from the measured acceleration (Figs. 4.20-4.21); finished runs."""
     plt = _pyplot()
     fig, axes = plt.subplots(len(results), 2, figsize=(13, 2.8 * len(results)), squeeze=False)
     for i, r in enumerate(results):
-        if 'ps_accel_series' not in r:
-            axes[i, 0].set_title(f"{r['case'].label}: {r['status']}", fontsize=8)
-            continue
         fs = r['series_fs']
         x, t = r['ps_accel_series']
         time = np.arange(x.size) / fs
@@ -552,7 +549,7 @@ def _section(family, results, out_dir, sweep_rows):
         quake = [r for r in runs if 'El Centro' in r['case'].label]
         frf_grid([[r] for r in multi], fig_dir / 'fig4_19.png', ncols=3,
                  ylabel='|a_PS / a_g| [-]')
-        time_rows(quake, fig_dir / 'fig4_20-4_21.png')
+        time_rows([r for r in quake if 'force_series' in r], fig_dir / 'fig4_20-4_21.png')
         figures += ['fig4_19.png', 'fig4_20-4_21.png']
         text += [_table(FRF_HEADERS, [_frf_row(r) for r in multi]), '',
                  _table(['case', 'PS accel J2', 'PS accel J3', 'force J2 raw', 'force J3 raw',
