@@ -2,22 +2,70 @@
 # The main job: run a DS scenario through the ROS 2 node graph as separate processes, record a
 # bag, and print the summary (creates .venv and installs everything first if needed).
 #
-#   scripts/ds_test.sh [scenario.yaml]        default: config/ds_default.yaml
+#   scripts/ds_test.sh [--plant sim|rig] [--rig HOST:PORT] [scenario.yaml]
+#
+#   scenario.yaml     default: config/ds_default.yaml
+#   --plant sim       (default) plant_sim + hydraulic_controller, as the scenario says
+#                     (lockstep or wall clock)
+#   --plant rig       hardware_bridge in their place, every node on the wall clock, against
+#                     the DAQ emulator started here on 127.0.0.1 (docs/daq_protocol.md) ...
+#   --rig HOST:PORT   ... or against the real-time target at that address (no emulator)
 #
 # Results go to runs/<timestamp>_<scenario>/: bag/, one log per node, summary.md, plot.png,
-# the scenario and the resolved parameters. Exit status: 0 if every node finished cleanly.
+# the scenario and the resolved parameters. Exit status: 0 if every node finished cleanly,
+# 1 if one failed, 2 for bad arguments.
 source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
 
-SCENARIO="${1:-$REPO/config/ds_default.yaml}"
+usage() { sed -n '5,12p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+PLANT=sim
+RIG=
+SCENARIO=
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --plant) PLANT="${2:-}"; shift 2 || { usage >&2; exit 2; } ;;
+        --plant=*) PLANT="${1#*=}"; shift ;;
+        --rig) RIG="${2:-}"; shift 2 || { usage >&2; exit 2; } ;;
+        --rig=*) RIG="${1#*=}"; shift ;;
+        -h|--help) usage; exit 0 ;;
+        -*) echo "ds_test.sh: error: unknown option '$1'" >&2; usage >&2; exit 2 ;;
+        *) [ -z "$SCENARIO" ] || { echo "ds_test.sh: error: one scenario only" >&2; exit 2; }
+           SCENARIO="$1"; shift ;;
+    esac
+done
+SCENARIO="${SCENARIO:-$REPO/config/ds_default.yaml}"
+if [ "$PLANT" != sim ] && [ "$PLANT" != rig ]; then
+    echo "ds_test.sh: error: --plant '$PLANT' is refused: allowed 'sim' or 'rig'" >&2
+    exit 2
+fi
+if [ -n "$RIG" ]; then
+    if [ "$PLANT" != rig ]; then
+        echo "ds_test.sh: error: --rig needs --plant rig" >&2
+        exit 2
+    fi
+    if ! [[ "$RIG" =~ ^[0-9]{1,3}(\.[0-9]{1,3}){3}:[0-9]{1,5}$ ]] || [ "${RIG##*:}" -lt 1 ] \
+            || [ "${RIG##*:}" -gt 65535 ]; then
+        echo "ds_test.sh: error: --rig '$RIG' is refused: allowed HOST:PORT, an IPv4" \
+             "address and a port in [1, 65535]" >&2
+        exit 2
+    fi
+fi
 if [ ! -f "$SCENARIO" ]; then
     echo "ds_test.sh: error: scenario file '$SCENARIO' not found (try config/*.yaml)" >&2
     exit 2
 fi
 NAME="$(basename "$SCENARIO" .yaml)"
-RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME"
+RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME$([ "$PLANT" = rig ] && echo _rig)"
 mkdir -p "$RUN_DIR"
 cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
+if [ "$PLANT" = sim ]; then
+    MASTER=plant_sim
+    NODES=(recorder hydraulic_controller ds_controller signal_generator plant_sim)
+else
+    MASTER=hardware_bridge
+    NODES=(recorder ds_controller signal_generator hardware_bridge)
+    ARGS+=(-p clock:=wall -p "hardware_bridge:rig_description:=$RUN_DIR/scenario.yaml")
+fi
 
 # job control: each node in its own process group, so that it keeps its SIGINT handler (a
 # non-interactive shell makes background commands ignore SIGINT) and Ctrl-C reaches this
@@ -50,12 +98,32 @@ stop_all() {   # SIGINT, then SIGTERM, then SIGKILL for whatever is still runnin
 trap 'echo "ds_test.sh: interrupted, stopping the nodes" >&2; stop_all; exit 130' INT TERM
 
 echo "ds_test.sh: scenario $SCENARIO -> $RUN_DIR (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
+if [ "$PLANT" = rig ] && [ -z "$RIG" ]; then
+    # the rig's side first: the DAQ emulator on an ephemeral port of this machine
+    daq_emulator "$RUN_DIR/scenario.yaml" --port 0 --port-file "$RUN_DIR/daq_port" \
+        --record "$RUN_DIR/daq_emulator.npz" > "$RUN_DIR/daq_emulator.log" 2>&1 &
+    PIDS[daq_emulator]=$!
+    NODES+=(daq_emulator)
+    for _ in $(seq 300); do
+        [ -s "$RUN_DIR/daq_port" ] || ! kill -0 "${PIDS[daq_emulator]}" 2>/dev/null && break
+        sleep 0.1
+    done
+    if [ ! -s "$RUN_DIR/daq_port" ]; then
+        echo "ds_test.sh: the DAQ emulator did not start (log: $RUN_DIR/daq_emulator.log)" >&2
+        sed 's/^/    /' "$RUN_DIR/daq_emulator.log" >&2
+        stop_all
+        exit 1
+    fi
+    RIG="127.0.0.1:$(cat "$RUN_DIR/daq_port")"
+fi
+[ "$PLANT" = rig ] && ARGS+=(-p "hardware_bridge:rig_host:=${RIG%:*}"
+                             -p "hardware_bridge:rig_port:=${RIG##*:}")
+[ "$PLANT" = rig ] && echo "ds_test.sh: plant rig: hardware_bridge -> $RIG"
 T0=$(date +%s.%N)
 start recorder -p "recorder:output:=$RUN_DIR/bag"
-start hydraulic_controller
-start ds_controller
-start signal_generator
-start plant_sim
+for node in "${NODES[@]}"; do
+    case "$node" in recorder|daq_emulator) ;; *) start "$node" ;; esac
+done
 
 declare -A CODES
 reap() {   # reap <node>: true once it has exited, its status in CODES
@@ -68,9 +136,9 @@ reap() {   # reap <node>: true once it has exited, its status in CODES
 
 # the master ends the test; the others follow its end-of-test status. A node that exits early
 # with an error (e.g. refused parameters) stops the run at once.
-while ! reap plant_sim; do
+while ! reap "$MASTER"; do
     for node in "${!PIDS[@]}"; do
-        if [ "$node" != plant_sim ] && reap "$node" && [ "${CODES[$node]}" != 0 ]; then
+        if [ "$node" != "$MASTER" ] && reap "$node" && [ "${CODES[$node]}" != 0 ]; then
             echo "ds_test.sh: $node exited with status ${CODES[$node]} before the end of the" \
                  "test; stopping the others" >&2
             stop_all
@@ -83,7 +151,7 @@ T1=$(date +%s.%N)
 wait_all 100 || stop_all
 STATUS=0
 : > "$RUN_DIR/exit_codes.txt"
-for node in recorder hydraulic_controller ds_controller signal_generator plant_sim; do
+for node in "${NODES[@]}"; do
     reap "$node" || CODES[$node]="(still running after SIGKILL)"
     code=${CODES[$node]}
     echo "$node $code" >> "$RUN_DIR/exit_codes.txt"
@@ -93,6 +161,8 @@ for node in recorder hydraulic_controller ds_controller signal_generator plant_s
         { grep -v '\[INFO\]' "$RUN_DIR/$node.log" || true; } | tail -n 5 | sed 's/^/    /' >&2
     fi
 done
+[ "$PLANT" = rig ] && [ -f "$RUN_DIR/daq_emulator.log" ] && \
+    grep -h '^daq_emulator: \(record played\|stopped\)' "$RUN_DIR/daq_emulator.log" || true
 WALL=$(python3 -c "print(f'{$T1 - $T0:.3f}')")
 ds-report "$RUN_DIR" --wall-time "$WALL" || STATUS=1
 exit $STATUS

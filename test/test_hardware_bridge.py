@@ -370,3 +370,45 @@ def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tm
     assert code == 0 and result.status == 'finished'
     assert check_bag(bag) == []
     assert 15000 <= s['rig_clock_ppm'] <= 25000
+
+
+# -- the swap in the shell script --------------------------------------------------------------
+def test_shell_script_runs_the_rig_with_the_emulator_as_processes(tmp_path):
+    """``scripts/ds_test.sh --plant rig``: bridge, DS controller, generator, recorder and the
+    emulator as separate processes; the scenario is the sim's, plus the tolerances of a loaded
+    machine for the bridge."""
+    import os
+    import subprocess
+    from pathlib import Path
+    path = _open_loop(tmp_path, hardware_bridge={       # TOLERANT, in the scenario file
+        'max_missed': 100000000, 'limit.rate': 1000.0, 'frame_timeout': 2.0})
+    script = Path(__file__).resolve().parent.parent / 'scripts' / 'ds_test.sh'
+    out = subprocess.run(['bash', str(script), '--plant', 'rig', str(path)],
+                         capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    assert out.returncode == 0, out.stdout + out.stderr
+    run_dir = Path(next(line.split('-> ')[1].split(' (')[0] for line in out.stdout.splitlines()
+                        if line.startswith('ds_test.sh: scenario')))
+    assert 'plant rig: hardware_bridge -> 127.0.0.1:' in out.stdout
+    assert 'daq_emulator: record played: 4608 ticks' in out.stdout
+    result = read_bag(run_dir / 'bag')
+    assert result.status == 'finished' and len(result.frames) == 4608
+    assert check_bag(run_dir / 'bag') == []
+    codes = dict(line.split() for line in (run_dir / 'exit_codes.txt').read_text().splitlines())
+    assert codes == {'recorder': '0', 'ds_controller': '0', 'signal_generator': '0',
+                     'hardware_bridge': '0', 'daq_emulator': '0'}
+
+
+@pytest.mark.parametrize('args,match', [
+    (['--plant', 'hil'], "--plant 'hil' is refused: allowed 'sim' or 'rig'"),
+    (['--rig', '127.0.0.1:5000'], '--rig needs --plant rig'),
+    (['--plant', 'rig', '--rig', 'rig.local'], "--rig 'rig.local' is refused"),
+    (['--plant', 'rig', '--rig', '127.0.0.1:70000'], "--rig '127.0.0.1:70000' is refused"),
+])
+def test_shell_script_refuses_bad_plant_options(args, match):
+    import os
+    import subprocess
+    from pathlib import Path
+    script = Path(__file__).resolve().parent.parent / 'scripts' / 'ds_test.sh'
+    out = subprocess.run(['bash', str(script), *args], capture_output=True, text=True,
+                         timeout=60, env=os.environ.copy())
+    assert out.returncode == 2 and match in out.stderr, out.stderr
