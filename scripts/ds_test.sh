@@ -54,7 +54,8 @@ if [ ! -f "$SCENARIO" ]; then
     exit 2
 fi
 NAME="$(basename "$SCENARIO" .yaml)"
-RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME$([ "$PLANT" = rig ] && echo _rig)"
+[ "$PLANT" = rig ] && NAME="${NAME}_rig"
+RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME"
 mkdir -p "$RUN_DIR"
 cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
