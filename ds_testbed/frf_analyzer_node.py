@@ -9,8 +9,9 @@ excitation topic), the cases and their targets (`ds_testbed.analyze.frf_cases`: 
 the VS H_Fw^VS for the AMD on the table, the imitated system of eq. 4.25 for the AMD on the PS,
 eq. 3.14 with the controller off; or ``target``, ``input_channel``, ``output_channel``).
 
-Per frame it only appends the values (raw subscription, the bag reader's JointState decoder).
-Each time a multisine period completes (after the transient period), or a Welch segment of
+Per frame it only keeps the message's bytes (raw subscription); they are decoded in batches
+when an estimate needs them (`_Frames`), so the loop pays little more than the delivery of
+one more reader's copy. Each time a multisine period completes (after the transient period), or a Welch segment of
 the whole record's segment length, it re-estimates with `ds_testbed.analyze.compare_cases`
 and publishes the progress and the current errors on /diagnostics. With the controller off
 the input u is the program-command reference of the excitation: the program command of a test
@@ -33,7 +34,6 @@ then exits 1 at the end. Bad parameters: exit 2 at start-up. Console script ``fr
 """
 import dataclasses
 import time
-from array import array
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +43,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
+from ds_sim.testbed import PLANT_CHANNELS
 from .analyze import compare_cases, estimation_blocks, frf_cases, write_frf
 from .build import build_excitation
 from .recorder import _JointStates, check_sample_stamps
@@ -63,6 +64,64 @@ class _Test:
     n_total: int            # samples of the whole test
     signal: object          # the excitation signal of the cases (`signals.Signal`)
     reference: np.ndarray   # the program-command reference (zeros when not used) [m]
+    channels: tuple         # the plant's sensor channels
+
+
+class _Frames:
+    """The sensor frames as received: the callback keeps the CDR bytes, nothing more; they are
+    decoded when an estimate needs them. Frames laid out as the first (same length, same
+    encapsulation, frame_id, names and position count) are decoded together with numpy; any
+    other with the bag reader's JointState decoder, one by one."""
+
+    def __init__(self):
+        self.raw = []
+        self.channels = None
+        self.stamps = np.empty(0, dtype=np.int64)             # [ns]
+        self.values = None                                    # (n, channels)
+        self._decode = _JointStates()
+        self._layout = None        # (length, offset of the positions, bytes 0:4, bytes 12:offset)
+
+    def __len__(self):
+        return len(self.raw)
+
+    def first(self):
+        """(stamp [ns], channels) of the first frame; ValueError if it cannot be decoded."""
+        raw = self.raw[0]
+        stamp, names, values = self._decode(raw)
+        # the decoder's positions are a view into `raw`: their address gives their offset
+        offset = values.ctypes.data - np.frombuffer(raw, dtype=np.uint8).ctypes.data
+        self._layout = (len(raw), offset, raw[:4], raw[12:offset])
+        self.channels = names
+        self.values = np.empty((0, len(names)))
+        return stamp, names
+
+    def decoded(self):
+        """(stamps, values) of every frame received so far; ValueError when a frame cannot be
+        decoded or the channels change."""
+        new = self.raw[len(self.stamps):]
+        if not new:
+            return self.stamps, self.values
+        length, offset, head, block = self._layout
+        width = 8 * len(self.channels)
+        buf = np.frombuffer(b''.join(new), dtype=np.uint8).reshape(len(new), -1) \
+            if all(len(r) == length for r in new) else None
+        if buf is not None and (buf[:, :4] == np.frombuffer(head, np.uint8)).all() and \
+                (buf[:, 12:offset] == np.frombuffer(block, np.uint8)).all():
+            sec = np.ascontiguousarray(buf[:, 4:8]).view('<i4')[:, 0].astype(np.int64)
+            nanosec = np.ascontiguousarray(buf[:, 8:12]).view('<u4')[:, 0].astype(np.int64)
+            stamps = sec * 1_000_000_000 + nanosec
+            values = np.ascontiguousarray(buf[:, offset:offset + width]).view('<f8')
+        else:
+            rows = [self._decode(r) for r in new]
+            for _, names, _ in rows:
+                if names != self.channels:
+                    raise ValueError(f'sensor channels changed from {list(self.channels)} to '
+                                     f'{list(names)}')
+            stamps = np.array([r[0] for r in rows], dtype=np.int64)
+            values = np.vstack([r[2] for r in rows])
+        self.stamps = np.concatenate([self.stamps, stamps])
+        self.values = np.vstack([self.values, values])
+        return self.stamps, self.values
 
 
 class FRFAnalyzerNode(TestbedNode):
@@ -72,9 +131,7 @@ class FRFAnalyzerNode(TestbedNode):
         super().__init__(name, spec_name='frf_analyzer', **kwargs)
         self.output = Path(self.params['output'])
         self.resolved = {}                 # spec -> (params, groups), from /testbed/config
-        self.channels = None
-        self.values = array('d')           # the frames, row after row
-        self.stamps = array('q')
+        self.frames = _Frames()
         self.test = None                   # `_Test` once the configs and a frame are in
         self.blocks = 0                    # averaging blocks in the last estimate
         self._next_at = None               # frames needed for the next live estimate
@@ -88,7 +145,6 @@ class FRFAnalyzerNode(TestbedNode):
         self._last_frame = None            # monotonic time of the last frame
         self._first_stamp = None           # of the first frame received [ns]
         self._finalised = False
-        self._decode = _JointStates()
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
         self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS, raw=True)
         self.create_timer(0.1, self._check_end)
@@ -105,16 +161,16 @@ class FRFAnalyzerNode(TestbedNode):
         self._setup()
 
     def _partial(self):
-        n = len(self.stamps)
-        frames = np.frombuffer(self.values, dtype=float).reshape(n, len(self.channels)) \
-            if n else np.empty((0, len(self.channels)))
-        return RunResult(self.channels, frames, self.test.reference[:n], self.test.fs,
-                         'running', '', self.resolved)
+        """The frames so far as a `RunResult` (ValueError: see `_Frames.decoded`)."""
+        _, values = self.frames.decoded()
+        return RunResult(self.frames.channels, values, self.test.reference[:len(values)],
+                         self.test.fs, 'running', '', self.resolved)
 
     def _setup(self):
-        """Once every loop node's config and the first frame are in: the test's length, its
-        excitation signal and the samples of the first live estimate."""
-        if self.test is not None or self.error or self.channels is None or \
+        """Once every loop node's config is in (before the test starts, so none of this costs
+        the loop anything): the test's length, its cases, and the frames the first live
+        estimate needs."""
+        if self.test is not None or self.error or \
                 not all(spec in self.resolved for spec in TEST_SPECS):
             return
         try:
@@ -123,14 +179,10 @@ class FRFAnalyzerNode(TestbedNode):
             excitation = build_excitation(*self.resolved['signal_generator'])
             reference = excitation.reference if ds_p.get('use_reference') else \
                 np.zeros(len(excitation))
-            fs = float(plant_p['fs'])
-            first = sample_index(self._first_stamp, fs)
-            if first != 0:
-                raise ParameterError('frf_analyzer', f'first frame at sample {first}',
-                                     'every frame from sample 0: start the analyser before '
-                                     'the test starts')
-            self.test = _Test(fs, len(excitation), None, reference)
-            cases = self._cases(self._partial())
+            channels = PLANT_CHANNELS[plant_p['plant']]
+            self.test = _Test(float(plant_p['fs']), len(excitation), None, reference, channels)
+            cases = self._cases(RunResult(channels, np.empty((0, len(channels))), reference[:0],
+                                          self.test.fs, 'running', '', self.resolved))
             if not cases:
                 raise ParameterError('target', self.params['target'],
                                      'a test with a VS, or with the controller off and a '
@@ -144,6 +196,20 @@ class FRFAnalyzerNode(TestbedNode):
         self._next_at = estimation_blocks(self.test.signal, 0, self.test.n_total)[1]
         self.report(DiagnosticStatus.OK, f'analysing {len(cases)} response(s): ' +
                     '; '.join(c[0] for c in cases), {'test_samples': self.test.n_total})
+        self._check_first()
+
+    def _check_first(self):
+        """The first frame is sample 0 and has the plant's channels (else no estimate)."""
+        if self.test is None or self._first_stamp is None or self.error:
+            return
+        first = sample_index(self._first_stamp, self.test.fs)
+        if first != 0:
+            self._refuse(f'joined the test at sample {first}: the analysis needs every frame '
+                         'from sample 0 (start the analyser before the test starts)')
+        elif self.frames.channels != self.test.channels:
+            self._refuse(f'sensor channels {list(self.frames.channels)}, not those of plant '
+                         f'{self.resolved["plant_sim"][0]["plant"]!r}: '
+                         f'{list(self.test.channels)}')
 
     def _cases(self, result):
         return frf_cases(result, self.params['target'], self.params['input_channel'],
@@ -162,33 +228,25 @@ class FRFAnalyzerNode(TestbedNode):
         if self._finalised:
             return
         self._last_frame = time.monotonic()
-        try:
-            stamp, names, values = self._decode(raw)
-        except ValueError as exc:
-            if not self.error:
+        self.frames.raw.append(raw)
+        if len(self.frames) == 1:
+            try:
+                self._first_stamp, _ = self.frames.first()
+            except ValueError as exc:
                 self._refuse(f'a sensor frame it cannot decode: {exc}')
-            return
-        if self.channels is None:
-            self.channels, self._first_stamp = names, stamp
-            self._setup()
-        elif names != self.channels:
-            if not self.error:
-                self._refuse(f'sensor channels changed from {list(self.channels)} to '
-                             f'{list(names)}')
-            return
-        self.values.extend(values)
-        self.stamps.append(stamp)
-        if self._next_at is not None and len(self.stamps) >= self._next_at and not self.error:
+                return
+            self._check_first()
+        if self._next_at is not None and len(self.frames) >= self._next_at and not self.error:
             self._estimate_live()
 
     def _estimate_live(self):
-        n, n_total = len(self.stamps), self.test.n_total
+        n, n_total = len(self.frames), self.test.n_total
         blocks, self._next_at = estimation_blocks(self.test.signal, n, n_total)
         start = time.perf_counter()
         try:
             result = self._partial()
             self.comparisons = compare_cases(result, self._cases(result), n_total)
-        except ParameterError as exc:
+        except ValueError as exc:                 # ParameterError included
             self._refuse(f'estimate at {n} frames failed: {exc}')
             return
         finally:
@@ -238,7 +296,7 @@ class FRFAnalyzerNode(TestbedNode):
             expected = int(self.master[2].get('samples', 0))
         except ValueError:
             expected = 0
-        if len(self.stamps) < expected and \
+        if len(self.frames) < expected and \
                 time.monotonic() - self._ended_at < DRAIN_PERIOD:
             return
         self.stop()
@@ -250,7 +308,7 @@ class FRFAnalyzerNode(TestbedNode):
         self._finalised = True
         publish = self.context.ok()
         if self.test is None and not self.error:
-            self._refuse('no test to analyse: ' + ('no sensor frame' if self.channels is None
+            self._refuse('no test to analyse: ' + ('no sensor frame' if not self.frames
                          else 'configs missing from ' + ', '.join(
                              s for s in TEST_SPECS if s not in self.resolved)))
         elif self.test is not None and not self.error:
@@ -264,8 +322,14 @@ class FRFAnalyzerNode(TestbedNode):
                          **self._values(self.comparisons if self.lines else [])})
 
     def _final_estimate(self):
-        n = len(self.stamps)
-        problems = check_sample_stamps(np.asarray(self.stamps, dtype=np.int64), self.test.fs)
+        start = time.perf_counter()
+        try:
+            stamps, _ = self.frames.decoded()
+        except ValueError as exc:
+            self._refuse(f'final estimate failed: {exc}')
+            return
+        n = len(stamps)
+        problems = check_sample_stamps(stamps, self.test.fs)
         expected = int(self.master[2].get('samples', n)) if self.master else n
         if n < expected:
             problems.append(f'{expected - n} of the {expected} frames the master sent never '
@@ -273,11 +337,10 @@ class FRFAnalyzerNode(TestbedNode):
         if problems:
             self._refuse('incomplete record, no final estimate: ' + '; '.join(problems))
             return
-        start = time.perf_counter()
         try:
             result = self._partial()
             self.comparisons = compare_cases(result, self._cases(result))
-        except ParameterError as exc:
+        except ValueError as exc:                 # ParameterError included
             self._refuse(f'final estimate failed: {exc}')
             return
         self.analysis_time += time.perf_counter() - start
@@ -298,7 +361,7 @@ class FRFAnalyzerNode(TestbedNode):
         self.get_logger().info(f'written: {csv}, {png}, {md}')
 
     def statistics(self):
-        return {'frames': len(self.stamps), 'analysis_time_s': f'{self.analysis_time:.3f}'}
+        return {'frames': len(self.frames), 'analysis_time_s': f'{self.analysis_time:.3f}'}
 
 
 def main(args=None):
