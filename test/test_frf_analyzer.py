@@ -124,3 +124,29 @@ def test_bad_analyzer_parameters_are_refused_at_start_up(tmp_path, params, name)
     path = _scenario(tmp_path, 'amd_only_1dof.yaml', frf_analyzer=params)
     with pytest.raises(NodeFailure, match=name):
         run_graph(path, analyzer=tmp_path / 'live', timeout=60)
+
+
+def test_frames_are_decoded_in_batches_as_rosbags_reads_them():
+    """The analyser's batch decoder (numpy over frames laid out as the first) and its fallback
+    (a frame with another layout, decoded alone) give the stamps and values rosbags' own
+    deserialiser reads; a change of channels is refused."""
+    import numpy as np
+    from ds_testbed.frf_analyzer_node import _Frames
+    from test_recorder import joint_state
+    rng = np.random.default_rng(1)
+    names = ('lvdt', 'delta_p', 'ps_accel')
+    values = rng.normal(size=(6, 3)) * [1e-3, 1e6, 10.0]
+    stamps = [k * 976_562 + (k % 2) for k in range(6)]
+    frames = _Frames()
+    for k in range(3):
+        frames.raw.append(joint_state(stamps[k], names, values[k]))
+    assert frames.first() == (stamps[0], names)
+    got_stamps, got = frames.decoded()                       # the batch path
+    assert list(got_stamps) == stamps[:3] and np.array_equal(got, values[:3])
+    frames.raw.append(joint_state(stamps[3], names, values[3], frame_id='rig'))  # fallback
+    frames.raw += [joint_state(stamps[k], names, values[k]) for k in (4, 5)]
+    got_stamps, got = frames.decoded()
+    assert list(got_stamps) == stamps and np.array_equal(got, values)
+    frames.raw.append(joint_state(stamps[5] + 976_562, names[:2], values[5, :2]))
+    with pytest.raises(ValueError, match='channels changed'):
+        frames.decoded()
