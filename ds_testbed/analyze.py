@@ -11,12 +11,14 @@ and estimates the frequency response that judges the test:
   acceleration, against the plant's linear model (eq. 3.14).
 
 Periodic (multisine) excitation uses `frf.periodic_frf` (period-synchronous H1 with an error
-estimate, the first period skipped), anything else `frf.welch_frf` (segments of
-min(8192, N/4) samples). The frf_analyzer node estimates live with the same functions
-(`frf_cases`, `compare_cases`, `write_frf`), so its final numbers are these. The target is the model discretised with a zero-order
-hold at fs, which is what the simulator does to its inputs; for a rig's continuous table motion
-the difference is the hold's half-sample delay (22.5 deg at 128 Hz, 1024 Hz sampling). Writes
-``frf.csv``, ``frf.png`` and ``analysis.md``.
+estimate, the first period skipped), anything else `frf.welch_frf` (segments of min(8192, N/4)
+samples). The frf_analyzer node estimates live with the same functions (`frf_cases`,
+`compare_cases`, `write_frf`), so its final numbers are these. The target is the model
+discretised with a zero-order hold at fs, which is what the simulator does to its inputs; for a
+rig's continuous table motion the difference is the hold's half-sample delay (22.5 deg at 128
+Hz, 1024 Hz sampling). Writes ``frf.csv``, ``frf.png`` and ``analysis.md``; for a DS test
+also the time-history metrics (`report.time_history_metrics`) into ``time_history.csv`` and
+``analysis.md``.
 """
 import argparse
 import dataclasses

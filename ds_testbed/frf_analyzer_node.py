@@ -9,13 +9,14 @@ excitation topic), the cases and their targets (`ds_testbed.analyze.frf_cases`: 
 the VS H_Fw^VS for the AMD on the table, the imitated system of eq. 4.25 for the AMD on the PS,
 eq. 3.14 with the controller off; or ``target``, ``input_channel``, ``output_channel``).
 
-Per frame it only keeps the message's bytes (raw subscription); they are decoded in batches
-when an estimate needs them (`_Frames`), so the loop pays little more than the delivery of
-one more reader's copy. Each time a multisine period completes (after the transient period), or a Welch segment of
-the whole record's segment length, it re-estimates with `ds_testbed.analyze.compare_cases`
-and publishes the progress and the current errors on /diagnostics. With the controller off
-the input u is the program-command reference of the excitation: the program command of a test
-that finishes (interlock not tripped) is that reference sample for sample.
+Per frame it only keeps the message's bytes (raw subscription); they are decoded in batches when
+an estimate needs them (`_Frames`), so the loop pays little more than the delivery of one more
+reader's copy. Each time a multisine period completes (after the transient period), or a Welch
+segment of the whole record's segment length, it re-estimates with
+`ds_testbed.analyze.compare_cases` and publishes the progress and the current errors on
+/diagnostics. With the controller off the input u is the program-command reference of the
+excitation: the program command of a test that finishes (interlock not tripped) is that
+reference sample for sample.
 
 At the master's end-of-test status it waits until it has every frame the master announced
 (``samples``), at most `DRAIN_PERIOD` s, then estimates on the whole record -- the same

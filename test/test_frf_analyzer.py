@@ -75,7 +75,8 @@ def test_ds_analyze_on_the_default_scenario_bag_reproduces_the_live_numbers(tmp_
     with open(offline / 'time_history.csv', encoding='utf-8') as stream:
         rows = list(csv.DictReader(stream))
     assert [(r['pair'][:5], r['filter']) for r in rows] == [
-        ('AMD f', 'raw'), ('AMD f', 'low-pass 25 Hz'), ('PS ac', 'raw'), ('PS ac', 'low-pass 25 Hz')]
+        ('AMD f', 'raw'), ('AMD f', 'low-pass 25 Hz'), ('PS ac', 'raw'),
+        ('PS ac', 'low-pass 25 Hz')]
     m = ds_metrics(result)
     assert float(rows[0]['j2_percent']) == pytest.approx(100 * m['force_nrmse'], rel=1e-7)
     assert float(rows[2]['j2_percent']) == pytest.approx(100 * m['ps_accel_nrmse'], rel=1e-7)

@@ -43,9 +43,10 @@ def test_bad_sweep_files_are_refused_by_name(tmp_path, body, name):
 
 def test_a_sweep_through_the_graph_gives_the_rows_of_the_in_process_sweep(tmp_path):
     """Two cases (VS 5 and 20 Hz, 2 multisine periods) and a refused one, in process and with
-    graph=True (each case ds-graph in a subprocess on its own ROS domain). The graph reproduces the runner to
-    1e-12 of each channel's scale (test_graph); the metrics are smooth functions of the
-    samples, so the rows agree to 1e-9 relative, far below the 6 digits of results.csv."""
+    graph=True (each case ds-graph in a subprocess on its own ROS domain). The graph reproduces
+    the runner to 1e-12 of each channel's scale (test_graph); the metrics are smooth functions
+    of the samples, so the rows agree to 1e-9 relative, far below the 6 digits of
+    results.csv."""
     path = _sweep(tmp_path, 'grid:\n  ds_controller.vs.f_hz: [5.0, 20.0]\n'
                             '  signal_generator.table.periods: [2]\n'
                             'cases:\n  - {ds_controller.vs.f_hz: -1.0}\n')
