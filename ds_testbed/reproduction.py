@@ -100,6 +100,11 @@ def cases():
                                 (('ds_controller.vs.type', kind), ('ds_controller.vs.f_hz', f),
                                  _kp(knob), ('signal_generator.table.amplitude', 0.2 * G),
                                  nonlinear)))
+    # the 3 Hz case's first peak comes out taller than the target: friction's part in it
+    three = _find([{'case': c} for c in out], 4, 'exaggerated 3 Hz', 'knob 0')['case']
+    out.append(dataclasses.replace(three, label=three.label + ', friction off',
+                                   overrides=three.overrides +
+                                   (('plant_sim.amd.friction_force', 0.0),)))
     for f, amp, f_max in ((5.0, 0.5, 100.0), (7.0, 0.7, 30.0), (10.0, 0.5, 100.0)):
         out.append(Case(5, f'{f:g} Hz VS, multisine {amp:g} g', 'ds_multisine.yaml',
                         (('ds_controller.vs.f_hz', f), ('signal_generator.table.amplitude',
