@@ -7,7 +7,8 @@ H_uw makes it transmit what the virtual subsystem would (eq. 4.1):
 
 ``method='tf'`` follows section 4.2.5; ``method='ss'`` builds the controller of eq. 4.16
 (CB != 0) or eq. 4.19 (CB = 0, CAB != 0, with the causal differentiator of eq. 4.18). Both are
-then passed through `fix` and discretised with Tustin at 1/fs.
+then passed through `fix` and discretised with Tustin at 1/fs. ``method='discrete'`` (beyond the
+paper, docs/design.md) designs in z against the zero-order-hold AMD, see `_design_in_z`.
 
 Numerics: python-control's ``tf()`` of eq. 3.14 carries spurious leading coefficients of order
 1e-13 that make a naive division nonsense. Here every transfer function is kept as zeros, poles
@@ -221,12 +222,16 @@ class ControllerDesign:
 
     Attributes
     ----------
-    continuous : control.TransferFunction
-        The fixed continuous controller H_uw (w [m/s^2] -> u [m]), e.g. eq. 4.13.
+    continuous : control.TransferFunction or None
+        The fixed continuous controller H_uw (w [m/s^2] -> u [m]), e.g. eq. 4.13; None for
+        ``method='discrete'``, which has none.
     raw : control.TransferFunction
         H_uw before fix, e.g. eq. 4.11, 4.12.
     discrete : control.StateSpace
-        Tustin discretisation at dt = 1/fs, realised as a cascade of second-order sections.
+        The real-time controller at dt = 1/fs (Tustin of `continuous`, or designed in z),
+        realised as a cascade of second-order sections.
+    zpk : tuple
+        Zeros, poles, gain of `continuous` in rad/s; of `discrete` in z for 'discrete'.
     fixes : list of str
         What fix did and why.
     """
@@ -253,13 +258,16 @@ class ControllerDesign:
         lines = [f'DS controller H_uw for {self.vs.name} (method {self.method!r}'
                  + (f', {self.case}' if self.case else '') + ')']
         lines.append('  before fix:  ' + _tf_text(self.raw))
-        lines.append('  fixed:       ' + _tf_text(self.continuous))
+        unit = 'z' if self.continuous is None else 'rad/s'
+        if self.continuous is not None:
+            lines.append('  fixed:       ' + _tf_text(self.continuous))
         z, p, k = self.zpk
-        lines.append(f'  zeros [rad/s]: ' + (', '.join(_fmt_root(x) for x in z) or 'none'))
-        lines.append(f'  poles [rad/s]: ' + ', '.join(_fmt_root(x) for x in p))
+        lines.append(f'  zeros [{unit}]: ' + (', '.join(_fmt_root(x) for x in z) or 'none'))
+        lines.append(f'  poles [{unit}]: ' + ', '.join(_fmt_root(x) for x in p))
         lines.append(f'  gain: {k:.4g}   (H_uw in s^2 = m per m/s^2, the same in any units)')
         lines.append('  fixes: ' + ('; '.join(self.fixes) if self.fixes else 'none needed'))
-        lines.append(f'  discrete: Tustin at 1/{self.fs:g} s, {self.discrete.nstates} states')
+        how = 'designed in z' if self.continuous is None else 'Tustin'
+        lines.append(f'  discrete: {how} at 1/{self.fs:g} s, {self.discrete.nstates} states')
         return '\n'.join(lines)
 
 
@@ -295,7 +303,8 @@ def _state_space_case(amd_u, amd_w, vs_ss):
 
 
 def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, method='tf',
-                      differentiator_hz=1000.0, cancel_tol=1e-4):
+                      differentiator_hz=1000.0, cancel_tol=1e-4, delay_samples=0,
+                      extra_order=4):
     """Design the DS controller H_uw for an AMD model and a virtual subsystem.
 
     Parameters
@@ -310,10 +319,16 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
         Fast pole for causality [Hz]; at least 5x the highest VS natural frequency.
     highpass_hz : float
         High-pass frequency replacing integrators [Hz].
-    method : {'tf', 'ss'}
-        Transfer-function approach (4.2.5) or state-space approach (4.16/4.19).
+    method : {'tf', 'ss', 'discrete'}
+        Transfer-function approach (4.2.5), state-space approach (4.16/4.19), or model
+        matching in z against the zero-order-hold AMD (`_design_in_z`).
     differentiator_hz : float
         alpha/2pi of the causal differentiator of eq. 4.18 (``method='ss'``).
+    delay_samples : int
+        ``method='discrete'``: samples between the controller's input and its command reaching
+        the plant (0 in lockstep; 1 for a rig applying the command at the next tick).
+    extra_order : int
+        ``method='discrete'``: poles at z = 0 added to the controller (free FIR taps).
 
     Returns
     -------
@@ -323,8 +338,13 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
     fast_pole_hz = check_positive('fast_pole_hz', fast_pole_hz)
     highpass_hz = check_positive('highpass_hz', highpass_hz)
     check_positive('differentiator_hz', differentiator_hz)
-    if method not in ('tf', 'ss'):
-        raise ParameterError('method', method, "'tf' or 'ss'")
+    if method not in ('tf', 'ss', 'discrete'):
+        raise ParameterError('method', method, "'tf', 'ss' or 'discrete'")
+    for name, value, high in (('delay_samples', delay_samples, 8),
+                              ('extra_order', extra_order, 16)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+                or not 0 <= value <= high:
+            raise ParameterError(name, value, f'an integer in [0, {high}]')
     for label in ('u', 'w'):
         if label not in amd.input_labels:
             raise ParameterError('amd', amd.input_labels, f"a model with input '{label}'")
@@ -367,6 +387,14 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
             poles = np.concatenate([poles, [-alpha]])
     z_raw, lead = _roots_with_origin(num)
     raw = (_sorted(z_raw), _sorted(poles), lead / ku)
+    if method == 'discrete':
+        (zd, pd, kd), fixes = _design_in_z(amd_u, amd_w, vs_ss, raw, fs, highpass_hz,
+                                           delay_samples, extra_order, cancel_tol,
+                                           matching_band(vs))
+        return ControllerDesign(continuous=None, raw=zpk_to_tf(*raw),
+                                discrete=_sos_ss(zd, pd, kd, fs), fixes=fixes, method=method,
+                                fs=fs, zpk=(zd, pd, kd), raw_zpk=raw, amd=amd, vs=vs,
+                                case=f'designed in z, I/O delay {delay_samples} sample(s)')
     z, p, k, fixes = fix(*raw, fast_pole_hz=fast_pole_hz, highpass_hz=highpass_hz,
                          cancel_tol=cancel_tol)
     if len(p) and np.max(np.real(p)) >= 0:
@@ -374,15 +402,84 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
                              f'(poles {[_fmt_root(x) for x in p if x.real >= 0]} rad/s remain)')
     if len(z) > len(p):
         raise ParameterError('vs', vs.name, 'a VS whose controller is causal after fix')
-    discrete = _tustin_sos(z, p, k, fs)
+    discrete = _sos_ss(*scipy.signal.bilinear_zpk(z, p, k, fs), fs)
     return ControllerDesign(continuous=zpk_to_tf(z, p, k), raw=zpk_to_tf(*raw),
                             discrete=discrete, fixes=fixes, method=method, fs=fs,
                             zpk=(z, p, k), raw_zpk=raw, amd=amd, vs=vs, case=case)
 
 
-def _tustin_sos(z, p, k, fs):
-    """Tustin discretisation at 1/fs, realised as a cascade of second-order sections."""
-    zd, pd, kd = scipy.signal.bilinear_zpk(z, p, k, fs)
+def _design_in_z(amd_u, amd_w, vs_ss, raw, fs, highpass_hz, delay, extra_order, cancel_tol,
+                 band, iterations=8):
+    """H_uw(z) matching the VS in the sampled-data loop (``method='discrete'``).
+
+    The loop at 1/fs = T: the AMD (eq. 3.14) is driven through a zero-order hold, so from the
+    program command it is P_u^zoh(z) z^-n (n = `delay`), while the base motion acts on it
+    continuously. The force is F = P_w(jw) + P_u^zoh(z) z^-n H(z) w, z = exp(jwT), and it
+    should be V = H_Fw^VS (eq. 4.1), so the ideal controller is
+
+        D(w) = HP(jw)^i (V(jw) - P_w(jw)) z^n / P_u^zoh(z)
+
+    with HP the high-pass `fix` puts in place of each of the i integrators of the continuous
+    design (eq. 4.21). D is not rational in z; H = B(z)/A(z) approximates it with a fixed,
+    stable denominator: the VS poles mapped exactly, exp(p T); the zeros of P_u^zoh that have
+    a continuous counterpart (the zeros at z = 1 of the force's s^2 excepted, which V - P_w
+    cancels, or which become the high-pass poles); `extra_order` poles at z = 0. The sampling
+    zeros of the hold (near z = -1, where an exact inverse would ring at Nyquist) are not
+    inverted: the fit approximates their inverse where it matters, like a zero-phase-error
+    tracking controller. The numerator minimises the force error sum |P_u^zoh z^-n (H - D)|^2
+    on a grid to 0.49 fs (linear least squares), reweighted (Lawson) towards the minimax error
+    over the matching `band`.
+    Returns ((zeros, poles, gain) in z, notes).
+    """
+    T = 1.0 / fs
+    pud = control.c2d(amd_u, T, 'zoh')
+    zd = _sorted(pud.zeros())
+    z_cont = ss_to_zpk(amd_u)[0]
+    mapped = [np.exp(x * T) for x in z_cont if abs(x) > 1e-9]
+    # the continuous zeros' images; the rest are at z = 1 (s = 0) or sampling zeros
+    kept = [x for x in zd if min((abs(x - m) for m in mapped), default=np.inf)
+            <= 1e-3 * max(1.0, abs(x)) and abs(x) < 1.0]
+    integrators = sum(abs(p) < 2 * math.pi * 1e-3 for p in _cancel(*raw[:2], cancel_tol)[1])
+    w_h = 2 * math.pi * highpass_hz
+    hp = ([np.exp(p * T) for p in np.roots([1.0, 1.4 * w_h, w_h ** 2])] * (integrators // 2)
+          + [np.exp(-w_h * T)] * (integrators % 2))
+    poles = _sorted(list(np.exp(np.linalg.eigvals(vs_ss.A) * T)) + kept + hp
+                    + [0.0] * extra_order)
+    f_lo = min(0.05, 0.1 * band[0])
+    f = np.geomspace(f_lo, 0.49 * fs, 4000)
+    s = 2j * math.pi * f
+    z = np.exp(s * T)
+    G = np.squeeze(pud(z)) * z ** -delay
+    hp_resp = np.ones_like(s)
+    for p in hp:
+        pc = np.log(p) / T
+        hp_resp *= s / (s - pc)
+    D = hp_resp * (np.squeeze(vs_ss(s)) - np.squeeze(amd_w(s))) / G
+    A = np.real(np.poly(poles))
+    n = len(A) - 1
+    basis = G[:, None] * np.vander(z, n + 1) / np.polyval(A, z)[:, None]
+    target = G * D
+    in_band = (f >= band[0]) & (f <= band[1])
+    weight = np.where(in_band, 1.0, 0.1)
+    for _ in range(iterations):
+        w = np.sqrt(weight)[:, None]
+        M = np.vstack([(w * basis).real, (w * basis).imag])
+        rhs = np.concatenate([(w[:, 0] * target).real, (w[:, 0] * target).imag])
+        b = np.linalg.lstsq(M, rhs, rcond=None)[0]
+        err = np.abs(basis @ b - target)
+        weight = weight * err / err.max() + 1e-9
+    notes = [f'designed in z at 1/{fs:g} s against the zero-order-hold AMD with an I/O delay of '
+             f'{delay} sample(s): {len(kept)} zeros of P_u^zoh inverted, '
+             f'{len(zd) - len(kept)} (sampling zeros and z = 1) not; numerator of order {n} '
+             'fitted to the force error (least squares, minimax over the matching band)']
+    if hp:
+        notes.append(f'{integrators} integrator(s) of the continuous design replaced by a '
+                     f'high-pass at {highpass_hz:g} Hz (as fix)')
+    return (_sorted(np.roots(b)), poles, float(b[0])), notes
+
+
+def _sos_ss(zd, pd, kd, fs):
+    """A discrete zpk at 1/fs, realised as a cascade of second-order sections."""
     sos = scipy.signal.zpk2sos(zd, pd, kd)
     sections = []
     for b0, b1, b2, _, a1, a2 in sos:
@@ -404,7 +501,7 @@ def matching_band(vs, f_max=100.0):
     return 0.5 * f[0], min(2.0 * f[-1], f_max)
 
 
-def matching_error(design, band=None, sampled=False, plant=None, points=2000):
+def matching_error(design, band=None, sampled=False, plant=None, points=2000, delay_samples=0):
     """Normalised complex error e = max|F - V| / max|V| over `band` (Hz).
 
     F is the AMD plus controller from w to force, V is H_Fw^VS.
@@ -420,7 +517,13 @@ def matching_error(design, band=None, sampled=False, plant=None, points=2000):
         H_Fu^zoh(e^{jwT}) H_uw^d(e^{jwT}), exact at the sampling instants.
     plant : control.StateSpace, optional
         The AMD the controller runs on (default: the design model), to open the model gap.
+    delay_samples : int
+        Sampled loop only: samples between the controller and the hold (F = H_Fw + H_Fu^zoh
+        z^-n H_uw^d).
     """
+    if not sampled and design.continuous is None:
+        raise ParameterError('sampled', sampled, "True: a 'discrete' design has no continuous "
+                             'controller')
     plant = design.amd if plant is None else plant
     lo, hi = matching_band(design.vs) if band is None else band
     f = np.geomspace(lo, hi, points)
@@ -433,7 +536,7 @@ def matching_error(design, band=None, sampled=False, plant=None, points=2000):
     if sampled:
         T = 1.0 / design.fs
         zz = np.exp(1j * w * T)
-        Fu = control.c2d(p_u, T, 'zoh')(zz) * design.discrete(zz)
+        Fu = control.c2d(p_u, T, 'zoh')(zz) * design.discrete(zz) * zz ** -delay_samples
     else:
         Fu = p_u(1j * w) * design.continuous(1j * w)
     F = np.squeeze(Fw + Fu)

@@ -47,7 +47,11 @@ def _parser():
     g.add_argument('--calibration', choices=['table', 'eq3.21'], default=None)
     g.add_argument('--ke', type=float, help='K_e [V/m] (engineering units)')
     g.add_argument('--kp', type=float, help='K_p [V/Pa] (engineering units)')
-    p.add_argument('--method', choices=['tf', 'ss'], default='tf')
+    p.add_argument('--method', choices=['tf', 'ss', 'discrete'], default='tf',
+                   help="'tf' (4.2.5), 'ss' (4.16/4.19) or 'discrete' (designed in z)")
+    p.add_argument('--delay-samples', type=int, default=0,
+                   help='I/O delay of the loop [samples]: designed for by the discrete method, '
+                        'included in every sampled-loop error (default 0, lockstep)')
     p.add_argument('--no-servovalve', action='store_true',
                    help='design from eq. 3.13 instead of eq. 3.14')
     p.add_argument('--fs', type=float, default=1024.0, help='sample rate [Hz] (default 1024)')
@@ -102,16 +106,19 @@ def bode_figure(design, path):
     p_w = amd[iy, amd.input_labels.index('w')]
     import control
     p_u_zoh = control.c2d(p_u, 1.0 / design.fs, 'zoh')
-    curves_c = [('before fix (eq. 4.9)', np.squeeze(design.raw(s))),
-                ('fixed, continuous', np.squeeze(design.continuous(s))),
-                (f'discrete (Tustin, {design.fs:g} Hz)', np.squeeze(design.discrete(z)))]
     V = np.squeeze(design.vs.ss()(s))
-    curves_f = [('target VS  $H_{Fw}^{VS}$', V),
-                ('AMD + controller, continuous',
-                 np.squeeze(p_w(s) + p_u(s) * design.continuous(s))),
-                ('AMD + controller, sampled-data (ZOH)',
-                 np.squeeze(p_w(s) + p_u_zoh(z) * design.discrete(z))),
-                ('AMD alone  $H_{Fw}$', np.squeeze(p_w(s)))]
+    continuous = design.continuous is not None
+    curves_c = [('before fix (eq. 4.9)', np.squeeze(design.raw(s)))]
+    curves_f = [('target VS  $H_{Fw}^{VS}$', V)]
+    if continuous:
+        curves_c.append(('fixed, continuous', np.squeeze(design.continuous(s))))
+        curves_f.append(('AMD + controller, continuous',
+                         np.squeeze(p_w(s) + p_u(s) * design.continuous(s))))
+    how = f'Tustin, {design.fs:g} Hz' if continuous else f'designed in z, {design.fs:g} Hz'
+    curves_c.append((f'discrete ({how})', np.squeeze(design.discrete(z))))
+    curves_f += [('AMD + controller, sampled-data (ZOH)',
+                  np.squeeze(p_w(s) + p_u_zoh(z) * design.discrete(z))),
+                 ('AMD alone  $H_{Fw}$', np.squeeze(p_w(s)))]
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
     for col, (curves, title, unit) in enumerate(
             ((curves_c, '$H_{uw}$ (Fig. 4.4)', 'm/(m/s²)'),
@@ -145,20 +152,27 @@ def main(argv=None):
         gains = _gains(args, testbed)
         vs = _vs(args, amd_params)
         amd = amd_linear(amd_params, gains, servovalve=not args.no_servovalve)
-        design = design_controller(amd, vs, fs=args.fs, fast_pole_hz=args.fast_pole_hz,
-                                   highpass_hz=args.highpass_hz, method=args.method)
+        designs = {m: design_controller(amd, vs, fs=args.fs, fast_pole_hz=args.fast_pole_hz,
+                                        highpass_hz=args.highpass_hz, method=m,
+                                        delay_samples=args.delay_samples)
+                   for m in dict.fromkeys([args.method, 'tf', 'ss', 'discrete'])}
     except (ParameterError, OSError, yaml.YAMLError) as exc:
         print(f'ds-design: error: {exc}', file=sys.stderr)
         return 2
     print(f'testbed: {testbed}')
     print(f'AMD model: eq. {"3.13" if args.no_servovalve else "3.14"}, K_e = {gains.ke:.5g} V/m,'
           f' K_p = {gains.kp:.5g} V/Pa, K_d = {gains.kd:.5g} V s/m')
+    design = designs[args.method]
     print(design.describe())
     lo, hi = matching_band(vs)
-    e_c, e_d = matching_error(design), matching_error(design, sampled=True)
-    print(f'matching error e = max|F - V| / max|V| over [{lo:.3g}, {hi:.3g}] Hz:')
-    print(f'  continuous loop:                 {100 * e_c:6.2f} %')
-    print(f'  sampled-data loop at {design.fs:g} Hz (ZOH): {100 * e_d:6.2f} %')
+    print(f'matching error e = max|F - V| / max|V| over [{lo:.3g}, {hi:.3g}] Hz '
+          f'(sampled-data loop at {design.fs:g} Hz, ZOH, I/O delay {args.delay_samples}):')
+    for m, d in designs.items():
+        e_d = matching_error(d, sampled=True, delay_samples=args.delay_samples)
+        e_c = '' if d.continuous is None else \
+            f'   (continuous loop {100 * matching_error(d):.2f} %)'
+        print(f'  {m:9s} {100 * e_d:6.2f} %{e_c}' + ('   <- this design' if m == args.method
+                                                    else ''))
     png = args.out / f'design_{args.method}.png'
     bode_figure(design, png)
     print(f'Bode plots: {png}')

@@ -98,7 +98,8 @@ def build_ds_controller(params, groups):
     return DSControllerBlock.from_models(model, vs, limits, params['fs'],
                                          method=params['controller'],
                                          fast_pole_hz=params['fast_pole_hz'],
-                                         highpass_hz=params['highpass_hz'])
+                                         highpass_hz=params['highpass_hz'],
+                                         delay_samples=params['delay_samples'])
 
 
 @dataclasses.dataclass

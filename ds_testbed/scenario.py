@@ -93,13 +93,16 @@ NODE_PARAMS = {
     ),
     'ds_controller': (
         _FS, _TESTBED, _TIMEOUT, _CLOCK, _WITH_RECORDER,
-        Param('controller', 'tf', "design method: 'tf', 'ss' or 'none' (reference only)",
-              choices=('tf', 'ss', 'none')),
+        Param('controller', 'tf', "design method: 'tf', 'ss', 'discrete' (designed in z, "
+              "docs/design.md) or 'none' (reference only)",
+              choices=('tf', 'ss', 'discrete', 'none')),
         Param('measured_channel', 'ps_accel', 'sensor channel fed to H_uw as w',
               choices=('ps_accel', 'table_accel')),
         Param('servovalve', True, 'design from eq. 3.14 (True) or eq. 3.13 (False)'),
         Param('fast_pole_hz', 1000.0, 'fast pole for causality [Hz]', 1.0, 1e6),
         Param('highpass_hz', 0.1, 'high-pass replacing integrators [Hz]', 1e-4, 100.0),
+        Param('delay_samples', 0, "I/O delay the 'discrete' design compensates [samples]: 0 "
+              'in lockstep, 1 for a rig applying the command at its next tick', 0, 8),
         Param('use_reference', False, "add the excitation's AMD reference to the command"),
     ),
     'signal_generator': (
