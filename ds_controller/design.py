@@ -304,7 +304,7 @@ def _state_space_case(amd_u, amd_w, vs_ss):
 
 def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, method='tf',
                       differentiator_hz=1000.0, cancel_tol=1e-4, delay_samples=0,
-                      extra_order=4):
+                      extra_order=4, loop=None):
     """Design the DS controller H_uw for an AMD model and a virtual subsystem.
 
     Parameters
@@ -329,6 +329,11 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
         the plant (0 in lockstep; 1 for a rig applying the command at the next tick).
     extra_order : int
         ``method='discrete'``: poles at z = 0 added to the controller (free FIR taps).
+    loop : control.StateSpace, optional
+        ``method='discrete'``: the sampled loop the controller runs in, discrete at 1/fs with
+        inputs ``u``, ``w`` and output ``force`` (e.g. `ds_sim.amd.amd_sampled`, the
+        simulator's); the target is then H_Fw^VS held like w. Default: the rig's, `amd` with
+        its analog hydraulic loop, a hold on u and w acting continuously.
 
     Returns
     -------
@@ -388,9 +393,29 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
     z_raw, lead = _roots_with_origin(num)
     raw = (_sorted(z_raw), _sorted(poles), lead / ku)
     if method == 'discrete':
-        (zd, pd, kd), fixes = _design_in_z(amd_u, amd_w, vs_ss, raw, fs, highpass_hz,
+        T = 1.0 / fs
+        if loop is None:
+            g_u = control.c2d(amd_u, T, 'zoh')
+
+            def residual(s, z):
+                return np.squeeze(vs_ss(s)) - np.squeeze(amd_w(s))
+        else:
+            if not loop.isdtime() or not math.isclose(loop.dt, T) or 'force' not in \
+                    loop.output_labels or not {'u', 'w'} <= set(loop.input_labels):
+                raise ParameterError('loop', loop, f"a discrete model at dt = 1/{fs:g} s with "
+                                     "inputs 'u', 'w' and output 'force'")
+            i_f = loop.output_labels.index('force')
+            g_u = loop[i_f, loop.input_labels.index('u')]
+            g_w = loop[i_f, loop.input_labels.index('w')]
+            vs_held = control.c2d(vs_ss, T, 'zoh')
+
+            def residual(s, z):
+                return np.squeeze(vs_held(z)) - np.squeeze(g_w(z))
+        (zd, pd, kd), fixes = _design_in_z(g_u, residual, vs_ss, raw, fs, highpass_hz,
                                            delay_samples, extra_order, cancel_tol,
                                            matching_band(vs))
+        if loop is not None:
+            fixes.append('designed for the given sampled loop (w held, target H_Fw^VS held)')
         return ControllerDesign(continuous=None, raw=zpk_to_tf(*raw),
                                 discrete=_sos_ss(zd, pd, kd, fs), fixes=fixes, method=method,
                                 fs=fs, zpk=(zd, pd, kd), raw_zpk=raw, amd=amd, vs=vs,
@@ -408,23 +433,25 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
                             zpk=(z, p, k), raw_zpk=raw, amd=amd, vs=vs, case=case)
 
 
-def _design_in_z(amd_u, amd_w, vs_ss, raw, fs, highpass_hz, delay, extra_order, cancel_tol,
+def _design_in_z(g_u, residual, vs_ss, raw, fs, highpass_hz, delay, extra_order, cancel_tol,
                  band, iterations=8):
     """H_uw(z) matching the VS in the sampled-data loop (``method='discrete'``).
 
-    The loop at 1/fs = T: the AMD (eq. 3.14) is driven through a zero-order hold, so from the
-    program command it is P_u^zoh(z) z^-n (n = `delay`), while the base motion acts on it
-    continuously. The force is F = P_w(jw) + P_u^zoh(z) z^-n H(z) w, z = exp(jwT), and it
-    should be V = H_Fw^VS (eq. 4.1), so the ideal controller is
+    The loop at 1/fs = T: from the program command the AMD is `g_u` = P_u^zoh(z) (the AMD
+    with its hydraulic loop, held over each sample), delayed by n = `delay` samples. The force
+    is F = R + P_u^zoh(z) z^-n H(z) w with z = exp(jwT), where `residual(s, z)` is what the
+    controller must add, R = H_Fw^VS - P_w (eq. 4.1, 4.9: the VS force minus the AMD's passive
+    part, w acting continuously on the rig, held in the simulator), so the ideal controller is
 
-        D(w) = HP(jw)^i (V(jw) - P_w(jw)) z^n / P_u^zoh(z)
+        D(w) = HP(jw)^i R z^n / P_u^zoh(z)
 
     with HP the high-pass `fix` puts in place of each of the i integrators of the continuous
     design (eq. 4.21). D is not rational in z; H = B(z)/A(z) approximates it with a fixed,
-    stable denominator: the VS poles mapped exactly, exp(p T); the zeros of P_u^zoh that have
-    a continuous counterpart (the zeros at z = 1 of the force's s^2 excepted, which V - P_w
-    cancels, or which become the high-pass poles); `extra_order` poles at z = 0. The sampling
-    zeros of the hold (near z = -1, where an exact inverse would ring at Nyquist) are not
+    stable denominator: the VS poles mapped exactly, exp(p T); the zeros of P_u^zoh strictly
+    inside the unit circle with a positive real part (the images of continuous zeros below
+    fs/4; the double zero at z = 1 of the force's s^2 is cancelled by R or becomes the
+    high-pass poles); `extra_order` poles at z = 0. The sampling zeros of the hold (on the
+    negative real axis, near z = -1 here, where an exact inverse would ring at Nyquist) are not
     inverted: the fit approximates their inverse where it matters, like a zero-phase-error
     tracking controller. The numerator minimises the force error sum |P_u^zoh z^-n (H - D)|^2
     on a grid to 0.49 fs (linear least squares), reweighted (Lawson) towards the minimax error
@@ -432,13 +459,8 @@ def _design_in_z(amd_u, amd_w, vs_ss, raw, fs, highpass_hz, delay, extra_order, 
     Returns ((zeros, poles, gain) in z, notes).
     """
     T = 1.0 / fs
-    pud = control.c2d(amd_u, T, 'zoh')
-    zd = _sorted(pud.zeros())
-    z_cont = ss_to_zpk(amd_u)[0]
-    mapped = [np.exp(x * T) for x in z_cont if abs(x) > 1e-9]
-    # the continuous zeros' images; the rest are at z = 1 (s = 0) or sampling zeros
-    kept = [x for x in zd if min((abs(x - m) for m in mapped), default=np.inf)
-            <= 1e-3 * max(1.0, abs(x)) and abs(x) < 1.0]
+    zd = _sorted(g_u.zeros())
+    kept = [x for x in zd if abs(x) < 1.0 - 1e-6 and x.real > 0.0]
     integrators = sum(abs(p) < 2 * math.pi * 1e-3 for p in _cancel(*raw[:2], cancel_tol)[1])
     w_h = 2 * math.pi * highpass_hz
     hp = ([np.exp(p * T) for p in np.roots([1.0, 1.4 * w_h, w_h ** 2])] * (integrators // 2)
@@ -449,12 +471,11 @@ def _design_in_z(amd_u, amd_w, vs_ss, raw, fs, highpass_hz, delay, extra_order, 
     f = np.geomspace(f_lo, 0.49 * fs, 4000)
     s = 2j * math.pi * f
     z = np.exp(s * T)
-    G = np.squeeze(pud(z)) * z ** -delay
+    G = np.squeeze(g_u(z)) * z ** -delay
     hp_resp = np.ones_like(s)
     for p in hp:
-        pc = np.log(p) / T
-        hp_resp *= s / (s - pc)
-    D = hp_resp * (np.squeeze(vs_ss(s)) - np.squeeze(amd_w(s))) / G
+        hp_resp *= s / (s - np.log(p) / T)
+    D = hp_resp * residual(s, z) / G
     A = np.real(np.poly(poles))
     n = len(A) - 1
     basis = G[:, None] * np.vander(z, n + 1) / np.polyval(A, z)[:, None]
@@ -470,7 +491,7 @@ def _design_in_z(amd_u, amd_w, vs_ss, raw, fs, highpass_hz, delay, extra_order, 
         weight = weight * err / err.max() + 1e-9
     notes = [f'designed in z at 1/{fs:g} s against the zero-order-hold AMD with an I/O delay of '
              f'{delay} sample(s): {len(kept)} zeros of P_u^zoh inverted, '
-             f'{len(zd) - len(kept)} (sampling zeros and z = 1) not; numerator of order {n} '
+             f'{len(zd) - len(kept)} (sampling zeros, z = 1) not; numerator of order {n} '
              'fitted to the force error (least squares, minimax over the matching band)']
     if hp:
         notes.append(f'{integrators} integrator(s) of the continuous design replaced by a '

@@ -27,7 +27,7 @@ import numpy as np
 from .params import ParameterError, TestbedSection, check_positive, check_nonnegative, \
     check_range
 
-__all__ = ['AMDParams', 'amd_linear', 'amd_open_loop', 'close_hydraulic_loop',
+__all__ = ['AMDParams', 'amd_linear', 'amd_open_loop', 'amd_sampled', 'close_hydraulic_loop',
            'oil_column_frequency', 'AMD_OUTPUTS']
 
 AMD_OUTPUTS = ('lvdt', 'delta_p', 'amd_accel', 'force', 'valve_command')
@@ -122,7 +122,9 @@ def close_hydraulic_loop(plant, gains):
     The plant must have the states ``x`` (actuator stroke), ``v`` (its rate) and ``delta_p``.
     The valve command is replaced as an input by the program command ``u`` [m] and added as the
     last output. For the AMD this turns eq. 3.10 into eq. 3.13, and its servovalve form into
-    eq. 3.14; for the AMD on the PS, eq. 3.16.
+    eq. 3.14; for the AMD on the PS, eq. 3.16. A discrete plant (e.g. its zero-order-hold
+    equivalent) gives the loop closed on the sampled states, as the hydraulic_controller block
+    does at fs.
     """
     states = list(plant.state_labels)
     row = np.zeros(plant.nstates)
@@ -139,8 +141,9 @@ def close_hydraulic_loop(plant, gains):
     D = np.vstack([plant.D, np.zeros((1, plant.ninputs))])
     D[-1, iv] = gains.ke
     inputs[iv] = 'u'
-    return control.ss(A, B, C, D, inputs=inputs, outputs=list(plant.output_labels) +
-                      ['valve_command'], states=states, name=plant.name + '_closed')
+    return control.ss(A, B, C, D, plant.dt, inputs=inputs,
+                      outputs=list(plant.output_labels) + ['valve_command'], states=states,
+                      name=plant.name + '_closed')
 
 
 def amd_linear(params, gains, servovalve=True):
@@ -161,3 +164,12 @@ def amd_linear(params, gains, servovalve=True):
         (and ``spool``).
     """
     return close_hydraulic_loop(amd_open_loop(params, servovalve), gains)
+
+
+def amd_sampled(params, gains, fs, servovalve=True):
+    """The AMD as plant_sim and hydraulic_controller run it: the valve-driven model (eq. 3.10)
+    held over each sample (ZOH, valve command and w), with eq. 3.12 closed at fs on the sampled
+    LVDT and dP. Discrete, dt = 1/fs; inputs ``u``, ``w``, outputs as `amd_linear`. (The rig
+    closes the loop in analog: `amd_linear`.)"""
+    return close_hydraulic_loop(control.c2d(amd_open_loop(params, servovalve), 1.0 / fs, 'zoh'),
+                                gains)

@@ -14,7 +14,7 @@ from ds_controller.ds_block import DSControllerBlock
 from ds_controller.hydraulic import HydraulicController, HydraulicGains
 from ds_controller.safety import SafetyLimits
 from ds_controller.vs import vs_from_config
-from ds_sim.amd import AMDParams, amd_linear
+from ds_sim.amd import AMDParams, amd_linear, amd_sampled
 from ds_sim.amd_ps import PSParams
 from ds_sim.params import ParameterError, default_testbed_file, from_mapping
 from ds_sim.testbed import TestbedPlant
@@ -94,12 +94,15 @@ def build_ds_controller(params, groups):
             raise ParameterError('vs', groups['vs'], "nothing when controller is 'none'")
         return DSControllerBlock(None, limits, params['fs'])
     vs = vs_from_config(groups.get('vs', {}), amd.proof_mass)
-    model = amd_linear(amd, hydraulic_gains(params, groups), servovalve=params['servovalve'])
+    gains = hydraulic_gains(params, groups)
+    model = amd_linear(amd, gains, servovalve=params['servovalve'])
+    loop = amd_sampled(amd, gains, params['fs'], servovalve=params['servovalve']) \
+        if params['design_loop'] == 'sampled' else None
     return DSControllerBlock.from_models(model, vs, limits, params['fs'],
                                          method=params['controller'],
                                          fast_pole_hz=params['fast_pole_hz'],
                                          highpass_hz=params['highpass_hz'],
-                                         delay_samples=params['delay_samples'])
+                                         delay_samples=params['delay_samples'], loop=loop)
 
 
 @dataclasses.dataclass

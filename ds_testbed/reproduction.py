@@ -28,13 +28,12 @@ import sys
 import tempfile
 from pathlib import Path
 
-import control
 import numpy as np
 import scipy.signal
 import yaml
 
 from ds_controller.design import matching_error
-from ds_sim.amd import amd_open_loop
+from ds_sim.amd import amd_sampled
 from ds_sim.params import ParameterError
 from .analyze import _compare, frf_cases
 from .build import build_ds_controller, hydraulic_gains, testbed_models
@@ -139,25 +138,17 @@ def _run(scenario):
 def sampled_loop_prediction(result, freq):
     """The w -> force response the simulated loop should show on the linear plant (at `freq`).
 
-    Everything runs at fs as the simulator does it: the plant (eq. 3.10 with the servovalve)
-    holds the valve command and w over each sample (ZOH), the hydraulic controller closes
-    eq. 3.12 on the sampled LVDT and dP, v_k = K_e (u_k - x_k) - K_p dP_k, and the DS
-    controller gives u_k = H_uw^d(z) w_k. With the closed inner loop x_{k+1} = A_cl x_k +
-    B_v K_e u_k + B_w w_k: ``F(z) = G_Fu(z) H_uw^d(z) + G_Fw(z)``, z = exp(j 2 pi f / fs).
+    Everything runs at fs as the simulator does it (`ds_sim.amd.amd_sampled`: ZOH plant, the
+    hydraulic loop closed on the sampled LVDT and dP) and the DS controller gives
+    u_k = H_uw^d(z) w_k: ``F(z) = G_Fu(z) H_uw^d(z) + G_Fw(z)``, z = exp(j 2 pi f / fs).
     """
     plant_p, plant_g = result.resolved['plant_sim']
     amd, _ = testbed_models(plant_p, plant_g)
-    gains = hydraulic_gains(*result.resolved['hydraulic_controller'])
-    T = 1.0 / result.fs
-    d = control.c2d(amd_open_loop(amd, servovalve=plant_p['servovalve']), T, 'zoh')
-    out, inp = list(d.output_labels), list(d.input_labels)
-    bv, bw = d.B[:, [inp.index('valve_command')]], d.B[:, [inp.index('w')]]
-    feedback = -(gains.ke * d.C[[out.index('lvdt')]] + gains.kp * d.C[[out.index('delta_p')]])
-    iy = out.index('force')
-    loop = control.ss(d.A + bv @ feedback, np.hstack([gains.ke * bv, bw]), d.C[[iy]],
-                      np.zeros((1, 2)), T)
-    z = np.exp(2j * math.pi * np.asarray(freq) * T)
-    g = loop(z)
+    loop = amd_sampled(amd, hydraulic_gains(*result.resolved['hydraulic_controller']),
+                       result.fs, servovalve=plant_p['servovalve'])
+    iy = loop.output_labels.index('force')
+    z = np.exp(2j * math.pi * np.asarray(freq) / result.fs)
+    g = loop[iy, :](z)
     design = build_ds_controller(*result.resolved['ds_controller']).design
     return np.squeeze(g[0, 0]) * np.squeeze(design.discrete(z)) + np.squeeze(g[0, 1])
 

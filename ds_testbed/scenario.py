@@ -103,6 +103,9 @@ NODE_PARAMS = {
         Param('highpass_hz', 0.1, 'high-pass replacing integrators [Hz]', 1e-4, 100.0),
         Param('delay_samples', 0, "I/O delay the 'discrete' design compensates [samples]: 0 "
               'in lockstep, 1 for a rig applying the command at its next tick', 0, 8),
+        Param('design_loop', 'analog', "loop the 'discrete' design inverts: 'analog' (the "
+              "rig's MTS 458 loop, w continuous) or 'sampled' (plant_sim + hydraulic_controller: "
+              'the loop closed at fs, w held)', choices=('analog', 'sampled')),
         Param('use_reference', False, "add the excitation's AMD reference to the command"),
     ),
     'signal_generator': (

@@ -11,8 +11,9 @@ import yaml
 from ds_controller.design import design_controller, matching_error
 from ds_controller.hydraulic import HydraulicGains
 from ds_controller.vs import VirtualSubsystem
-from ds_sim.amd import amd_linear
+from ds_sim.amd import amd_linear, amd_sampled
 from ds_sim.params import ParameterError
+from ds_testbed.analyze import _compare, frf_cases
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import run_scenario
 from ds_testbed.scenario import config_dir
@@ -92,6 +93,42 @@ def test_ds_with_the_ps_runs_stable_with_the_oil_column_off_by_20_percent(tmp_pa
     assert result.status == 'finished', result.reason          # a diverging loop trips
     if factor == 1.0:
         assert ds_metrics(result)['force_nrmse'] < 0.02
+
+
+def _run(tmp_path, base, table=None, **ds_params):
+    scenario = yaml.safe_load((config_dir() / base).read_text())
+    scenario['ds_controller']['ros__parameters'].update(ds_params)
+    scenario['signal_generator']['ros__parameters'].update(table or {})
+    path = tmp_path / 'case.yaml'
+    path.write_text(yaml.safe_dump(scenario))
+    return run_scenario(path)
+
+
+@pytest.mark.parametrize('f_hz', [5.0, 40.0])
+def test_designed_for_the_simulated_loop_it_matches_in_the_simulator(tmp_path, f_hz):
+    """design_loop 'sampled' (the hydraulic loop closed at fs, w held, as plant_sim and
+    hydraulic_controller run it): at 0.2 g the AMD-alone FRF over 1-100 Hz matches the held VS
+    to 0.5 %, where the paper's route measures 0.9 % (5 Hz) to 14.6 % (40 Hz,
+    docs/reproduction.md)."""
+    result = _run(tmp_path, 'amd_only_1dof.yaml', {'table.amplitude': 0.2 * 9.80665},
+                  controller='discrete', design_loop='sampled', **{'vs.f_hz': f_hz})
+    assert result.status == 'finished', result.reason
+    (name, u, y, target, signal), = frf_cases(result)
+    assert _compare(result, u, y, target, signal)[0] <= 0.005
+
+
+def test_designed_for_the_simulated_loop_the_default_ds_test_improves(tmp_path):
+    force = {loop: ds_metrics(_run(tmp_path, 'ds_default.yaml', controller=c,
+                                   design_loop=loop))['force_nrmse']
+             for c, loop in (('tf', 'analog'), ('discrete', 'sampled'))}
+    assert force['sampled'] < 0.75 * force['analog']
+
+
+def test_a_loop_at_another_rate_is_refused(amd):
+    vs = VirtualSubsystem.one_dof(10, 0.05, amd.proof_mass)
+    with pytest.raises(ParameterError, match='loop'):
+        design_controller(amd_linear(amd, _gains()), vs, method='discrete',
+                          loop=amd_sampled(amd, _gains(), 512.0))
 
 
 @pytest.mark.parametrize('name,value', [('delay_samples', -1), ('delay_samples', 1.5),
