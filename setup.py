@@ -40,6 +40,7 @@ setup(
             'ds-analyze = ds_testbed.analyze:main',
             'ds-sweep = ds_testbed.sweep:main',
             'ds-reproduce = ds_testbed.reproduction:main',
+            'ds-identify = ds_testbed.identify:main',
         ],
     },
 )

@@ -1,0 +1,648 @@
+"""``ds-identify BAG``: identify the testbed's model parameters from a characterisation test.
+
+The dissertation's Table 3.6 came from matching models to measured frequency responses
+(sections 3.5.2-3.5.4, by trial and error). This module does that fit by weighted nonlinear
+least squares on the complex FRFs, for two kinds of test:
+
+- **AMD characterisation** (section 3.5.2; `config/amd_characterisation.yaml`): the AMD on the
+  table at rest, controller off, a program-command multisine u. The FRFs u -> LVDT, dP and
+  proof-mass acceleration give omega_oil, zeta_oil, d and alpha_s of eq. 3.14 (K_e and K_p are
+  not fitted: they are the hydraulic controller's gains recorded in the bag).
+- **PS characterisation** (sections 3.5.3-3.5.4; `config/ps_characterisation.yaml`): a
+  shake-table multisine a_g with the proof mass locked (``amd_ps_locked``, eq. 3.17-3.19) or
+  resting on the PS with the hydraulics on and the controller off (``amd_ps``, eq. 3.16). The
+  FRFs a_g -> PS and proof-mass acceleration give K_H, C_H and, through the rocking mode,
+  K_1v + K_2v and C_1v + C_2v; the split of the vertical pair is not identifiable from
+  horizontal accelerations (docs/identification.md, measured there).
+
+Method. FRFs by `frf.periodic_frf` (period-synchronous H1 with coherence and a per-line
+standard error). Lines with coherence below `min_coherence` are dropped; an FRF that keeps
+fewer than half its lines refuses the fit (`IdentificationError`, naming the FRF and its median
+coherence). The residuals are ``(H_measured - H_model(theta)) / sigma`` on every kept line,
+real and imaginary parts, with ``sigma^2 = std_error^2 + (REL_FLOOR |H|)^2``; theta is the
+logarithm of the fitted parameters (positive by construction); `scipy.optimize.least_squares`
+('trf'). Confidence intervals: ``cov = s^2 (J^T J)^-1`` with the residual variance ``s^2 =
+chi^2 / (m - n)`` (so a model error widens them, not only noise), 95 % two-sided Student t.
+
+Loop model (``loop``): the model must be the loop that produced the data.
+
+- ``'sampled'``: plant_sim's loop. The open-loop plant (eq. 3.10 / 3.15 with the servovalve) is
+  discretised with a zero-order hold at fs (plant_sim holds the valve command and a_g over each
+  sample), and eq. 3.12 is closed digitally on the sampled LVDT and dP by the
+  hydraulic_controller block: ``v_k = K_e (u_k - x_k) - K_p dP_k``.
+- ``'analog'``: a rig with the analog MTS 458: eq. 3.14 / 3.16 closed in continuous time, the
+  program command held by the DAC (zero-order hold) and applied `delay_samples` later.
+- ``'auto'`` (default): 'analog' with one sample of delay for a bag whose master is the
+  hardware_bridge (the rig applies a command at its next tick), 'sampled' with none otherwise.
+
+Fitting the continuous eq. 3.14 to a simulated bag is biased by up to 0.22 dB / 1 deg
+(docs/analysis.md), which is a few per cent on the parameters; the sampled model removes that
+bias exactly.
+
+The result is written as a complete testbed YAML (the format of `config/testbed.yaml`: the base
+file with the fitted values replaced, each with its 95 % interval and the bag in a comment), which
+``testbed_file:`` in a scenario and ``ds-design --testbed`` read directly.
+"""
+import argparse
+import dataclasses
+import datetime
+import math
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+import scipy.stats
+import yaml
+
+from ds_sim.amd import AMDParams, amd_open_loop, close_hydraulic_loop
+from ds_sim.amd_ps import PSParams, amd_ps_locked, amd_ps_open_loop
+from ds_sim.params import ParameterError, default_testbed_file, from_mapping
+from .build import build_excitation, hydraulic_gains
+from .frf import periodic_frf
+from .metrics import complex_error
+from .recorder import BagError, read_bag
+from .report_tool import bag_and_out
+
+__all__ = ['IdentificationError', 'FittedParameter', 'Identification', 'LOOP_MODELS',
+           'AMD_FITTED', 'PS_FITTED', 'loop_model_of', 'amd_frfs', 'ps_frfs',
+           'identify_amd', 'identify_ps', 'identify', 'write_testbed', 'main']
+
+LOOP_MODELS = ('auto', 'sampled', 'analog')
+AMD_FITTED = ('oil_column_frequency', 'oil_column_damping', 'flow_gain', 'servovalve_cutoff')
+PS_FITTED = ('horizontal_stiffness', 'horizontal_damping', 'vertical_stiffness',
+             'vertical_damping')
+AMD_OUTPUTS = ('lvdt', 'delta_p', 'amd_accel')
+PS_OUTPUTS = ('ps_accel', 'amd_accel')
+MIN_COHERENCE = 0.9         # lines below are dropped from the fit
+MIN_KEPT = 0.25             # an FRF keeping fewer of its lines than this fraction is refused
+REL_FLOOR = 1e-4            # relative floor of the line standard error (numerical noise)
+_SYMBOLS = {'oil_column_frequency': 'omega_oil/2pi [Hz]', 'oil_column_damping': 'zeta_oil [-]',
+            'flow_gain': 'd [Pa/s/V]', 'servovalve_cutoff': 'alpha_s/2pi [Hz]',
+            'horizontal_stiffness': 'K_H [N/m]', 'horizontal_damping': 'C_H [N s/m]',
+            'vertical_stiffness': 'K_1v + K_2v [N/m]',
+            'vertical_damping': 'C_1v + C_2v [N s/m]'}
+
+
+class IdentificationError(ValueError):
+    """A test that cannot give a trustworthy fit: what is wrong, in words a user can act on."""
+
+
+@dataclasses.dataclass(frozen=True)
+class FittedParameter:
+    """A fitted value with its standard error and 95 % confidence interval (same unit)."""
+
+    name: str
+    value: float
+    initial: float
+    std_error: float
+    ci_low: float
+    ci_high: float
+
+    @property
+    def ci_percent(self):
+        """Half-width of the 95 % interval relative to the value [%]."""
+        return 50.0 * (self.ci_high - self.ci_low) / self.value
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Identification:
+    """The outcome of a fit (`identify_amd`, `identify_ps`)."""
+
+    kind: str                   # 'amd' or 'ps'
+    parameters: tuple           # FittedParameter, in AMD_FITTED / PS_FITTED order
+    amd: AMDParams              # the AMD with the fitted values (kind 'amd') or as used
+    ps: PSParams                # the PS with the fitted values (kind 'ps') or as used
+    gains: object               # HydraulicGains assumed from the bag
+    loop: str                   # 'sampled' or 'analog'
+    delay_samples: int
+    frf_errors: dict            # FRF name -> normalised complex error of the fit [-]
+    coherence: dict             # FRF name -> median coherence over the kept lines
+    lines: dict                 # FRF name -> (kept lines, lines)
+    chi2_per_dof: float         # reduced chi^2 (1 for a perfect model and honest errors)
+    band: tuple                 # fitted band [Hz]
+    notes: tuple = ()
+
+    def value(self, name):
+        return next(p.value for p in self.parameters if p.name == name)
+
+    def summary_lines(self):
+        out = [f'{self.kind.upper()} fit, loop model {self.loop!r} (I/O delay '
+               f'{self.delay_samples} sample(s)), K_e = {self.gains.ke:.6g} V/m, K_p = '
+               f'{self.gains.kp:.6g} V/Pa (from the bag), band {self.band[0]:.3g}-'
+               f'{self.band[1]:.4g} Hz, reduced chi^2 {self.chi2_per_dof:.3g}',
+               f'  {"parameter":<24} {"fitted":>13} {"95 % CI":>27} {"+-%":>7} '
+               f'{"start":>12}']
+        for p in self.parameters:
+            out.append(f'  {_SYMBOLS[p.name]:<24} {p.value:13.6g} [{p.ci_low:12.6g}, '
+                       f'{p.ci_high:12.6g}] {p.ci_percent:7.3f} {p.initial:12.6g}')
+        for name, e in self.frf_errors.items():
+            kept, total = self.lines[name]
+            out.append(f'  {name}: fit error {100 * e:.3f} % (max|H - model| / max|H|), '
+                       f'median coherence {self.coherence[name]:.4f}, {kept}/{total} lines')
+        out.extend(f'  note: {n}' for n in self.notes)
+        return out
+
+
+# --------------------------------------------------------------------------- models
+
+def _zoh(A, B, T):
+    """Zero-order-hold discretisation (A_d, B_d) by the matrix exponential."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = scipy.linalg.expm(M * T)
+    return E[:n, :n], E[:n, n:]
+
+
+def _response(A, B, C, z):
+    """C (z I - A)^-1 B at every point of `z`: shape (len(z), outputs, inputs)."""
+    n = A.shape[0]
+    X = np.linalg.solve(z[:, None, None] * np.eye(n) - A[None], np.broadcast_to(
+        B, (len(z),) + B.shape))
+    return C[None] @ X
+
+
+def _loop_response(open_loop, gains, inputs, outputs, fs, freq, loop, delay_samples):
+    """FRF (lines, outputs, inputs) of a valve-driven plant with eq. 3.12 closed around it.
+
+    `open_loop`: `amd_open_loop` / `amd_ps_open_loop` (input ``valve_command``, states ``x``,
+    ``delta_p``). `inputs` may name ``u`` (the program command) and the plant's base inputs.
+    'sampled': ZOH of the plant at 1/fs, v_k = K_e (u_k - x_k) - K_p dP_k at the samples.
+    'analog': eq. 3.12 closed in continuous time (`close_hydraulic_loop`), then a ZOH at 1/fs;
+    the program command is applied `delay_samples` later.
+    """
+    T = 1.0 / fs
+    z = np.exp(2j * math.pi * np.asarray(freq) * T)
+    labels = list(open_loop.input_labels)
+    states = list(open_loop.state_labels)
+    C = np.asarray(open_loop.C)[[list(open_loop.output_labels).index(o) for o in outputs]]
+    if loop == 'sampled':
+        Ad, Bd = _zoh(np.asarray(open_loop.A), np.asarray(open_loop.B), T)
+        bv = Bd[:, [labels.index('valve_command')]]
+        row = np.zeros((1, len(states)))
+        row[0, states.index('x')] = -gains.ke
+        row[0, states.index('delta_p')] = -gains.kp
+        columns = {name: Bd[:, [i]] for i, name in enumerate(labels)}
+        columns['u'] = gains.ke * bv
+        A, B = Ad + bv @ row, np.hstack([columns[name] for name in inputs])
+        return _response(A, B, C, z)
+    closed = close_hydraulic_loop(open_loop, gains)
+    cl_labels = list(closed.input_labels)
+    Ad, Bd = _zoh(np.asarray(closed.A), np.asarray(closed.B)[:, [cl_labels.index(i)
+                                                                   for i in inputs]], T)
+    H = _response(Ad, Bd, C, z)
+    if 'u' in inputs:
+        H[:, :, inputs.index('u')] *= z[:, None] ** -delay_samples
+    return H
+
+
+def _ps_with(ps, values):
+    """PSParams with K_H, C_H and the vertical sums replaced (the split kept as in `ps`)."""
+    k_share = ps.vertical_stiffness_1 / (ps.vertical_stiffness_1 + ps.vertical_stiffness_2)
+    c_total = ps.vertical_damping_1 + ps.vertical_damping_2
+    c_share = ps.vertical_damping_1 / c_total if c_total > 0 else 0.5
+    kv, cv = values['vertical_stiffness'], values['vertical_damping']
+    return ps.replace(horizontal_stiffness=values['horizontal_stiffness'],
+                      horizontal_damping=values['horizontal_damping'],
+                      vertical_stiffness_1=k_share * kv, vertical_stiffness_2=(1 - k_share) * kv,
+                      vertical_damping_1=c_share * cv, vertical_damping_2=(1 - c_share) * cv)
+
+
+def _ps_values(ps):
+    return {'horizontal_stiffness': ps.horizontal_stiffness,
+            'horizontal_damping': ps.horizontal_damping,
+            'vertical_stiffness': ps.vertical_stiffness_1 + ps.vertical_stiffness_2,
+            'vertical_damping': ps.vertical_damping_1 + ps.vertical_damping_2}
+
+
+def _ps_response(plant, amd, ps, gains, fs, freq, loop):
+    """a_g -> (ps_accel, amd_accel) of eq. 3.19 (locked) or eq. 3.16 (u = 0), ZOH on a_g."""
+    if plant == 'amd_ps_locked':
+        locked = amd_ps_locked(ps, amd)
+        Ad, Bd = _zoh(np.asarray(locked.A), np.asarray(locked.B)[:, [0]], 1.0 / fs)
+        C = np.asarray(locked.C)[[list(locked.output_labels).index(o) for o in PS_OUTPUTS]]
+        return _response(Ad, Bd, C, np.exp(2j * math.pi * np.asarray(freq) / fs))
+    return _loop_response(amd_ps_open_loop(amd, ps), gains, ['a_g'], PS_OUTPUTS, fs, freq,
+                          loop, 0)
+
+
+# --------------------------------------------------------------------------- the bag
+
+def loop_model_of(result, loop='auto', delay_samples=None):
+    """(loop model, I/O delay in samples) for a test: see the module docstring."""
+    if loop not in LOOP_MODELS:
+        raise ParameterError('loop', loop, f'one of {list(LOOP_MODELS)}')
+    # a rig bag carries the hardware_bridge's config, which names the rig's description
+    rig = bool(result.resolved.get('hardware_bridge', ({}, {}))[0].get('rig_description'))
+    if loop == 'auto':
+        loop = 'analog' if rig else 'sampled'
+    if delay_samples is None:
+        delay_samples = 1 if rig else 0
+    if isinstance(delay_samples, bool) or not isinstance(delay_samples, (int, np.integer)) \
+            or not 0 <= delay_samples <= 8:
+        raise ParameterError('delay_samples', delay_samples, 'an integer in [0, 8]')
+    if loop == 'sampled' and delay_samples:
+        raise ParameterError('delay_samples', delay_samples, "0 with loop 'sampled' (plant_sim "
+                             'applies each valve command over the sample it answers)')
+    return loop, int(delay_samples)
+
+
+def _config(result, spec):
+    if spec not in result.resolved:
+        raise IdentificationError(f'the bag has no {spec} config: it does not describe its '
+                                  f'test (configs found: {sorted(result.resolved)})')
+    return result.resolved[spec]
+
+
+def _multisine(result, name):
+    signal = build_excitation(*_config(result, 'signal_generator')).signals.get(name)
+    if signal is None or 'excited_bins' not in signal.metadata:
+        kind = None if signal is None else signal.description.get('type')
+        what = 'program command (reference.*)' if name == 'reference' else 'shake table (table.*)'
+        raise IdentificationError(f'the test needs a periodic multisine {what} excitation; '
+                                  f'this one has {name}.type = {kind!r}')
+    return signal
+
+
+def _channels(result, names):
+    missing = [c for c in names if c not in result.channels]
+    if missing:
+        raise IdentificationError(f'the bag lacks the channel(s) {missing} (has '
+                                  f'{list(result.channels)})')
+    return np.column_stack([result.channel(c) for c in names])
+
+
+def _estimate(u, y, signal, fs, skip_periods):
+    meta = signal.metadata
+    if skip_periods is None:
+        skip_periods = max(1, meta['steady_periods'].start)
+    if meta['periods'] - skip_periods < 2:
+        raise IdentificationError(
+            f"the multisine has {meta['periods']} period(s); with {skip_periods} skipped as "
+            'transient at least 2 must remain for the coherence and the line errors '
+            f'(periods >= {skip_periods + 2})')
+    try:
+        return periodic_frf(u, y, meta['period_samples'], meta['excited_bins'],
+                            skip_periods=skip_periods, fs=fs,
+                            start=meta['first_period_start'])
+    except ParameterError as exc:
+        raise IdentificationError(f'the record is too short for the multisine: {exc}') \
+            from None
+
+
+def amd_frfs(result, skip_periods=None):
+    """FRFs u -> (lvdt, delta_p, amd_accel) of an AMD characterisation test (`FRFEstimate`).
+
+    Refuses (`IdentificationError`) a test that is not one: AMD not on the table, a DS
+    controller running, no program-command multisine, channels missing, a tripped test."""
+    plant_p, _ = _config(result, 'plant_sim')
+    ds_p, _ = _config(result, 'ds_controller')
+    if plant_p.get('plant') != 'amd_on_table':
+        raise IdentificationError(f"AMD identification needs the AMD on the table (plant "
+                                  f"'amd_on_table'); this test ran {plant_p.get('plant')!r}")
+    if ds_p.get('controller') != 'none' or not ds_p.get('use_reference'):
+        raise IdentificationError('AMD identification needs the controller off with the '
+                                  "program-command reference (ds_controller.controller 'none', "
+                                  f"use_reference true); this test has controller "
+                                  f"{ds_p.get('controller')!r}, use_reference "
+                                  f"{ds_p.get('use_reference')}")
+    signal = _multisine(result, 'reference')
+    u = result.program_command
+    if not np.all(np.isfinite(u)):
+        raise IdentificationError(f'{int(np.sum(~np.isfinite(u)))} sensor frames have no '
+                                  'program command in the bag')
+    return _estimate(u, _channels(result, AMD_OUTPUTS), signal, result.fs, skip_periods)
+
+
+def ps_frfs(result, skip_periods=None):
+    """FRFs a_g (measured table_accel) -> (ps_accel, amd_accel) of a PS characterisation."""
+    plant_p, _ = _config(result, 'plant_sim')
+    ds_p, _ = _config(result, 'ds_controller')
+    if plant_p.get('plant') not in ('amd_ps_locked', 'amd_ps'):
+        raise IdentificationError("PS identification needs the PS: plant 'amd_ps_locked' or "
+                                  f"'amd_ps'; this test ran {plant_p.get('plant')!r}")
+    if ds_p.get('controller') != 'none':
+        raise IdentificationError('PS identification needs the DS controller off '
+                                  f"(controller 'none'); this test has "
+                                  f"{ds_p.get('controller')!r}")
+    signal = _multisine(result, 'table')
+    data = _channels(result, ('table_accel',) + PS_OUTPUTS)
+    return _estimate(data[:, 0], data[:, 1:], signal, result.fs, skip_periods)
+
+
+def _known_testbed(result, base, fitted):
+    """(AMDParams, PSParams) known for the fit: the base file with the bag's plant overrides,
+    except those of the fitted parameters (which the fit replaces)."""
+    plant_p, plant_g = _config(result, 'plant_sim')
+    path = Path(base or plant_p.get('testbed_file') or default_testbed_file())
+    with open(path, encoding='utf-8') as stream:
+        data = yaml.safe_load(stream) or {}
+    fitted = set(fitted)
+    if 'vertical_stiffness' in fitted:
+        fitted |= {'vertical_stiffness_1', 'vertical_stiffness_2'}
+    if 'vertical_damping' in fitted:
+        fitted |= {'vertical_damping_1', 'vertical_damping_2'}
+    params, initial = {}, {}
+    for cls, section in ((AMDParams, 'amd'), (PSParams, 'ps')):
+        file_values = dict(data.get(section) or {})
+        overrides = {k: v for k, v in plant_g.get(section, {}).items() if k not in fitted}
+        params[section] = from_mapping(cls, {**file_values, **overrides}, section)
+        initial[section] = from_mapping(cls, file_values, section)
+    return params['amd'], params['ps'], initial, path
+
+
+# --------------------------------------------------------------------------- the fit
+
+def _weights(est):
+    """1/sigma per line and output: sigma^2 = std_error^2 + (REL_FLOOR |H|)^2."""
+    H = est.H
+    std = np.where(np.isfinite(est.std_error), est.std_error, 0.0)
+    return 1.0 / np.sqrt(std ** 2 + (REL_FLOOR * np.abs(H)) ** 2)
+
+
+def _kept_lines(est, names, band, min_coherence):
+    """Boolean (lines, outputs) mask of the lines fitted; refuses an FRF with too few."""
+    in_band = (est.freq >= band[0]) & (est.freq <= band[1])
+    keep = (est.coherence >= min_coherence) & in_band[:, None]
+    for j, name in enumerate(names):
+        n_band = int(in_band.sum())
+        if keep[:, j].sum() < MIN_KEPT * n_band:
+            med = float(np.median(est.coherence[in_band, j]))
+            raise IdentificationError(
+                f'too little coherence in {name}: median {med:.3f} over {n_band} lines of '
+                f'{band[0]:.3g}-{band[1]:.4g} Hz, {int(keep[:, j].sum())} lines >= '
+                f'min_coherence = {min_coherence} (needed: {MIN_KEPT:.0%} of the lines). '
+                'Raise the excitation amplitude, add periods, or check the sensor and the '
+                'excitation channel; no parameters were fitted.')
+    return keep
+
+
+def _least_squares(est, keep, model, names, start, lower, upper):
+    """Weighted complex least squares in log-parameters; returns (values, std, chi2/dof, fit)."""
+    w = _weights(est)[keep]
+    H = est.H[keep]
+    freq = est.freq
+
+    def residuals(theta):
+        M = model(dict(zip(names, np.exp(theta))), freq)[keep]
+        r = (H - M) * w
+        return np.concatenate([r.real, r.imag])
+
+    theta0 = np.log([start[n] for n in names])
+    sol = scipy.optimize.least_squares(residuals, theta0, method='trf', x_scale='jac',
+                                       bounds=(np.log(lower), np.log(upper)),
+                                       xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
+    if not sol.success:
+        raise IdentificationError(f'the fit did not converge: {sol.message}')
+    m, n = sol.fun.size, len(names)
+    chi2 = float(sol.fun @ sol.fun) / (m - n)
+    J = sol.jac
+    try:
+        cov = chi2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        raise IdentificationError('the parameters are not identifiable from these FRFs '
+                                  '(singular Jacobian)') from None
+    t = float(scipy.stats.t.ppf(0.975, m - n))
+    values = np.exp(sol.x)
+    sd_log = np.sqrt(np.diag(cov))
+    params = tuple(FittedParameter(name, float(v), float(start[name]), float(v * s),
+                                   float(v * math.exp(-t * s)), float(v * math.exp(t * s)))
+                   for name, v, s in zip(names, values, sd_log))
+    return params, chi2, model(dict(zip(names, values)), freq)
+
+
+def _band(est, f_min, f_max):
+    lo = est.freq[0] if f_min is None else f_min
+    hi = est.freq[-1] if f_max is None else f_max
+    if not lo < hi:
+        raise ParameterError('f_max', f_max, f'> f_min = {lo} Hz')
+    return float(lo), float(hi)
+
+
+def _quality(est, keep, fitted, names, prefix):
+    errors, coherence, lines = {}, {}, {}
+    for j, out in enumerate(names):
+        m = keep[:, j]
+        name = f'{prefix} -> {out}'
+        errors[name] = complex_error(est.H[m, j], fitted[m, j])
+        coherence[name] = float(np.median(est.coherence[m, j]))
+        lines[name] = (int(m.sum()), int(est.freq.size))
+    return errors, coherence, lines
+
+
+def identify_amd(result, base=None, loop='auto', delay_samples=None,
+                 min_coherence=MIN_COHERENCE, f_min=None, f_max=None, skip_periods=None):
+    """Fit omega_oil, zeta_oil, d, alpha_s (eq. 3.14) to an AMD characterisation test.
+
+    Parameters
+    ----------
+    result : RunResult
+        From `read_bag` or `run_scenario`.
+    base : path, optional
+        Testbed file giving the starting values and the parameters not fitted (default: the
+        test's own testbed file). The test's ``amd.*`` overrides of the fitted parameters are
+        ignored: they are what is being identified.
+    loop : {'auto', 'sampled', 'analog'}
+    delay_samples : int, optional
+        I/O delay of the analog loop (default: 1 for a rig bag, 0 otherwise).
+    min_coherence : float
+        Lines below are dropped; an FRF keeping fewer than half its lines is refused.
+    f_min, f_max : float, optional
+        Fitted band [Hz] (default: every excited line).
+    skip_periods : int, optional
+        Transient periods discarded (default: the faded ones, at least 1).
+
+    Returns
+    -------
+    Identification
+    """
+    loop, delay_samples = loop_model_of(result, loop, delay_samples)
+    min_coherence = _coherence_limit(min_coherence)
+    plant_p, _ = _config(result, 'plant_sim')
+    if not plant_p.get('servovalve', True):
+        raise IdentificationError('the plant ran without the servovalve (plant_sim.servovalve '
+                                  'false): eq. 3.14 with alpha_s is not the model of this test')
+    est = amd_frfs(result, skip_periods)
+    gains = hydraulic_gains(*_config(result, 'hydraulic_controller'))
+    amd, ps, initial, path = _known_testbed(result, base, AMD_FITTED)
+    band = _band(est, f_min, f_max)
+    keep = _kept_lines(est, [f'u -> {o}' for o in AMD_OUTPUTS], band, min_coherence)
+
+    def model(values, freq):
+        return _loop_response(amd_open_loop(amd.replace(**values)), gains, ['u'], AMD_OUTPUTS,
+                              result.fs, freq, loop, delay_samples)[:, :, 0]
+
+    start = {n: getattr(initial['amd'], n) for n in AMD_FITTED}
+    lower = [0.05 * start[n] for n in AMD_FITTED]
+    upper = [20.0 * start[n] for n in AMD_FITTED]
+    upper[1] = 1.0                                      # zeta_oil <= 1 (AMDParams)
+    params, chi2, fitted = _least_squares(est, keep, model, AMD_FITTED, start, lower, upper)
+    errors, coherence, lines = _quality(est, keep, fitted, AMD_OUTPUTS, 'u')
+    values = {p.name: p.value for p in params}
+    return Identification('amd', params, amd.replace(**values), ps, gains, loop,
+                          delay_samples, errors, coherence, lines, chi2, band,
+                          notes=(f'started from and completed with {path}',))
+
+
+def identify_ps(result, base=None, loop='auto', min_coherence=MIN_COHERENCE, f_min=None,
+                f_max=None, skip_periods=None):
+    """Fit K_H, C_H, K_1v + K_2v, C_1v + C_2v (eq. 3.16 / 3.19) to a PS characterisation.
+
+    The split K_1v : K_2v and C_1v : C_2v is kept from the base file (not identifiable from
+    horizontal accelerations). For ``amd_ps`` the AMD parameters are taken as known (the base
+    file, e.g. the output of `identify_amd`, with the test's overrides). Parameters as
+    `identify_amd` (the shake table drives the plant directly: no I/O delay).
+    """
+    loop, _ = loop_model_of(result, loop, 0)
+    min_coherence = _coherence_limit(min_coherence)
+    est = ps_frfs(result, skip_periods)
+    plant = _config(result, 'plant_sim')[0]['plant']
+    gains = hydraulic_gains(*_config(result, 'hydraulic_controller'))
+    amd, ps, initial, path = _known_testbed(result, base, PS_FITTED)
+    band = _band(est, f_min, f_max)
+    keep = _kept_lines(est, [f'a_g -> {o}' for o in PS_OUTPUTS], band, min_coherence)
+
+    def model(values, freq):
+        return _ps_response(plant, amd, _ps_with(ps, values), gains, result.fs, freq,
+                            loop)[:, :, 0]
+
+    start = _ps_values(initial['ps'])
+    lower = [0.05 * start[n] for n in PS_FITTED]
+    upper = [20.0 * start[n] for n in PS_FITTED]
+    params, chi2, fitted = _least_squares(est, keep, model, PS_FITTED, start, lower, upper)
+    errors, coherence, lines = _quality(est, keep, fitted, PS_OUTPUTS, 'a_g')
+    values = {p.name: p.value for p in params}
+    notes = (f'started from and completed with {path}',
+             'K_1v : K_2v and C_1v : C_2v kept from that file (not identifiable here)')
+    return Identification('ps', params, amd, _ps_with(ps, values), gains, loop, 0, errors,
+                          coherence, lines, chi2, band, notes=notes)
+
+
+def _coherence_limit(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not 0.0 < value < 1.0:
+        raise ParameterError('min_coherence', value, 'a number in (0, 1)')
+    return float(value)
+
+
+def identify(result, **kwargs):
+    """`identify_amd` or `identify_ps`, whichever the test is (its plant_sim.plant)."""
+    plant = _config(result, 'plant_sim')[0].get('plant')
+    if plant == 'amd_on_table':
+        return identify_amd(result, **kwargs)
+    kwargs.pop('delay_samples', None)
+    return identify_ps(result, **kwargs)
+
+
+# --------------------------------------------------------------------------- output
+
+_KEY = re.compile(r'^(?P<indent>\s+)(?P<key>\w+):(?P<value>[^#\n]*)(?P<comment>#.*)?$')
+
+
+def _format(value):
+    text = f'{value:.7g}'
+    if 'e' in text:                            # PyYAML reads 1e6 as a string: write 1e+06
+        mantissa, exponent = text.split('e')
+        text = f"{mantissa if '.' in mantissa else mantissa + '.0'}e{exponent}"
+    return text
+
+
+def write_testbed(ident, path, bag, base=None):
+    """Write `ident` as a complete testbed YAML at `path` (the format of config/testbed.yaml).
+
+    The base file's text is kept, each fitted (or test-overridden) value replaced on its own
+    line with a comment giving its 95 % interval, the bag and the date; a header says the
+    same. Returns the path. The file loads with `AMDParams.from_yaml` / `PSParams.from_yaml`.
+    """
+    base = Path(base or default_testbed_file())
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
+    intervals = {p.name: p for p in ident.parameters}
+    new = {'amd': dataclasses.asdict(ident.amd), 'ps': dataclasses.asdict(ident.ps)}
+    with open(base, encoding='utf-8') as stream:
+        text = stream.read()
+    old = yaml.safe_load(text) or {}
+    section, out = None, []
+    for line in text.splitlines():
+        top = re.match(r'^(\w+):', line)
+        if top:
+            section = top.group(1)
+        m = _KEY.match(line)
+        if m and section in new and m.group('key') in new[section]:
+            key = m.group('key')
+            value = new[section][key]
+            if not math.isclose(value, float(old[section][key]), rel_tol=1e-9):
+                which = key if key in intervals else {
+                    'vertical_stiffness_1': 'vertical_stiffness',
+                    'vertical_stiffness_2': 'vertical_stiffness',
+                    'vertical_damping_1': 'vertical_damping',
+                    'vertical_damping_2': 'vertical_damping'}.get(key)
+                if which in intervals:
+                    p = intervals[which]
+                    note = f'fitted +-{p.ci_percent:.2g} % (95 %)' + (
+                        '' if which == key else f' as {which} (split from {base.name})')
+                else:
+                    note = 'from the test config'
+                line = f"{m.group('indent')}{key}: {_format(value)}    # {note}; was " \
+                       f"{old[section][key]} in {base.name}"
+        out.append(line)
+    header = [f'# Testbed identified by ds-identify ({ident.kind.upper()} fit) from {bag}, '
+              f'{stamp}.',
+              f"# Loop model '{ident.loop}', I/O delay {ident.delay_samples}; K_e = "
+              f'{ident.gains.ke:.6g} V/m, K_p = {ident.gains.kp:.6g} V/Pa assumed from the '
+              'test.',
+              '# Fit errors: ' + ', '.join(f'{k} {100 * v:.2f} %'
+                                            for k, v in ident.frf_errors.items()) + '.',
+              f'# Base file: {base}']
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text('\n'.join(header + out) + '\n', encoding='utf-8')
+    AMDParams.from_yaml(path), PSParams.from_yaml(path)         # it must load as it is
+    return path
+
+
+def main(argv=None):
+    """``ds-identify BAG_OR_RUN_DIR [-o testbed.yaml]``: exit 0 fitted, 2 refused/bad input."""
+    p = argparse.ArgumentParser(prog='ds-identify', description=__doc__.split('\n\n')[0])
+    p.add_argument('path', type=Path, help='a run directory (with bag/) or a bag directory')
+    p.add_argument('-o', '--output', type=Path,
+                   help='testbed YAML to write (default <run dir>/identified_testbed.yaml)')
+    p.add_argument('--testbed', type=Path, help="base testbed file: starting values, the "
+                   "parameters not fitted, the file's layout (default: the test's own)")
+    p.add_argument('--loop', default='auto', choices=LOOP_MODELS,
+                   help="'sampled' (plant_sim: ZOH plant, eq. 3.12 closed at fs), 'analog' "
+                   "(rig: continuous eq. 3.14), 'auto' (from the bag's master; default)")
+    p.add_argument('--delay-samples', type=int, default=None,
+                   help="I/O delay of the analog loop (default 1 for a rig bag, else 0)")
+    p.add_argument('--min-coherence', type=float, default=MIN_COHERENCE,
+                   help=f'lines below are dropped (default {MIN_COHERENCE})')
+    p.add_argument('--f-min', type=float, help='lowest frequency fitted [Hz]')
+    p.add_argument('--f-max', type=float, help='highest frequency fitted [Hz]')
+    args = p.parse_args(argv)
+    bag, out = bag_and_out(args.path)
+    try:
+        result = read_bag(bag)
+        kwargs = dict(base=args.testbed, loop=args.loop, min_coherence=args.min_coherence,
+                      f_min=args.f_min, f_max=args.f_max)
+        if args.delay_samples is not None:
+            kwargs['delay_samples'] = args.delay_samples
+        ident = identify(result, **kwargs)
+        base = args.testbed or result.resolved['plant_sim'][0].get('testbed_file') or None
+        written = write_testbed(ident, args.output or out / 'identified_testbed.yaml', bag,
+                                base)
+    except IdentificationError as exc:
+        print(f'ds-identify: refused: {exc}', file=sys.stderr)
+        return 2
+    except (BagError, ParameterError, OSError) as exc:
+        print(f'ds-identify: error: {exc}', file=sys.stderr)
+        return 2
+    for line in ident.summary_lines():
+        print(line)
+    print(f'testbed written: {written}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
