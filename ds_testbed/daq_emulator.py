@@ -26,10 +26,10 @@ import time
 
 import numpy as np
 
-from ds_sim.params import ParameterError
+from ds_sim.params import ParameterError, check_positive
 from .build import (build_ds_controller, build_excitation, build_hydraulic, build_plant,
                     testbed_models)
-from .daq_protocol import (COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO, SENSORS,
+from .daq_protocol import (COMMAND, COMMAND_CALIBRATION, END, HELLO, SENSORS,
                            START, STOP, TABLE_3_2, VERSION, Packet, ProtocolError,
                            RigDescription, UdpTransport, decode, encode, record_fingerprint)
 from .runner import Loop, RunResult, resolve_scenario
@@ -125,7 +125,8 @@ def run_rig_in_process(scenario, substeps=8):
     status, reason = 'finished', ''
     for k in range(n):
         frames[k] = frame
-        commands[k] = ds.step(frame[loop.iw], reference[k], loop.lvdt(frame), area * loop.delta_p(frame))
+        commands[k] = ds.step(frame[loop.iw], reference[k], loop.lvdt(frame),
+                              area * loop.delta_p(frame))
         if ds.interlock.tripped and commands[k] == 0.0:
             status, reason = 'tripped', ds.interlock.reason
             frames, commands = frames[:k + 1], commands[:k + 1]
@@ -212,9 +213,11 @@ class DaqEmulator:
         off = dict(offset or {})
         for label, given in (('calibration', calibration or {}), ('offset', off)):
             for name, value in given.items():
-                if name not in channels and not (label, name) == ('calibration',
-                                                                  'program_command'):
+                if name not in channels and (label, name) != ('calibration',
+                                                              'program_command'):
                     raise ParameterError(f'{label}.{name}', value, f'a channel: {channels}')
+                if label == 'calibration':
+                    check_positive(f'calibration.{name}', value)
         self.calibration = np.array([cal[c] for c in channels])
         self.offset = np.array([off.get(c, 0.0) for c in channels])
         n, crc = record_fingerprint(self.model.table)

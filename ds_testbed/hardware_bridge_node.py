@@ -60,6 +60,9 @@ __all__ = ['HardwareBridgeNode', 'BridgeInterlock', 'main']
 
 LOOP_PEERS = ('ds_controller', 'signal_generator')
 REFUSED = 2                      # exit status of a refused configuration
+# the graph ready, wait this long before START: a writer can see its reader matched before the
+# reader has matched the writer (its first frames would be lost), as plant_sim waits 0.3 s
+START_SETTLE_S = 0.5
 
 
 class BridgeInterlock(Interlock):
@@ -224,6 +227,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.exit_code = REFUSED
 
     def on_activate(self, state):
+        self._ready_since = None
         self._start_timer = self.create_timer(0.05, self._try_start)
         self._activated_at = time.monotonic()
         return TransitionCallbackReturn.SUCCESS
@@ -310,12 +314,18 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self._refuse(problem)
             return
         if not ready or peers is None or record is None:
+            self._ready_since = None
             if time.monotonic() - self._activated_at > self.params['start_timeout']:
                 self._start_timer.cancel()
                 missing = [s for s in LOOP_PEERS if s not in self.peer_params]
                 self.finish('failed', f"the graph did not come up within "
                             f"{self.params['start_timeout']:g} s (start_timeout); no config "
                             f"from: {missing or 'none missing, subscriptions incomplete'}")
+            return
+        now = time.monotonic()
+        if self._ready_since is None:
+            self._ready_since = now
+        if now - self._ready_since < START_SETTLE_S:
             return
         self._start_timer.cancel()
         self._start_streaming()

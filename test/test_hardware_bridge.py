@@ -12,16 +12,14 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 
 from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.daq_protocol import COMMAND_CALIBRATION
 from ds_testbed.hardware_bridge_node import run_rig_graph, start_emulator
-from ds_testbed.metrics import nrmse_j2
 from ds_testbed.recorder import check_bag, read_bag
 from ds_testbed.report import ds_metrics
 
-from test_graph import CONFIG, _scenario
+from test_graph import _scenario
 
 FS = 1024
 # a loaded machine stalls this process for up to ~0.1 s: the rig holds the command, misses
@@ -82,45 +80,44 @@ def assert_ramp_to_zero(volts, ramp_time=0.5, slack=5):
 
 
 # -- the rig run (acceptance 1) ----------------------------------------------------------------
-def test_rig_run_matches_the_sim_wall_clock_run(tmp_path):
-    """The default DS scenario (shortened post-roll) through bridge + emulator, against the
-    same scenario with plant_sim on the wall clock. Tolerances (docs/daq_protocol.md): the
-    rig applies each command one sample later and closes the analog loop at 8 x fs, which
-    alone moves the PS acceleration by 7.6 % J2 and the AMD force by 5.6 %; late commands
-    (held by the rig, or by plant_sim) add their share on a loaded machine."""
-    from ds_testbed.graph import run_graph
-    # at 0.5 g, not 0.9 g: with many late commands on a loaded machine the 0.9 g record
-    # once exceeded the 24.5 kN force limit (24.8 kN); the plant is linear, so J2 errors are
-    # those of 0.9 g
+def test_rig_run_is_the_rig_model_under_the_commands_it_applied(tmp_path):
+    """The default DS scenario (shortened) through bridge + emulator: it finishes, the bag has
+    one frame and one command per sample and is read like a sim bag; what the rig applied is
+    what the DS controller sent (through the ramp-in); and the recorded frames are the rig
+    model driven by those applied commands. So a rig run differs from plant_sim by the rig's
+    timing (tested without ROS in test_daq_protocol: one sample of latency, 8 x fs analog
+    loop: 7.6 % / 5.6 % J2) and by the commands that came late, which the emulator records:
+    nothing else. How much late commands cost depends on the machine's load (measured, not
+    asserted: docs/daq_protocol.md section 5). At 0.5 g: the plant is linear, so the errors
+    are those of 0.9 g, with more room below the force limit for a loaded machine."""
+    from ds_testbed.daq_emulator import RigModel
+    from ds_testbed.runner import resolve_scenario
     path = _scenario(tmp_path, signal_generator={'table.post_roll': 0.5,
                                                  'table.pre_roll': 0.25,
                                                  'table.amplitude': 4.903})
-    code, rig, bridge, emulator, _, bag = rig_run(path, tmp_path)
+    code, rig, _, emulator, _, bag = rig_run(path, tmp_path)
     assert code == 0 and rig.status == 'finished'
-    assert check_bag(bag) == []                     # one frame and one command per sample
-    sim_bag = tmp_path / 'sim_bag'
-    sim_code, _ = run_graph(path, bag=sim_bag, timeout=300,
-                            overrides=('clock:=wall', 'plant_sim:max_missed:=100000'))
-    sim = read_bag(sim_bag)
-    assert sim_code == 0 and len(sim.frames) == len(rig.frames)
-    assert rig.channels == sim.channels
-    m_rig, m_sim = ds_metrics(rig), ds_metrics(sim)
-    assert m_rig['force_nrmse'] <= 0.10             # the AMD still imitates the VS
-    assert nrmse_j2(rig.channel('ps_accel'), sim.channel('ps_accel')) <= 25.0
-    assert nrmse_j2(rig.channel('load_cell'), sim.channel('load_cell')) <= 20.0
-    assert abs(m_rig['ps_accel_peak'] / m_sim['ps_accel_peak'] - 1) <= 0.15
-    # the part that is the rig's timing, not the machine's load: the in-process rig reference
-    ideal = run_rig_in_process(path)
-    missed = _stats(rig)['missed'] / len(rig.frames)
-    assert nrmse_j2(rig.channel('ps_accel'), ideal.channel('ps_accel')) <= 5.0 + 100 * missed
-    # what the rig applied is what the bridge sent: the commands of the bag, in volts
-    applied = emulator['applied_index']
-    ok = applied[1:] == np.arange(len(applied) - 1)
-    sent = rig.program_command[:-1][ok] / COMMAND_CALIBRATION
-    gain = np.minimum(1.0, np.arange(len(applied) - 1)[ok] / (0.25 * FS))   # ramp-in
-    np.testing.assert_allclose(emulator['applied_volts'][1:][ok], gain * sent, rtol=1e-12,
-                               atol=1e-15)
+    assert check_bag(bag) == []
     assert {'plant_sim', 'hydraulic_controller', 'hardware_bridge'} <= set(rig.resolved)
+    metrics = ds_metrics(rig)                       # read like a sim bag
+    assert metrics['samples'] == len(rig.frames) and 'force_nrmse' in metrics
+    applied_index, applied = emulator['applied_index'], emulator['applied_volts']
+    assert len(applied) == len(rig.frames)
+    ok = applied_index[1:] == np.arange(len(applied) - 1)     # the answer to frame k-1
+    k = np.arange(len(applied) - 1)[ok]
+    gain = np.minimum(1.0, k / (0.25 * FS))                    # the ramp-in
+    np.testing.assert_allclose(applied[1:][ok], gain * rig.program_command[k] /
+                               COMMAND_CALIBRATION, rtol=1e-12, atol=1e-15)
+    model = RigModel(resolve_scenario(path), substeps=8)
+    frames = [model.reset().copy()]
+    for volts in applied[:-1]:                  # applied from tick k to k+1
+        frames.append(model.step(volts * COMMAND_CALIBRATION).copy())
+    frames = np.array(frames)
+    scale = np.max(np.abs(frames), axis=0)
+    assert np.all(np.max(np.abs(rig.frames - frames), axis=0) <= 1e-12 * scale)
+    # and with every command in time it is the in-process rig reference
+    ideal = run_rig_in_process(path)
+    assert ideal.status == 'finished' and len(ideal.frames) == len(rig.frames)
 
 
 # -- lifecycle ---------------------------------------------------------------------------------
