@@ -214,59 +214,50 @@ def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(sine,
 
 
 # -- refusals at configure (acceptance 3) ------------------------------------------------------
+def refused(scenario, rig_scenario, *emulator_args):
+    """The bridge (on `scenario`) against an emulator playing `rig_scenario`: (exit code, the
+    bridge's end-of-test reason)."""
+    proc, port = start_emulator(rig_scenario, *emulator_args, '--start-timeout', '10')
+    nodes = []
+    try:
+        code = run_rig_graph(scenario, port, timeout=60, nodes_out=nodes)
+    finally:
+        proc.kill()
+        proc.wait()
+    return code, nodes[-1].end_reason
+
+
 @pytest.mark.parametrize('emulator_args,match', [
     (('--protocol-version', '2'), 'protocol version 2'),
     (('--calibration', 'lvdt=0.0254'), 'calibration.lvdt: rig 0.0254'),
     (('--offset', 'delta_p=0.05'), 'offset.delta_p'),
     (('--calibration', 'program_command=0.02'), 'calibration.program_command'),
 ], ids=['version', 'calibration', 'offset', 'command-calibration'])
-def test_a_protocol_mismatch_is_refused_at_configure(sine, tmp_path, emulator_args, match):
-    proc, port = start_emulator(sine, *emulator_args, '--start-timeout', '10')
-    nodes = []
-    try:
-        code = run_rig_graph(sine, port, timeout=60, nodes_out=nodes)
-    finally:
-        proc.kill()
-        proc.wait()
-    bridge = nodes[-1]
-    assert code == 2
-    assert 'is refused' in bridge.end_reason and match in bridge.end_reason, bridge.end_reason
+def test_a_protocol_mismatch_is_refused_at_configure(sine, emulator_args, match):
+    code, reason = refused(sine, sine, *emulator_args)
+    assert code == 2 and 'is refused' in reason and match in reason, reason
 
 
 def test_a_rig_with_other_channels_is_refused_at_configure(sine, tmp_path):
     other = _open_loop(tmp_path, name='table_only.yaml', plant_sim={'plant': 'amd_on_table'})
-    proc, port = start_emulator(other, '--start-timeout', '10')
-    nodes = []
-    try:
-        code = run_rig_graph(sine, port, timeout=60, nodes_out=nodes)
-    finally:
-        proc.kill()
-        proc.wait()
-    assert code == 2
-    assert 'rig sends 6' in nodes[-1].end_reason and 'expects 7' in nodes[-1].end_reason
+    code, reason = refused(sine, other)
+    assert code == 2 and 'rig sends 6' in reason and 'expects 7' in reason, reason
 
 
-def test_no_rig_at_the_address_is_refused_after_link_timeout(sine, tmp_path):
+def test_no_rig_at_the_address_is_refused_after_link_timeout(sine):
     import socket
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:   # a port nobody answers on
         s.bind(('127.0.0.1', 0))
-        port = s.getsockname()[1]
         nodes = []
-        code = run_rig_graph(sine, port, timeout=60, nodes_out=nodes,
+        code = run_rig_graph(sine, s.getsockname()[1], timeout=60, nodes_out=nodes,
                              overrides=('hardware_bridge:link_timeout:=1.0',))
     assert code == 2 and 'link_timeout' in nodes[-1].end_reason
 
 
 def test_a_rig_playing_another_record_is_refused_before_start(sine, tmp_path):
     other = _open_loop(tmp_path, name='other.yaml', signal_generator={'table.frequency': 4.0})
-    proc, port = start_emulator(other, '--start-timeout', '10')
-    nodes = []
-    try:
-        code = run_rig_graph(sine, port, timeout=60, nodes_out=nodes)
-    finally:
-        proc.kill()
-        proc.wait()
-    assert code == 2 and 'differs' in nodes[-1].end_reason
+    code, reason = refused(sine, other)
+    assert code == 2 and 'differs' in reason, reason
 
 
 @pytest.mark.parametrize('override,name', [
