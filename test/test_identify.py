@@ -1,0 +1,236 @@
+"""ds-identify: the fit recovers known testbed parameters from simulated characterisation tests
+(noise-free, noisy, nonlinear), refuses tests it cannot trust, and writes a testbed file that
+the controller design uses."""
+import dataclasses
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ds_controller.design import design_controller, matching_error
+from ds_controller.design_tool import main as design_main
+from ds_controller.vs import VirtualSubsystem
+from ds_sim.amd import AMDParams, amd_linear
+from ds_sim.amd_ps import PSParams
+from ds_testbed.build import hydraulic_gains
+from ds_testbed.graph import run_graph
+from ds_testbed.identify import (AMD_FITTED, IdentificationError, identify_amd, identify_ps,
+                                 main, write_testbed)
+from ds_testbed.recorder import read_bag
+from ds_testbed.runner import run_scenario
+
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
+LB_PER_IN = 4.4482216152605 / 0.0254
+
+# the "true" testbed, away from the paper's values (the fit starts from those)
+TRUE_AMD = {'oil_column_frequency': 24.0, 'oil_column_damping': 0.2,
+            'flow_gain': 0.9 * AMDParams.paper().flow_gain, 'servovalve_cutoff': 35.0}
+TRUE_PS = {'horizontal_stiffness': 5500 * LB_PER_IN, 'horizontal_damping': 25.0 * LB_PER_IN,
+           'vertical_stiffness_1': 330000 * LB_PER_IN, 'vertical_stiffness_2': 350000 * LB_PER_IN,
+           'vertical_damping_1': 90.0 * LB_PER_IN, 'vertical_damping_2': 92.0 * LB_PER_IN}
+AMD_NOISE = {'noise.lvdt': 1e-5, 'noise.delta_p': 1e4, 'noise.amd_accel': 0.05}
+PS_NOISE = {'noise.ps_accel': 0.05, 'noise.amd_accel': 0.05, 'noise.table_accel': 0.05}
+
+
+def _scenario(tmp_path, base, name='s', **sections):
+    data = yaml.safe_load((CONFIG / base).read_text())
+    for node, params in sections.items():
+        data.setdefault(node, {'ros__parameters': {}})
+        data[node]['ros__parameters'] = {**(data[node]['ros__parameters'] or {}), **params}
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _amd_run(tmp_path, name='amd', plant=None, reference=None):
+    true = {f'amd.{k}': v for k, v in TRUE_AMD.items()}
+    return run_scenario(_scenario(tmp_path, 'amd_characterisation.yaml', name,
+                                  plant_sim={**true, **(plant or {})},
+                                  signal_generator=reference or {}))
+
+
+def _ps_run(tmp_path, plant='amd_ps_locked', extra=None):
+    true = {f'ps.{k}': v for k, v in TRUE_PS.items()}
+    return run_scenario(_scenario(tmp_path, 'ps_characterisation.yaml', plant,
+                                  plant_sim={'plant': plant, **true, **(extra or {})}))
+
+
+def _amd_errors(ident):
+    return {p.name: p.value / TRUE_AMD[p.name] - 1.0 for p in ident.parameters}
+
+
+def _ps_errors(ident):
+    true = {'horizontal_stiffness': TRUE_PS['horizontal_stiffness'],
+            'horizontal_damping': TRUE_PS['horizontal_damping']}
+    return {p.name: p.value / true[p.name] - 1.0 for p in ident.parameters if p.name in true}
+
+
+CASES = {'noise-free': {},
+         'noisy': {'plant': AMD_NOISE},
+         # eq. 3.4 without friction, at 0.02 in (docs/identification.md: why)
+         'nonlinear': {'plant': {'fidelity': 'nonlinear', 'amd.friction_force': 0.0},
+                       'reference': {'reference.amplitude': 0.000508}}}
+
+
+@pytest.fixture(scope='module')
+def identified(tmp_path_factory):
+    """{case: (RunResult, Identification)} of the AMD characterisation in each CASES case."""
+    tmp = tmp_path_factory.mktemp('amd')
+    out = {}
+    for name, case in CASES.items():
+        result = _amd_run(tmp, name, **case)
+        out[name] = result, identify_amd(result)
+    return out
+
+
+@pytest.fixture
+def noisy_amd(identified):
+    return identified['noisy']
+
+
+def test_noise_free_linear_plant_is_recovered_exactly_with_the_sampled_loop(identified):
+    """The sampled model is the simulated loop: the fit recovers the truth to rounding, far
+    inside 0.5 %, and its fit error is nil."""
+    _, ident = identified['noise-free']
+    assert ident.loop == 'sampled' and ident.delay_samples == 0
+    assert max(abs(e) for e in _amd_errors(ident).values()) < 1e-5
+    assert max(ident.frf_errors.values()) < 1e-5
+    for p in ident.parameters:                     # started from the paper's values
+        assert p.initial == getattr(AMDParams.paper(), p.name)
+
+
+def test_the_continuous_model_fitted_to_a_simulated_bag_is_biased(identified):
+    """Why the loop model is an option: eq. 3.14 closed in continuous time is not the loop the
+    simulator runs (eq. 3.12 closed at fs), and fitting it moves d and alpha_s by > 1 %."""
+    ident = identify_amd(identified['noise-free'][0], loop='analog', delay_samples=0)
+    errors = _amd_errors(ident)
+    assert abs(errors['flow_gain']) > 0.01 and abs(errors['servovalve_cutoff']) > 0.01
+
+
+def test_sensor_noise_within_3_percent_and_inside_the_confidence_interval(noisy_amd):
+    _, ident = noisy_amd
+    errors = _amd_errors(ident)
+    assert max(abs(e) for e in errors.values()) < 0.03
+    for p in ident.parameters:                     # the 95 % interval is honest (2x margin)
+        assert abs(p.value - TRUE_AMD[p.name]) < 2 * (p.ci_high - p.ci_low) / 2
+        assert p.ci_low < p.value < p.ci_high
+    assert 0.5 < ident.chi2_per_dof < 2.0          # residuals at the estimated noise level
+
+
+def test_nonlinear_plant_within_3_percent(identified):
+    """Eq. 3.4 (flow and bulk-modulus nonlinearity, no friction) at 0.02 in: its best linear
+    approximation is eq. 3.14 within 3 % (at 0.1 in, zeta_oil comes out 15 % high; with the
+    445 N friction, no amplitude gives a linear fit: docs/identification.md)."""
+    errors = _amd_errors(identified['nonlinear'][1])
+    assert max(abs(e) for e in errors.values()) < 0.03
+
+
+def _matching_errors(identified, case, f_vs, method):
+    """(e designed from the truth, e designed from the identified testbed), both on the true
+    plant, in the sampled loop."""
+    result, ident = identified[case]
+    gains = hydraulic_gains(*result.resolved['hydraulic_controller'])
+    true_plant = amd_linear(AMDParams.paper().replace(**TRUE_AMD), gains)
+    vs = VirtualSubsystem.one_dof(f_vs, 0.05, AMDParams.paper().proof_mass)
+    errors = []
+    for amd in (true_plant, amd_linear(ident.amd, gains)):
+        design = design_controller(amd, vs, method=method)
+        errors.append(matching_error(design, sampled=True, plant=true_plant))
+    return errors
+
+
+@pytest.mark.parametrize('f_vs', [5.0, 20.0])
+@pytest.mark.parametrize('case,method', [('noise-free', 'discrete'), ('noise-free', 'tf'),
+                                         ('noisy', 'tf'), ('nonlinear', 'tf')])
+def test_controller_from_the_identified_testbed_matches_as_well_as_from_the_truth(
+        identified, case, method, f_vs):
+    """e within 1.2x of the design from the true parameters, on the true plant."""
+    e_true, e_ident = _matching_errors(identified, case, f_vs, method)
+    assert e_ident <= 1.2 * e_true
+
+
+@pytest.mark.parametrize('case', ['noisy', 'nonlinear'])
+def test_discrete_design_from_noisy_or_nonlinear_fits_is_not_within_1_2x(identified, case):
+    """Not met, measured: the 'discrete' design matches to e = 0.014 % at 5 Hz, so parameter
+    errors of 0.03 % (noise) or 1.2 % (nonlinear zeta_oil) dominate it (2.6x, 8x). Bounded
+    instead in absolute terms: at most 0.1 (noisy) / 0.5 (nonlinear) percentage points above
+    the true design's e, against 12.6 % for the design from the paper's values."""
+    e_true, e_ident = _matching_errors(identified, case, 5.0, 'discrete')
+    assert e_ident <= e_true + {'noisy': 0.001, 'nonlinear': 0.005}[case]
+
+
+def test_written_file_is_the_testbed_format_with_the_fitted_values(noisy_amd, tmp_path):
+    _, ident = noisy_amd
+    path = write_testbed(ident, tmp_path / 'identified.yaml', 'noisy bag')
+    text = path.read_text()
+    base = yaml.safe_load((CONFIG / 'testbed.yaml').read_text())
+    written = yaml.safe_load(text)
+    assert set(written) == set(base) and set(written['amd']) == set(base['amd'])
+    assert written['ps'] == base['ps'] and written['hydraulic'] == base['hydraulic']
+    amd = AMDParams.from_yaml(path)
+    for p in ident.parameters:
+        assert getattr(amd, p.name) == pytest.approx(p.value, rel=1e-6)
+        line = next(x for x in text.splitlines() if x.strip().startswith(p.name + ':'))
+        assert 'fitted +-' in line and '(95 %)' in line
+    assert 'noisy bag' in text.splitlines()[0]
+
+
+def test_low_coherence_is_refused_with_the_coherence_named(tmp_path):
+    """A program command of 1e-7 m against the sensor noise: no fit, a refusal."""
+    result = _amd_run(tmp_path, plant=AMD_NOISE, reference={'reference.amplitude': 1e-7})
+    with pytest.raises(IdentificationError, match=r'too little coherence in u -> lvdt: '
+                                                  r'median 0\.\d+'):
+        identify_amd(result)
+
+
+def test_wrong_tests_are_refused(tmp_path):
+    path = _scenario(tmp_path, 'amd_characterisation.yaml', 'sine')
+    data = yaml.safe_load(path.read_text())
+    data['signal_generator']['ros__parameters'] = {
+        'reference.type': 'sine', 'reference.frequency': 5.0, 'reference.amplitude': 0.001,
+        'reference.duration': 2.0}
+    path.write_text(yaml.safe_dump(data))
+    sine = run_scenario(path)
+    with pytest.raises(IdentificationError, match='periodic multisine program command'):
+        identify_amd(sine)
+    with pytest.raises(IdentificationError, match="'amd_ps_locked' or 'amd_ps'"):
+        identify_ps(sine)
+    with pytest.raises(IdentificationError, match="the AMD on the table"):
+        identify_amd(_ps_run(tmp_path))
+
+
+def test_ps_noise_free_and_noisy(tmp_path):
+    """K_H and C_H from the locked PS (eq. 3.19): 0.5 % noise-free, 5 % with noise on the
+    table and both accelerometers; and with the AMD resting on the PS, hydraulics on (3.16)."""
+    for plant, extra, tol in (('amd_ps_locked', None, 0.005), ('amd_ps_locked', PS_NOISE, 0.05),
+                              ('amd_ps', None, 0.005)):
+        ident = identify_ps(_ps_run(tmp_path, plant, extra))
+        errors = _ps_errors(ident)
+        assert max(abs(e) for e in errors.values()) < tol, (plant, extra, errors)
+        ps = ident.ps
+        assert ps.vertical_stiffness_1 + ps.vertical_stiffness_2 == pytest.approx(
+            TRUE_PS['vertical_stiffness_1'] + TRUE_PS['vertical_stiffness_2'], rel=0.01)
+    written = PSParams.from_yaml(write_testbed(ident, tmp_path / 'ps.yaml', 'ps bag'))
+    assert dataclasses.asdict(written) == pytest.approx(dataclasses.asdict(ps), rel=1e-6)
+
+
+def test_command_on_a_recorded_bag_writes_a_file_ds_design_reads(tmp_path, capfd):
+    """The command path: the characterisation through the ROS graph into a bag, ds-identify
+    on it (exit 0), the file within 0.5 %, ds-design --testbed on it; a bad path exits 2."""
+    true = {f'amd.{k}': v for k, v in TRUE_AMD.items()}
+    path = _scenario(tmp_path, 'amd_characterisation.yaml', plant_sim=true,
+                     signal_generator={'reference.periods': 3, 'reference.post_roll': 0.25})
+    bag = tmp_path / 'bag'
+    code, _ = run_graph(path, bag=bag, timeout=300)
+    assert code == 0
+    out = tmp_path / 'identified.yaml'
+    assert main([str(bag), '-o', str(out)]) == 0
+    printed = capfd.readouterr().out
+    assert "loop model 'sampled'" in printed and 'testbed written' in printed
+    amd = AMDParams.from_yaml(out)
+    for name in AMD_FITTED:
+        assert getattr(amd, name) == pytest.approx(TRUE_AMD[name], rel=0.005)
+    assert read_bag(bag).resolved['plant_sim'][0]['plant'] == 'amd_on_table'
+    assert design_main(['--testbed', str(out), '--method', 'discrete',
+                        '--out', str(tmp_path / 'design')]) == 0
+    assert main([str(tmp_path / 'no_such_bag')]) == 2
