@@ -11,9 +11,11 @@ least squares on the complex FRFs, for two kinds of test:
 - **PS characterisation** (sections 3.5.3-3.5.4; `config/ps_characterisation.yaml`): a
   shake-table multisine a_g with the proof mass locked (``amd_ps_locked``, eq. 3.17-3.19) or
   resting on the PS with the hydraulics on and the controller off (``amd_ps``, eq. 3.16). The
-  FRFs a_g -> PS and proof-mass acceleration give K_H, C_H and, through the rocking mode,
-  K_1v + K_2v and C_1v + C_2v; the split of the vertical pair is not identifiable from
-  horizontal accelerations (docs/identification.md, measured there).
+  FRFs a_g -> PS and proof-mass acceleration give K_H, C_H and, through the rocking and
+  vertical modes near 40 Hz (coupled by K_2v - K_1v), K_1v + K_2v, |K_2v - K_1v| and
+  C_1v + C_2v. Not identifiable from horizontal accelerations: which bearing is the stiffer
+  (the responses are the same with the bearings swapped) and the split C_1v : C_2v; both are
+  kept from the base file (docs/identification.md, measured there).
 
 Method. FRFs by `frf.periodic_frf` (period-synchronous H1 with coherence and a per-line
 standard error). Lines with coherence below `min_coherence` are dropped; an FRF that keeps
@@ -23,6 +25,9 @@ real and imaginary parts, with ``sigma^2 = std_error^2 + (REL_FLOOR |H|)^2``; th
 logarithm of the fitted parameters (positive by construction); `scipy.optimize.least_squares`
 ('trf'). Confidence intervals: ``cov = s^2 (J^T J)^-1`` with the residual variance ``s^2 =
 chi^2 / (m - n)`` (so a model error widens them, not only noise), 95 % two-sided Student t.
+A fit whose model misses an FRF by more than `max_fit_error` (normalised complex error) is
+refused too: coherence is 1 for a periodic nonlinear distortion such as friction, so only the
+fit itself can tell that the model does not describe the test.
 
 Loop model (``loop``): the model must be the loop that produced the data.
 
@@ -73,16 +78,23 @@ __all__ = ['IdentificationError', 'FittedParameter', 'Identification', 'LOOP_MOD
 LOOP_MODELS = ('auto', 'sampled', 'analog')
 AMD_FITTED = ('oil_column_frequency', 'oil_column_damping', 'flow_gain', 'servovalve_cutoff')
 PS_FITTED = ('horizontal_stiffness', 'horizontal_damping', 'vertical_stiffness',
-             'vertical_damping')
+             'vertical_stiffness_difference', 'vertical_damping')
+# testbed-file keys set from the fitted combinations (the rest from the base file)
+_PS_DERIVED = {'vertical_stiffness_1': ('vertical_stiffness', 'vertical_stiffness_difference'),
+               'vertical_stiffness_2': ('vertical_stiffness', 'vertical_stiffness_difference'),
+               'vertical_damping_1': ('vertical_damping',),
+               'vertical_damping_2': ('vertical_damping',)}
 AMD_OUTPUTS = ('lvdt', 'delta_p', 'amd_accel')
 PS_OUTPUTS = ('ps_accel', 'amd_accel')
 MIN_COHERENCE = 0.9         # lines below are dropped from the fit
 MIN_KEPT = 0.25             # an FRF keeping fewer of its lines than this fraction is refused
 REL_FLOOR = 1e-4            # relative floor of the line standard error (numerical noise)
+MAX_FIT_ERROR = 0.05        # a fit whose model misses an FRF by more is refused
 _SYMBOLS = {'oil_column_frequency': 'omega_oil/2pi [Hz]', 'oil_column_damping': 'zeta_oil [-]',
             'flow_gain': 'd [Pa/s/V]', 'servovalve_cutoff': 'alpha_s/2pi [Hz]',
             'horizontal_stiffness': 'K_H [N/m]', 'horizontal_damping': 'C_H [N s/m]',
             'vertical_stiffness': 'K_1v + K_2v [N/m]',
+            'vertical_stiffness_difference': '|K_2v - K_1v| [N/m]',
             'vertical_damping': 'C_1v + C_2v [N s/m]'}
 
 
@@ -200,21 +212,27 @@ def _loop_response(open_loop, gains, inputs, outputs, fs, freq, loop, delay_samp
 
 
 def _ps_with(ps, values):
-    """PSParams with K_H, C_H and the vertical sums replaced (the split kept as in `ps`)."""
-    k_share = ps.vertical_stiffness_1 / (ps.vertical_stiffness_1 + ps.vertical_stiffness_2)
+    """PSParams with the `PS_FITTED` values. Which bearing is the stiffer (the sign of
+    K_2v - K_1v) and the split C_1v : C_2v are kept as in `ps`."""
+    sign = 1.0 if ps.vertical_stiffness_2 >= ps.vertical_stiffness_1 else -1.0
     c_total = ps.vertical_damping_1 + ps.vertical_damping_2
     c_share = ps.vertical_damping_1 / c_total if c_total > 0 else 0.5
-    kv, cv = values['vertical_stiffness'], values['vertical_damping']
+    kv, dk, cv = (values[n] for n in PS_FITTED[2:])
     return ps.replace(horizontal_stiffness=values['horizontal_stiffness'],
                       horizontal_damping=values['horizontal_damping'],
-                      vertical_stiffness_1=k_share * kv, vertical_stiffness_2=(1 - k_share) * kv,
+                      vertical_stiffness_1=(kv - sign * dk) / 2,
+                      vertical_stiffness_2=(kv + sign * dk) / 2,
                       vertical_damping_1=c_share * cv, vertical_damping_2=(1 - c_share) * cv)
 
 
 def _ps_values(ps):
+    """The `PS_FITTED` combinations of `ps` (a bearing difference of at least 0.1 % of the
+    sum, so that its logarithm exists)."""
+    kv = ps.vertical_stiffness_1 + ps.vertical_stiffness_2
     return {'horizontal_stiffness': ps.horizontal_stiffness,
-            'horizontal_damping': ps.horizontal_damping,
-            'vertical_stiffness': ps.vertical_stiffness_1 + ps.vertical_stiffness_2,
+            'horizontal_damping': ps.horizontal_damping, 'vertical_stiffness': kv,
+            'vertical_stiffness_difference': max(abs(ps.vertical_stiffness_2 -
+                                                     ps.vertical_stiffness_1), 1e-3 * kv),
             'vertical_damping': ps.vertical_damping_1 + ps.vertical_damping_2}
 
 
@@ -275,10 +293,11 @@ def _channels(result, names):
     return np.column_stack([result.channel(c) for c in names])
 
 
-def _estimate(u, y, signal, fs, skip_periods):
+def _estimate(u, y, signal, fs, skip_periods, settling_time):
     meta = signal.metadata
-    if skip_periods is None:
-        skip_periods = max(1, meta['steady_periods'].start)
+    if skip_periods is None:              # the fade-in and the transient after it
+        fade = signal.description.get('fade_in') or 0.0
+        skip_periods = max(1, math.ceil((fade + settling_time) * fs / meta['period_samples']))
     if meta['periods'] - skip_periods < 2:
         raise IdentificationError(
             f"the multisine has {meta['periods']} period(s); with {skip_periods} skipped as "
@@ -293,9 +312,10 @@ def _estimate(u, y, signal, fs, skip_periods):
             from None
 
 
-def amd_frfs(result, skip_periods=None):
+def amd_frfs(result, skip_periods=None, settling_time=0.0):
     """FRFs u -> (lvdt, delta_p, amd_accel) of an AMD characterisation test (`FRFEstimate`).
 
+    `skip_periods` None: the periods covering the fade-in and `settling_time` [s] after it.
     Refuses (`IdentificationError`) a test that is not one: AMD not on the table, a DS
     controller running, no program-command multisine, channels missing, a tripped test."""
     plant_p, _ = _config(result, 'plant_sim')
@@ -314,11 +334,13 @@ def amd_frfs(result, skip_periods=None):
     if not np.all(np.isfinite(u)):
         raise IdentificationError(f'{int(np.sum(~np.isfinite(u)))} sensor frames have no '
                                   'program command in the bag')
-    return _estimate(u, _channels(result, AMD_OUTPUTS), signal, result.fs, skip_periods)
+    return _estimate(u, _channels(result, AMD_OUTPUTS), signal, result.fs, skip_periods,
+                     settling_time)
 
 
-def ps_frfs(result, skip_periods=None):
-    """FRFs a_g (measured table_accel) -> (ps_accel, amd_accel) of a PS characterisation."""
+def ps_frfs(result, skip_periods=None, settling_time=0.0):
+    """FRFs a_g (measured table_accel) -> (ps_accel, amd_accel) of a PS characterisation
+    (`skip_periods`, `settling_time` as `amd_frfs`)."""
     plant_p, _ = _config(result, 'plant_sim')
     ds_p, _ = _config(result, 'ds_controller')
     if plant_p.get('plant') not in ('amd_ps_locked', 'amd_ps'):
@@ -330,7 +352,13 @@ def ps_frfs(result, skip_periods=None):
                                   f"{ds_p.get('controller')!r}")
     signal = _multisine(result, 'table')
     data = _channels(result, ('table_accel',) + PS_OUTPUTS)
-    return _estimate(data[:, 0], data[:, 1:], signal, result.fs, skip_periods)
+    return _estimate(data[:, 0], data[:, 1:], signal, result.fs, skip_periods,
+                     settling_time)
+
+
+def _settling_time(A, residue=1e-3):
+    """Time [s] for the slowest mode of the continuous model `A` to decay to `residue`."""
+    return math.log(1.0 / residue) / float(np.min(-np.linalg.eigvals(np.asarray(A)).real))
 
 
 def _known_testbed(result, base, fitted):
@@ -341,10 +369,7 @@ def _known_testbed(result, base, fitted):
     with open(path, encoding='utf-8') as stream:
         data = yaml.safe_load(stream) or {}
     fitted = set(fitted)
-    if 'vertical_stiffness' in fitted:
-        fitted |= {'vertical_stiffness_1', 'vertical_stiffness_2'}
-    if 'vertical_damping' in fitted:
-        fitted |= {'vertical_damping_1', 'vertical_damping_2'}
+    fitted |= {key for key, sources in _PS_DERIVED.items() if fitted & set(sources)}
     params, initial = {}, {}
     for cls, section in ((AMDParams, 'amd'), (PSParams, 'ps')):
         file_values = dict(data.get(section) or {})
@@ -434,7 +459,8 @@ def _quality(est, keep, fitted, names, prefix):
 
 
 def identify_amd(result, base=None, loop='auto', delay_samples=None,
-                 min_coherence=MIN_COHERENCE, f_min=None, f_max=None, skip_periods=None):
+                 min_coherence=MIN_COHERENCE, f_min=None, f_max=None, skip_periods=None,
+                 max_fit_error=MAX_FIT_ERROR):
     """Fit omega_oil, zeta_oil, d, alpha_s (eq. 3.14) to an AMD characterisation test.
 
     Parameters
@@ -449,11 +475,17 @@ def identify_amd(result, base=None, loop='auto', delay_samples=None,
     delay_samples : int, optional
         I/O delay of the analog loop (default: 1 for a rig bag, 0 otherwise).
     min_coherence : float
-        Lines below are dropped; an FRF keeping fewer than half its lines is refused.
+        Lines below are dropped; an FRF keeping fewer than `MIN_KEPT` of its lines is
+        refused.
     f_min, f_max : float, optional
         Fitted band [Hz] (default: every excited line).
     skip_periods : int, optional
-        Transient periods discarded (default: the faded ones, at least 1).
+        Transient periods discarded (default: those covering the fade-in and the time the
+        slowest mode of the starting model takes to decay to 1e-3, at least 1).
+    max_fit_error : float
+        The fit is refused when the fitted model misses an FRF by more (normalised complex
+        error): the model does not describe the test (friction, a nonlinearity, the wrong loop
+        model), so its parameters would be wrong however small their intervals.
 
     Returns
     -------
@@ -465,9 +497,12 @@ def identify_amd(result, base=None, loop='auto', delay_samples=None,
     if not plant_p.get('servovalve', True):
         raise IdentificationError('the plant ran without the servovalve (plant_sim.servovalve '
                                   'false): eq. 3.14 with alpha_s is not the model of this test')
-    est = amd_frfs(result, skip_periods)
     gains = hydraulic_gains(*_config(result, 'hydraulic_controller'))
     amd, ps, initial, path = _known_testbed(result, base, AMD_FITTED)
+    start = {n: getattr(initial['amd'], n) for n in AMD_FITTED}
+    settling = _settling_time(close_hydraulic_loop(amd_open_loop(amd.replace(**start)),
+                                                   gains).A)
+    est = amd_frfs(result, skip_periods, settling)
     band = _band(est, f_min, f_max)
     keep = _kept_lines(est, [f'u -> {o}' for o in AMD_OUTPUTS], band, min_coherence)
 
@@ -475,33 +510,39 @@ def identify_amd(result, base=None, loop='auto', delay_samples=None,
         return _loop_response(amd_open_loop(amd.replace(**values)), gains, ['u'], AMD_OUTPUTS,
                               result.fs, freq, loop, delay_samples)[:, :, 0]
 
-    start = {n: getattr(initial['amd'], n) for n in AMD_FITTED}
     lower = [0.05 * start[n] for n in AMD_FITTED]
     upper = [20.0 * start[n] for n in AMD_FITTED]
     upper[1] = 1.0                                      # zeta_oil <= 1 (AMDParams)
     params, chi2, fitted = _least_squares(est, keep, model, AMD_FITTED, start, lower, upper)
     errors, coherence, lines = _quality(est, keep, fitted, AMD_OUTPUTS, 'u')
+    _check_fit(errors, chi2, params, max_fit_error)
     values = {p.name: p.value for p in params}
     return Identification('amd', params, amd.replace(**values), ps, gains, loop,
                           delay_samples, errors, coherence, lines, chi2, band,
-                          notes=(f'started from and completed with {path}',))
+                          notes=(f'started from and completed with {path}',) +
+                          _poorly_determined(params))
 
 
 def identify_ps(result, base=None, loop='auto', min_coherence=MIN_COHERENCE, f_min=None,
-                f_max=None, skip_periods=None):
-    """Fit K_H, C_H, K_1v + K_2v, C_1v + C_2v (eq. 3.16 / 3.19) to a PS characterisation.
+                f_max=None, skip_periods=None, max_fit_error=MAX_FIT_ERROR):
+    """Fit K_H, C_H, K_1v + K_2v, |K_2v - K_1v|, C_1v + C_2v (eq. 3.15c, 3.16 / 3.19).
 
-    The split K_1v : K_2v and C_1v : C_2v is kept from the base file (not identifiable from
-    horizontal accelerations). For ``amd_ps`` the AMD parameters are taken as known (the base
-    file, e.g. the output of `identify_amd`, with the test's overrides). Parameters as
-    `identify_amd` (the shake table drives the plant directly: no I/O delay).
+    The sign of K_2v - K_1v and the split C_1v : C_2v are kept from the base file: neither is
+    identifiable from the horizontal accelerations (docs/identification.md). For ``amd_ps``
+    the AMD parameters are taken as known (the base file, e.g. the output of `identify_amd`,
+    with the test's overrides). Parameters as `identify_amd` (the shake table drives the
+    plant directly: no I/O delay).
     """
     loop, _ = loop_model_of(result, loop, 0)
     min_coherence = _coherence_limit(min_coherence)
-    est = ps_frfs(result, skip_periods)
-    plant = _config(result, 'plant_sim')[0]['plant']
+    plant = _config(result, 'plant_sim')[0].get('plant')
     gains = hydraulic_gains(*_config(result, 'hydraulic_controller'))
     amd, ps, initial, path = _known_testbed(result, base, PS_FITTED)
+    start = _ps_values(initial['ps'])
+    ps0 = _ps_with(ps, start)
+    settling = _settling_time(amd_ps_locked(ps0, amd).A if plant == 'amd_ps_locked' else
+                              close_hydraulic_loop(amd_ps_open_loop(amd, ps0), gains).A)
+    est = ps_frfs(result, skip_periods, settling)
     band = _band(est, f_min, f_max)
     keep = _kept_lines(est, [f'a_g -> {o}' for o in PS_OUTPUTS], band, min_coherence)
 
@@ -509,16 +550,40 @@ def identify_ps(result, base=None, loop='auto', min_coherence=MIN_COHERENCE, f_m
         return _ps_response(plant, amd, _ps_with(ps, values), gains, result.fs, freq,
                             loop)[:, :, 0]
 
-    start = _ps_values(initial['ps'])
     lower = [0.05 * start[n] for n in PS_FITTED]
     upper = [20.0 * start[n] for n in PS_FITTED]
     params, chi2, fitted = _least_squares(est, keep, model, PS_FITTED, start, lower, upper)
     errors, coherence, lines = _quality(est, keep, fitted, PS_OUTPUTS, 'a_g')
+    _check_fit(errors, chi2, params, max_fit_error)
     values = {p.name: p.value for p in params}
     notes = (f'started from and completed with {path}',
-             'K_1v : K_2v and C_1v : C_2v kept from that file (not identifiable here)')
+             'which bearing is the stiffer and C_1v : C_2v kept from that file (not '
+             'identifiable here)') + _poorly_determined(params)
     return Identification('ps', params, amd, _ps_with(ps, values), gains, loop, 0, errors,
                           coherence, lines, chi2, band, notes=notes)
+
+
+def _check_fit(errors, chi2, params, max_fit_error):
+    """Refuse a fit whose model misses an FRF by more than `max_fit_error`."""
+    if isinstance(max_fit_error, bool) or not isinstance(max_fit_error, (int, float)) \
+            or not max_fit_error > 0:
+        raise ParameterError('max_fit_error', max_fit_error, 'a number > 0')
+    worst = max(errors, key=errors.get)
+    if errors[worst] > max_fit_error:
+        values = ', '.join(f'{_SYMBOLS[p.name]} {p.value:.4g}' for p in params)
+        raise IdentificationError(
+            f'the model does not describe this test: the best fit misses {worst} by '
+            f'{100 * errors[worst]:.3g} % (max_fit_error = {100 * max_fit_error:.3g} %), '
+            f'reduced chi^2 {chi2:.3g}. Friction or another nonlinearity (try a different '
+            'amplitude or a higher K_p), or the wrong loop model; nothing was written '
+            f'(best fit: {values})')
+
+
+def _poorly_determined(params, limit=10.0):
+    """Notes on the parameters whose 95 % interval is wider than +-`limit` %."""
+    return tuple(f'{_SYMBOLS[p.name]} is poorly determined by this test (+-{p.ci_percent:.3g} '
+                 '%): excite its mode more, or keep the base value' for p in params
+                 if p.ci_percent > limit)
 
 
 def _coherence_limit(value):
@@ -574,15 +639,14 @@ def write_testbed(ident, path, bag, base=None):
             key = m.group('key')
             value = new[section][key]
             if not math.isclose(value, float(old[section][key]), rel_tol=1e-9):
-                which = key if key in intervals else {
-                    'vertical_stiffness_1': 'vertical_stiffness',
-                    'vertical_stiffness_2': 'vertical_stiffness',
-                    'vertical_damping_1': 'vertical_damping',
-                    'vertical_damping_2': 'vertical_damping'}.get(key)
-                if which in intervals:
-                    p = intervals[which]
-                    note = f'fitted +-{p.ci_percent:.2g} % (95 %)' + (
-                        '' if which == key else f' as {which} (split from {base.name})')
+                sources = [intervals[n] for n in _PS_DERIVED.get(key, (key,))
+                           if n in intervals]
+                if key in intervals:
+                    note = f'fitted +-{intervals[key].ci_percent:.2g} % (95 %)'
+                elif sources:
+                    note = 'from the fitted ' + ', '.join(
+                        f'{_SYMBOLS[p.name].split(" [")[0]} +-{p.ci_percent:.2g} %'
+                        for p in sources) + f' (95 %), split as in {base.name}'
                 else:
                     note = 'from the test config'
                 line = f"{m.group('indent')}{key}: {_format(value)}    # {note}; was " \
@@ -618,6 +682,9 @@ def main(argv=None):
                    help="I/O delay of the analog loop (default 1 for a rig bag, else 0)")
     p.add_argument('--min-coherence', type=float, default=MIN_COHERENCE,
                    help=f'lines below are dropped (default {MIN_COHERENCE})')
+    p.add_argument('--max-fit-error', type=float, default=MAX_FIT_ERROR,
+                   help='refuse a fit missing an FRF by more (normalised complex error; '
+                   f'default {MAX_FIT_ERROR})')
     p.add_argument('--f-min', type=float, help='lowest frequency fitted [Hz]')
     p.add_argument('--f-max', type=float, help='highest frequency fitted [Hz]')
     args = p.parse_args(argv)
@@ -625,7 +692,7 @@ def main(argv=None):
     try:
         result = read_bag(bag)
         kwargs = dict(base=args.testbed, loop=args.loop, min_coherence=args.min_coherence,
-                      f_min=args.f_min, f_max=args.f_max)
+                      f_min=args.f_min, f_max=args.f_max, max_fit_error=args.max_fit_error)
         if args.delay_samples is not None:
             kwargs['delay_samples'] = args.delay_samples
         ident = identify(result, **kwargs)

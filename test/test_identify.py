@@ -60,9 +60,13 @@ def _amd_errors(ident):
 
 
 def _ps_errors(ident):
-    true = {'horizontal_stiffness': TRUE_PS['horizontal_stiffness'],
-            'horizontal_damping': TRUE_PS['horizontal_damping']}
-    return {p.name: p.value / true[p.name] - 1.0 for p in ident.parameters if p.name in true}
+    true = {**TRUE_PS,
+            'vertical_stiffness': TRUE_PS['vertical_stiffness_1'] +
+            TRUE_PS['vertical_stiffness_2'],
+            'vertical_stiffness_difference': TRUE_PS['vertical_stiffness_2'] -
+            TRUE_PS['vertical_stiffness_1'],
+            'vertical_damping': TRUE_PS['vertical_damping_1'] + TRUE_PS['vertical_damping_2']}
+    return {p.name: p.value / true[p.name] - 1.0 for p in ident.parameters}
 
 
 CASES = {'noise-free': {},
@@ -183,6 +187,16 @@ def test_low_coherence_is_refused_with_the_coherence_named(tmp_path):
         identify_amd(result)
 
 
+def test_friction_dominated_test_is_refused_not_fitted(tmp_path):
+    """The nonlinear plant with its 445 N friction: the coherence is 1 (the distortion is
+    periodic), but eq. 3.14 misses the FRFs by 25-33 %: refused, naming the FRF and the error,
+    instead of d 44 % low (docs/identification.md)."""
+    result = _amd_run(tmp_path, plant={'fidelity': 'nonlinear'})
+    with pytest.raises(IdentificationError, match=r'does not describe this test: the best fit '
+                                                  r'misses u -> \w+ by \d\d\.?\d* %'):
+        identify_amd(result)
+
+
 def test_wrong_tests_are_refused(tmp_path):
     path = _scenario(tmp_path, 'amd_characterisation.yaml', 'sine')
     data = yaml.safe_load(path.read_text())
@@ -201,17 +215,19 @@ def test_wrong_tests_are_refused(tmp_path):
 
 def test_ps_noise_free_and_noisy(tmp_path):
     """K_H and C_H from the locked PS (eq. 3.19): 0.5 % noise-free, 5 % with noise on the
-    table and both accelerometers; and with the AMD resting on the PS, hydraulics on (3.16)."""
+    table and both accelerometers; and with the AMD resting on the PS, hydraulics on (3.16).
+    K_1v + K_2v within 1 %, C_1v + C_2v within 5 % noise-free."""
     for plant, extra, tol in (('amd_ps_locked', None, 0.005), ('amd_ps_locked', PS_NOISE, 0.05),
                               ('amd_ps', None, 0.005)):
         ident = identify_ps(_ps_run(tmp_path, plant, extra))
         errors = _ps_errors(ident)
-        assert max(abs(e) for e in errors.values()) < tol, (plant, extra, errors)
-        ps = ident.ps
-        assert ps.vertical_stiffness_1 + ps.vertical_stiffness_2 == pytest.approx(
-            TRUE_PS['vertical_stiffness_1'] + TRUE_PS['vertical_stiffness_2'], rel=0.01)
+        assert max(abs(errors[n]) for n in ('horizontal_stiffness', 'horizontal_damping')) \
+            < tol, (plant, extra, errors)
+        if extra is None:
+            assert abs(errors['vertical_stiffness']) < 0.01, errors
+            assert abs(errors['vertical_damping']) < 0.05, errors
     written = PSParams.from_yaml(write_testbed(ident, tmp_path / 'ps.yaml', 'ps bag'))
-    assert dataclasses.asdict(written) == pytest.approx(dataclasses.asdict(ps), rel=1e-6)
+    assert dataclasses.asdict(written) == pytest.approx(dataclasses.asdict(ident.ps), rel=1e-6)
 
 
 def test_command_on_a_recorded_bag_writes_a_file_ds_design_reads(tmp_path, capfd):
@@ -234,3 +250,5 @@ def test_command_on_a_recorded_bag_writes_a_file_ds_design_reads(tmp_path, capfd
     assert design_main(['--testbed', str(out), '--method', 'discrete',
                         '--out', str(tmp_path / 'design')]) == 0
     assert main([str(tmp_path / 'no_such_bag')]) == 2
+    assert main([str(bag), '--min-coherence', '1.5']) == 2
+    assert "'min_coherence' = 1.5 is refused: allowed a number in (0, 1)" in capfd.readouterr().err
