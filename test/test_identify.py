@@ -13,9 +13,10 @@ from ds_controller.vs import VirtualSubsystem
 from ds_sim.amd import AMDParams, amd_linear
 from ds_sim.amd_ps import PSParams
 from ds_testbed.build import hydraulic_gains
+from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.graph import run_graph
 from ds_testbed.identify import (AMD_FITTED, IdentificationError, identify_amd, identify_ps,
-                                 main, write_testbed)
+                                 loop_model_of, main, write_testbed)
 from ds_testbed.recorder import read_bag
 from ds_testbed.runner import run_scenario
 
@@ -109,6 +110,23 @@ def test_the_continuous_model_fitted_to_a_simulated_bag_is_biased(identified):
     ident = identify_amd(identified['noise-free'][0], loop='analog', delay_samples=0)
     errors = _amd_errors(ident)
     assert abs(errors['flow_gain']) > 0.01 and abs(errors['servovalve_cutoff']) > 0.01
+
+
+def test_rig_loop_is_fitted_with_the_analog_model_and_one_sample_of_delay(tmp_path):
+    """The DAQ emulator's rig (run in process): the MTS 458 loop closed at 8 x fs, a command
+    applied at the next tick. The analog model with one sample of delay recovers it within
+    0.5 % (the rest is the emulator's 8 x fs loop, measured 0.07 % at 32 x); the sampled
+    model misses it by 23 % and is refused. A rig bag selects the analog model by itself."""
+    true = {f'amd.{k}': v for k, v in TRUE_AMD.items()}
+    result = run_rig_in_process(_scenario(tmp_path, 'amd_characterisation.yaml', 'rig',
+                                          plant_sim=true))
+    ident = identify_amd(result, loop='analog', delay_samples=1)
+    assert max(abs(e) for e in _amd_errors(ident).values()) < 0.005
+    with pytest.raises(IdentificationError, match='does not describe this test'):
+        identify_amd(result, loop='sampled')
+    assert loop_model_of(result) == ('sampled', 0)
+    result.resolved['hardware_bridge'][0]['rig_description'] = 'config/rig.yaml'
+    assert loop_model_of(result) == ('analog', 1)
 
 
 def test_sensor_noise_within_3_percent_and_inside_the_confidence_interval(noisy_amd):
