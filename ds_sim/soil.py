@@ -1,0 +1,294 @@
+"""Laminar-box soil column: a lumped-mass shear beam with hysteretic, pore-pressure-degraded
+shear springs (chapter 5's physical subsystem, issue 6; the pile group is not modelled yet).
+
+The saturated sand of the SEESL laminar box (15.5 ft deep in 6-in laminates, inner plan
+16.5 ft x 9 ft, section 5.2) is one mass per laminate layer: the layer's soil and its laminate
+ring, at the layer's mid-depth. Adjacent masses are joined by a shear spring of the soil between
+their centres, the bottom one to the box base, whose acceleration drives the column. Displacements
+are relative to the base; the ground motion enters as the inertial load -m a_g.
+
+Shear spring of layer interface j (area A, length h between the centres), strain
+gamma = (u_above - u_below) / h, stress tau, force F = tau A:
+
+- small-strain modulus G_max = 1000 K2max sqrt(c sigma'_m) [Pa] (Seed and Idriss 1970,
+  G_max = 1000 K2max (sigma'_m)^0.5 in psf, c = 47.880 Pa/psf), sigma'_m = (1 + 2 K0)/3
+  sigma'_v0, so G grows with sqrt(sigma'_v); or a uniform shear-wave velocity (`uniform_vs`);
+- hyperbolic backbone tau = G gamma / (1 + |gamma| / gamma_ref) (Hardin and Drnevich 1972),
+  Masing unloading and reloading (the backbone scaled by 2 from the last reversal), and the
+  backbone again once |gamma| exceeds its largest value so far (extended Masing rules);
+- excess pore pressure by dissipated energy (Berrill and Davis 1985):
+  r_u = alpha (W_d / sigma'_v0)^beta, W_d the hysteretic energy dissipated per unit volume.
+  The effective stress (1 - r_u) sigma'_v0 scales G by sqrt(1 - r_u) and the shear strength
+  G gamma_ref by (1 - r_u), so gamma_ref by sqrt(1 - r_u). r_u is held below `ru_max` so the
+  column keeps a stiffness (liquefaction is r_u reaching it);
+- a small viscous damping, stiffness-proportional, `viscous_damping` at the first mode.
+
+Integration: explicit central differences (velocity Verlet) at `substeps` per sample; the step
+is checked against the highest mode at the start.
+"""
+import dataclasses
+import math
+
+import numpy as np
+
+from .params import ParameterError, TestbedSection, check_nonnegative, check_positive, check_range
+
+__all__ = ['SoilParams', 'SoilColumn', 'cyclic_stress_ratio', 'G']
+
+G = 9.80665
+PSF = 47.880259          # Pa per lb/ft^2
+FT = 0.3048
+
+
+@dataclasses.dataclass(frozen=True)
+class SoilParams(TestbedSection):
+    """Soil column of the laminar box, SI. Geometry from section 5.2; the sand properties are
+    typical of a loose-to-medium saturated clean sand (the dissertation gives none), to be
+    replaced by a lab's own: K2max = 35 (D_r about 50 %, Seed and Idriss 1970), gamma_ref =
+    3e-4 (Darendeli 2001, sigma' of 10-50 kPa). The energy model's alpha = 8, beta = 0.5 are
+    not from a test: they put liquefaction (r_u = 1) at a dissipated energy of 1.6 % of
+    sigma'_v0, the square-root form of Berrill and Davis (1985); calibrate them to the sand's
+    cyclic tests before trusting r_u."""
+
+    section = 'soil'
+
+    depth: float = 15.5 * FT                  # soil height H [m]
+    layer_thickness: float = 0.5 * FT         # laminate height h [m]
+    plan_length: float = 16.5 * FT            # inner plan of the box [m]
+    plan_width: float = 9.0 * FT
+    saturated_density: float = 1950.0         # rho_sat [kg/m^3]
+    water_density: float = 1000.0             # [kg/m^3]
+    k2max: float = 35.0                       # Seed-Idriss modulus coefficient [-]
+    k0: float = 0.5                           # at-rest earth pressure coefficient [-]
+    uniform_vs: float = 0.0                   # > 0: uniform profile of this V_s [m/s]
+    reference_strain: float = 3e-4            # gamma_ref of the hyperbolic backbone [-]
+    laminate_mass: float = 0.0                # ring mass per laminate [kg] (box-specific)
+    viscous_damping: float = 0.01             # stiffness-proportional, at the first mode [-]
+    ru_alpha: float = 8.0                     # energy model r_u = alpha (W/sigma')^beta
+    ru_beta: float = 0.5
+    ru_max: float = 0.98                      # r_u limit (liquefied)
+
+    def __post_init__(self):
+        for name in ('depth', 'layer_thickness', 'plan_length', 'plan_width',
+                     'saturated_density', 'water_density', 'k2max', 'reference_strain'):
+            check_positive(name, getattr(self, name))
+        for name in ('uniform_vs', 'laminate_mass', 'viscous_damping', 'ru_alpha'):
+            check_nonnegative(name, getattr(self, name))
+        check_range('k0', self.k0, 0.1, 3.0)
+        check_range('ru_beta', self.ru_beta, 0.05, 5.0)
+        check_range('ru_max', self.ru_max, 0.0, 0.999)
+        if self.saturated_density <= self.water_density:
+            raise ParameterError('saturated_density', self.saturated_density,
+                                 f'> water_density = {self.water_density} kg/m^3')
+        n = self.depth / self.layer_thickness
+        if abs(n - round(n)) > 1e-6 or round(n) < 2:
+            raise ParameterError('layer_thickness', self.layer_thickness,
+                                 f'dividing depth = {self.depth:.6g} m into >= 2 whole layers')
+
+    @property
+    def layers(self):
+        return int(round(self.depth / self.layer_thickness))
+
+    @property
+    def area(self):
+        return self.plan_length * self.plan_width
+
+
+def _profile(p):
+    """Depths [m] of the layer centres (top first) and of the springs (layer interfaces below
+    each centre, the last at the base), the initial stresses there, and the spring moduli."""
+    n, h = p.layers, p.layer_thickness
+    z_mass = (np.arange(n) + 0.5) * h
+    z_spring = (np.arange(n) + 1.0) * h                 # spring j joins mass j to mass j+1/base
+    z_spring_mid = z_spring - 0.5 * h                   # the soil it represents, mid-height
+    z_spring_mid[-1] = z_spring[-1] - 0.25 * h          # base spring: half a layer
+    buoyant = (p.saturated_density - p.water_density) * G
+    sigma_v = lambda z: p.saturated_density * G * z
+    sigma_ve = lambda z: buoyant * z
+    if p.uniform_vs > 0.0:
+        g_max = np.full(n, p.saturated_density * p.uniform_vs ** 2)
+    else:
+        sigma_m = (1.0 + 2.0 * p.k0) / 3.0 * sigma_ve(z_spring_mid)
+        g_max = 1000.0 * p.k2max * np.sqrt(PSF * sigma_m)
+    return z_mass, z_spring_mid, sigma_v, sigma_ve, g_max
+
+
+def cyclic_stress_ratio(a_max, depth, params, weight_laminate=None):
+    """Eq. 5.1: CSR = tau_cyc / sigma'_vo = 0.65 (a_max / g) (sigma_vo / sigma'_vo)
+    ((W_L + W_S) / W_S), per layer.
+
+    a_max [m/s^2]: peak acceleration of each layer; depth [m]: the layers' depths; W_S the
+    weight of the soil of one layer, W_L of its laminate (default `params.laminate_mass`)."""
+    a_max, depth = np.asarray(a_max, dtype=float), np.asarray(depth, dtype=float)
+    if a_max.shape != depth.shape:
+        raise ParameterError('a_max', a_max.shape, f'one value per depth ({depth.shape})')
+    if np.any(depth <= 0.0):
+        raise ParameterError('depth', depth.tolist(), '> 0 m')
+    sigma_v = params.saturated_density * G * depth
+    sigma_ve = (params.saturated_density - params.water_density) * G * depth
+    w_s = params.saturated_density * G * params.area * params.layer_thickness
+    w_l = params.laminate_mass * G if weight_laminate is None else weight_laminate
+    return 0.65 * a_max / G * sigma_v / sigma_ve * (w_l + w_s) / w_s
+
+
+class SoilColumn:
+    """The soil column, sample by sample: ``step(a_g) -> frame`` with the base acceleration
+    a_g [m/s^2] held over the sample.
+
+    Parameters
+    ----------
+    params : SoilParams
+    fs : float
+        Sample rate [Hz].
+    substeps : int
+        Integration steps per sample.
+    nonlinear : bool
+        False: linear springs of G_max, no pore pressure (the small-strain model).
+    """
+
+    def __init__(self, params, fs=1024.0, substeps=8, nonlinear=True):
+        self.params = p = params
+        self.fs = check_positive('fs', fs)
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ParameterError('substeps', substeps, 'an integer >= 1')
+        self.dt = 1.0 / (fs * substeps)
+        self.substeps, self.nonlinear = substeps, nonlinear
+        self.depth, z_spring, sigma_v, sigma_ve, self.g_max = _profile(p)
+        n, h, area = p.layers, p.layer_thickness, p.area
+        self.mass = np.full(n, p.saturated_density * area * h + p.laminate_mass)
+        self.length = np.full(n, h)
+        self.length[-1] = 0.5 * h                        # the base spring spans half a layer
+        self.sigma_ve0 = sigma_ve(z_spring)
+        self.sigma_v0 = sigma_v(z_spring)
+        self.area = area
+        w1 = 2.0 * math.pi * self.natural_frequencies()[0]
+        self.beta_rayleigh = 2.0 * p.viscous_damping / w1
+        w_max = 2.0 * math.pi * self.natural_frequencies()[-1]
+        if self.dt * w_max * math.sqrt(1.0 + (p.viscous_damping * w_max / w1) ** 2) >= 1.8:
+            raise ParameterError('substeps', substeps, f'>= {math.ceil(substeps * self.dt * w_max / 1.8)} '
+                                 f'for the highest mode ({w_max / 2 / math.pi:.4g} Hz)')
+        self.reset()
+
+    # ------------------------------------------------------------------ linear model
+    def stiffness_matrix(self, g=None):
+        """K [N/m] of the linear column for spring moduli `g` (default G_max); DOF top first."""
+        k = (self.g_max if g is None else g) * self.area / self.length
+        n = len(k)
+        K = np.zeros((n, n))
+        for j in range(n):               # spring j between mass j and mass j+1 (or the base)
+            K[j, j] += k[j]
+            if j + 1 < n:
+                K[j + 1, j + 1] += k[j]
+                K[j, j + 1] -= k[j]
+                K[j + 1, j] -= k[j]
+        return K
+
+    def natural_frequencies(self):
+        """Small-strain natural frequencies [Hz] (generalised eigenproblem K phi = w^2 M phi)."""
+        m = np.sqrt(self.mass)
+        w2 = np.linalg.eigvalsh(self.stiffness_matrix() / np.outer(m, m))
+        return np.sqrt(w2) / (2.0 * math.pi)
+
+    # ------------------------------------------------------------------ time stepping
+    def reset(self):
+        n = len(self.mass)
+        self.u = np.zeros(n)                 # displacement relative to the base [m]
+        self.v = np.zeros(n)
+        self.ru = np.zeros(n)
+        self.w_dissipated = np.zeros(n)      # hysteretic energy per unit volume [J/m^3]
+        self.gamma_rev = np.zeros(n)         # Masing reversal point
+        self.tau_rev = np.zeros(n)
+        self.gamma_peak = np.zeros(n)        # largest |gamma| so far
+        self.direction = np.zeros(n)
+        self.gamma = np.zeros(n)
+        self.tau = np.zeros(n)
+        self.energy_input = 0.0              # work of the inertial load -m a_g [J]
+        self.energy_viscous = 0.0            # dissipated by the viscous damping [J]
+        self.energy_spring = 0.0             # work done on the springs [J]
+        self._force = self._restoring(self.u, commit=True)[0]
+
+    def _strain(self, u):
+        below = np.append(u[1:], 0.0)
+        return (u - below) / self.length
+
+    def _backbone(self, gamma, g, gref):
+        return g * gamma / (1.0 + np.abs(gamma) / gref)
+
+    def _restoring(self, u, commit):
+        """Spring forces on the masses for displacements u; with `commit`, the spring states
+        (reversals, dissipated energy, r_u) are advanced to this strain."""
+        gamma = self._strain(u)
+        if not self.nonlinear:
+            tau = self.g_max * gamma
+        else:
+            scale = np.sqrt(1.0 - self.ru)
+            g, gref = self.g_max * scale, self.params.reference_strain * scale
+            dgamma = gamma - self.gamma
+            reversing = (np.sign(dgamma) != self.direction) & (dgamma != 0.0) & \
+                (self.direction != 0.0)
+            gamma_rev = np.where(reversing, self.gamma, self.gamma_rev)
+            tau_rev = np.where(reversing, self.tau, self.tau_rev)
+            on_backbone = np.abs(gamma) >= self.gamma_peak
+            masing = tau_rev + 2.0 * self._backbone(0.5 * (gamma - gamma_rev), g, gref)
+            tau = np.where(on_backbone, self._backbone(gamma, g, gref), masing)
+            if commit:
+                # dissipated: the work beyond the elastic energy tau^2 / 2G, never returned
+                work = 0.5 * (tau + self.tau) * dgamma
+                stored = 0.5 * (tau ** 2 - self.tau ** 2) / g
+                self.w_dissipated += np.maximum(work - stored, 0.0)
+                p = self.params
+                self.ru = np.minimum(p.ru_alpha * (self.w_dissipated / self.sigma_ve0)
+                                     ** p.ru_beta, p.ru_max)
+                moving = dgamma != 0.0
+                self.direction = np.where(moving, np.sign(dgamma), self.direction)
+                self.gamma_rev, self.tau_rev = gamma_rev, tau_rev
+                self.gamma_peak = np.maximum(self.gamma_peak, np.abs(gamma))
+        if commit:
+            volume = self.area * self.length
+            self.energy_spring += float(np.sum(0.5 * (tau + self.tau) * (gamma - self.gamma)
+                                               * volume))
+            self.gamma, self.tau = gamma, tau
+        spring = tau * self.area
+        force = -spring.copy()                       # spring j pulls mass j back
+        force[1:] += spring[:-1]                     # and mass j+1 forward
+        return force, spring
+
+    def step(self, a_g):
+        """Advance one sample with base acceleration a_g [m/s^2]; returns `frame()`."""
+        m, dt = self.mass, self.dt
+        c = self.beta_rayleigh
+        for _ in range(self.substeps):
+            load = -m * a_g
+            v_half = self.v + 0.5 * dt * (self._force - c * self._damping(self.v) + load) / m
+            u_new = self.u + dt * v_half
+            du = u_new - self.u
+            self.energy_input += float(load @ du)
+            self.u = u_new
+            self._force = self._restoring(self.u, commit=True)[0]
+            f_visc = -c * self._damping(v_half)
+            self.energy_viscous -= float(f_visc @ du)
+            self.v = v_half + 0.5 * dt * (self._force + f_visc + load) / m
+        return self.frame(a_g)
+
+    def _damping(self, v):
+        """K_0 v (stiffness-proportional damping on the small-strain stiffness)."""
+        k = self.g_max * self.area / self.length
+        dv = v - np.append(v[1:], 0.0)
+        f = k * dv
+        out = f.copy()
+        out[1:] -= f[:-1]
+        return out
+
+    def frame(self, a_g):
+        """Per layer (top first): relative displacement [m], absolute acceleration [m/s^2],
+        shear stress at the interface below [Pa], r_u [-]."""
+        accel = (self._force - self.beta_rayleigh * self._damping(self.v)) / self.mass
+        return {'displacement': self.u.copy(), 'acceleration': accel.copy(),
+                'shear_stress': self.tau.copy(), 'ru': self.ru.copy()}
+
+    def energy(self):
+        """(input, kinetic, spring work, viscous) [J] since `reset`: the work of -m a_g on the
+        relative motion equals the kinetic energy plus the work done on the springs (stored
+        and hysteretic) plus the viscous dissipation."""
+        kinetic = 0.5 * float(self.mass @ self.v ** 2)
+        return self.energy_input, kinetic, self.energy_spring, self.energy_viscous
