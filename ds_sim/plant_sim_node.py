@@ -100,10 +100,12 @@ class PlantSimNode(TestbedNode):
         self.ready_peers.add(name)
 
     def _graph_ready(self):
-        """Every loop publisher matched with its readers: this node's sensor publisher here,
-        the controllers' command publishers by their ``ready`` announcements."""
+        """Every loop publisher matched with its readers: this node's sensor publisher here
+        (the controllers, and the recorder and frf_analyzer when asked), the controllers'
+        command publishers by their ``ready`` announcements."""
         r = 1 if self.params['with_recorder'] else 0
-        return self.sensors_pub.get_subscription_count() >= 2 + r and \
+        a = 1 if self.params['with_analyzer'] else 0
+        return self.sensors_pub.get_subscription_count() >= 2 + r + a and \
             self.count_subscribers(EXCITATION) >= 1 + r and \
             {'ds_controller', 'hydraulic_controller'} <= self.ready_peers
 

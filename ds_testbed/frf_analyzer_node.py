@@ -1,7 +1,8 @@
 """frf_analyzer: the frequency response of a running test against its target, live.
 
-An observer, like the recorder: it subscribes to the sensor frames and the configs, never
-answers the loop, and the master does not wait for it (a graph without it runs the same test).
+An observer, like the recorder: it subscribes to the sensor frames and the configs and never
+answers the loop (a graph without it runs the same test); plant_sim with ``with_analyzer``
+waits for its subscription before frame 0, as for the recorder's.
 From the configs (transient local: they reach it whenever it starts) it rebuilds the test as
 ``ds-analyze`` does from a bag: the excitation (``build_excitation`` on the signal_generator's
 resolved parameters, the function the generator itself runs, so it adds no reader to the
@@ -25,9 +26,8 @@ summary lines, publishes them on /diagnostics (full-precision values, recorded i
 writes ``live_frf.csv``, ``live_frf.png`` and ``live_frf.md`` into ``output``.
 
 It needs every frame from sample 0: started after the first frame, it says so and does not
-estimate. The master does not count it among the readers it waits for (plant_sim checks its
-own sensor publisher's match count against the controllers and the recorder), so in separate
-processes start it with the others, before the master sends frame 0.
+estimate. Give plant_sim ``with_analyzer: true`` (ds-graph --analyze and scripts/ds_test.sh
+do) so that it counts the analyser among the readers of its sensor frames before frame 0.
 
 Errors of its own (a test with nothing to compare, a channel the plant lacks, frames lost)
 are reported on /diagnostics without a ``test_state``, so they never end the test; the node

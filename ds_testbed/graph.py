@@ -2,9 +2,9 @@
 
 ``ds-graph scenario.yaml [--bag DIR] [--analyze DIR]`` runs the same nodes as the shell
 script, with the same parameters file, but in one process (the fastest ROS path, and the one
-the graph tests use). ``--analyze DIR`` adds the frf_analyzer node, an observer that the test
-does not wait for, writing its files into DIR; without it the graph is the loop (and the
-recorder) alone.
+the graph tests use). ``--analyze DIR`` adds the frf_analyzer node, an observer writing its files
+into DIR (plant_sim waits for it to subscribe, ``with_analyzer``, as for the recorder); without
+it the graph is the loop (and the recorder) alone.
 """
 import argparse
 import signal
@@ -49,7 +49,7 @@ def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=
     if bag:
         args += ['-p', f'recorder:output:={bag}']
     if analyzer:
-        args += ['-p', f'frf_analyzer:output:={analyzer}']
+        args += ['-p', f'frf_analyzer:output:={analyzer}', '-p', 'plant_sim:with_analyzer:=true']
     for item in overrides:
         args += ['-p', item]
     context = rclpy.Context()

@@ -86,6 +86,8 @@ NODE_PARAMS = {
               1, 100000),
         Param('start_timeout', 60.0, 'seconds for the other nodes to come up before the test '
               'is refused', 1.0, 3600.0),
+        Param('with_analyzer', False, 'wait for the frf_analyzer to subscribe to the sensor '
+              'frames before the first frame (set by the runners that analyse)'),
     ),
     'hydraulic_controller': (
         _FS, _TESTBED, _TIMEOUT, _CLOCK, _WITH_RECORDER,
