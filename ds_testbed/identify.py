@@ -137,9 +137,6 @@ class Identification:
     band: tuple                 # fitted band [Hz]
     notes: tuple = ()
 
-    def value(self, name):
-        return next(p.value for p in self.parameters if p.name == name)
-
     def summary_lines(self):
         out = [f'{self.kind.upper()} fit, loop model {self.loop!r} (I/O delay '
                f'{self.delay_samples} sample(s)), K_e = {self.gains.ke:.6g} V/m, K_p = '
