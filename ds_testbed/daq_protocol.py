@@ -22,9 +22,9 @@ import zlib
 import numpy as np
 
 __all__ = ['VERSION', 'HELLO', 'DESCRIPTION', 'START', 'STOP', 'SENSORS', 'COMMAND', 'END',
-           'FLAG_NAN', 'Packet', 'ProtocolError', 'encode', 'decode', 'RigDescription',
-           'TABLE_3_2', 'COMMAND_CALIBRATION', 'record_fingerprint', 'Transport',
-           'UdpTransport']
+           'Packet', 'ProtocolError', 'VersionMismatch', 'encode', 'decode', 'RigDescription',
+           'TABLE_3_2', 'COMMAND_CALIBRATION', 'RECORD_CHECK_SAMPLES', 'record_fingerprint',
+           'Transport', 'UdpTransport']
 
 VERSION = 1
 MAGIC = b'DSTB'
@@ -35,7 +35,6 @@ MAX_PACKET = 65507                       # the largest UDP payload
 HELLO, DESCRIPTION, START, STOP, SENSORS, COMMAND, END = range(1, 8)
 TYPE_NAMES = {HELLO: 'hello', DESCRIPTION: 'description', START: 'start', STOP: 'stop',
               SENSORS: 'sensors', COMMAND: 'command', END: 'end'}
-FLAG_NAN = 1                             # informational: the rig knows a value is not a number
 
 # Table 3.2, in SI units per volt (the valve command is read back in volts)
 _INCH, _PSI, _G, _LB = 0.0254, 6894.757293168361, 9.80665, 4.4482216152605
@@ -47,6 +46,10 @@ RECORD_CHECK_SAMPLES = 16384             # samples of the table record in its fi
 
 class ProtocolError(ValueError):
     """A packet that is not one of ours, damaged, or of another protocol version."""
+
+
+class VersionMismatch(ProtocolError):
+    """A well-formed packet of another protocol version."""
 
 
 @dataclasses.dataclass
@@ -86,7 +89,7 @@ def decode(data, version=VERSION):
     if CRC.unpack_from(data, size - CRC.size)[0] != zlib.crc32(data[:size - CRC.size]):
         raise ProtocolError('checksum mismatch')
     if version is not None and ver != version:
-        raise ProtocolError(f'protocol version {ver}, this side speaks {version}')
+        raise VersionMismatch(f'protocol version {ver}, this side speaks {version}')
     if kind not in TYPE_NAMES:
         raise ProtocolError(f'unknown packet type {kind}')
     values = np.frombuffer(data, dtype='<f8', count=count, offset=HEADER.size)

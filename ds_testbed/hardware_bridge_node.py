@@ -48,7 +48,7 @@ from .build import testbed_models
 from .daq_protocol import (COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
                            RECORD_CHECK_SAMPLES, SENSORS as SENSOR_FRAME, START, STOP,
                            TABLE_3_2, Packet, ProtocolError, RigDescription, UdpTransport,
-                           decode, encode, record_fingerprint)
+                           VersionMismatch, decode, encode, record_fingerprint)
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for,
                          set_stamp)
@@ -209,7 +209,12 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             data = self.transport.receive(0.2)
             if data is None:
                 continue
-            packet = decode(data)           # a version mismatch is refused here
+            try:
+                packet = decode(data)
+            except VersionMismatch:
+                raise                           # refused by the caller
+            except ProtocolError:
+                continue                        # damaged: ask again
             if packet.type == DESCRIPTION:
                 return RigDescription.from_packet(packet)
         raise ProtocolError(f"no description from the rig within {self.params['link_timeout']:g}"
@@ -354,6 +359,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                                      'malformed', 'nan_frames', 'missed', 'late_commands'), 0)
         self._missed_in_row = 0
         self.trip_sample = None             # the last frame before a trip of the link
+        self.ramp_start = None              # the first sample answered by the ramp
         self._stop_reason = None
         self._trip_reported = False
         self.started_at = self.finished_at = None
@@ -451,7 +457,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
     def _ramp_down(self, k):
         """After a trip, the command for frame k is the interlock's ramp; at zero, STOP."""
         u = self.interlock.step(0.0)
-        self._send_command(k, u)
+        self._send_ramp(k, u)
         if u != 0.0:
             return False
         self.transport.send(encode(Packet(STOP)))
@@ -471,13 +477,18 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         while True:
             k += 1
             u = self.interlock.step(0.0)
-            self._send_command(k, u)
+            self._send_ramp(k, u)
             if u == 0.0:
                 break
             time.sleep(1.0 / self.fs)
         self.transport.send(encode(Packet(STOP)))
         self._end('failed', f'interlock tripped: {self.interlock.reason}; command ramped to '
                   'zero', 1)
+
+    def _send_ramp(self, k, u):
+        if self.ramp_start is None:
+            self.ramp_start = k
+        self._send_command(k, u)
 
     def _send_command(self, k, u):
         self.transport.send(encode(Packet(COMMAND, k + 1, k, sample_time_ns(k, self.fs),

@@ -66,17 +66,19 @@ def _stats(result):
     return {k: int(v) for k, v in result.statistics.items() if v.lstrip('-').isdigit()}
 
 
-def assert_ramp_to_zero(volts, ramp_time=0.5, slack=5):
-    """The commands the rig applied from the second tick after a trip (when only the
-    interlock's commands can reach it): a ramp to zero, not a step. Monotone, no change
-    larger than `slack` ramp steps (ticks where the rig held a command, then took two steps
-    at once, are allowed; a step to zero would be 512 ramp steps at once)."""
-    ramp = np.asarray(volts)
+def assert_ramp_to_zero(emulator, bridge, ramp_time=0.5):
+    """The commands the rig applied from the first of the interlock's ramp after a trip: a
+    ramp to zero, not a step. Monotone towards zero,
+    reaching it no sooner than the ramp time (one ramp step per frame, so a stall of the bridge
+    can only make it longer), and no jump of more than a quarter of the way (a stall makes the
+    rig take several ramp steps at once; a step to zero would be all of them)."""
+    start = int(np.argmax(emulator['applied_index'] >= bridge.ramp_start))
+    ramp = emulator['applied_volts'][start:]
+    ramp = np.where(np.abs(ramp) < 1e-9, 0.0, ramp)     # the interlock's last step leaves 1e-15
     assert abs(ramp[0]) > 1e-3 and ramp[-1] == 0.0      # something was moving, and stopped
-    step = abs(ramp[0]) / (ramp_time * FS - 2)
-    assert np.all(np.abs(np.diff(ramp)) <= slack * step * (1 + 1e-6))
     assert np.all(np.diff(np.abs(ramp)) <= 1e-15)
-    assert np.argmax(ramp == 0.0) >= ramp_time * FS / slack
+    assert np.argmax(ramp == 0.0) >= ramp_time * FS - 3
+    assert np.max(np.abs(np.diff(ramp))) <= 0.25 * abs(ramp[0])
 
 
 # -- the rig run (acceptance 1) ----------------------------------------------------------------
@@ -208,9 +210,10 @@ def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(sine,
         rclpy.try_shutdown(context=context)
         out, err = proc.communicate(timeout=60)
     assert 'stopped by the bridge' in out, out + err
-    volts = np.load(record)['applied_volts']
-    assert len(volts) < 30 * FS
-    assert_ramp_to_zero(volts[bridge.trip_sample + 2:])
+    emulator = np.load(record)
+    assert len(emulator['applied_volts']) < 30 * FS
+    assert bridge.ramp_start == bridge.trip_sample + 1
+    assert_ramp_to_zero(emulator, bridge)
 
 
 # -- refusals at configure (acceptance 3) ------------------------------------------------------
@@ -331,8 +334,8 @@ def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine, tmp_pa
     assert code == 1 and result.status == 'failed'
     assert 'no sensor frame for 0.5 s' in result.reason and 'ramped to zero' in result.reason
     assert len(result.frames) <= 2 * FS + 1       # nothing after the silence began
-    assert bridge.trip_sample == 2 * FS - 1
-    assert_ramp_to_zero(emulator['applied_volts'][2 * FS + 1:])   # the rig kept ticking
+    assert bridge.trip_sample == 2 * FS - 1 and bridge.ramp_start == 2 * FS
+    assert_ramp_to_zero(emulator, bridge)           # the rig kept ticking: the ramp reached it
     assert not [p for p in check_bag(bag) if 'out of order' in p or 'duplicated' in p]
 
 
@@ -345,8 +348,8 @@ def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine, tmp_path):
     assert s['nan_frames'] == 1
     assert np.all(np.isfinite(result.frames))
     assert any('samples 2048..2048 missing' in p for p in check_bag(bag))
-    assert bridge.trip_sample == 2048
-    assert_ramp_to_zero(emulator['applied_volts'][2048 + 2:])
+    assert bridge.trip_sample == bridge.ramp_start == 2048
+    assert_ramp_to_zero(emulator, bridge)
     assert 'stopped by the bridge' in out
 
 
