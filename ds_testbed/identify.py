@@ -19,12 +19,13 @@ least squares on the complex FRFs, for two kinds of test:
 
 Method. FRFs by `frf.periodic_frf` (period-synchronous H1 with coherence and a per-line
 standard error). Lines with coherence below `min_coherence` are dropped; an FRF that keeps
-fewer than half its lines refuses the fit (`IdentificationError`, naming the FRF and its median
-coherence). The residuals are ``(H_measured - H_model(theta)) / sigma`` on every kept line,
-real and imaginary parts, with ``sigma^2 = std_error^2 + (REL_FLOOR |H|)^2``; theta is the
-logarithm of the fitted parameters (positive by construction); `scipy.optimize.least_squares`
-('trf'). Confidence intervals: ``cov = s^2 (J^T J)^-1`` with the residual variance ``s^2 =
-chi^2 / (m - n)`` (so a model error widens them, not only noise), 95 % two-sided Student t.
+fewer than `MIN_KEPT` (25 %) of its lines refuses the fit (`IdentificationError`, naming the
+FRF and its median coherence). The residuals are ``(H_measured - H_model(theta)) / sigma``
+on every kept line, real and imaginary parts, with ``sigma^2 = std_error^2 + (REL_FLOOR
+|H|)^2``; theta is the logarithm of the fitted parameters (positive by construction);
+`scipy.optimize.least_squares` ('trf'). Confidence intervals: ``cov = s^2 (J^T J)^-1``
+with the residual variance ``s^2 = chi^2 / (m - n)`` (so a model error widens them, not only
+noise), 95 % two-sided Student t.
 A fit whose model misses an FRF by more than `max_fit_error` (normalised complex error) is
 refused too: coherence is 1 for a periodic nonlinear distortion such as friction, so only the
 fit itself can tell that the model does not describe the test.
