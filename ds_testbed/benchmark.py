@@ -8,6 +8,10 @@ machine:
 3. with separate processes started by ``scripts/ds_test.sh``,
 4. ``config/ds_realtime.yaml`` (``clock: wall``, 60 s) in one process: latency from a
    published frame to its valve command (p50/p99/max) and missed ticks,
+5. the same scenario on the rig side: hardware_bridge against the DAQ emulator (its own
+   process), with the DS controller in the bridge's process and in a process of its own: latency
+   from a frame's arrival to its command leaving the bridge, and the ticks where the rig had no
+   fresh command (``--rig-only`` runs this one alone and rewrites only its section),
 
 and writes the results, with the date and the machine, to ``docs/benchmarks.md``. The
 real-time factor is test time over the wall time of the loop (first frame to the end of the
@@ -81,38 +85,147 @@ def wall_clock(scenario, bag):
     return code, read_bag(bag), wall
 
 
-def separate_processes(scenario):
+def separate_processes(scenario, *options):
     from .recorder import read_bag
     start = time.perf_counter()
-    out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), str(scenario)],
-                         capture_output=True, text=True, timeout=900)
+    out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), *options,
+                          str(scenario)], capture_output=True, text=True, timeout=900)
     wall = time.perf_counter() - start
     line = next(x for x in out.stdout.splitlines() if x.startswith('ds_test.sh: scenario'))
     run_dir = Path(line.split('-> ')[1].split(' (')[0])
     return out.returncode, read_bag(run_dir / 'bag'), wall
 
 
+RIG_HEADING = '## Hardware bridge + DAQ emulator (rig side, 1024 Hz)'
+# measured, not tripped: the bridge's limits on misses in a row and on the command rate are
+# lifted for the benchmark (after a stall of this process the next command jumps, and the
+# bridge would rightly trip: docs/daq_protocol.md section 5)
+RIG_MEASURE = {'max_missed': 100000000, 'limit.rate': 1000.0}
+
+
+def rig_one_process(scenario, bag):
+    """Bridge, DS controller and generator in this process, the recorder and the emulator in
+    their own."""
+    from .hardware_bridge_node import run_rig_graph, start_emulator
+    from .recorder import read_bag
+    emulator, port = start_emulator(scenario)
+    recorder = subprocess.Popen([str(Path(sys.executable).parent / 'recorder'), '--ros-args',
+                                 '--params-file', str(scenario), '-p', f'output:={bag}'],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        code = run_rig_graph(scenario, port, timeout=600, overrides=(
+            'with_recorder:=true', *(f'hardware_bridge:{k}:={v}'
+                                     for k, v in RIG_MEASURE.items())))
+        recorder.wait(timeout=60)
+        emulator.wait(timeout=60)
+    finally:
+        for proc in (recorder, emulator):
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait(timeout=30)
+    return code, read_bag(bag)
+
+
+def rig_rows(scenario, tmp):
+    """The rig latency benchmark: rows of the table in `rig_section`."""
+    import yaml
+    rows = []
+    print('rig 1/2 bridge + DS controller in one process ...', flush=True)
+    rows.append(('bridge, DS controller, generator in one process',
+                 *rig_one_process(scenario, Path(tmp) / 'rig_one')))
+    print('rig 2/2 separate processes (scripts/ds_test.sh --plant rig) ...', flush=True)
+    data = yaml.safe_load(Path(scenario).read_text())
+    data['hardware_bridge'] = {'ros__parameters': dict(RIG_MEASURE)}
+    separate = Path(tmp) / Path(scenario).name
+    separate.write_text(yaml.safe_dump(data))
+    code, result, _ = separate_processes(separate, '--plant', 'rig')
+    rows.append(('every node in its own process (ds_test.sh --plant rig)', code, result))
+    return rows
+
+
+def rig_section(scenario, rows, when=''):
+    lines = [
+        RIG_HEADING, '',
+        when + f'`{Path(scenario).relative_to(REPO)}` through `hardware_bridge` and the DAQ emulator '
+        '(its own process, UDP on 127.0.0.1, analog loop at 8 x fs); the recorder in its own '
+        'process. Latency: a sensor frame received by the bridge -> its program command sent '
+        'to the rig. Missed: ticks where the rig applied no fresh command (it holds the last; '
+        'the bridge trips after `max_missed` in a row; that limit and the command-rate limit '
+        'are lifted here to measure). '
+        'Analysis: `docs/daq_protocol.md`.', '',
+        '| how | status | latency p50 / p99 / max | missed ticks | late commands | samples |',
+        '|---|---|---|---|---|---|']
+    for how, code, result in rows:
+        st = result.statistics
+        lines.append(
+            f"| {how} | {result.status}{'' if code == 0 else f' (exit {code})'} | "
+            f"{st.get('latency_p50_us', '?')} / {st.get('latency_p99_us', '?')} / "
+            f"{st.get('latency_max_us', '?')} us | {st.get('missed', '?')} | "
+            f"{st.get('late_commands', '?')} | {len(result.frames)} |")
+    missed = [int(r.statistics.get('missed', 0)) / max(1, len(r.frames)) for _, _, r in rows]
+    p50 = [r.statistics.get('latency_p50_us', '?') for _, _, r in rows]
+    return lines + [
+        '', f'Ticks without a fresh command: {", ".join(f"{100 * m:.1f} %" for m in missed)}'
+        ' (target: none). The rig\'s budget is one period (977 us) from sending frame k to '
+        'having command k; the path inside the bridge (frame received -> published -> the DS '
+        f'controller\'s answer taken -> command sent) has a median of {" / ".join(p50)} us, '
+        'and the scheduling tail of Python processes on shared vCPUs takes the rest of the '
+        'margin. Fixes, by effect: a target that applies command k at tick k+2 (two samples of '
+        'I/O latency; the DS loop tolerates about 4, `docs/daq_protocol.md` section 5), which '
+        'doubles the budget; the bridge and the DS controller in C++ (rclcpp), or the '
+        'controller\'s filter in the bridge\'s process without a DDS hop; real-time priority '
+        'and isolated cores on the lab PC.', '']
+
+
+def _with_rig_section(text, section):
+    """`text` (docs/benchmarks.md) with its rig section replaced by `section`, or inserted
+    before the notes."""
+    lines = text.split('\n')
+    if RIG_HEADING in lines:
+        i = lines.index(RIG_HEADING)
+        j = next((n for n in range(i + 1, len(lines)) if lines[n].startswith('## ')),
+                 len(lines))
+        return '\n'.join(lines[:i] + section + lines[j:])
+    j = next((n for n, x in enumerate(lines) if x.startswith('## Where the time goes')),
+             len(lines))
+    return '\n'.join(lines[:j] + section + lines[j:])
+
+
 def main(argv=None):
+    argv = argv or []
     default = REPO / 'config' / 'ds_default.yaml'
     realtime = REPO / 'config' / 'ds_realtime.yaml'
+    out = REPO / 'docs' / 'benchmarks.md'
+    if '--rig-only' in argv:
+        with tempfile.TemporaryDirectory() as tmp:
+            section = rig_section(realtime, rig_rows(realtime, tmp),
+                                  f'Measured {datetime.date.today()}, same machine. ')
+        text = _with_rig_section(out.read_text(), section)
+        if '--no-write' not in argv:
+            out.write_text(text)
+            print(f'written: {out}')
+        print('\n'.join(section))
+        return 0
     rows = []
-    print('1/4 in-process runner ...', flush=True)
+    print('1/5 in-process runner ...', flush=True)
     rtf, wall = in_process(default)
     rows.append(('in-process runner (no ROS)', f'{rtf:.0f}x', f'{wall:.2f} s', '>= 100x'))
     with tempfile.TemporaryDirectory() as tmp:
-        print('2/4 one-process ROS graph with the recorder ...', flush=True)
+        print('2/5 one-process ROS graph with the recorder ...', flush=True)
         code, result, wall = one_process(default, Path(tmp) / 'one')
         rows.append(('one-process ROS graph + recorder',
                      f"{float(result.statistics['real_time_factor']):.2f}x",
                      f'{wall:.2f} s' + ('' if code == 0 else f' (exit {code})'), '>= 5x'))
-        print('3/4 separate processes (scripts/ds_test.sh) ...', flush=True)
+        print('3/5 separate processes (scripts/ds_test.sh) ...', flush=True)
         code, result, wall = separate_processes(default)
         rows.append(('separate processes + recorder (ds_test.sh)',
                      f"{float(result.statistics['real_time_factor']):.2f}x",
                      f'{wall:.2f} s' + ('' if code == 0 else f' (exit {code})'), '>= 1.5x'))
-        print('4/4 wall clock, 60 s, loop in one process ...', flush=True)
+        print('4/5 wall clock, 60 s, loop in one process ...', flush=True)
         code, result, wall = wall_clock(realtime, Path(tmp) / 'wall')
         stats = result.statistics
+        print('5/5 the rig side ...', flush=True)
+        rig = rig_section(realtime, rig_rows(realtime, tmp))
     test_s = len(result.frames) / result.fs
     today = datetime.date.today().isoformat()
     machine = _machine()
@@ -137,10 +250,9 @@ def main(argv=None):
         f"| {result.status}{'' if code == 0 else f' (exit {code})'} | "
         f"{stats.get('latency_p50_us', '?')} / {stats.get('latency_p99_us', '?')} / "
         f"{stats.get('latency_max_us', '?')} us | {stats.get('missed', '?')} | "
-        f"{len(result.frames)} |", '']
+        f"{len(result.frames)} |", ''] + rig
     text = '\n'.join(lines)
-    out = REPO / 'docs' / 'benchmarks.md'
-    if argv is None or '--no-write' not in argv:
+    if '--no-write' not in argv:
         out.write_text(text + _notes())
         print(f'written: {out}')
     print(text)
