@@ -49,6 +49,7 @@ class FaultPlan:
     duplicate: float = 0.0       # packet sent twice
     reorder: float = 0.0         # packet sent after the next one
     corrupt: float = 0.0         # checksum damaged
+    malformed: float = 0.0       # a datagram of random bytes sent after the packet
     stop_at: float = -1.0        # stop sending (the rig keeps ticking) ...
     stop_for: float = 0.0        # ... for this long
     nan_at: float = -1.0         # one frame with a NaN ...
@@ -57,7 +58,7 @@ class FaultPlan:
     seed: int = 0
 
     def __post_init__(self):
-        for name in ('drop', 'delay', 'duplicate', 'reorder', 'corrupt'):
+        for name in ('drop', 'delay', 'duplicate', 'reorder', 'corrupt', 'malformed'):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ParameterError(name, value, 'a rate in [0, 1]')
@@ -139,7 +140,7 @@ def run_rig_in_process(scenario, substeps=8):
 
 class _Sender:
     """Sends sensor packets through the `FaultPlan` (drop, delay, duplicate, reorder, corrupt,
-    stop); counts what it did."""
+    malformed, stop); counts what it did."""
 
     def __init__(self, transport, plan, fs):
         self.transport, self.plan = transport, plan
@@ -149,10 +150,13 @@ class _Sender:
         self.delayed = []            # heap of (due time, sample, bytes)
         self.held = None             # a packet to send after the next one
         self.counts = dict.fromkeys(('sent', 'dropped', 'delayed', 'duplicated', 'reordered',
-                                     'corrupted', 'silenced'), 0)
+                                     'corrupted', 'malformed', 'silenced'), 0)
 
     def send(self, k, data, now):
-        plan, draw, counts = self.plan, self.rng.random(5), self.counts
+        plan, draw, counts = self.plan, self.rng.random(6), self.counts
+        if draw[5] < plan.malformed:
+            self._out(self.rng.bytes(int(self.rng.integers(0, 120))))
+            counts['malformed'] += 1
         while self.delayed and self.delayed[0][0] <= now:
             self._out(heapq.heappop(self.delayed)[2])
         if self.stop[0] <= k < self.stop[1]:

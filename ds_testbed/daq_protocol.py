@@ -171,13 +171,16 @@ class Transport:
 
 
 class UdpTransport(Transport):
-    """UDP on `bind` (host, port; port 0 = ephemeral). `peer` is where `send` goes; a server
+    """UDP on `bind` (host, port; port 0 = ephemeral). With a `peer` the socket is connected
+    to it: `send` goes there and the kernel drops datagrams from anyone else. A server
     (``peer=None``) answers whoever sent it the last datagram."""
 
     def __init__(self, bind=('127.0.0.1', 0), peer=None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind(bind)
+        if peer is not None:
+            self.sock.connect(peer)
         self.peer = peer
         self._server = peer is None
         self.address = self.sock.getsockname()

@@ -327,6 +327,14 @@ def test_corrupt_checksums_are_counted_and_dropped(sine, tmp_path):
     assert s['checksum_errors'] - 1 <= s['skipped'] <= s['checksum_errors']
 
 
+def test_malformed_datagrams_never_crash_the_bridge(sine, tmp_path):
+    code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--malformed', '0.1')
+    s = _stats(result)
+    assert code == 0 and result.status == 'finished'
+    assert s['malformed'] == int(emulator['malformed']) > 0.05 * len(emulator['applied_volts'])
+    assert s['skipped'] == 0 and check_bag(bag) == []
+
+
 def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine, tmp_path):
     code, result, bridge, emulator, _, bag = rig_run(
         sine, tmp_path, '--stop-at', '2.0', '--stop-for', '3.0',
