@@ -12,6 +12,7 @@
 #   --rig HOST:PORT   ... or against the real-time target at that address (no emulator)
 #
 # Results go to runs/<timestamp>_<scenario>/: bag/, one log per node, summary.md, plot.png,
+# live_frf.* (the frf_analyzer's FRF against the target; sim only),
 # the scenario and the resolved parameters. Exit status: 0 if every node finished cleanly,
 # 1 if one failed, 2 for bad arguments.
 source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
@@ -61,7 +62,9 @@ cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
 if [ "$PLANT" = sim ]; then
     MASTER=plant_sim
-    NODES=(recorder hydraulic_controller ds_controller signal_generator plant_sim)
+    # the frf_analyzer writes live_frf.* into the run directory; plant_sim waits for it
+    NODES=(recorder frf_analyzer hydraulic_controller ds_controller signal_generator plant_sim)
+    ARGS+=(-p plant_sim:with_analyzer:=true -p "frf_analyzer:output:=$RUN_DIR")
 else
     MASTER=hardware_bridge
     NODES=(recorder ds_controller signal_generator hardware_bridge)
@@ -156,7 +159,12 @@ for node in "${NODES[@]}"; do
     reap "$node" || CODES[$node]="(still running after SIGKILL)"
     code=${CODES[$node]}
     echo "$node $code" >> "$RUN_DIR/exit_codes.txt"
-    if [ "$code" != 0 ]; then
+    if [ "$node" = frf_analyzer ] && [ "$code" = 1 ]; then
+        # an analysis that could not be made does not fail the test: say so
+        echo "ds_test.sh: warning: frf_analyzer made no live analysis (log:" \
+             "$RUN_DIR/$node.log)" >&2
+        { grep -v '\[INFO\]' "$RUN_DIR/$node.log" || true; } | tail -n 3 | sed 's/^/    /' >&2
+    elif [ "$code" != 0 ]; then
         STATUS=1
         echo "ds_test.sh: $node exited with status $code (log: $RUN_DIR/$node.log)" >&2
         { grep -v '\[INFO\]' "$RUN_DIR/$node.log" || true; } | tail -n 5 | sed 's/^/    /' >&2
@@ -166,4 +174,6 @@ done
     grep -h '^daq_emulator: \(record played\|stopped\)' "$RUN_DIR/daq_emulator.log" || true
 WALL=$(python3 -c "print(f'{$T1 - $T0:.3f}')")
 ds-report "$RUN_DIR" --wall-time "$WALL" || STATUS=1
+[ -f "$RUN_DIR/live_frf.md" ] && { echo "live analysis (frf_analyzer, $RUN_DIR/live_frf.md):";
+    grep '^- ' "$RUN_DIR/live_frf.md" || true; }
 exit $STATUS
