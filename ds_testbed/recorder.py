@@ -806,12 +806,12 @@ def _fs_from_stamps(stamps):
 
 
 # -- checks ----------------------------------------------------------------------------------
-def check_sample_stamps(stamps_ns, fs, start=0, tolerance_ns=0, limit=10):
+def check_sample_stamps(stamps_ns, fs, start=0, tolerance_ns=0, limit=10, gaps=True):
     """Problems of a topic's sample stamps (one message per sample expected): stamps off the
-    sample grid t_k = k/fs, samples recorded more than once, missing samples (gaps), a first
-    sample other than `start` (None: not checked), stamps out of order. An empty list means one
-    message per sample from `start` to the last one. At most `limit` items of each kind are
-    listed, then a count of the rest."""
+    sample grid t_k = k/fs, samples recorded more than once, missing samples (gaps; not with
+    `gaps` False), a first sample other than `start` (None: not checked), stamps out of order.
+    An empty list means one message per sample from `start` to the last one. At most `limit`
+    items of each kind are listed, then a count of the rest."""
     stamps = np.asarray(stamps_ns, dtype=np.int64)
     if stamps.size == 0:
         return ['no samples']
@@ -838,19 +838,24 @@ def check_sample_stamps(stamps_ns, fs, start=0, tolerance_ns=0, limit=10):
         problems.append(f'first sample is {int(uniq[0])}, not {start}' +
                         (f' ({int(uniq[0]) - start} missing at the start)'
                          if uniq[0] > start else ''))
-    steps = np.diff(uniq)
+    steps = np.diff(uniq) if gaps else np.empty(0, dtype=np.int64)
     listed('gaps', [f'samples {int(uniq[i]) + 1}..{int(uniq[i + 1]) - 1} missing '
                     f'({int(steps[i]) - 1})' for i in np.flatnonzero(steps > 1)])
     return problems
 
 
-def check_bag(path, fs=None):
+def check_bag(path, fs=None, command_gaps=True):
     """`check_sample_stamps` of each loop topic of the bag that has messages (fs from the bag's
-    config unless given), each problem prefixed with its topic."""
+    config unless given), each problem prefixed with its topic. `command_gaps` False: samples
+    without a command are not problems (the wall clock, where a late command is skipped and
+    the last one held; the master counts them)."""
     fs = read_bag(path).fs if fs is None else fs
     problems = []
     for topic in (SENSORS, PROGRAM_COMMAND, VALVE_COMMAND):
         stamps = read_stamps(path, topic)
-        if topic == SENSORS or stamps.size:
+        if topic == SENSORS:
             problems += [f'{topic}: {p}' for p in check_sample_stamps(stamps, fs)]
+        elif stamps.size:
+            problems += [f'{topic}: {p}' for p in check_sample_stamps(
+                stamps, fs, start=0 if command_gaps else None, gaps=command_gaps)]
     return problems

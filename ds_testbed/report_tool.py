@@ -38,9 +38,13 @@ def report_run(bag, out_dir, wall_time=None):
         head.append(f"wall clock: frame -> valve command latency p50 {stats['latency_p50_us']} us,"
                     f" p99 {stats['latency_p99_us']} us, max {stats['latency_max_us']} us; "
                     f"missed ticks {stats.get('missed', '?')}")
-    problems = check_bag(bag, result.fs)
+    wall = result.resolved['plant_sim'][0].get('clock') == 'wall' or \
+        'hardware_bridge' in result.resolved
+    problems = check_bag(bag, result.fs, command_gaps=not wall)
     lines = head + summary_lines(result, metrics)
-    lines.append('bag: one frame per sample, no gaps or duplicates' if not problems else
+    lines.append(('bag: one frame per sample, no gaps or duplicates' +
+                  ('; commands: late ones skipped (wall clock), the rest once each'
+                   if wall else '')) if not problems else
                  'bag problems: ' + '; '.join(problems))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -115,6 +115,7 @@ def test_round_trip(tmp_path):
     problems = check_bag(path)                  # a command every 3rd frame only
     assert problems and all(p.startswith(f'{topics.PROGRAM_COMMAND}: ') and 'gap' in p or
                             'missing' in p for p in problems)
+    assert check_bag(path, command_gaps=False) == []     # the wall clock skips late commands
     assert list(read_stamps(path)) == [sample_time_ns(k, fs) for k in range(n)]
 
     summary = bag_summary(path)
