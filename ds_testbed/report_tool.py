@@ -31,15 +31,16 @@ def report_run(bag, out_dir, wall_time=None):
                     f"real-time factor {metrics['duration_s'] / wall_time:.2f} (start-up "
                     'included)')
     stats = result.statistics
+    rig = 'hardware_bridge' in result.resolved
+    master, answer = ('hardware_bridge', 'program') if rig else ('plant_sim', 'valve')
     if 'real_time_factor' in stats:
-        head.append(f"loop real-time factor (plant_sim, first frame to end): "
+        head.append(f"loop real-time factor ({master}, first frame to end): "
                     f"{stats['real_time_factor']}")
     if 'latency_p50_us' in stats:
-        head.append(f"wall clock: frame -> valve command latency p50 {stats['latency_p50_us']} us,"
-                    f" p99 {stats['latency_p99_us']} us, max {stats['latency_max_us']} us; "
-                    f"missed ticks {stats.get('missed', '?')}")
-    wall = result.resolved['plant_sim'][0].get('clock') == 'wall' or \
-        'hardware_bridge' in result.resolved
+        head.append(f"wall clock: frame -> {answer} command latency p50 "
+                    f"{stats['latency_p50_us']} us, p99 {stats['latency_p99_us']} us, max "
+                    f"{stats['latency_max_us']} us; missed ticks {stats.get('missed', '?')}")
+    wall = rig or result.resolved['plant_sim'][0].get('clock') == 'wall'
     problems = check_bag(bag, result.fs, command_gaps=not wall)
     lines = head + summary_lines(result, metrics)
     lines.append(('bag: one frame per sample, no gaps or duplicates' +
