@@ -9,8 +9,6 @@ row fail the test. Frame-to-command latency percentiles and misses go to /diagno
 The test ends when the excitation stream (plus its post-roll) is exhausted; any node's failure
 ends it as failed. See `ds_testbed.ros_common` for the protocol.
 """
-import gc
-import sys
 import threading
 import time
 from array import array
@@ -216,11 +214,7 @@ class PlantSimNode(TestbedNode):
 
     # -- wall clock --------------------------------------------------------------------------
     def _start_ticking(self):
-        gc.collect()
-        gc.freeze()                          # no collector pauses mid-test: the loop
-        gc.disable()                         # makes no reference cycles; back on at the end
-        # hand the GIL to the tick thread within 0.1 ms, not the default 5 ms
-        sys.setswitchinterval(1e-4)
+        self.hold_collector()                # no collector pauses, the GIL to the tick thread
         self._tick_thread = threading.Thread(target=self._tick_loop, daemon=True)
         self._tick_thread.start()
 
@@ -271,8 +265,6 @@ class PlantSimNode(TestbedNode):
 
     def on_stop(self):
         self.finished_at = time.monotonic()
-        if self.wall:
-            gc.enable()
 
     def statistics(self):
         stats = {'samples': self.k + 1}

@@ -25,7 +25,6 @@ rig says which command it applied) trip it; no frame for `frame_timeout` trips i
 the command to zero over ``limit.ramp_time``, latches, is reported, STOPs the rig and fails the
 test. Exit status: 0 finished, 1 tripped or failed, 2 refused (parameters, protocol mismatch).
 """
-import gc
 import math
 import sys
 import threading
@@ -309,7 +308,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         if self.done or self._running:
             return
         r = 1 if self.params['with_recorder'] else 0
-        ready = self.sensors_pub.get_subscription_count() >= 1 + r and \
+        a = 1 if self.params['with_analyzer'] else 0
+        ready = self.sensors_pub.get_subscription_count() >= 1 + r + a and \
             self.count_subscribers(EXCITATION) >= 1 + r and 'ds_controller' in self.ready_peers
         peers = self._peers_problem()
         record = self._record_agrees() if ready and peers == '' else None
@@ -336,10 +336,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self._start_streaming()
 
     def _start_streaming(self):
-        gc.collect()
-        gc.freeze()                          # as plant_sim's wall clock: no collector pauses
-        gc.disable()
-        sys.setswitchinterval(1e-4)
+        self.hold_collector()                # as plant_sim's wall clock: no collector pauses
         self.reset_counters()
         self._running = True
         self._receiver = threading.Thread(target=self._receive_loop, daemon=True)
@@ -570,7 +567,6 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             with self._lock:
                 self.transport.send(encode(Packet(STOP)))   # Ctrl-C: the rig stops too
         self._close_link()
-        gc.enable()
 
     def statistics(self):
         stats = {'samples': self.k + 1, **self.counts,

@@ -13,6 +13,7 @@ For the AMD alone on the table the first metric applies with w = table accelerat
 index, raw and after the 25 Hz zero-phase low-pass (ds-analyze).
 """
 import dataclasses
+import math
 
 import control
 import numpy as np
@@ -30,7 +31,10 @@ __all__ = ['ds_metrics', 'summary_lines', 'plot_time_histories', 'TimeHistoryMet
 
 
 def _nrmse(measured, target):
-    """J2 as a fraction: std(measured - target) / std(target)."""
+    """J2 as a fraction: std(measured - target) / std(target); NaN for a target that never
+    moved (a test stopped before its excitation began)."""
+    if np.std(target) == 0.0:
+        return math.nan
     return nrmse_j2(measured, target) / 100.0
 
 

@@ -21,6 +21,8 @@ publishes its own status with ``test_state: failed`` and the reason; the master 
 test as failed. Exit codes: 0 finished, 1 the test failed (master) or this node failed, 2 bad
 parameters.
 """
+import gc
+import sys
 import time
 
 import rclpy
@@ -163,11 +165,23 @@ class TestbedNode(Node):
                     {'test_state': 'failed', **self.statistics()})
         self.stop()
 
+    def hold_collector(self):
+        """For a wall-clock test: no garbage-collector pauses until the test ends (the loops
+        make no reference cycles; what exists now is frozen out of the collector's reach), and
+        the GIL handed to another thread within 0.1 ms, not the default 5 ms."""
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        sys.setswitchinterval(1e-4)
+        self._collector_held = True
+
     def stop(self):
         """End this node's part of the test once: `on_stop`, then `done`."""
         if not self.done:
             self.done = True
             self.on_stop()
+            if getattr(self, '_collector_held', False):
+                gc.enable()
             if self.all_done is not None and all(n.done for n in self.peers) \
                     and not self.all_done.done():
                 self.all_done.set_result(True)

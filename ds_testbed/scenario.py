@@ -66,6 +66,8 @@ _CLOCK = Param('clock', 'lockstep', "'lockstep' (plant waits for each valve comm
                choices=('lockstep', 'wall'))
 _WITH_RECORDER = Param('with_recorder', False, 'wait for the recorder to subscribe before the '
                        'first frame (set by the runners that record)')
+_WITH_ANALYZER = Param('with_analyzer', False, 'wait for the frf_analyzer to subscribe to the '
+                       'sensor frames before the first frame (set by the runners that analyse)')
 _TIMEOUT = Param('timeout', 10.0, 'seconds without the expected message before the test is '
                  'stopped as failed', 0.1, 3600.0)
 
@@ -86,8 +88,7 @@ NODE_PARAMS = {
               1, 100000),
         Param('start_timeout', 60.0, 'seconds for the other nodes to come up before the test '
               'is refused', 1.0, 3600.0),
-        Param('with_analyzer', False, 'wait for the frf_analyzer to subscribe to the sensor '
-              'frames before the first frame (set by the runners that analyse)'),
+        _WITH_ANALYZER,
     ),
     'hydraulic_controller': (
         _FS, _TESTBED, _TIMEOUT, _CLOCK, _WITH_RECORDER,
@@ -118,7 +119,7 @@ NODE_PARAMS = {
               'nothing during a wall-clock test)', 1, 10 ** 8),
     ),
     'hardware_bridge': (
-        _FS, _WITH_RECORDER,
+        _FS, _WITH_RECORDER, _WITH_ANALYZER,
         Param('rig_description', '', 'scenario file whose plant_sim and hydraulic_controller '
               'sections describe the rig (channels; published for the analysis of the bag)'),
         Param('rig_host', '127.0.0.1', "the rig's real-time target (IPv4 address)"),

@@ -62,11 +62,13 @@ cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
 if [ "$PLANT" = sim ]; then
     MASTER=plant_sim
-    # the frf_analyzer writes live_frf.* into the run directory; plant_sim waits for it
+    # the frf_analyzer writes live_frf.* into the run directory; the master waits for it
     NODES=(recorder frf_analyzer hydraulic_controller ds_controller signal_generator plant_sim)
     ARGS+=(-p plant_sim:with_analyzer:=true -p "frf_analyzer:output:=$RUN_DIR")
 else
     MASTER=hardware_bridge
+    # no frf_analyzer here: its reader of every frame pushed the wall-clock loop of this 2-core
+    # machine into trips (3 of 3 runs); ds-analyze on the bag gives the same numbers afterwards
     NODES=(recorder ds_controller signal_generator hardware_bridge)
     ARGS+=(-p clock:=wall -p "hardware_bridge:rig_description:=$RUN_DIR/scenario.yaml")
 fi
