@@ -50,8 +50,6 @@ class DSControllerNode(TestbedNode):
         self._trip_reported = False
         self.skipped = 0
         self.start_watchdog('sensor frame')
-        if self.wall:
-            self.hold_collector()                     # no collector pause mid-test
         self.announce_ready(self.pub, 1)              # hydraulic_controller (+ recorder)
 
     def _on_excitation(self, msg):

@@ -36,8 +36,6 @@ class HydraulicControllerNode(TestbedNode):
         g = self.block.gains
         self.publish_config({'gains_si': {'ke_v_per_m': g.ke, 'kp_v_per_pa': g.kp}})
         self.start_watchdog('sensor frame')
-        if self.wall:
-            self.hold_collector()                     # no collector pause mid-test
         self.announce_ready(self.pub, 1)              # plant_sim (+ recorder)
 
     def _on_frame(self, msg):
