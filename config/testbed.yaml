@@ -42,3 +42,20 @@ sensors:                          # calibration factors, Table 3.2 (engineering 
   accel: 9.80665                  # m/s^2/V   1 g/V
   delta_p: 3.439105e+6             # Pa/V      498.8 psi/V
   load_cell: 4448.222             # N/V       1000 lb/V
+
+soil:                             # laminar box of chapter 5 (ds_sim.soil.SoilParams); geometry from 5.2
+  depth: 4.7244                   # m         15.5 ft of saturated sand
+  layer_thickness: 0.1524         # m         6-in laminates (one mass each)
+  plan_length: 5.0292             # m         16.5 ft inner plan
+  plan_width: 2.7432              # m         9 ft
+  saturated_density: 1950.0       # kg/m^3    typical loose-medium saturated clean sand (not in the paper)
+  water_density: 1000.0           # kg/m^3
+  k2max: 35.0                     # -         G_max = 1000 K2max sqrt(sigma'_m) in psf (Seed and Idriss 1970), D_r ~ 50 %
+  k0: 0.5                         # -         at-rest earth pressure coefficient
+  uniform_vs: 0.0                 # m/s       > 0: a uniform profile of this V_s instead
+  reference_strain: 3.0e-4        # -         hyperbolic backbone (Darendeli 2001, sigma' 10-50 kPa)
+  laminate_mass: 0.0              # kg        ring mass per laminate: the box's own, not in the paper
+  viscous_damping: 0.01           # -         stiffness-proportional, at the first mode
+  ru_alpha: 8.0                   # -         r_u = alpha (W/sigma'_v0)^beta: an assumption, calibrate
+  ru_beta: 0.5                    # -
+  ru_max: 0.98                    # -         r_u limit (liquefied)

@@ -37,7 +37,6 @@ __all__ = ['SoilParams', 'SoilColumn', 'cyclic_stress_ratio', 'G']
 
 G = 9.80665
 PSF = 47.880259          # Pa per lb/ft^2
-FT = 0.3048
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,10 +51,10 @@ class SoilParams(TestbedSection):
 
     section = 'soil'
 
-    depth: float = 15.5 * FT                  # soil height H [m]
-    layer_thickness: float = 0.5 * FT         # laminate height h [m]
-    plan_length: float = 16.5 * FT            # inner plan of the box [m]
-    plan_width: float = 9.0 * FT
+    depth: float = 4.7244                     # soil height H [m]: 15.5 ft
+    layer_thickness: float = 0.1524           # laminate height h [m]: 6 in
+    plan_length: float = 5.0292               # inner plan of the box [m]: 16.5 ft
+    plan_width: float = 2.7432                #                            9 ft
     saturated_density: float = 1950.0         # rho_sat [kg/m^3]
     water_density: float = 1000.0             # [kg/m^3]
     k2max: float = 35.0                       # Seed-Idriss modulus coefficient [-]

@@ -113,3 +113,7 @@ def test_bad_soil_parameters_are_refused_by_name(changes, name):
 def test_too_few_substeps_for_the_highest_mode_is_refused():
     with pytest.raises(ParameterError, match='substeps'):
         SoilColumn(SoilParams(), FS, substeps=1)
+
+
+def test_testbed_file_carries_the_soil_defaults():
+    assert SoilParams.from_yaml() == SoilParams.paper()
