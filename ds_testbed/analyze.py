@@ -29,11 +29,10 @@ from pathlib import Path
 import control
 import numpy as np
 
-from ds_controller.vs import vs_from_config
 from ds_sim.amd import amd_linear
 from ds_sim.amd_ps import imitated_two_dof
 from ds_sim.params import ParameterError
-from .build import build_excitation, hydraulic_gains, testbed_models
+from .build import build_excitation, build_vs, hydraulic_gains, testbed_models
 from .frf import periodic_frf, welch_frf
 from .metrics import complex_error, magnitude_error_db, phase_error_deg
 from .recorder import BagError, read_bag
@@ -99,8 +98,7 @@ def frf_cases(result, target='auto', input_channel='', output_channel=''):
         if ds_p['controller'] == 'none':
             raise ParameterError('target', kind, 'a test with a VS (ds_controller.controller '
                                  "'tf' or 'ss')")
-        amd, _ = testbed_models(ds_p, ds_g)
-        vs = vs_from_config(ds_g.get('vs', {}), amd.proof_mass)
+        vs = build_vs(ds_p, ds_g)
         signal = excitation.signals.get('table')
         if kind == 'vs':
             w = 'table_accel' if plant_p['plant'] == 'amd_on_table' else ds_p['measured_channel']

@@ -21,7 +21,7 @@ from ds_sim.testbed import TestbedPlant
 from .signals import build_signal
 
 __all__ = ['Excitation', 'testbed_models', 'hydraulic_gains', 'build_plant', 'build_hydraulic',
-           'build_ds_controller', 'build_excitation']
+           'build_vs', 'build_ds_controller', 'build_excitation']
 
 
 def _testbed_file(params):
@@ -85,6 +85,11 @@ def build_hydraulic(params, groups):
     return HydraulicController(hydraulic_gains(params, groups), params['valve_saturation'])
 
 
+def build_vs(params, groups):
+    """The VS of a ds_controller configuration (its mass defaults to that node's M_t)."""
+    return vs_from_config(groups.get('vs', {}), testbed_models(params, groups)[0].proof_mass)
+
+
 def build_ds_controller(params, groups):
     """The DS controller block, designed from the node's own AMD model and VS."""
     amd, _ = testbed_models(params, groups)
@@ -93,7 +98,7 @@ def build_ds_controller(params, groups):
         if groups.get('vs'):
             raise ParameterError('vs', groups['vs'], "nothing when controller is 'none'")
         return DSControllerBlock(None, limits, params['fs'])
-    vs = vs_from_config(groups.get('vs', {}), amd.proof_mass)
+    vs = build_vs(params, groups)
     gains = hydraulic_gains(params, groups)
     model = amd_linear(amd, gains, servovalve=params['servovalve'])
     loop = amd_sampled(amd, gains, params['fs'], servovalve=params['servovalve']) \

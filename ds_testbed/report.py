@@ -19,10 +19,9 @@ import control
 import numpy as np
 import scipy.signal
 
-from ds_controller.vs import vs_from_config
 from ds_sim.amd_ps import imitated_two_dof
 from ds_sim.params import ParameterError
-from .build import testbed_models
+from .build import build_vs, testbed_models
 from .frf import butter_filtfilt
 from .metrics import estimate_delay, frequency_evaluation_index, nrmse_j2, peak_error_j3
 
@@ -54,8 +53,7 @@ def ds_metrics(result):
         out['valve_peak_v'] = float(np.max(np.abs(result.channel('valve_command'))))
     if ds_p['controller'] == 'none' or 'load_cell' not in result.channels:
         return out
-    amd, _ = testbed_models(ds_p, ds_g)
-    vs = vs_from_config(ds_g.get('vs', {}), amd.proof_mass)
+    vs = build_vs(ds_p, ds_g)
     w = result.channel(ds_p['measured_channel'])
     force_vs = _simulate(vs.ss(), w, result.fs)[:, 0]
     force_amd = -result.channel('load_cell')

@@ -36,7 +36,7 @@ from ds_controller.design import matching_error
 from ds_sim.amd import amd_sampled
 from ds_sim.params import ParameterError
 from .analyze import _compare, frf_cases
-from .build import build_ds_controller, hydraulic_gains, testbed_models
+from .build import build_ds_controller, build_vs, hydraulic_gains, testbed_models
 from .frf import butter_filtfilt
 from .metrics import estimate_delay, nrmse_j2, peak_error_j3, peak_errors
 from .report import ds_metrics
@@ -174,7 +174,7 @@ def run_case(case):
         if frfs:
             _name, u, y, target, signal = frfs[0]
             e, mag, ph, band, est, H, V = _compare(result, u, y, target, signal)
-            vs_f = _vs_frequency(result)
+            vs_f = float(build_vs(*result.resolved['ds_controller']).natural_frequencies()[0])
             out.update(freq=est.freq, H=H, V=V, e=e, mag_db=mag.max, phase_deg=ph.max,
                        band=band)
             if 0.7 * vs_f >= est.freq[0]:          # the peak's neighbourhood was excited
@@ -192,13 +192,6 @@ def run_case(case):
     except (ParameterError, ValueError, KeyError) as exc:
         out['reason'] = f'{type(exc).__name__}: {exc}'
     return out
-
-
-def _vs_frequency(result):
-    from ds_controller.vs import vs_from_config
-    ds_p, ds_g = result.resolved['ds_controller']
-    amd, _ = testbed_models(ds_p, ds_g)
-    return float(vs_from_config(ds_g.get('vs', {}), amd.proof_mass).natural_frequencies()[0])
 
 
 def _time_histories(result):
