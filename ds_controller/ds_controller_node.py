@@ -15,21 +15,19 @@ from trajectory_msgs.msg import JointTrajectory
 from ds_sim.params import ParameterError
 from ds_testbed.build import build_ds_controller, testbed_models
 from ds_testbed.ros_common import (EXCITATION, EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND,
-                                   SENSORS, TestbedNode, main_for, set_stamp)
+                                   SENSORS, LoopController, main_for, set_stamp)
 from ds_testbed.runner import Loop
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['DSControllerNode', 'main']
 
 
-class DSControllerNode(TestbedNode):
+class DSControllerNode(LoopController):
 
     def __init__(self, name='ds_controller', **kwargs):
         super().__init__(name, spec_name='ds_controller', **kwargs)
         self.block = self.build(build_ds_controller)
         self.area = self.build(testbed_models)[0].piston_area
-        self.fs = self.params['fs']
-        self.wall = self.params['clock'] == 'wall'
         design = self.block.design
         text = design.describe() if design is not None else 'controller: none (reference only)'
         for line in text.splitlines():
@@ -45,10 +43,8 @@ class DSControllerNode(TestbedNode):
         self.reference = array('d')
         self.reference_complete = False
         self.loop = None
-        self.expected = 0
         self._held = None              # frame waiting for its reference sample
         self._trip_reported = False
-        self.skipped = 0
         self.start_watchdog('sensor frame')
         self.announce_ready(self.pub, 1)              # hydraulic_controller (+ recorder)
 
@@ -75,20 +71,15 @@ class DSControllerNode(TestbedNode):
     def _on_frame(self, msg):
         if self.done:
             return
-        k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
-        self.loop_started = True
+        k = self.frame_sample(msg)
+        if k is None:
+            return
         if self.loop is None:
             try:
                 self.loop = Loop(list(msg.name), self.params['measured_channel'])
             except ParameterError as exc:
                 self.fail(str(exc))
                 return
-        if self.wall and k > self.expected:
-            self.skipped += k - self.expected
-            self.expected = k
-        if k != self.expected:
-            self.fail(f'sensor frame for sample {k} out of order: expected {self.expected}')
-            return
         self.feed_watchdog()
         ref = 0.0
         if self.params['use_reference']:

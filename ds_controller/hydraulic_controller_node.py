@@ -9,30 +9,26 @@ from sensor_msgs.msg import JointState
 
 from ds_testbed.build import build_hydraulic
 from ds_testbed.ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
-                                   TestbedNode, main_for, set_stamp)
+                                   LoopController, main_for, set_stamp)
 from ds_testbed.runner import Loop
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['HydraulicControllerNode', 'main']
 
 
-class HydraulicControllerNode(TestbedNode):
+class HydraulicControllerNode(LoopController):
 
     def __init__(self, name='hydraulic_controller', **kwargs):
         super().__init__(name, spec_name='hydraulic_controller', **kwargs)
         self.block = self.build(build_hydraulic)
-        self.fs = self.params['fs']
         self.pub = self.create_publisher(JointState, VALVE_COMMAND, LOOP_QOS)
         self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
         self.create_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
         self._msg = JointState()
         self._msg.name = ['amd_servovalve']
         self.loop = None
-        self.expected = 0
         self._frame = None          # (k, lvdt, dp)
         self._command = None        # (k, u)
-        self.wall = self.params['clock'] == 'wall'
-        self.skipped = 0            # wall clock: samples whose command came too late
         g = self.block.gains
         self.publish_config({'gains_si': {'ke_v_per_m': g.ke, 'kp_v_per_pa': g.kp}})
         self.start_watchdog('sensor frame')
@@ -41,16 +37,13 @@ class HydraulicControllerNode(TestbedNode):
     def _on_frame(self, msg):
         if self.done:
             return
-        k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
-        self.loop_started = True
+        k = self.frame_sample(msg, pending=self._frame[0] if self._frame else None)
+        if k is None:
+            return
         if self.loop is None:
             self.loop = Loop(msg.name)
-        if self.wall and k > self.expected:           # the command for a frame came too late
-            self.skipped += k - self.expected
-            self.expected, self._command = k, None
-        if k != self.expected or (self._frame is not None and self._frame[0] == k):
-            self.fail(f'sensor frame for sample {k} out of order: expected {self.expected}')
-            return
+        if self._command is not None and self._command[0] != k:
+            self._command = None                      # its frame was skipped (wall clock)
         self._frame = (k, self.loop.lvdt(msg.position), self.loop.delta_p(msg.position))
         self.feed_watchdog()
         self._answer()

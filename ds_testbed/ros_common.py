@@ -36,12 +36,13 @@ from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
 from .scenario import NODE_PARAMS, resolve
+from .timing import sample_index, stamp_to_ns
 from .topics import (CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS, PROGRAM_COMMAND,
                      SENSORS, VALVE_COMMAND)
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
            'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
-           'DIAGNOSTICS_QOS', 'MASTERS', 'TestbedNode', 'NodeFailure', 'run_nodes', 'main_for',
+           'DIAGNOSTICS_QOS', 'MASTERS', 'TestbedNode', 'LoopController', 'NodeFailure', 'run_nodes', 'main_for',
            'set_stamp']
 
 
@@ -253,6 +254,32 @@ class TestbedNode(Node):
         if time.monotonic() - self._last_fed > self.params['timeout']:
             self.fail(f'no {self._watch_what} for {self.params["timeout"]:g} s: a node died or '
                       'the graph is stalled')
+
+
+class LoopController(TestbedNode):
+    """A controller in the loop (ds_controller, hydraulic_controller): it answers each sensor
+    frame in turn. `expected` is the sample whose frame is due; on the wall clock a frame past
+    it skips the samples in between (their answers came too late: counted in `skipped`)."""
+
+    def __init__(self, name, **kwargs):
+        super().__init__(name, **kwargs)
+        self.fs = self.params['fs']
+        self.wall = self.params['clock'] == 'wall'
+        self.expected = 0
+        self.skipped = 0
+
+    def frame_sample(self, msg, pending=None):
+        """The sample k of a sensor frame, or None once the test has failed on it: a frame out
+        of order, or for `pending` (the sample of a frame already waiting for its answer)."""
+        k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+        self.loop_started = True
+        if self.wall and k > self.expected:
+            self.skipped += k - self.expected
+            self.expected = k
+        if k != self.expected or k == pending:
+            self.fail(f'sensor frame for sample {k} out of order: expected {self.expected}')
+            return None
+        return k
 
 
 def run_nodes(nodes, timeout=None, context=None):
