@@ -93,23 +93,26 @@ class SoilParams(TestbedSection):
         return self.plan_length * self.plan_width
 
 
+def _overburden(p, z):
+    """Initial total and effective vertical stress [Pa] at depth z [m] (water table at the
+    surface)."""
+    return p.saturated_density * G * z, (p.saturated_density - p.water_density) * G * z
+
+
 def _profile(p):
     """Depths [m] of the layer centres (top first) and of the springs (layer interfaces below
-    each centre, the last at the base), the initial stresses there, and the spring moduli."""
+    each centre, the last at the base), and the springs' small-strain moduli [Pa]."""
     n, h = p.layers, p.layer_thickness
     z_mass = (np.arange(n) + 0.5) * h
     z_spring = (np.arange(n) + 1.0) * h                 # spring j joins mass j to mass j+1/base
     z_spring_mid = z_spring - 0.5 * h                   # the soil it represents, mid-height
     z_spring_mid[-1] = z_spring[-1] - 0.25 * h          # base spring: half a layer
-    buoyant = (p.saturated_density - p.water_density) * G
-    sigma_v = lambda z: p.saturated_density * G * z
-    sigma_ve = lambda z: buoyant * z
     if p.uniform_vs > 0.0:
         g_max = np.full(n, p.saturated_density * p.uniform_vs ** 2)
     else:
-        sigma_m = (1.0 + 2.0 * p.k0) / 3.0 * sigma_ve(z_spring_mid)
+        sigma_m = (1.0 + 2.0 * p.k0) / 3.0 * _overburden(p, z_spring_mid)[1]
         g_max = 1000.0 * p.k2max * np.sqrt(PSF * sigma_m)
-    return z_mass, z_spring_mid, sigma_v, sigma_ve, g_max
+    return z_mass, z_spring, g_max
 
 
 def cyclic_stress_ratio(a_max, depth, params, weight_laminate=None):
@@ -123,8 +126,7 @@ def cyclic_stress_ratio(a_max, depth, params, weight_laminate=None):
         raise ParameterError('a_max', a_max.shape, f'one value per depth ({depth.shape})')
     if np.any(depth <= 0.0):
         raise ParameterError('depth', depth.tolist(), '> 0 m')
-    sigma_v = params.saturated_density * G * depth
-    sigma_ve = (params.saturated_density - params.water_density) * G * depth
+    sigma_v, sigma_ve = _overburden(params, depth)
     w_s = params.saturated_density * G * params.area * params.layer_thickness
     w_l = params.laminate_mass * G if weight_laminate is None else weight_laminate
     return 0.65 * a_max / G * sigma_v / sigma_ve * (w_l + w_s) / w_s
@@ -152,26 +154,29 @@ class SoilColumn:
             raise ParameterError('substeps', substeps, 'an integer >= 1')
         self.dt = 1.0 / (fs * substeps)
         self.substeps, self.nonlinear = substeps, nonlinear
-        self.depth, z_spring, sigma_v, sigma_ve, self.g_max = _profile(p)
+        self.depth, z_spring, self.g_max = _profile(p)
         n, h, area = p.layers, p.layer_thickness, p.area
         self.mass = np.full(n, p.saturated_density * area * h + p.laminate_mass)
         self.length = np.full(n, h)
         self.length[-1] = 0.5 * h                        # the base spring spans half a layer
-        self.sigma_ve0 = sigma_ve(z_spring)
-        self.sigma_v0 = sigma_v(z_spring)
+        self.sigma_ve0 = _overburden(p, z_spring)[1]
         self.area = area
+        self._k0 = self.g_max * area / self.length        # small-strain spring stiffness [N/m]
         w1 = 2.0 * math.pi * self.natural_frequencies()[0]
         self.beta_rayleigh = 2.0 * p.viscous_damping / w1
         w_max = 2.0 * math.pi * self.natural_frequencies()[-1]
-        if self.dt * w_max * math.sqrt(1.0 + (p.viscous_damping * w_max / w1) ** 2) >= 1.8:
-            raise ParameterError('substeps', substeps, f'>= {math.ceil(substeps * self.dt * w_max / 1.8)} '
+        # explicit central differences with damping: dt w_max sqrt(1 + (beta w_max / 2)^2) < 2,
+        # kept below 1.8
+        reach = self.dt * w_max * math.sqrt(1.0 + (p.viscous_damping * w_max / w1) ** 2)
+        if reach >= 1.8:
+            raise ParameterError('substeps', substeps, f'>= {math.ceil(substeps * reach / 1.8)} '
                                  f'for the highest mode ({w_max / 2 / math.pi:.4g} Hz)')
         self.reset()
 
     # ------------------------------------------------------------------ linear model
     def stiffness_matrix(self, g=None):
         """K [N/m] of the linear column for spring moduli `g` (default G_max); DOF top first."""
-        k = (self.g_max if g is None else g) * self.area / self.length
+        k = self._k0 if g is None else g * self.area / self.length
         n = len(k)
         K = np.zeros((n, n))
         for j in range(n):               # spring j between mass j and mass j+1 (or the base)
@@ -204,19 +209,28 @@ class SoilColumn:
         self.energy_input = 0.0              # work of the inertial load -m a_g [J]
         self.energy_viscous = 0.0            # dissipated by the viscous damping [J]
         self.energy_spring = 0.0             # work done on the springs [J]
-        self._force = self._restoring(self.u, commit=True)[0]
+        self._force = self._restoring(self.u)
 
-    def _strain(self, u):
-        below = np.append(u[1:], 0.0)
-        return (u - below) / self.length
+    @staticmethod
+    def _across(x):
+        """Per spring: x of the mass above it minus x of the mass below (the base: 0)."""
+        return x - np.append(x[1:], 0.0)
+
+    @staticmethod
+    def _on_masses(spring_force):
+        """Forces on the masses [N] of the springs' forces: spring j pulls mass j back and
+        mass j+1 forward."""
+        force = -spring_force
+        force[1:] += spring_force[:-1]
+        return force
 
     def _backbone(self, gamma, g, gref):
         return g * gamma / (1.0 + np.abs(gamma) / gref)
 
-    def _restoring(self, u, commit):
-        """Spring forces on the masses for displacements u; with `commit`, the spring states
-        (reversals, dissipated energy, r_u) are advanced to this strain."""
-        gamma = self._strain(u)
+    def _restoring(self, u):
+        """Spring forces on the masses for displacements u; the spring states (reversals,
+        dissipated energy, r_u, work) are advanced to this strain."""
+        gamma = self._across(u) / self.length
         if not self.nonlinear:
             tau = self.g_max * gamma
         else:
@@ -230,58 +244,48 @@ class SoilColumn:
             on_backbone = np.abs(gamma) >= self.gamma_peak
             masing = tau_rev + 2.0 * self._backbone(0.5 * (gamma - gamma_rev), g, gref)
             tau = np.where(on_backbone, self._backbone(gamma, g, gref), masing)
-            if commit:
-                # dissipated: the work beyond the elastic energy tau^2 / 2G, never returned
-                work = 0.5 * (tau + self.tau) * dgamma
-                stored = 0.5 * (tau ** 2 - self.tau ** 2) / g
-                self.w_dissipated += np.maximum(work - stored, 0.0)
-                p = self.params
-                self.ru = np.minimum(p.ru_alpha * (self.w_dissipated / self.sigma_ve0)
-                                     ** p.ru_beta, p.ru_max)
-                moving = dgamma != 0.0
-                self.direction = np.where(moving, np.sign(dgamma), self.direction)
-                self.gamma_rev, self.tau_rev = gamma_rev, tau_rev
-                self.gamma_peak = np.maximum(self.gamma_peak, np.abs(gamma))
-        if commit:
-            volume = self.area * self.length
-            self.energy_spring += float(np.sum(0.5 * (tau + self.tau) * (gamma - self.gamma)
-                                               * volume))
-            self.gamma, self.tau = gamma, tau
-        spring = tau * self.area
-        force = -spring.copy()                       # spring j pulls mass j back
-        force[1:] += spring[:-1]                     # and mass j+1 forward
-        return force, spring
+            # dissipated: the work beyond the elastic energy tau^2 / 2G, never returned
+            work = 0.5 * (tau + self.tau) * dgamma
+            stored = 0.5 * (tau ** 2 - self.tau ** 2) / g
+            self.w_dissipated += np.maximum(work - stored, 0.0)
+            p = self.params
+            self.ru = np.minimum(p.ru_alpha * (self.w_dissipated / self.sigma_ve0)
+                                 ** p.ru_beta, p.ru_max)
+            moving = dgamma != 0.0
+            self.direction = np.where(moving, np.sign(dgamma), self.direction)
+            self.gamma_rev, self.tau_rev = gamma_rev, tau_rev
+            self.gamma_peak = np.maximum(self.gamma_peak, np.abs(gamma))
+        volume = self.area * self.length
+        self.energy_spring += float(np.sum(0.5 * (tau + self.tau) * (gamma - self.gamma)
+                                           * volume))
+        self.gamma, self.tau = gamma, tau
+        return self._on_masses(tau * self.area)
 
     def step(self, a_g):
         """Advance one sample with base acceleration a_g [m/s^2]; returns `frame()`."""
         m, dt = self.mass, self.dt
-        c = self.beta_rayleigh
+        load = -m * a_g
         for _ in range(self.substeps):
-            load = -m * a_g
-            v_half = self.v + 0.5 * dt * (self._force - c * self._damping(self.v) + load) / m
+            v_half = self.v + 0.5 * dt * (self._force + self._viscous(self.v) + load) / m
             u_new = self.u + dt * v_half
             du = u_new - self.u
             self.energy_input += float(load @ du)
             self.u = u_new
-            self._force = self._restoring(self.u, commit=True)[0]
-            f_visc = -c * self._damping(v_half)
+            self._force = self._restoring(self.u)
+            f_visc = self._viscous(v_half)
             self.energy_viscous -= float(f_visc @ du)
             self.v = v_half + 0.5 * dt * (self._force + f_visc + load) / m
         return self.frame(a_g)
 
-    def _damping(self, v):
-        """K_0 v (stiffness-proportional damping on the small-strain stiffness)."""
-        k = self.g_max * self.area / self.length
-        dv = v - np.append(v[1:], 0.0)
-        f = k * dv
-        out = f.copy()
-        out[1:] -= f[:-1]
-        return out
+    def _viscous(self, v):
+        """Damping forces on the masses, -beta K_0 v (stiffness-proportional on the
+        small-strain stiffness)."""
+        return self._on_masses(self.beta_rayleigh * self._k0 * self._across(v))
 
     def frame(self, a_g):
         """Per layer (top first): relative displacement [m], absolute acceleration [m/s^2],
         shear stress at the interface below [Pa], r_u [-]."""
-        accel = (self._force - self.beta_rayleigh * self._damping(self.v)) / self.mass
+        accel = (self._force + self._viscous(self.v)) / self.mass
         return {'displacement': self.u.copy(), 'acceleration': accel.copy(),
                 'shear_stress': self.tau.copy(), 'ru': self.ru.copy()}
 

@@ -508,8 +508,8 @@ def _section(family, results, out_dir, sweep_rows):
                              f"{b['peak'].height_error_db:+.2f}" if 'peak' in b else b['status'],
                              f"{b['valve_peak_v']:.2f}" if 'valve_peak_v' in b else ''])
         text.append(_table(['VS, knobs', 'e linear plant', 'e predicted (simulated loop)',
-                            'e design stage (docs/design.md)', 'e nonlinear plant', 'nonlinear peak height err [dB]',
-                            'nonlinear valve peak [V]'], rows))
+                            'e design stage (docs/design.md)', 'e nonlinear plant',
+                            'nonlinear peak height err [dB]', 'nonlinear valve peak [V]'], rows))
         text += ['', f'The same 16 linear runs through `ds-sweep {SWEEP_FILE}` '
                  f'({len(sweep_rows)} rows, `reproduction/sweep_results.csv`).']
     elif family == 2:

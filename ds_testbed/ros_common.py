@@ -42,8 +42,8 @@ from .topics import (CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS, PROGRAM_CO
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
            'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
-           'DIAGNOSTICS_QOS', 'MASTERS', 'TestbedNode', 'LoopController', 'NodeFailure', 'run_nodes', 'main_for',
-           'set_stamp']
+           'DIAGNOSTICS_QOS', 'MASTERS', 'TestbedNode', 'LoopController', 'NodeFailure',
+           'run_nodes', 'main_for', 'set_stamp']
 
 
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
