@@ -100,7 +100,7 @@ def cases():
                                  _kp(knob), ('signal_generator.table.amplitude', 0.2 * G),
                                  nonlinear)))
     # the 3 Hz case's first peak comes out taller than the target: friction's part in it
-    three = _find([{'case': c} for c in out], 4, 'exaggerated 3 Hz', 'knob 0')['case']
+    three = next(c for c in out if c.label == 'exaggerated 3 Hz, K_p knob 0')
     out.append(dataclasses.replace(three, label=three.label + ', friction off',
                                    overrides=three.overrides +
                                    (('plant_sim.amd.friction_force', 0.0),)))
@@ -135,8 +135,9 @@ def _run(scenario):
         return run_scenario(path)
 
 
-def sampled_loop_prediction(result, freq):
-    """The w -> force response the simulated loop should show on the linear plant (at `freq`).
+def sampled_loop_prediction(result, freq, design=None):
+    """The w -> force response the simulated loop should show on the linear plant (at `freq`)
+    with the test's DS controller (`design`, default: designed again from its config).
 
     Everything runs at fs as the simulator does it (`ds_sim.amd.amd_sampled`: ZOH plant, the
     hydraulic loop closed on the sampled LVDT and dP) and the DS controller gives
@@ -149,7 +150,8 @@ def sampled_loop_prediction(result, freq):
     iy = loop.output_labels.index('force')
     z = np.exp(2j * math.pi * np.asarray(freq) / result.fs)
     g = loop[iy, :](z)
-    design = build_ds_controller(*result.resolved['ds_controller']).design
+    if design is None:
+        design = build_ds_controller(*result.resolved['ds_controller']).design
     return np.squeeze(g[0, 0]) * np.squeeze(design.discrete(z)) + np.squeeze(g[0, 1])
 
 
@@ -181,10 +183,10 @@ def run_case(case):
                 out['peak'] = peak_errors(H, V, est.freq, vs_f, 0.3 * vs_f)
             if case.family == 1 and result.resolved['plant_sim'][0]['fidelity'] == 'linear':
                 m = (est.freq >= band[0]) & (est.freq <= band[1])
-                P = sampled_loop_prediction(result, est.freq)
+                design = build_ds_controller(*result.resolved['ds_controller']).design
+                P = sampled_loop_prediction(result, est.freq, design)
                 out['e_predicted'] = float(np.max(np.abs(P[m] - V[m])) / np.max(np.abs(V[m])))
-                out['e_design'] = matching_error(
-                    build_ds_controller(*result.resolved['ds_controller']).design, sampled=True)
+                out['e_design'] = matching_error(design, sampled=True)
         if case.family == 5:
             out.update(_time_histories(result))
         if case.twin:

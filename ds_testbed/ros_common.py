@@ -99,6 +99,7 @@ class TestbedNode(Node):
         self.all_done = None           # set by run_nodes: completes when all its nodes are done
         self.peers = ()
         self.exit_code = 0
+        self._collector_held = False
         self._last_fed = None
         self.config_pub = self.create_publisher(String, CONFIG, CONFIG_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
@@ -181,7 +182,7 @@ class TestbedNode(Node):
         if not self.done:
             self.done = True
             self.on_stop()
-            if getattr(self, '_collector_held', False):
+            if self._collector_held:
                 gc.enable()
             if self.all_done is not None and all(n.done for n in self.peers) \
                     and not self.all_done.done():
