@@ -25,7 +25,6 @@ import dataclasses
 import math
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -128,13 +127,6 @@ def cases():
     return out
 
 
-def _run(scenario):
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / 'case.yaml'
-        path.write_text(yaml.safe_dump(scenario))
-        return run_scenario(path)
-
-
 def sampled_loop_prediction(result, freq, design=None):
     """The w -> force response the simulated loop should show on the linear plant (at `freq`)
     with the test's DS controller (`design`, default: designed again from its config).
@@ -163,7 +155,7 @@ def run_case(case):
     """Run a case; returns a dict of what the report needs (never raises for a failed run)."""
     out = {'case': case, 'status': 'failed', 'reason': ''}
     try:
-        result = _run(case.scenario())
+        result = run_scenario(case.scenario())
         out.update(status=result.status, reason=result.reason, fs=result.fs)
         valve = result.channel('valve_command')
         out['valve'] = _decimated(valve, result.fs)
@@ -190,7 +182,7 @@ def run_case(case):
         if case.family == 5:
             out.update(_time_histories(result))
         if case.twin:
-            out.update(_limit_cycle(result, _run(case.scenario(case.twin))))
+            out.update(_limit_cycle(result, run_scenario(case.scenario(case.twin))))
     except (ParameterError, ValueError, KeyError) as exc:
         out['reason'] = f'{type(exc).__name__}: {exc}'
     return out

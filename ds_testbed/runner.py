@@ -41,9 +41,10 @@ class RunResult:
         return np.arange(len(self.frames)) / self.fs
 
 
-def resolve_scenario(path):
-    """Resolve every node's parameters of a scenario file and check they agree on fs."""
-    raw = load_scenario(path)
+def resolve_scenario(source):
+    """Resolve every node's parameters of a scenario (a file, or its content as a mapping) and
+    check they agree on fs."""
+    raw = load_scenario(source)
     resolved = {node: resolve(node, raw[node]) for node in NODE_PARAMS}
     rates = {node: p['fs'] for node, (p, _) in resolved.items() if 'fs' in p}
     if len(set(rates.values())) > 1:
@@ -72,9 +73,10 @@ class Loop:
         return 0.0 if self.idp is None else frame[self.idp]
 
 
-def run_scenario(path, resolved=None):
-    """Run a scenario file in process; returns a `RunResult`."""
-    resolved = resolved or resolve_scenario(path)
+def run_scenario(source, resolved=None):
+    """Run a scenario (a file, or its content as a mapping) in process; returns a
+    `RunResult`."""
+    resolved = resolved or resolve_scenario(source)
     plant_p, plant_g = resolved['plant_sim']
     ds_p, ds_g = resolved['ds_controller']
     plant = build_plant(plant_p, plant_g)

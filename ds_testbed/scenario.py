@@ -179,24 +179,29 @@ def config_dir():
     return default_testbed_file().parent
 
 
-def load_scenario(path):
-    """Read a ROS 2 parameters file; returns {node_name: {param: value}} with ``/**`` merged in.
+def load_scenario(source):
+    """Read a ROS 2 parameters file (or take its content, a mapping, as read from YAML);
+    returns {node_name: {param: value}} with ``/**`` merged in.
 
     Values are kept flat (``vs.f_hz``), as rcl sees them. Nested mappings under
     ``ros__parameters`` are flattened with dots, as ROS does.
     """
-    path = Path(path)
-    try:
-        with open(path, encoding='utf-8') as stream:
-            data = yaml.safe_load(stream) or {}
-    except OSError as exc:
-        raise ParameterError('scenario', str(path), f'a readable parameters file ({exc})')
-    if not isinstance(data, dict):
-        raise ParameterError('scenario', str(path), 'a mapping of node sections')
+    if isinstance(source, dict):
+        data, label = source, 'scenario'
+    else:
+        path = Path(source)
+        label = path.name
+        try:
+            with open(path, encoding='utf-8') as stream:
+                data = yaml.safe_load(stream) or {}
+        except OSError as exc:
+            raise ParameterError('scenario', str(path), f'a readable parameters file ({exc})')
+        if not isinstance(data, dict):
+            raise ParameterError('scenario', str(path), 'a mapping of node sections')
     shared, nodes = {}, {}
     for section, body in data.items():
         if not isinstance(body, dict) or 'ros__parameters' not in body:
-            raise ParameterError(f'{path.name}:{section}', body,
+            raise ParameterError(f'{label}:{section}', body,
                                  "a section with 'ros__parameters:'")
         flat = _flatten(body['ros__parameters'] or {})
         name = str(section).lstrip('/')
@@ -205,7 +210,7 @@ def load_scenario(path):
         elif name in NODE_PARAMS:
             nodes[name] = flat
         else:
-            raise ParameterError(f'{path.name}:{section}', None,
+            raise ParameterError(f'{label}:{section}', None,
                                  f'a node section: /** or one of {sorted(NODE_PARAMS)}')
     return {node: {**shared, **nodes.get(node, {})} for node in NODE_PARAMS}
 

@@ -80,45 +80,42 @@ def test_as_robust_as_the_continuous_route_to_a_20_percent_model_error(amd, knob
 
 
 @pytest.mark.parametrize('factor', [0.8, 1.0, 1.2])
-def test_ds_with_the_ps_runs_stable_with_the_oil_column_off_by_20_percent(tmp_path, factor):
+def test_ds_with_the_ps_runs_stable_with_the_oil_column_off_by_20_percent(factor):
     """Closed loop through the PS (w = PS acceleration): the default DS test with the z design
     runs to the end with the plant's oil-column frequency off by +-20 % (the interlock would
     stop a diverging loop), and follows the VS with the right one."""
-    scenario = yaml.safe_load((config_dir() / 'ds_default.yaml').read_text())
-    scenario['ds_controller']['ros__parameters']['controller'] = 'discrete'
-    scenario['plant_sim']['ros__parameters']['amd.oil_column_frequency'] = 27.0 * factor
-    path = tmp_path / 'case.yaml'
-    path.write_text(yaml.safe_dump(scenario))
-    result = run_scenario(path)
+    result = _run('ds_default.yaml', plant={'amd.oil_column_frequency': 27.0 * factor},
+                  controller='discrete')
     assert result.status == 'finished', result.reason          # a diverging loop trips
     if factor == 1.0:
         assert ds_metrics(result)['force_nrmse'] < 0.02
 
 
-def _run(tmp_path, base, table=None, **ds_params):
+def _run(base, table=None, plant=None, **ds_params):
+    """A scenario of config/ with signal_generator (`table`), plant_sim (`plant`) and
+    ds_controller parameters changed, run in process."""
     scenario = yaml.safe_load((config_dir() / base).read_text())
     scenario['ds_controller']['ros__parameters'].update(ds_params)
     scenario['signal_generator']['ros__parameters'].update(table or {})
-    path = tmp_path / 'case.yaml'
-    path.write_text(yaml.safe_dump(scenario))
-    return run_scenario(path)
+    scenario['plant_sim']['ros__parameters'].update(plant or {})
+    return run_scenario(scenario)
 
 
 @pytest.mark.parametrize('f_hz', [5.0, 40.0])
-def test_designed_for_the_simulated_loop_it_matches_in_the_simulator(tmp_path, f_hz):
+def test_designed_for_the_simulated_loop_it_matches_in_the_simulator(f_hz):
     """design_loop 'sampled' (the hydraulic loop closed at fs, w held, as plant_sim and
     hydraulic_controller run it): at 0.2 g the AMD-alone FRF over 1-100 Hz matches the held VS
     to 0.5 %, where the paper's route measures 0.9 % (5 Hz) to 14.6 % (40 Hz,
     docs/reproduction.md)."""
-    result = _run(tmp_path, 'amd_only_1dof.yaml', {'table.amplitude': 0.2 * 9.80665},
+    result = _run('amd_only_1dof.yaml', {'table.amplitude': 0.2 * 9.80665},
                   controller='discrete', design_loop='sampled', **{'vs.f_hz': f_hz})
     assert result.status == 'finished', result.reason
     (name, u, y, target, signal), = frf_cases(result)
     assert _compare(result, u, y, target, signal)[0] <= 0.005
 
 
-def test_designed_for_the_simulated_loop_the_default_ds_test_improves(tmp_path):
-    force = {loop: ds_metrics(_run(tmp_path, 'ds_default.yaml', controller=c,
+def test_designed_for_the_simulated_loop_the_default_ds_test_improves():
+    force = {loop: ds_metrics(_run('ds_default.yaml', controller=c,
                                    design_loop=loop))['force_nrmse']
              for c, loop in (('tf', 'analog'), ('discrete', 'sampled'))}
     assert force['sampled'] < 0.75 * force['analog']

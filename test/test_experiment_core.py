@@ -142,3 +142,13 @@ def test_gains_in_si_replace_the_files_knobs():
     assert (g.ke, g.kp) == (500.0, 1e-8)
     g = hydraulic_gains({}, {'hydraulic': {'kp_knob': 9}})
     assert g.kp == pytest.approx(0.00283 / 6894.757293168361)
+
+
+def test_a_scenario_given_as_a_mapping_resolves_as_its_file():
+    import yaml
+    from ds_testbed.scenario import config_dir
+    path = config_dir() / 'ds_default.yaml'
+    data = yaml.safe_load(path.read_text())
+    assert resolve_scenario(data) == resolve_scenario(path)
+    with pytest.raises(ParameterError, match="'scenario:plant_sim'"):
+        load_scenario({'plant_sim': {'plant': 'amd_ps'}})

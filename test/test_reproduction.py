@@ -7,6 +7,7 @@ import pytest
 
 from ds_testbed import reproduction
 from ds_testbed.reproduction import Case, cases, checks
+from ds_testbed.runner import run_scenario
 
 
 def test_the_cases_are_the_papers_experiments():
@@ -97,7 +98,7 @@ def test_sampled_loop_prediction_matches_a_short_linear_run():
                 (('ds_controller.vs.f_hz', 20.0),))
     out = reproduction.run_case(case)
     assert out['status'] == 'finished'
-    predicted = reproduction.sampled_loop_prediction(reproduction._run(case.scenario()),
+    predicted = reproduction.sampled_loop_prediction(run_scenario(case.scenario()),
                                                      out['freq'])
     m = (out['freq'] >= out['band'][0]) & (out['freq'] <= out['band'][1])
     assert np.max(np.abs(out['H'][m] - predicted[m])) / np.max(np.abs(out['V'][m])) < 2e-3
