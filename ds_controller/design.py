@@ -128,13 +128,9 @@ def fix(zeros, poles, gain, fast_pole_hz=1000.0, highpass_hz=0.1, cancel_tol=1e-
     w_int = 2 * math.pi * integrator_hz
     integrators = [p for p in poles if abs(p) < w_int]
     if integrators:
-        w_h = 2 * math.pi * highpass_hz
-        poles = [p for p in poles if abs(p) >= w_int]
+        poles = [p for p in poles if abs(p) >= w_int] + _highpass_poles(len(integrators),
+                                                                      highpass_hz)
         n = len(integrators)
-        for _ in range(n // 2):
-            poles += list(np.roots([1.0, 1.4 * w_h, w_h ** 2]))
-        if n % 2:
-            poles.append(-w_h)
         # each integrator 1/s becomes 1/(s + w_h): a high-pass s/(s + w_h) times 1/s
         kind = {1: 'a single integrator', 2: 'a double integrator'}.get(n, f'{n} integrators')
         order = ('second-order (zeta = 0.7)' if n == 2 else
@@ -152,6 +148,13 @@ def fix(zeros, poles, gain, fast_pole_hz=1000.0, highpass_hz=0.1, cancel_tol=1e-
                      f'{len(poles) - excess}): added {excess} fast pole(s) at {fast_pole_hz:g} Hz '
                      f'(-{w_f:.1f} rad/s) for causality')
     return _sorted(zeros), _sorted(poles), gain, fixes
+
+
+def _highpass_poles(n, highpass_hz):
+    """Poles [rad/s] of the high-pass that replaces n integrators (eq. 4.21): a pair at
+    zeta = 0.7 for each two, a real one for an odd one."""
+    w_h = 2 * math.pi * highpass_hz
+    return list(np.roots([1.0, 1.4 * w_h, w_h ** 2])) * (n // 2) + [-w_h] * (n % 2)
 
 
 def _fmt_root(r):
@@ -462,10 +465,8 @@ def _design_in_z(g_u, residual, vs_ss, raw, fs, highpass_hz, delay, extra_order,
     zd = _sorted(g_u.zeros())
     kept = [x for x in zd if abs(x) < 1.0 - 1e-6 and x.real > 0.0]
     integrators = sum(abs(p) < 2 * math.pi * 1e-3 for p in _cancel(*raw[:2], cancel_tol)[1])
-    w_h = 2 * math.pi * highpass_hz
-    hp = ([np.exp(p * T) for p in np.roots([1.0, 1.4 * w_h, w_h ** 2])] * (integrators // 2)
-          + [np.exp(-w_h * T)] * (integrators % 2))
-    poles = _sorted(list(np.exp(np.linalg.eigvals(vs_ss.A) * T)) + kept + hp
+    hp = _highpass_poles(integrators, highpass_hz)
+    poles = _sorted(list(np.exp(np.concatenate([np.linalg.eigvals(vs_ss.A), hp]) * T)) + kept
                     + [0.0] * extra_order)
     f_lo = min(0.05, 0.1 * band[0])
     f = np.geomspace(f_lo, 0.49 * fs, 4000)
@@ -474,12 +475,11 @@ def _design_in_z(g_u, residual, vs_ss, raw, fs, highpass_hz, delay, extra_order,
     G = np.squeeze(g_u(z)) * z ** -delay
     hp_resp = np.ones_like(s)
     for p in hp:
-        hp_resp *= s / (s - np.log(p) / T)
-    D = hp_resp * residual(s, z) / G
+        hp_resp *= s / (s - p)
     A = np.real(np.poly(poles))
     n = len(A) - 1
     basis = G[:, None] * np.vander(z, n + 1) / np.polyval(A, z)[:, None]
-    target = G * D
+    target = hp_resp * residual(s, z)             # G D: the force the controller must add
     in_band = (f >= band[0]) & (f <= band[1])
     weight = np.where(in_band, 1.0, 0.1)
     for _ in range(iterations):
