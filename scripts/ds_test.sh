@@ -161,16 +161,17 @@ for node in "${NODES[@]}"; do
     reap "$node" || CODES[$node]="(still running after SIGKILL)"
     code=${CODES[$node]}
     echo "$node $code" >> "$RUN_DIR/exit_codes.txt"
-    if [ "$node" = frf_analyzer ] && [ "$code" = 1 ]; then
+    if [ "$code" = 0 ]; then
+        continue
+    elif [ "$node" = frf_analyzer ] && [ "$code" = 1 ]; then
         # an analysis that could not be made does not fail the test: say so
         echo "ds_test.sh: warning: frf_analyzer made no live analysis (log:" \
              "$RUN_DIR/$node.log)" >&2
-        { grep -v '\[INFO\]' "$RUN_DIR/$node.log" || true; } | tail -n 3 | sed 's/^/    /' >&2
-    elif [ "$code" != 0 ]; then
+    else
         STATUS=1
         echo "ds_test.sh: $node exited with status $code (log: $RUN_DIR/$node.log)" >&2
-        { grep -v '\[INFO\]' "$RUN_DIR/$node.log" || true; } | tail -n 5 | sed 's/^/    /' >&2
     fi
+    { grep -v '\[INFO\]' "$RUN_DIR/$node.log" || true; } | tail -n 5 | sed 's/^/    /' >&2
 done
 [ "$PLANT" = rig ] && [ -f "$RUN_DIR/daq_emulator.log" ] && \
     grep -h '^daq_emulator: \(record played\|stopped\)' "$RUN_DIR/daq_emulator.log" || true
