@@ -17,10 +17,11 @@ from ds_controller.vs import vs_from_config
 from ds_sim.amd import AMDParams, amd_linear, amd_sampled
 from ds_sim.amd_ps import PSParams
 from ds_sim.params import ParameterError, default_testbed_file, from_mapping
+from ds_sim.soil import SoilParams
 from ds_sim.testbed import TestbedPlant
 from .signals import build_signal
 
-__all__ = ['Excitation', 'testbed_models', 'hydraulic_gains', 'build_plant', 'build_hydraulic',
+__all__ = ['Excitation', 'testbed_models', 'soil_model', 'hydraulic_gains', 'build_plant', 'build_hydraulic',
            'build_vs', 'build_ds_controller', 'build_excitation']
 
 
@@ -45,6 +46,12 @@ def testbed_models(params, groups):
     amd = from_mapping(AMDParams, {**_read_section(path, 'amd'), **groups.get('amd', {})}, 'amd')
     ps = from_mapping(PSParams, {**_read_section(path, 'ps'), **groups.get('ps', {})}, 'ps')
     return amd, ps
+
+
+def soil_model(params, groups):
+    """SoilParams of the laminar box from the testbed file with the scenario's ``soil.*``."""
+    return from_mapping(SoilParams, {**_read_section(_testbed_file(params), 'soil'),
+                                     **groups.get('soil', {})}, 'soil')
 
 
 def hydraulic_gains(params, groups):

@@ -163,7 +163,7 @@ NODE_PARAMS = {
 
 # prefix -> (owner description) for the dotted groups each node accepts
 NODE_GROUPS = {
-    'plant_sim': ('amd', 'ps', 'noise', 'quantisation'),
+    'plant_sim': ('amd', 'ps', 'soil', 'pile', 'noise', 'quantisation'),
     'hydraulic_controller': ('hydraulic',),
     'ds_controller': ('amd', 'hydraulic', 'vs', 'limit'),
     'signal_generator': ('table', 'reference'),
