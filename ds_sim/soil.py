@@ -100,17 +100,17 @@ def _overburden(p, z):
 
 
 def _profile(p):
-    """Depths [m] of the layer centres (top first) and of the springs (layer interfaces below
-    each centre, the last at the base), and the springs' small-strain moduli [Pa]."""
+    """Depths [m] of the layer centres (top first) and of the springs' midpoints (spring j
+    joins centre j to centre j+1, the last one to the base), and the springs' small-strain
+    moduli [Pa] at their midpoints."""
     n, h = p.layers, p.layer_thickness
     z_mass = (np.arange(n) + 0.5) * h
-    z_spring = (np.arange(n) + 1.0) * h                 # spring j joins mass j to mass j+1/base
-    z_spring_mid = z_spring - 0.5 * h                   # the soil it represents, mid-height
-    z_spring_mid[-1] = z_spring[-1] - 0.25 * h          # base spring: half a layer
+    z_spring = np.append(z_mass[1:], p.depth)
+    z_spring = 0.5 * (z_mass + z_spring)
     if p.uniform_vs > 0.0:
         g_max = np.full(n, p.saturated_density * p.uniform_vs ** 2)
     else:
-        sigma_m = (1.0 + 2.0 * p.k0) / 3.0 * _overburden(p, z_spring_mid)[1]
+        sigma_m = (1.0 + 2.0 * p.k0) / 3.0 * _overburden(p, z_spring)[1]
         g_max = 1000.0 * p.k2max * np.sqrt(PSF * sigma_m)
     return z_mass, z_spring, g_max
 
@@ -154,12 +154,12 @@ class SoilColumn:
             raise ParameterError('substeps', substeps, 'an integer >= 1')
         self.dt = 1.0 / (fs * substeps)
         self.substeps, self.nonlinear = substeps, nonlinear
-        self.depth, z_spring, self.g_max = _profile(p)
+        self.depth, self.spring_depth, self.g_max = _profile(p)
         n, h, area = p.layers, p.layer_thickness, p.area
         self.mass = np.full(n, p.saturated_density * area * h + p.laminate_mass)
         self.length = np.full(n, h)
         self.length[-1] = 0.5 * h                        # the base spring spans half a layer
-        self.sigma_ve0 = _overburden(p, z_spring)[1]
+        self.sigma_ve0 = _overburden(p, self.spring_depth)[1]
         self.area = area
         self._k0 = self.g_max * area / self.length        # small-strain spring stiffness [N/m]
         w1 = 2.0 * math.pi * self.natural_frequencies()[0]

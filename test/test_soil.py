@@ -29,14 +29,14 @@ def test_uniform_column_fundamental_frequency_is_vs_over_4h():
 def test_sqrt_sigma_profile_matches_the_bessel_solution():
     """G = G_H (z/H)^(1/2) (G_max ~ sqrt(sigma'_v), uniform density): the shear beam's first
     mode is f1 = (2 - m)/2 x1 V_H / (2 pi H), x1 the first zero of J_-1/3 (m = 1/2;
-    Gazetas 1982). The 31-layer model within 2 %, 310 layers within 0.2 %."""
+    Gazetas 1982). The 31-layer model within 0.5 %, 310 layers within 0.2 %."""
     p = SoilParams()
     sigma_m = (1 + 2 * p.k0) / 3 * (p.saturated_density - p.water_density) * G * p.depth
     v_h = math.sqrt(1000 * p.k2max * math.sqrt(47.880259 * sigma_m) / p.saturated_density)
     x1 = scipy.optimize.brentq(lambda x: scipy.special.jv(-1.0 / 3.0, x), 0.5, 4.0)
     exact = 0.75 * x1 * v_h / (2 * math.pi * p.depth)
     assert SoilColumn(p, nonlinear=False).natural_frequencies()[0] == \
-        pytest.approx(exact, rel=0.02)
+        pytest.approx(exact, rel=0.005)
     fine = SoilParams(layer_thickness=p.layer_thickness / 10)
     assert SoilColumn(fine, nonlinear=False, substeps=80).natural_frequencies()[0] == \
         pytest.approx(exact, rel=0.002)
