@@ -24,7 +24,7 @@ gamma = (u_above - u_below) / h, stress tau, force F = tau A:
 - a small viscous damping, stiffness-proportional, `viscous_damping` at the first mode.
 
 Integration: explicit central differences (velocity Verlet) at `substeps` per sample; the step
-is checked against the highest mode at the start.
+is checked against every mode at the start (`check_substeps`).
 """
 import dataclasses
 import math
@@ -33,7 +33,8 @@ import numpy as np
 
 from .params import ParameterError, TestbedSection, check_nonnegative, check_positive, check_range
 
-__all__ = ['SoilParams', 'SoilColumn', 'cyclic_stress_ratio', 'G']
+__all__ = ['SoilParams', 'SoilColumn', 'MasingSprings', 'check_substeps', 'cyclic_stress_ratio',
+           'G']
 
 G = 9.80665
 PSF = 47.880259          # Pa per lb/ft^2
@@ -132,6 +133,69 @@ def cyclic_stress_ratio(a_max, depth, params, weight_laminate=None):
     return 0.65 * a_max / G * sigma_v / sigma_ve * (w_l + w_s) / w_s
 
 
+def check_substeps(mass, stiffness, damping, fs, substeps):
+    """Refuse a step too long for explicit central differences: for each mode of the linear
+    system (lumped `mass` [kg], `stiffness` [N/m] and `damping` [N s/m] matrices), with
+    w its frequency and zeta its modal damping, the stability limit is
+    dt w (sqrt(1 + zeta^2) + zeta) < 2; kept below 1.8."""
+    m = 1.0 / np.sqrt(mass)
+    w2, modes = np.linalg.eigh(stiffness * np.outer(m, m))
+    w = np.sqrt(np.maximum(w2, 0.0))
+    zeta = np.einsum('ij,ik,kj->j', modes, damping * np.outer(m, m), modes) / \
+        (2.0 * np.maximum(w, 1e-12))
+    reach = w / (fs * substeps) * (np.sqrt(1.0 + zeta ** 2) + zeta)
+    worst = int(np.argmax(reach))
+    if reach[worst] >= 1.8:
+        raise ParameterError('substeps', substeps,
+                             f'>= {math.ceil(substeps * reach[worst] / 1.8)} for the mode at '
+                             f'{w[worst] / 2 / math.pi:.4g} Hz (explicit integration)')
+
+
+class MasingSprings:
+    """n hysteretic springs, vectorised: backbone f = k x_r b(x / x_r) of initial stiffness k
+    and reference deformation x_r (b(s) = s / (1 + |s|), the hyperbola of Hardin and Drnevich
+    1972, or tanh, the API p-y curve), Masing unloading and reloading (the backbone scaled by
+    2 from the last reversal), and the backbone again once |x| exceeds its largest value so far
+    (extended Masing rules). `dissipated` accumulates per spring the work beyond the elastic
+    energy f^2 / 2k, never returned (in units of f x)."""
+
+    SHAPES = {'hyperbolic': lambda s: s / (1.0 + np.abs(s)), 'tanh': np.tanh}
+
+    def __init__(self, n, backbone='hyperbolic'):
+        if backbone not in self.SHAPES:
+            raise ParameterError('backbone', backbone, f'one of {sorted(self.SHAPES)}')
+        self._shape = self.SHAPES[backbone]
+        self.x, self.f = np.zeros(n), np.zeros(n)
+        self.x_rev, self.f_rev = np.zeros(n), np.zeros(n)     # the last reversal
+        self.x_peak = np.zeros(n)                              # largest |x| so far
+        self.direction = np.zeros(n)
+        self.dissipated = np.zeros(n)
+
+    def backbone(self, x, k, x_ref):
+        return k * x_ref * self._shape(x / x_ref)
+
+    def set_linear(self, x, k):
+        """Linear springs of stiffness k (no history): f = k x."""
+        self.x, self.f = x, k * x
+        return self.f
+
+    def advance(self, x, k, x_ref):
+        """Forces at deformations x, with the current k and x_ref (degraded by the caller)."""
+        dx = x - self.x
+        reversing = (np.sign(dx) != self.direction) & (dx != 0.0) & (self.direction != 0.0)
+        self.x_rev = np.where(reversing, self.x, self.x_rev)
+        self.f_rev = np.where(reversing, self.f, self.f_rev)
+        masing = self.f_rev + 2.0 * self.backbone(0.5 * (x - self.x_rev), k, x_ref)
+        f = np.where(np.abs(x) >= self.x_peak, self.backbone(x, k, x_ref), masing)
+        work = 0.5 * (f + self.f) * dx
+        stored = 0.5 * (f ** 2 - self.f ** 2) / k
+        self.dissipated += np.maximum(work - stored, 0.0)
+        self.direction = np.where(dx != 0.0, np.sign(dx), self.direction)
+        self.x_peak = np.maximum(self.x_peak, np.abs(x))
+        self.x, self.f = x, f
+        return f
+
+
 class SoilColumn:
     """The soil column, sample by sample: ``step(a_g) -> frame`` with the base acceleration
     a_g [m/s^2] held over the sample.
@@ -164,13 +228,8 @@ class SoilColumn:
         self._k0 = self.g_max * area / self.length        # small-strain spring stiffness [N/m]
         w1 = 2.0 * math.pi * self.natural_frequencies()[0]
         self.beta_rayleigh = 2.0 * p.viscous_damping / w1
-        w_max = 2.0 * math.pi * self.natural_frequencies()[-1]
-        # explicit central differences with damping: dt w_max sqrt(1 + (beta w_max / 2)^2) < 2,
-        # kept below 1.8
-        reach = self.dt * w_max * math.sqrt(1.0 + (p.viscous_damping * w_max / w1) ** 2)
-        if reach >= 1.8:
-            raise ParameterError('substeps', substeps, f'>= {math.ceil(substeps * reach / 1.8)} '
-                                 f'for the highest mode ({w_max / 2 / math.pi:.4g} Hz)')
+        check_substeps(self.mass, self.stiffness_matrix(), self.beta_rayleigh *
+                       self.stiffness_matrix(), fs, substeps)
         self.reset()
 
     # ------------------------------------------------------------------ linear model
@@ -199,13 +258,7 @@ class SoilColumn:
         self.u = np.zeros(n)                 # displacement relative to the base [m]
         self.v = np.zeros(n)
         self.ru = np.zeros(n)
-        self.w_dissipated = np.zeros(n)      # hysteretic energy per unit volume [J/m^3]
-        self.gamma_rev = np.zeros(n)         # Masing reversal point
-        self.tau_rev = np.zeros(n)
-        self.gamma_peak = np.zeros(n)        # largest |gamma| so far
-        self.direction = np.zeros(n)
-        self.gamma = np.zeros(n)
-        self.tau = np.zeros(n)
+        self.springs = MasingSprings(n)      # strain and stress; dissipated energy [J/m^3]
         self.energy_input = 0.0              # work of the inertial load -m a_g [J]
         self.energy_viscous = 0.0            # dissipated by the viscous damping [J]
         self.energy_spring = 0.0             # work done on the springs [J]
@@ -224,41 +277,23 @@ class SoilColumn:
         force[1:] += spring_force[:-1]
         return force
 
-    def _backbone(self, gamma, g, gref):
-        return g * gamma / (1.0 + np.abs(gamma) / gref)
-
     def _restoring(self, u):
-        """Spring forces on the masses for displacements u; the spring states (reversals,
+        """Spring forces on the masses for displacements u; the springs' states (reversals,
         dissipated energy, r_u, work) are advanced to this strain."""
         gamma = self._across(u) / self.length
+        springs = self.springs
+        gamma_before, tau_before = springs.x, springs.f
         if not self.nonlinear:
-            tau = self.g_max * gamma
+            tau = springs.set_linear(gamma, self.g_max)
         else:
             scale = np.sqrt(1.0 - self.ru)
-            g, gref = self.g_max * scale, self.params.reference_strain * scale
-            dgamma = gamma - self.gamma
-            reversing = (np.sign(dgamma) != self.direction) & (dgamma != 0.0) & \
-                (self.direction != 0.0)
-            gamma_rev = np.where(reversing, self.gamma, self.gamma_rev)
-            tau_rev = np.where(reversing, self.tau, self.tau_rev)
-            on_backbone = np.abs(gamma) >= self.gamma_peak
-            masing = tau_rev + 2.0 * self._backbone(0.5 * (gamma - gamma_rev), g, gref)
-            tau = np.where(on_backbone, self._backbone(gamma, g, gref), masing)
-            # dissipated: the work beyond the elastic energy tau^2 / 2G, never returned
-            work = 0.5 * (tau + self.tau) * dgamma
-            stored = 0.5 * (tau ** 2 - self.tau ** 2) / g
-            self.w_dissipated += np.maximum(work - stored, 0.0)
+            tau = springs.advance(gamma, self.g_max * scale,
+                                  self.params.reference_strain * scale)
             p = self.params
-            self.ru = np.minimum(p.ru_alpha * (self.w_dissipated / self.sigma_ve0)
+            self.ru = np.minimum(p.ru_alpha * (springs.dissipated / self.sigma_ve0)
                                  ** p.ru_beta, p.ru_max)
-            moving = dgamma != 0.0
-            self.direction = np.where(moving, np.sign(dgamma), self.direction)
-            self.gamma_rev, self.tau_rev = gamma_rev, tau_rev
-            self.gamma_peak = np.maximum(self.gamma_peak, np.abs(gamma))
-        volume = self.area * self.length
-        self.energy_spring += float(np.sum(0.5 * (tau + self.tau) * (gamma - self.gamma)
-                                           * volume))
-        self.gamma, self.tau = gamma, tau
+        self.energy_spring += float(np.sum(0.5 * (tau + tau_before) * (gamma - gamma_before)
+                                           * self.area * self.length))
         return self._on_masses(tau * self.area)
 
     def step(self, a_g):
@@ -287,7 +322,7 @@ class SoilColumn:
         shear stress at the interface below [Pa], r_u [-]."""
         accel = (self._force + self._viscous(self.v)) / self.mass
         return {'displacement': self.u.copy(), 'acceleration': accel.copy(),
-                'shear_stress': self.tau.copy(), 'ru': self.ru.copy()}
+                'shear_stress': self.springs.f.copy(), 'ru': self.ru.copy()}
 
     def energy(self):
         """(input, kinetic, spring work, viscous) [J] since `reset`: the work of -m a_g on the

@@ -38,7 +38,7 @@ def test_sqrt_sigma_profile_matches_the_bessel_solution():
     assert SoilColumn(p, nonlinear=False).natural_frequencies()[0] == \
         pytest.approx(exact, rel=0.005)
     fine = SoilParams(layer_thickness=p.layer_thickness / 10)
-    assert SoilColumn(fine, nonlinear=False, substeps=80).natural_frequencies()[0] == \
+    assert SoilColumn(fine, nonlinear=False, substeps=100).natural_frequencies()[0] == \
         pytest.approx(exact, rel=0.002)
 
 
