@@ -19,6 +19,11 @@ rig's continuous table motion the difference is the hold's half-sample delay (22
 Hz, 1024 Hz sampling). Writes ``frf.csv``, ``frf.png`` and ``analysis.md``; for a DS test
 also the time-history metrics (`report.time_history_metrics`) into ``time_history.csv`` and
 ``analysis.md``.
+
+A laminar-box test (plant ``laminar_box``, chapter 5) gets the SFSI analysis of `sfsi` instead
+of the frequency responses (CSR profile by eq. 5.1, free-vibration frequencies, accelerations
+and r_u; ``sfsi.md``), and the time-history metrics too when it has a VS. ``ds-analyze RUN1
+RUN2 ... --out DIR [--labels A B ...]`` compares several laminar-box runs on one set of plots.
 """
 import argparse
 import dataclasses
@@ -39,6 +44,7 @@ from .recorder import BagError, read_bag
 from .report import ds_metrics, time_history_metrics
 from .report_tool import bag_and_out
 from .scenario import node_parameters
+from .sfsi import MIN_QUIET_S, QUIET_ACCEL, is_sfsi, sfsi_run, write_sfsi
 
 __all__ = ['TARGETS', 'INPUTS', 'OUTPUTS', 'FRFComparison', 'frf_cases', 'compare_cases',
            'estimation_blocks', 'write_frf', 'fei_band', 'analyze', 'main']
@@ -253,25 +259,34 @@ def fei_band(result, cutoff_hz=25.0):
     return (0.5, float(cutoff_hz))
 
 
-def analyze(bag, out_dir, delay_window_s=0.05, band=None, cutoff_hz=25.0):
+def analyze(bag, out_dir, delay_window_s=0.05, band=None, cutoff_hz=25.0, label=None,
+            **sfsi_options):
     """Estimate the test's frequency responses and, for a DS test, its time-history metrics
     (`report.time_history_metrics`: FEI over `band`, default `fei_band`; delay within
     +-`delay_window_s` s; raw and low-passed at `cutoff_hz`); write ``frf.csv``, ``frf.png``,
-    ``time_history.csv`` and ``analysis.md``; returns the summary lines."""
+    ``time_history.csv`` and ``analysis.md``; returns the summary lines. A laminar-box test
+    gets the SFSI analysis (`sfsi.write_sfsi` with `sfsi_options`, the run named `label`)
+    instead of the frequency responses."""
     result = read_bag(bag)
-    comparisons = compare_cases(result, frf_cases(result))
-    if not comparisons:
-        raise ParameterError('bag', str(bag), 'a test with a VS, or with the controller off and '
-                             'a program-command reference (nothing to compare otherwise)')
     out_dir = Path(out_dir)
-    lines = [c.line() for c in comparisons]
-    csv, png = write_frf(comparisons, out_dir)
+    written = []
+    if is_sfsi(result):
+        lines = write_sfsi([sfsi_run(result, label or out_dir.name)], out_dir, **sfsi_options)
+        md = '# SFSI\n\nCSR profile, free vibration and time histories: [sfsi.md](sfsi.md)\n'
+    else:
+        comparisons = compare_cases(result, frf_cases(result))
+        if not comparisons:
+            raise ParameterError('bag', str(bag), 'a test with a VS, or with the controller '
+                                 'off and a program-command reference (nothing to compare '
+                                 'otherwise)')
+        lines = [c.line() for c in comparisons]
+        csv, png = write_frf(comparisons, out_dir)
+        md = '# Frequency responses\n\n' + '\n'.join(f'- {line}' for line in lines) + \
+            f'\n\n![frf]({png.name})\n'
+        written = [f'csv: {csv}', f'plot: {png}']
     histories = time_history_metrics(result, ds_metrics(result), band or
                                      fei_band(result, cutoff_hz), delay_window_s, cutoff_hz)
     th_lines = [h.line() for h in histories]
-    md = '# Frequency responses\n\n' + '\n'.join(f'- {line}' for line in lines) + \
-        f'\n\n![frf]({png.name})\n'
-    written = [f'csv: {csv}', f'plot: {png}']
     if histories:
         th_csv = out_dir / 'time_history.csv'
         with open(th_csv, 'w', encoding='utf-8') as stream:
@@ -316,10 +331,26 @@ def _plot(panels, path):
     plt.close(fig)
 
 
+def _run_label(path):
+    """A run's name: its directory (the run directory of a bag directory named bag/)."""
+    path = Path(path).resolve()
+    return path.parent.name if path.name == 'bag' else path.name
+
+
+def _compare_sfsi(paths, out, labels, options):
+    """The SFSI comparison of several laminar-box runs (`sfsi.write_sfsi`) into `out`."""
+    runs = [sfsi_run(read_bag(bag_and_out(path)[0]), label)
+            for path, label in zip(paths, labels)]
+    out.mkdir(parents=True, exist_ok=True)
+    return write_sfsi(runs, out, **options)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog='ds-analyze', description=__doc__.split('\n\n')[0])
-    p.add_argument('path', type=Path, help='a run directory (with bag/) or a bag directory')
-    p.add_argument('--out', type=Path, help='output directory (default: the run directory)')
+    p.add_argument('path', type=Path, nargs='+', help='a run directory (with bag/) or a bag '
+                   'directory; several: laminar_box runs compared on one plot (SFSI)')
+    p.add_argument('--out', type=Path, help='output directory (default: the run directory; '
+                   'required for several runs)')
     p.add_argument('--delay-window', type=float, default=0.05, metavar='S',
                    help='largest delay searched by cross-correlation [s] (default 0.05)')
     p.add_argument('--fei-band', type=float, nargs=2, metavar=('LOW', 'HIGH'),
@@ -327,11 +358,34 @@ def main(argv=None):
                    "multisine's f_min-f_max, else 0.5 Hz to the low-pass cutoff)")
     p.add_argument('--cutoff', type=float, default=25.0, metavar='HZ',
                    help='cutoff of the 6-pole zero-phase low-pass [Hz] (default 25)')
+    p.add_argument('--labels', nargs='+', metavar='LABEL', help='SFSI: one label per run '
+                   '(default: the run directory names)')
+    p.add_argument('--frequencies', action=argparse.BooleanOptionalAction, default=None,
+                   help='SFSI: require free-vibration windows (--no-frequencies: do not look '
+                   'for them; default: shown when found)')
+    p.add_argument('--quiet-accel', type=float, default=QUIET_ACCEL, metavar='M_S2',
+                   help='SFSI: the base is quiet below this |table_accel| [m/s^2] '
+                   f'(default {QUIET_ACCEL:.4g}, 0.005 g) ...')
+    p.add_argument('--min-quiet', type=float, default=MIN_QUIET_S, metavar='S',
+                   help=f'... for at least this long [s] (default {MIN_QUIET_S:g})')
     args = p.parse_args(argv)
-    bag, out = bag_and_out(args.path, args.out)
+    labels = args.labels or [_run_label(path) for path in args.path]
+    if len(labels) != len(args.path):
+        p.error(f'--labels: {len(labels)} labels for {len(args.path)} runs')
+    if len(set(labels)) != len(labels):
+        p.error(f'--labels: the runs need distinct labels, got {labels}')
+    if len(args.path) > 1 and args.out is None:
+        p.error('--out: an output directory is required for several runs')
+    options = {'frequencies': args.frequencies, 'quiet_accel': args.quiet_accel,
+               'min_quiet_s': args.min_quiet}
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        lines = analyze(bag, out, args.delay_window, args.fei_band, args.cutoff)
+        if len(args.path) > 1:
+            lines = _compare_sfsi(args.path, args.out, labels, options)
+        else:
+            bag, out = bag_and_out(args.path[0], args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            lines = analyze(bag, out, args.delay_window, args.fei_band, args.cutoff,
+                            labels[0], **options)
     except (BagError, ParameterError, OSError, KeyError) as exc:
         print(f'ds-analyze: error: {exc}', file=sys.stderr)
         return 2
