@@ -53,9 +53,26 @@ soil:                             # laminar box of chapter 5 (ds_sim.soil.SoilPa
   k2max: 35.0                     # -         G_max = 1000 K2max sqrt(sigma'_m) in psf (Seed and Idriss 1970), D_r ~ 50 %
   k0: 0.5                         # -         at-rest earth pressure coefficient
   uniform_vs: 0.0                 # m/s       > 0: a uniform profile of this V_s instead
-  reference_strain: 3.0e-4        # -         hyperbolic backbone (Darendeli 2001, sigma' 10-50 kPa)
+  reference_strain: 3.52e-4       # -         gamma_ref of the hyperbolic backbone at sigma'_m = 1 atm (Darendeli 2001, clean sand)
+  reference_strain_exponent: 0.3483  # -      gamma_ref ~ sigma'_m^n (Darendeli 2001); 0: uniform
   laminate_mass: 0.0              # kg        ring mass per laminate: the box's own, not in the paper
   viscous_damping: 0.01           # -         stiffness-proportional, at the first mode
-  ru_alpha: 8.0                   # -         r_u = alpha (W/sigma'_v0)^beta: an assumption, calibrate
+  ru_alpha: 1.24                  # -         r_u = alpha (W/sigma'_v0)^beta: liquefies at CSR 0.2 in 15 cycles (5.4; ds_sim.soil.ru_alpha_for)
   ru_beta: 0.5                    # -
   ru_max: 0.98                    # -         r_u limit (liquefied)
+pile:                             # pile group and cap of chapter 5 (ds_sim.laminar_box.PileParams); geometry from 5.2
+  count: 6                        # -         six piles under one cap
+  length: 3.2004                  # m         10.5 ft
+  embedment: 3.048                # m         10 ft in the sand ("10-ft deep pile-group foundation")
+  outer_diameter: 0.033401        # m         1.315 in: 1 in nominal, schedule 80 (ASME B36.10)
+  wall_thickness: 0.0045466       # m         0.179 in
+  youngs_modulus: 2.0e+11         # Pa        steel
+  steel_density: 7850.0           # kg/m^3
+  element_length: 0.1524          # m         beam element along the embedment (6 in; head stiffness within 3 % of converged)
+  cap_mass: 400.0                 # kg        plates and the AMD's fixed parts: an assumption, not in the paper
+  friction_angle: 32.0            # deg       phi' of the sand (API RP 2A p-y curve): assumed, D_r ~ 50 %
+  subgrade_modulus: 1.1e+7        # N/m^3     k of the p-y curve, E_py = k z: between Reese et al. (1974) loose and medium submerged sand
+  cyclic_factor: 0.9              # -         A of the API p-y curve for cyclic loading
+  group_factor: 1.0               # -         p-multiplier of the group (1: no shadowing)
+  poisson_ratio: 0.3              # -         for the radiation dashpots (Gazetas and Dobry 1984)
+  radiation_damping: 1.0          # -         factor on the radiation dashpots (0: none)

@@ -14,12 +14,13 @@ gamma = (u_above - u_below) / h, stress tau, force F = tau A:
   G_max = 1000 K2max (sigma'_m)^0.5 in psf, c = 47.880 Pa/psf), sigma'_m = (1 + 2 K0)/3
   sigma'_v0, so G grows with sqrt(sigma'_v); or a uniform shear-wave velocity (`uniform_vs`);
 - hyperbolic backbone tau = G gamma / (1 + |gamma| / gamma_ref) (Hardin and Drnevich 1972),
-  Masing unloading and reloading (the backbone scaled by 2 from the last reversal), and the
+  gamma_ref = gamma_ref,1 (sigma'_m / p_a)^n growing with confinement (Darendeli 2001: for a
+  clean sand, PI = 0, gamma_ref,1 = 0.0352 % at p_a = 1 atm and n = 0.3483), Masing unloading and reloading (the backbone scaled by 2 from the last reversal), and the
   backbone again once |gamma| exceeds its largest value so far (extended Masing rules);
 - excess pore pressure by dissipated energy (Berrill and Davis 1985):
   r_u = alpha (W_d / sigma'_v0)^beta, W_d the hysteretic energy dissipated per unit volume.
-  The effective stress (1 - r_u) sigma'_v0 scales G by sqrt(1 - r_u) and the shear strength
-  G gamma_ref by (1 - r_u), so gamma_ref by sqrt(1 - r_u). r_u is held below `ru_max` so the
+  The effective stress (1 - r_u) sigma'_v0 scales G by sqrt(1 - r_u) and gamma_ref by
+  (1 - r_u)^n, as their dependences on sigma'_m. r_u is held below `ru_max` so the
   column keeps a stiffness (liquefaction is r_u reaching it);
 - a small viscous damping, stiffness-proportional, `viscous_damping` at the first mode.
 
@@ -30,25 +31,28 @@ import dataclasses
 import math
 
 import numpy as np
+import scipy.optimize
 
 from .params import ParameterError, TestbedSection, check_nonnegative, check_positive, check_range
 
 __all__ = ['SoilParams', 'SoilColumn', 'MasingSprings', 'check_substeps', 'cyclic_stress_ratio',
+           'cycles_to_liquefaction', 'ru_alpha_for',
            'G']
 
 G = 9.80665
 PSF = 47.880259          # Pa per lb/ft^2
+ATMOSPHERE = 101325.0    # p_a [Pa]
 
 
 @dataclasses.dataclass(frozen=True)
 class SoilParams(TestbedSection):
     """Soil column of the laminar box, SI. Geometry from section 5.2; the sand properties are
     typical of a loose-to-medium saturated clean sand (the dissertation gives none), to be
-    replaced by a lab's own: K2max = 35 (D_r about 50 %, Seed and Idriss 1970), gamma_ref =
-    3e-4 (Darendeli 2001, sigma' of 10-50 kPa). The energy model's alpha = 8, beta = 0.5 are
-    not from a test: they put liquefaction (r_u = 1) at a dissipated energy of 1.6 % of
-    sigma'_v0, the square-root form of Berrill and Davis (1985); calibrate them to the sand's
-    cyclic tests before trusting r_u."""
+    replaced by a lab's own: K2max = 35 (D_r about 50 %, Seed and Idriss 1970), gamma_ref of a
+    clean sand (Darendeli 2001). The energy model takes the square-root form of Berrill and
+    Davis (1985), beta = 0.5, with alpha = 1.24 calibrated (`ru_alpha_for`) to what section
+    5.4 says of its sand: the onset of liquefaction at CSR 0.2, here in 15 cycles of the
+    element test at mid-depth; calibrate it to the lab's own sand before trusting r_u."""
 
     section = 'soil'
 
@@ -61,10 +65,11 @@ class SoilParams(TestbedSection):
     k2max: float = 35.0                       # Seed-Idriss modulus coefficient [-]
     k0: float = 0.5                           # at-rest earth pressure coefficient [-]
     uniform_vs: float = 0.0                   # > 0: uniform profile of this V_s [m/s]
-    reference_strain: float = 3e-4            # gamma_ref of the hyperbolic backbone [-]
+    reference_strain: float = 3.52e-4         # gamma_ref of the backbone at sigma'_m = 1 atm
+    reference_strain_exponent: float = 0.3483  # n of gamma_ref ~ sigma'_m^n [-] (0: uniform)
     laminate_mass: float = 0.0                # ring mass per laminate [kg] (box-specific)
     viscous_damping: float = 0.01             # stiffness-proportional, at the first mode [-]
-    ru_alpha: float = 8.0                     # energy model r_u = alpha (W/sigma')^beta
+    ru_alpha: float = 1.24                    # energy model r_u = alpha (W/sigma')^beta
     ru_beta: float = 0.5
     ru_max: float = 0.98                      # r_u limit (liquefied)
 
@@ -75,6 +80,7 @@ class SoilParams(TestbedSection):
         for name in ('uniform_vs', 'laminate_mass', 'viscous_damping', 'ru_alpha'):
             check_nonnegative(name, getattr(self, name))
         check_range('k0', self.k0, 0.1, 3.0)
+        check_range('reference_strain_exponent', self.reference_strain_exponent, 0.0, 1.0)
         check_range('ru_beta', self.ru_beta, 0.05, 5.0)
         check_range('ru_max', self.ru_max, 0.0, 0.999)
         if self.saturated_density <= self.water_density:
@@ -103,17 +109,65 @@ def _overburden(p, z):
 def _profile(p):
     """Depths [m] of the layer centres (top first) and of the springs' midpoints (spring j
     joins centre j to centre j+1, the last one to the base), and the springs' small-strain
-    moduli [Pa] at their midpoints."""
+    moduli G_max [Pa] and reference strains gamma_ref [-] at their midpoints."""
     n, h = p.layers, p.layer_thickness
     z_mass = (np.arange(n) + 0.5) * h
     z_spring = np.append(z_mass[1:], p.depth)
     z_spring = 0.5 * (z_mass + z_spring)
+    sigma_m = (1.0 + 2.0 * p.k0) / 3.0 * _overburden(p, z_spring)[1]
     if p.uniform_vs > 0.0:
         g_max = np.full(n, p.saturated_density * p.uniform_vs ** 2)
     else:
-        sigma_m = (1.0 + 2.0 * p.k0) / 3.0 * _overburden(p, z_spring)[1]
         g_max = 1000.0 * p.k2max * np.sqrt(PSF * sigma_m)
-    return z_mass, z_spring, g_max
+    gamma_ref = p.reference_strain * (sigma_m / ATMOSPHERE) ** p.reference_strain_exponent
+    return z_mass, z_spring, g_max, gamma_ref
+
+
+def cycles_to_liquefaction(params, csr, depth=None, ru_alpha=None, max_cycles=200,
+                           ru_liquefied=0.95, steps_per_cycle=200):
+    """Stress-controlled cyclic simple-shear element test of the soil model: the number of
+    cycles of tau = CSR sigma'_v0 sin(2 pi t) until r_u reaches `ru_liquefied` (or the degraded
+    strength falls below the applied stress), for the spring nearest `depth` (default
+    mid-depth) and `ru_alpha` (default the params'). Returns inf if it takes more than
+    `max_cycles`."""
+    column = SoilColumn(params, nonlinear=True)
+    j = len(column.spring_depth) // 2 if depth is None else int(np.argmin(
+        np.abs(column.spring_depth - depth)))
+    g, gamma_ref, sigma = column.g_max[j], column.gamma_ref[j], column.sigma_ve0[j]
+    alpha = params.ru_alpha if ru_alpha is None else ru_alpha
+    n_exp = params.reference_strain_exponent
+    spring, ru = MasingSprings(1), 0.0
+    inverse = lambda f, k, x_r: f * x_r / (k * x_r - abs(f))     # the hyperbola's inverse
+    for i in range(1, int(max_cycles * steps_per_cycle) + 1):
+        k, x_r = g * math.sqrt(1.0 - ru), gamma_ref * (1.0 - ru) ** n_exp
+        tau = csr * sigma * math.sin(2.0 * math.pi * i / steps_per_cycle)
+        reach = 0.5 * abs(tau - spring.f_rev[0]) if spring.direction[0] != 0 else abs(tau)
+        if max(abs(tau), reach) >= k * x_r:
+            return i / steps_per_cycle                   # strength exhausted: liquefied
+        x = spring.x_rev[0] + 2.0 * inverse(0.5 * (tau - spring.f_rev[0]), k, x_r)
+        if abs(x) >= spring.x_peak[0] or spring.direction[0] == 0:
+            x = inverse(tau, k, x_r)
+        spring.advance(np.array([x]), k, x_r)
+        ru = min(alpha * (spring.dissipated[0] / sigma) ** params.ru_beta, params.ru_max)
+        if ru >= ru_liquefied:
+            return i / steps_per_cycle
+    return math.inf
+
+
+def ru_alpha_for(params, csr, cycles, depth=None):
+    """The alpha of the energy model for which the element test (`cycles_to_liquefaction`)
+    liquefies in `cycles` cycles at `csr`: the calibration to a sand's cyclic resistance
+    (e.g. the chapter 5 sand's onset of liquefaction at CSR 0.2, section 5.4)."""
+    check_range('cycles', cycles, 1.0, 100.0)
+    check_range('csr', csr, 0.01, 1.0)
+    gap = lambda log_alpha: math.log(cycles_to_liquefaction(
+        params, csr, depth, math.exp(log_alpha), max_cycles=10 * cycles) / cycles)
+    low, high = math.log(1e-3), math.log(1e3)
+    if gap(high) > 0.0 or gap(low) < 0.0:
+        raise ParameterError('csr', csr, f'a stress this soil liquefies in {cycles:g} cycles '
+                             'for some alpha in [1e-3, 1e3] (below its strength G_max '
+                             'gamma_ref, above what never liquefies)')
+    return math.exp(scipy.optimize.brentq(gap, low, high, xtol=1e-3))
 
 
 def cyclic_stress_ratio(a_max, depth, params, weight_laminate=None):
@@ -170,6 +224,7 @@ class MasingSprings:
         self.x_peak = np.zeros(n)                              # largest |x| so far
         self.direction = np.zeros(n)
         self.dissipated = np.zeros(n)
+        self._params = None                                    # k, x_ref of the last step
 
     def backbone(self, x, k, x_ref):
         return k * x_ref * self._shape(x / x_ref)
@@ -179,20 +234,28 @@ class MasingSprings:
         self.x, self.f = x, k * x
         return self.f
 
+    def _branch(self, x, k, x_ref):
+        masing = self.f_rev + 2.0 * self.backbone(0.5 * (x - self.x_rev), k, x_ref)
+        return np.where(np.abs(x) >= self.x_peak, self.backbone(x, k, x_ref), masing)
+
     def advance(self, x, k, x_ref):
-        """Forces at deformations x, with the current k and x_ref (degraded by the caller)."""
+        """Forces at deformations x, with the current k and x_ref (degraded by the caller).
+        The step's dissipation is measured on the curve of the previous k and x_ref: the drop
+        of force when the caller degrades the spring releases stored energy, which is not
+        hysteresis (counting it would feed pore pressure with its own softening)."""
         dx = x - self.x
         reversing = (np.sign(dx) != self.direction) & (dx != 0.0) & (self.direction != 0.0)
         self.x_rev = np.where(reversing, self.x, self.x_rev)
         self.f_rev = np.where(reversing, self.f, self.f_rev)
-        masing = self.f_rev + 2.0 * self.backbone(0.5 * (x - self.x_rev), k, x_ref)
-        f = np.where(np.abs(x) >= self.x_peak, self.backbone(x, k, x_ref), masing)
-        work = 0.5 * (f + self.f) * dx
-        stored = 0.5 * (f ** 2 - self.f ** 2) / k
+        f = self._branch(x, k, x_ref)
+        k_was, x_ref_was = (k, x_ref) if self._params is None else self._params
+        f_was = self._branch(x, k_was, x_ref_was)
+        work = 0.5 * (f_was + self.f) * dx
+        stored = 0.5 * (f_was ** 2 - self.f ** 2) / k_was
         self.dissipated += np.maximum(work - stored, 0.0)
         self.direction = np.where(dx != 0.0, np.sign(dx), self.direction)
         self.x_peak = np.maximum(self.x_peak, np.abs(x))
-        self.x, self.f = x, f
+        self.x, self.f, self._params = x, f, (k, x_ref)
         return f
 
 
@@ -218,7 +281,7 @@ class SoilColumn:
             raise ParameterError('substeps', substeps, 'an integer >= 1')
         self.dt = 1.0 / (fs * substeps)
         self.substeps, self.nonlinear = substeps, nonlinear
-        self.depth, self.spring_depth, self.g_max = _profile(p)
+        self.depth, self.spring_depth, self.g_max, self.gamma_ref = _profile(p)
         n, h, area = p.layers, p.layer_thickness, p.area
         self.mass = np.full(n, p.saturated_density * area * h + p.laminate_mass)
         self.length = np.full(n, h)
@@ -286,10 +349,10 @@ class SoilColumn:
         if not self.nonlinear:
             tau = springs.set_linear(gamma, self.g_max)
         else:
-            scale = np.sqrt(1.0 - self.ru)
-            tau = springs.advance(gamma, self.g_max * scale,
-                                  self.params.reference_strain * scale)
             p = self.params
+            effective = 1.0 - self.ru
+            tau = springs.advance(gamma, self.g_max * np.sqrt(effective),
+                                  self.gamma_ref * effective ** p.reference_strain_exponent)
             self.ru = np.minimum(p.ru_alpha * (springs.dissipated / self.sigma_ve0)
                                  ** p.ru_beta, p.ru_max)
         self.energy_spring += float(np.sum(0.5 * (tau + tau_before) * (gamma - gamma_before)

@@ -10,7 +10,8 @@ import scipy.signal
 import scipy.special
 
 from ds_sim.params import ParameterError
-from ds_sim.soil import G, SoilColumn, SoilParams, cyclic_stress_ratio
+from ds_sim.soil import (G, SoilColumn, SoilParams, cycles_to_liquefaction, cyclic_stress_ratio,
+                         ru_alpha_for)
 
 FS = 1024.0
 
@@ -73,14 +74,27 @@ def test_frequency_drops_and_damping_rises_with_shaking_amplitude():
     assert h_large < 0.7 * h_small           # more hysteretic damping, lower peak
 
 
-def test_pore_pressure_rises_with_cycles_and_can_liquefy():
+def test_pore_pressure_rises_with_cycles():
+    """0.1 g at 3 Hz: r_u at mid-depth after 1, 2, 4 and 8 cycles, strictly rising."""
     t = np.arange(int(12 * FS)) / FS
     a_g = 0.1 * G * np.sin(2 * math.pi * 3.0 * t)
     ru = _run(SoilColumn(SoilParams(), FS), a_g)['ru']
     mid = ru[:, ru.shape[1] // 2]
     after = [mid[int(k * FS / 3.0)] for k in (1, 2, 4, 8)]          # after n cycles
     assert all(a < b for a, b in zip(after, after[1:]))
-    assert ru[-1].max() == pytest.approx(SoilParams().ru_max)      # liquefied somewhere
+    assert 0.0 < after[0] and after[-1] < SoilParams().ru_max
+
+
+def test_element_test_liquefies_at_the_calibrated_stress_ratio():
+    """Stress-controlled cyclic shear at mid-depth: the default alpha is the calibration to
+    section 5.4's onset of liquefaction at CSR 0.2 in 15 cycles; a larger stress liquefies
+    sooner, 0.15 not within 100 cycles."""
+    p = SoilParams()
+    assert cycles_to_liquefaction(p, 0.2) == pytest.approx(15.0, abs=1.0)
+    assert cycles_to_liquefaction(p, 0.22) < cycles_to_liquefaction(p, 0.2)
+    assert cycles_to_liquefaction(p, 0.15, max_cycles=100) == math.inf
+    alpha = ru_alpha_for(p, 0.18, 10.0)
+    assert cycles_to_liquefaction(p, 0.18, ru_alpha=alpha) == pytest.approx(10.0, abs=0.5)
 
 
 def test_energy_balance():
