@@ -27,8 +27,17 @@ on every kept line, real and imaginary parts, with ``sigma^2 = std_error^2 + (RE
 with the residual variance ``s^2 = chi^2 / (m - n)`` (so a model error widens them, not only
 noise), 95 % two-sided Student t.
 A fit whose model misses an FRF by more than `max_fit_error` (normalised complex error) is
-refused too: coherence is 1 for a periodic nonlinear distortion such as friction, so only the
-fit itself can tell that the model does not describe the test.
+refused too, unless the noise explains the miss (reduced chi^2 <= `NOISE_CHI2`): coherence is
+1 for a periodic nonlinear distortion such as friction, so only the fit itself can tell that
+the model does not describe the test.
+
+Friction (``method``). Eq. 3.10 says A_p dP = M_t a on the table at rest; the bag measures
+both, so a force it lacks (the Coulomb friction of section 3.5.1) is measured too. When it
+stands above its noise, ``method='auto'`` fits only the hydraulics of eq. 3.10 (dP and the
+spool), driven by the recorded valve command and the measured stroke, on u -> dP: the
+mechanics, where friction acts, drops out. That fit is refused above a peak dP of
+`MAX_PRESSURE` of P_S - P_R, where the valve's flow nonlinearity biases it; the refusal names
+the amplitude to use (docs/identification.md, section 4).
 
 Loop model (``loop``): the model must be the loop that produced the data.
 
@@ -86,11 +95,16 @@ _PS_DERIVED = {'vertical_stiffness_1': ('vertical_stiffness', 'vertical_stiffnes
                'vertical_damping_1': ('vertical_damping',),
                'vertical_damping_2': ('vertical_damping',)}
 AMD_OUTPUTS = ('lvdt', 'delta_p', 'amd_accel')
+# amd_frfs' outputs: the fitted channels, the recorded valve command and A_p dP - M_t a
+AMD_CHANNELS = AMD_OUTPUTS + ('valve_command', 'unmodelled_force')
+AMD_METHODS = ('auto', 'loop', 'hydraulics')
 PS_OUTPUTS = ('ps_accel', 'amd_accel')
 MIN_COHERENCE = 0.9         # lines below are dropped from the fit
 MIN_KEPT = 0.25             # an FRF keeping fewer of its lines than this fraction is refused
 REL_FLOOR = 1e-4            # relative floor of the line standard error (numerical noise)
 MAX_FIT_ERROR = 0.05        # a fit whose model misses an FRF by more is refused
+NOISE_CHI2 = 2.0            # a larger miss is refused only if chi^2/dof exceeds this
+MAX_PRESSURE = 0.07         # 'hydraulics' fit: peak |dP| / (P_S - P_R) above is refused
 _SYMBOLS = {'oil_column_frequency': 'omega_oil/2pi [Hz]', 'oil_column_damping': 'zeta_oil [-]',
             'flow_gain': 'd [Pa/s/V]', 'servovalve_cutoff': 'alpha_s/2pi [Hz]',
             'horizontal_stiffness': 'K_H [N/m]', 'horizontal_damping': 'C_H [N s/m]',
@@ -137,9 +151,10 @@ class Identification:
     chi2_per_dof: float         # reduced chi^2 (1 for a perfect model and honest errors)
     band: tuple                 # fitted band [Hz]
     notes: tuple = ()
+    method: str = 'loop'        # 'loop' (the FRFs of eq. 3.14 / 3.16) or 'hydraulics'
 
     def summary_lines(self):
-        out = [f'{self.kind.upper()} fit, loop model {self.loop!r} (I/O delay '
+        out = [f'{self.kind.upper()} fit ({self.method}), loop model {self.loop!r} (I/O delay '
                f'{self.delay_samples} sample(s)), K_e = {self.gains.ke:.6g} V/m, K_p = '
                f'{self.gains.kp:.6g} V/Pa (from the bag), band {self.band[0]:.3g}-'
                f'{self.band[1]:.4g} Hz, reduced chi^2 {self.chi2_per_dof:.3g}',
@@ -310,8 +325,10 @@ def _estimate(u, y, signal, fs, skip_periods, settling_time):
             from None
 
 
-def amd_frfs(result, skip_periods=None, settling_time=0.0):
-    """FRFs u -> (lvdt, delta_p, amd_accel) of an AMD characterisation test (`FRFEstimate`).
+def amd_frfs(result, skip_periods=None, settling_time=0.0, amd=None):
+    """FRFs u -> `AMD_CHANNELS` of an AMD characterisation test (`FRFEstimate`): lvdt,
+    delta_p, amd_accel, valve_command and the unmodelled force A_p dP - M_t a of `amd`
+    (AMDParams; default the test's testbed), zero in eq. 3.10 (the table at rest).
 
     `skip_periods` None: the periods covering the fade-in and `settling_time` [s] after it.
     Refuses (`IdentificationError`) a test that is not one: AMD not on the table, a DS
@@ -332,7 +349,11 @@ def amd_frfs(result, skip_periods=None, settling_time=0.0):
     if not np.all(np.isfinite(u)):
         raise IdentificationError(f'{int(np.sum(~np.isfinite(u)))} sensor frames have no '
                                   'program command in the bag')
-    return _estimate(u, _channels(result, AMD_OUTPUTS), signal, result.fs, skip_periods,
+    if amd is None:
+        amd = _known_testbed(result, None, ())[0]
+    data = _channels(result, AMD_CHANNELS[:-1])
+    force = amd.piston_area * data[:, 1] - amd.proof_mass * data[:, 2]
+    return _estimate(u, np.column_stack([data, force]), signal, result.fs, skip_periods,
                      settling_time)
 
 
@@ -403,24 +424,30 @@ def _kept_lines(est, names, band, min_coherence):
     return keep
 
 
-def _least_squares(est, keep, model, names, start, lower, upper):
-    """Weighted complex least squares in log-parameters; returns (values, std, chi2/dof, fit)."""
+def _frf_residuals(est, keep, model):
+    """Weighted residuals ``(H - model) / sigma`` on the kept lines (`_least_squares`)."""
     w = _weights(est)[keep]
     H = est.H[keep]
-    freq = est.freq
+    return lambda values: (H - model(values, est.freq)[keep]) * w
 
-    def residuals(theta):
-        M = model(dict(zip(names, np.exp(theta))), freq)[keep]
-        r = (H - M) * w
+
+def _least_squares(residuals, names, start, lower, upper):
+    """Complex least squares in log-parameters; returns (FittedParameter tuple, chi2/dof,
+    fitted values). `residuals(values)` gives the complex residual vector, each divided by
+    its standard deviation."""
+    def real_residuals(theta):
+        r = residuals(dict(zip(names, np.exp(theta))))
         return np.concatenate([r.real, r.imag])
 
     theta0 = np.log([start[n] for n in names])
-    sol = scipy.optimize.least_squares(residuals, theta0, method='trf', x_scale='jac',
+    sol = scipy.optimize.least_squares(real_residuals, theta0, method='trf', x_scale='jac',
                                        bounds=(np.log(lower), np.log(upper)),
                                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
     if not sol.success:
         raise IdentificationError(f'the fit did not converge: {sol.message}')
     m, n = sol.fun.size, len(names)
+    if m <= n:
+        raise IdentificationError(f'{m // 2} lines kept for {n} parameters: too few to fit')
     chi2 = float(sol.fun @ sol.fun) / (m - n)
     J = sol.jac
     try:
@@ -434,7 +461,7 @@ def _least_squares(est, keep, model, names, start, lower, upper):
     params = tuple(FittedParameter(name, float(v), float(start[name]), float(v * s),
                                    float(v * math.exp(-t * s)), float(v * math.exp(t * s)))
                    for name, v, s in zip(names, values, sd_log))
-    return params, chi2, model(dict(zip(names, values)), freq)
+    return params, chi2, dict(zip(names, values))
 
 
 def _band(est, f_min, f_max):
@@ -458,7 +485,7 @@ def _quality(est, keep, fitted, names, prefix):
 
 def identify_amd(result, base=None, loop='auto', delay_samples=None,
                  min_coherence=MIN_COHERENCE, f_min=None, f_max=None, skip_periods=None,
-                 max_fit_error=MAX_FIT_ERROR):
+                 max_fit_error=MAX_FIT_ERROR, method='auto', max_pressure=MAX_PRESSURE):
     """Fit omega_oil, zeta_oil, d, alpha_s (eq. 3.14) to an AMD characterisation test.
 
     Parameters
@@ -484,6 +511,16 @@ def identify_amd(result, base=None, loop='auto', delay_samples=None,
         The fit is refused when the fitted model misses an FRF by more (normalised complex
         error): the model does not describe the test (friction, a nonlinearity, the wrong loop
         model), so its parameters would be wrong however small their intervals.
+    method : {'auto', 'loop', 'hydraulics'}
+        'loop': eq. 3.14 on u -> LVDT, dP, acceleration. 'hydraulics': only the pressure
+        dynamics of eq. 3.10 (dP and spool), driven by the measured stroke and the valve
+        command, fitted on u -> dP: a force on the proof mass that eq. 3.10 lacks (friction)
+        drops out. 'auto': 'hydraulics' when the bag shows such a force (A_p dP - M_t a above
+        its noise on most lines), 'loop' otherwise.
+    max_pressure : float
+        The 'hydraulics' fit is refused when the peak |dP| exceeds this fraction of
+        P_S - P_R: the valve's flow nonlinearity would bias it (docs/identification.md); the
+        refusal names the program-command amplitude to use.
 
     Returns
     -------
@@ -491,6 +528,8 @@ def identify_amd(result, base=None, loop='auto', delay_samples=None,
     """
     loop, delay_samples = loop_model_of(result, loop, delay_samples)
     min_coherence = _coherence_limit(min_coherence)
+    if method not in AMD_METHODS:
+        raise ParameterError('method', method, f'one of {list(AMD_METHODS)}')
     plant_p, _ = _config(result, 'plant_sim')
     if not plant_p.get('servovalve', True):
         raise IdentificationError('the plant ran without the servovalve (plant_sim.servovalve '
@@ -500,25 +539,151 @@ def identify_amd(result, base=None, loop='auto', delay_samples=None,
     start = {n: getattr(initial['amd'], n) for n in AMD_FITTED}
     settling = _settling_time(close_hydraulic_loop(amd_open_loop(amd.replace(**start)),
                                                    gains).A)
-    est = amd_frfs(result, skip_periods, settling)
+    est = amd_frfs(result, skip_periods, settling, amd)
     band = _band(est, f_min, f_max)
-    keep = _kept_lines(est, [f'u -> {o}' for o in AMD_OUTPUTS], band, min_coherence)
-
-    def model(values, freq):
-        return _loop_response(amd_open_loop(amd.replace(**values)), gains, ['u'], AMD_OUTPUTS,
-                              result.fs, freq, loop, delay_samples)[:, :, 0]
-
+    force, detected = _unmodelled_force(est, band, min_coherence, amd)
+    if method == 'auto':
+        method = 'hydraulics' if detected else 'loop'
     lower = [0.05 * start[n] for n in AMD_FITTED]
     upper = [20.0 * start[n] for n in AMD_FITTED]
     upper[1] = 1.0                                      # zeta_oil <= 1 (AMDParams)
-    params, chi2, fitted = _least_squares(est, keep, model, AMD_FITTED, start, lower, upper)
-    errors, coherence, lines = _quality(est, keep, fitted, AMD_OUTPUTS, 'u')
+    if method == 'loop':
+        fit = _fit_loop(est, band, min_coherence, amd, gains, result.fs, loop, delay_samples)
+    else:
+        _check_pressure(result, amd, max_pressure)
+        fit = _fit_hydraulics(est, band, min_coherence, amd, gains, result.fs, loop,
+                              delay_samples)
+    residuals, model, quality_est, keep, outputs = fit
+    params, chi2, values = _least_squares(residuals, AMD_FITTED, start, lower, upper)
+    errors, coherence, lines = _quality(quality_est, keep, model(values), outputs, 'u')
     _check_fit(errors, chi2, params, max_fit_error)
-    values = {p.name: p.value for p in params}
+    notes = (f'started from and completed with {path}',
+             f'force on the proof mass not in eq. 3.10 (A_p dP - M_t a: friction): '
+             f'{100 * force:.3g} % of A_p dP' + (
+                 ', so the hydraulics were fitted with the measured stroke' if detected and
+                 method == 'hydraulics' else ', not above its noise' if not detected else
+                 ", but method 'loop' was asked for"))
     return Identification('amd', params, amd.replace(**values), ps, gains, loop,
                           delay_samples, errors, coherence, lines, chi2, band,
-                          notes=(f'started from and completed with {path}',) +
-                          _poorly_determined(params))
+                          notes=notes + _poorly_determined(params), method=method)
+
+
+def _columns(est, names):
+    """The FRFs of `est` (outputs `AMD_CHANNELS`) to the channels `names`."""
+    j = [AMD_CHANNELS.index(n) for n in names]
+    return dataclasses.replace(est, H=est.H[:, j], coherence=est.coherence[:, j],
+                               std_error=est.std_error[:, j])
+
+
+def _fit_loop(est, band, min_coherence, amd, gains, fs, loop, delay_samples):
+    """Eq. 3.14 (the loop model) on u -> LVDT, dP, acceleration: the `_least_squares`
+    residuals, the model and what `_quality` needs."""
+    est = _columns(est, AMD_OUTPUTS)
+    keep = _kept_lines(est, [f'u -> {o}' for o in AMD_OUTPUTS], band, min_coherence)
+
+    def model(values, freq=est.freq):
+        return _loop_response(amd_open_loop(amd.replace(**values)), gains, ['u'], AMD_OUTPUTS,
+                              fs, freq, loop, delay_samples)[:, :, 0]
+
+    return _frf_residuals(est, keep, model), model, est, keep, AMD_OUTPUTS
+
+
+def _fit_hydraulics(est, band, min_coherence, amd, gains, fs, loop, delay_samples):
+    """The hydraulics of eq. 3.10 on u -> dP, driven by the measured stroke and the valve
+    command (sampled loop) or the program command (analog loop): `_fit_loop`'s tuple.
+
+    The residual ``H_dP - G_drive(theta) H_drive - G_x(theta) H_x`` has the variance
+    ``s_dP^2 + |G_x(theta)|^2 s_x^2`` (the LVDT's noise enters through G_x): its weight is
+    evaluated at theta, which keeps the fit consistent with a noisy stroke (errors in
+    variables)."""
+    pressure = _columns(est, ('delta_p',))
+    keep = _kept_lines(pressure, ['u -> delta_p'], band, min_coherence)
+    keep &= _columns(est, ('lvdt',)).coherence >= min_coherence
+    drive = est.H[:, AMD_CHANNELS.index('valve_command')] if loop == 'sampled' else 1.0
+    stroke = _columns(est, ('lvdt',))
+    H, s_h = pressure.H[:, 0], pressure.std_error[:, 0]
+    x, s_x = stroke.H[:, 0], stroke.std_error[:, 0]
+    floor = (REL_FLOOR * np.abs(H)) ** 2
+    k = keep[:, 0]
+
+    def responses(values):
+        return _hydraulics_response(amd_open_loop(amd.replace(**values)), gains, fs,
+                                    est.freq, loop, delay_samples)
+
+    def residuals(values):
+        g_drive, g_x = responses(values)
+        sigma = np.sqrt(s_h ** 2 + np.abs(g_x * s_x) ** 2 + floor)
+        return ((H - g_drive * drive - g_x * x) / sigma)[k]
+
+    def model(values):
+        g_drive, g_x = responses(values)
+        return (g_drive * drive + g_x * x)[:, None]
+
+    return residuals, model, pressure, keep, ('delta_p',)
+
+
+def _hydraulics_response(open_loop, gains, fs, freq, loop, delay_samples):
+    """(G_drive, G_x) per line: dP of the hydraulics of `open_loop` (states ``delta_p``,
+    ``spool``) per unit of its drive and per unit of the stroke x, the mechanics left out.
+
+    'sampled': the drive is the recorded valve command, held over a sample (ZOH); frame k
+    records the command applied over the sample before it. 'analog': the drive is the
+    program command, held and applied `delay_samples` later, with eq. 3.12 closed in
+    continuous time (the valve sees -K_e x). The stroke enters in continuous time: it is
+    smooth (the force integrated twice), so its samples carry its spectrum without aliasing.
+    """
+    plant = open_loop if loop == 'sampled' else close_hydraulic_loop(open_loop, gains)
+    drive = 'valve_command' if loop == 'sampled' else 'u'
+    states = list(plant.state_labels)
+    h = [states.index('delta_p'), states.index('spool')]
+    m = [states.index('x'), states.index('v')]
+    A = np.asarray(plant.A)
+    b = np.asarray(plant.B)[h][:, [list(plant.input_labels).index(drive)]]
+    C = np.eye(1, len(h))
+    z = np.exp(2j * math.pi * np.asarray(freq) / fs)
+    Ad, Bd = _zoh(A[np.ix_(h, h)], b, 1.0 / fs)
+    g_drive = _response(Ad, Bd, C, z)[:, 0, 0] * z ** (1 if loop == 'sampled' else
+                                                        -delay_samples)
+    s = 2j * math.pi * np.asarray(freq)
+    g = _response(A[np.ix_(h, h)], A[np.ix_(h, m)], C, s)[:, 0]      # per x and per x'
+    return g_drive, g[:, 0] + s * g[:, 1]
+
+
+def _unmodelled_force(est, band, min_coherence, amd):
+    """(size, detected) of the force on the proof mass that eq. 3.10 lacks, A_p dP - M_t a.
+
+    size: its FRF's norm relative to A_p dP's over the band's lines where dP is coherent;
+    detected: it stands above 3 standard errors on more than half of those lines."""
+    in_band = (est.freq >= band[0]) & (est.freq <= band[1])
+    pressure = _columns(est, ('delta_p',))
+    k = in_band & (pressure.coherence[:, 0] >= min_coherence)
+    if not k.any():
+        return 0.0, False
+    force = _columns(est, ('unmodelled_force',))
+    g, s_g = force.H[k, 0], force.std_error[k, 0]
+    p = amd.piston_area * pressure.H[k, 0]
+    sigma = np.sqrt(s_g ** 2 + (REL_FLOOR * np.abs(p)) ** 2)
+    return (float(np.linalg.norm(g) / np.linalg.norm(p)),
+            bool(np.median(np.abs(g) / sigma) > 3.0))
+
+
+def _check_pressure(result, amd, max_pressure):
+    """Refuse a 'hydraulics' fit of a test whose peak |dP| exceeds `max_pressure` of
+    P_S - P_R, naming the program-command amplitude that keeps it below."""
+    if isinstance(max_pressure, bool) or not isinstance(max_pressure, (int, float)) \
+            or not 0.0 < max_pressure <= 1.0:
+        raise ParameterError('max_pressure', max_pressure, 'a number in (0, 1]')
+    ratio = float(np.max(np.abs(result.channel('delta_p')))) / (amd.supply_pressure -
+                                                                 amd.return_pressure)
+    if ratio > max_pressure:
+        amplitude = _multisine(result, 'reference').description['amplitude']
+        raise IdentificationError(
+            f'the peak |dP| of this test is {100 * ratio:.3g} % of P_S - P_R (max_pressure = '
+            f'{100 * max_pressure:.3g} %): at that level the flow nonlinearity of the valve '
+            'biases zeta_oil by more than 1 % (docs/identification.md). Repeat the test with '
+            f'reference.amplitude <= {0.9 * amplitude * max_pressure / ratio:.3g} m (this '
+            f'test: {amplitude:.3g} m; 0.9 x the proportional value, dP is not quite linear '
+            'in it); nothing was fitted')
 
 
 def identify_ps(result, base=None, loop='auto', min_coherence=MIN_COHERENCE, f_min=None,
@@ -550,10 +715,10 @@ def identify_ps(result, base=None, loop='auto', min_coherence=MIN_COHERENCE, f_m
 
     lower = [0.05 * start[n] for n in PS_FITTED]
     upper = [20.0 * start[n] for n in PS_FITTED]
-    params, chi2, fitted = _least_squares(est, keep, model, PS_FITTED, start, lower, upper)
-    errors, coherence, lines = _quality(est, keep, fitted, PS_OUTPUTS, 'a_g')
+    params, chi2, values = _least_squares(_frf_residuals(est, keep, model), PS_FITTED, start,
+                                          lower, upper)
+    errors, coherence, lines = _quality(est, keep, model(values, est.freq), PS_OUTPUTS, 'a_g')
     _check_fit(errors, chi2, params, max_fit_error)
-    values = {p.name: p.value for p in params}
     notes = (f'started from and completed with {path}',
              'which bearing is the stiffer and C_1v : C_2v kept from that file (not '
              'identifiable here)') + _poorly_determined(params)
@@ -562,19 +727,20 @@ def identify_ps(result, base=None, loop='auto', min_coherence=MIN_COHERENCE, f_m
 
 
 def _check_fit(errors, chi2, params, max_fit_error):
-    """Refuse a fit whose model misses an FRF by more than `max_fit_error`."""
+    """Refuse a fit whose model misses an FRF by more than `max_fit_error`, unless the
+    noise explains the miss (reduced chi^2 <= `NOISE_CHI2`: then the intervals carry it)."""
     if isinstance(max_fit_error, bool) or not isinstance(max_fit_error, (int, float)) \
             or not max_fit_error > 0:
         raise ParameterError('max_fit_error', max_fit_error, 'a number > 0')
     worst = max(errors, key=errors.get)
-    if errors[worst] > max_fit_error:
+    if errors[worst] > max_fit_error and chi2 > NOISE_CHI2:
         values = ', '.join(f'{_SYMBOLS[p.name]} {p.value:.4g}' for p in params)
         raise IdentificationError(
             f'the model does not describe this test: the best fit misses {worst} by '
             f'{100 * errors[worst]:.3g} % (max_fit_error = {100 * max_fit_error:.3g} %), '
-            f'reduced chi^2 {chi2:.3g}. Friction or another nonlinearity (try a different '
-            'amplitude or a higher K_p), or the wrong loop model; nothing was written '
-            f'(best fit: {values})')
+            f'reduced chi^2 {chi2:.3g} (more than the noise: {NOISE_CHI2}). Friction or another '
+            'nonlinearity (try a different amplitude or a higher K_p), or the wrong loop '
+            f'model; nothing was written (best fit: {values})')
 
 
 def _poorly_determined(params, limit=10.0):
@@ -592,11 +758,13 @@ def _coherence_limit(value):
 
 
 def identify(result, **kwargs):
-    """`identify_amd` or `identify_ps`, whichever the test is (its plant_sim.plant)."""
+    """`identify_amd` or `identify_ps`, whichever the test is (its plant_sim.plant); the
+    AMD-only arguments are dropped for a PS test."""
     plant = _config(result, 'plant_sim')[0].get('plant')
     if plant == 'amd_on_table':
         return identify_amd(result, **kwargs)
-    kwargs.pop('delay_samples', None)
+    for name in ('delay_samples', 'method', 'max_pressure'):
+        kwargs.pop(name, None)
     return identify_ps(result, **kwargs)
 
 
@@ -683,6 +851,13 @@ def main(argv=None):
     p.add_argument('--max-fit-error', type=float, default=MAX_FIT_ERROR,
                    help='refuse a fit missing an FRF by more (normalised complex error; '
                    f'default {MAX_FIT_ERROR})')
+    p.add_argument('--method', default='auto', choices=AMD_METHODS,
+                   help="AMD fit: 'loop' (eq. 3.14 on LVDT, dP, acceleration), 'hydraulics' "
+                   "(dP with the measured stroke: friction drops out), 'auto' (hydraulics "
+                   "when the bag shows a force eq. 3.10 lacks; default)")
+    p.add_argument('--max-pressure', type=float, default=MAX_PRESSURE,
+                   help='hydraulics fit: refuse a peak |dP| above this fraction of P_S - P_R '
+                   f'(default {MAX_PRESSURE})')
     p.add_argument('--f-min', type=float, help='lowest frequency fitted [Hz]')
     p.add_argument('--f-max', type=float, help='highest frequency fitted [Hz]')
     args = p.parse_args(argv)
@@ -690,7 +865,8 @@ def main(argv=None):
     try:
         result = read_bag(bag)
         kwargs = dict(base=args.testbed, loop=args.loop, min_coherence=args.min_coherence,
-                      f_min=args.f_min, f_max=args.f_max, max_fit_error=args.max_fit_error)
+                      f_min=args.f_min, f_max=args.f_max, max_fit_error=args.max_fit_error,
+                      method=args.method, max_pressure=args.max_pressure)
         if args.delay_samples is not None:
             kwargs['delay_samples'] = args.delay_samples
         ident = identify(result, **kwargs)

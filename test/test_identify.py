@@ -1,7 +1,8 @@
 """ds-identify: the fit recovers known testbed parameters from simulated characterisation tests
-(noise-free, noisy, nonlinear), refuses tests it cannot trust, and writes a testbed file that
-the controller design uses."""
+(noise-free, noisy, nonlinear, with friction), refuses tests it cannot trust, and writes a
+testbed file that the controller design uses."""
 import dataclasses
+import re
 from pathlib import Path
 
 import pytest
@@ -29,6 +30,9 @@ TRUE_AMD = {'oil_column_frequency': 24.0, 'oil_column_damping': 0.2,
 TRUE_PS = {'horizontal_stiffness': 5500 * LB_PER_IN, 'horizontal_damping': 25.0 * LB_PER_IN,
            'vertical_stiffness_1': 330000 * LB_PER_IN, 'vertical_stiffness_2': 350000 * LB_PER_IN,
            'vertical_damping_1': 90.0 * LB_PER_IN, 'vertical_damping_2': 92.0 * LB_PER_IN}
+AMD_CHARACTERISATION_AMPLITUDE = yaml.safe_load(
+    (CONFIG / 'amd_characterisation.yaml').read_text())['signal_generator'][
+        'ros__parameters']['reference.amplitude']
 AMD_NOISE = {'noise.lvdt': 1e-5, 'noise.delta_p': 1e4, 'noise.amd_accel': 0.05}
 PS_NOISE = {'noise.ps_accel': 0.05, 'noise.amd_accel': 0.05, 'noise.table_accel': 0.05}
 
@@ -141,8 +145,10 @@ def test_sensor_noise_within_3_percent_and_inside_the_confidence_interval(noisy_
 
 def test_nonlinear_plant_within_3_percent(identified):
     """Eq. 3.4 (flow and bulk-modulus nonlinearity, no friction) at 0.02 in: its best linear
-    approximation is eq. 3.14 within 3 % (at 0.1 in, zeta_oil comes out 15 % high; with the
-    445 N friction, no amplitude gives a linear fit: docs/identification.md)."""
+    approximation is eq. 3.14 within 3 % (at 0.1 in, zeta_oil comes out 15 % high). No force
+    beyond eq. 3.10 is detected, so the loop model is fitted."""
+    assert identified['nonlinear'][1].method == 'loop'
+
     errors = _amd_errors(identified['nonlinear'][1])
     assert max(abs(e) for e in errors.values()) < 0.03
 
@@ -205,14 +211,28 @@ def test_low_coherence_is_refused_with_the_coherence_named(tmp_path):
         identify_amd(result)
 
 
-def test_friction_dominated_test_is_refused_not_fitted(tmp_path):
-    """The nonlinear plant with its 445 N friction: the coherence is 1 (the distortion is
-    periodic), but eq. 3.14 misses the FRFs by 25-33 %: refused, naming the FRF and the error,
-    instead of d 44 % low (docs/identification.md)."""
-    result = _amd_run(tmp_path, plant={'fidelity': 'nonlinear'})
+def test_friction_bag_is_refused_with_the_amplitude_to_use_and_then_recovered(tmp_path):
+    """The nonlinear plant with its 445 N friction and sensor noise. At 0.1 in eq. 3.14 misses
+    the FRFs by 10 % (25-33 % noise-free; 'loop': refused); the unmodelled force
+    A_p dP - M_t a is detected, so 'auto' fits the hydraulics with the measured stroke, but
+    the peak dP (42 % of P_S) is refused with the amplitude to use. At that amplitude (12 periods) the four parameters
+    come out within 3 %, and within 1 % without the noise."""
+    friction = {'fidelity': 'nonlinear', **AMD_NOISE}
+    result = _amd_run(tmp_path, 'coarse', plant=friction)
     with pytest.raises(IdentificationError, match=r'does not describe this test: the best fit '
-                                                  r'misses u -> \w+ by \d\d\.?\d* %'):
+                                                  r'misses u -> \w+ by \d+\.?\d* %'):
+        identify_amd(result, method='loop')
+    with pytest.raises(IdentificationError, match=r'peak \|dP\| of this test is \d\d\.?\d* % '
+                                                  r'of P_S - P_R') as refusal:
         identify_amd(result)
+    amplitude = float(re.search(r'reference\.amplitude <= (\S+) m', str(refusal.value))[1])
+    assert amplitude < 0.2 * AMD_CHARACTERISATION_AMPLITUDE
+    cases = (('noisy', friction, 0.03), ('noise-free', {'fidelity': 'nonlinear'}, 0.01))
+    for name, plant, tol in cases:
+        ident = identify_amd(_amd_run(tmp_path, name, plant=plant, reference={
+            'reference.amplitude': amplitude, 'reference.periods': 12}))
+        assert ident.method == 'hydraulics'
+        assert max(abs(e) for e in _amd_errors(ident).values()) < tol, _amd_errors(ident)
 
 
 def test_wrong_tests_are_refused(tmp_path):
