@@ -215,8 +215,8 @@ def test_friction_bag_is_refused_with_the_amplitude_to_use_and_then_recovered(tm
     """The nonlinear plant with its 445 N friction and sensor noise. At 0.1 in eq. 3.14 misses
     the FRFs by 10 % (25-33 % noise-free; 'loop': refused); the unmodelled force
     A_p dP - M_t a is detected, so 'auto' fits the hydraulics with the measured stroke, but
-    the peak dP (42 % of P_S) is refused with the amplitude to use. At that amplitude (12 periods) the four parameters
-    come out within 3 %, and within 1 % without the noise."""
+    the peak dP (42 % of P_S) is refused with the amplitude to use. At that amplitude (12
+    periods) the four parameters come out within 3 %, and within 1 % without the noise."""
     friction = {'fidelity': 'nonlinear', **AMD_NOISE}
     result = _amd_run(tmp_path, 'coarse', plant=friction)
     with pytest.raises(IdentificationError, match=r'does not describe this test: the best fit '
