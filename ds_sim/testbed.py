@@ -1,13 +1,16 @@
 """The simulated testbed: what plant_sim runs, as a block.
 
-Three configurations (parameter ``plant``):
+Four configurations (parameter ``plant``):
 
 - ``amd_on_table``: the AMD alone on the shake table (section 4.4); w = table acceleration.
 - ``amd_ps``: the AMD on the elastomeric-bearing PS on the shake table (section 4.5).
 - ``amd_ps_locked``: the same with the proof mass locked (section 3.3.3.1); the valve command
   is received but moves nothing.
+- ``laminar_box``: the AMD on the pile cap of the laminar box of chapter 5 (`ds_sim.laminar_box`,
+  soil and piles always nonlinear, the AMD linear or nonlinear as ``fidelity``); w = cap
+  acceleration. Its frame adds the cap, the pile head and the soil channels named by depth.
 
-each ``linear`` (exact ZOH of eq. 3.10/3.16 with the servovalve) or ``nonlinear`` (eq. 3.4-3.6
+the first three ``linear`` (exact ZOH of eq. 3.10/3.16 with the servovalve) or ``nonlinear`` (eq. 3.4-3.6
 with friction, valve saturation and end stops, `ds_sim.amd_nonlinear`). The block measures the
 sensor frame of Table 3.2 and section 3.3.1.2, with optional per-channel Gaussian noise (RMS, in
 the channel's SI unit) and quantisation (step, same unit).
@@ -22,6 +25,7 @@ from .amd import amd_open_loop
 from .amd_nonlinear import AMDNonlinear, Mechanics
 from .amd_ps import amd_ps_locked, amd_ps_open_loop, ps_matrices
 from .blocks import LinearPlant
+from .laminar_box import LaminarBox, channel_names
 from .params import ParameterError, check_nonnegative
 
 __all__ = ['TestbedPlant', 'PLANT_CHANNELS']
@@ -32,6 +36,9 @@ PLANT_CHANNELS = {
     'amd_ps': ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
                'load_cell'),
     'amd_ps_locked': ('amd_accel', 'ps_accel', 'table_accel', 'valve_command'),
+    # followed by the soil channels of `ds_sim.laminar_box.channel_names`
+    'laminar_box': ('lvdt', 'delta_p', 'amd_accel', 'table_accel', 'valve_command', 'load_cell',
+                    'cap_accel', 'cap_disp', 'pile_head_moment'),
 }
 
 
@@ -52,7 +59,7 @@ class TestbedPlant:
 
     Parameters
     ----------
-    plant : {'amd_on_table', 'amd_ps', 'amd_ps_locked'}
+    plant : {'amd_on_table', 'amd_ps', 'amd_ps_locked', 'laminar_box'}
     fidelity : {'linear', 'nonlinear'}
     amd : AMDParams
     ps : PSParams
@@ -65,29 +72,25 @@ class TestbedPlant:
         Channel name -> RMS / step, SI units.
     seed : int
         Noise generator seed (the same seed gives the same noise).
+    soil, pile : SoilParams, PileParams
+        The laminar box (plant ``laminar_box`` only; `substeps` are then its sub-steps).
     """
 
     def __init__(self, plant, fidelity, amd, ps, fs, servovalve=True, substeps=8, noise=None,
-                 quantisation=None, seed=0):
+                 quantisation=None, seed=0, soil=None, pile=None):
         if plant not in PLANT_CHANNELS:
             raise ParameterError('plant', plant, f'one of {sorted(PLANT_CHANNELS)}')
         if fidelity not in ('linear', 'nonlinear'):
             raise ParameterError('fidelity', fidelity, "'linear' or 'nonlinear'")
         self.plant, self.fidelity, self.fs = plant, fidelity, fs
+        self.model = self._model(plant, fidelity, amd, ps, fs, servovalve, substeps, soil, pile)
         self.channels = PLANT_CHANNELS[plant]
+        if plant == 'laminar_box':
+            self.channels += tuple(channel_names(self.model.column))
         self.piston_area = amd.piston_area
         self._noise = self._per_channel('noise', noise)
         self._quant = self._per_channel('quantisation', quantisation)
         self._seed = seed
-        if plant == 'amd_ps_locked':
-            self.model = LinearPlant(amd_ps_locked(ps, amd), fs)
-        elif fidelity == 'linear':
-            sys = amd_open_loop(amd, servovalve) if plant == 'amd_on_table' else \
-                amd_ps_open_loop(amd, ps, servovalve)
-            self.model = LinearPlant(sys, fs)
-        else:
-            mech = None if plant == 'amd_on_table' else _ps_mechanics(amd, ps)
-            self.model = AMDNonlinear(amd, fs, substeps, mechanics=mech)
         names = list(self.model.output_names)
         extra = {'table_accel': len(names), 'valve_command': len(names) + 1,
                  'load_cell': len(names) + 2}
@@ -112,6 +115,20 @@ class TestbedPlant:
         else:
             self._frame_matrix = None
         self.reset()
+
+    @staticmethod
+    def _model(plant, fidelity, amd, ps, fs, servovalve, substeps, soil, pile):
+        if plant == 'laminar_box':
+            return LaminarBox(soil, pile, amd, fs, substeps, amd_fidelity=fidelity,
+                              servovalve=servovalve)
+        if plant == 'amd_ps_locked':
+            return LinearPlant(amd_ps_locked(ps, amd), fs)
+        if fidelity == 'linear':
+            sys = amd_open_loop(amd, servovalve) if plant == 'amd_on_table' else \
+                amd_ps_open_loop(amd, ps, servovalve)
+            return LinearPlant(sys, fs)
+        mech = None if plant == 'amd_on_table' else _ps_mechanics(amd, ps)
+        return AMDNonlinear(amd, fs, substeps, mechanics=mech)
 
     def _per_channel(self, label, mapping):
         mapping = dict(mapping or {})

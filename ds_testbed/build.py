@@ -17,11 +17,12 @@ from ds_controller.vs import vs_from_config
 from ds_sim.amd import AMDParams, amd_linear, amd_sampled
 from ds_sim.amd_ps import PSParams
 from ds_sim.params import ParameterError, default_testbed_file, from_mapping
+from ds_sim.laminar_box import PileParams
 from ds_sim.soil import SoilParams
 from ds_sim.testbed import TestbedPlant
 from .signals import build_signal
 
-__all__ = ['Excitation', 'testbed_models', 'soil_model', 'hydraulic_gains', 'build_plant', 'build_hydraulic',
+__all__ = ['Excitation', 'testbed_models', 'soil_model', 'pile_model', 'hydraulic_gains', 'build_plant', 'build_hydraulic',
            'build_vs', 'build_ds_controller', 'build_excitation']
 
 
@@ -80,12 +81,23 @@ def hydraulic_gains(params, groups):
     return gains
 
 
+def pile_model(params, groups):
+    """PileParams of the laminar box from the testbed file with the scenario's ``pile.*``."""
+    return from_mapping(PileParams, {**_read_section(_testbed_file(params), 'pile'),
+                                     **groups.get('pile', {})}, 'pile')
+
+
 def build_plant(params, groups):
     amd, ps = testbed_models(params, groups)
+    box = params['plant'] == 'laminar_box'
+    for name in ('soil', 'pile'):
+        if groups.get(name) and not box:
+            raise ParameterError(name, groups[name], "nothing unless plant is 'laminar_box'")
     return TestbedPlant(params['plant'], params['fidelity'], amd, ps, params['fs'],
                         servovalve=params['servovalve'], substeps=params['substeps'],
                         noise=groups.get('noise'), quantisation=groups.get('quantisation'),
-                        seed=params['seed'])
+                        seed=params['seed'], soil=soil_model(params, groups) if box else None,
+                        pile=pile_model(params, groups) if box else None)
 
 
 def build_hydraulic(params, groups):

@@ -74,11 +74,13 @@ _TIMEOUT = Param('timeout', 10.0, 'seconds without the expected message before t
 NODE_PARAMS = {
     'plant_sim': (
         _FS, _TESTBED, _TIMEOUT,
-        Param('plant', 'amd_ps', 'testbed configuration',
-              choices=('amd_on_table', 'amd_ps', 'amd_ps_locked')),
+        Param('plant', 'amd_ps', "testbed configuration ('laminar_box': chapter 5's soil and "
+              'pile foundation, docs/sfsi.md)',
+              choices=('amd_on_table', 'amd_ps', 'amd_ps_locked', 'laminar_box')),
         Param('fidelity', 'linear', 'plant model', choices=('linear', 'nonlinear')),
         _CLOCK,
-        Param('substeps', 8, 'integrator sub-steps per sample (nonlinear plant)', 1, 1000),
+        Param('substeps', 8, 'integrator sub-steps per sample (nonlinear plant; laminar_box: '
+              'at least 12 at 1024 Hz)', 1, 1000),
         Param('seed', 0, 'seed of the sensor-noise generator', 0, 2 ** 31 - 1),
         Param('servovalve', True, 'include the servovalve dynamics (linear plant)'),
         _WITH_RECORDER,
@@ -99,8 +101,8 @@ NODE_PARAMS = {
         Param('controller', 'tf', "design method: 'tf', 'ss', 'discrete' (designed in z, "
               "docs/design.md) or 'none' (reference only)",
               choices=('tf', 'ss', 'discrete', 'none')),
-        Param('measured_channel', 'ps_accel', 'sensor channel fed to H_uw as w',
-              choices=('ps_accel', 'table_accel')),
+        Param('measured_channel', 'ps_accel', "sensor channel fed to H_uw as w ('cap_accel' "
+              'for the laminar box)', choices=('ps_accel', 'table_accel', 'cap_accel')),
         Param('servovalve', True, 'design from eq. 3.14 (True) or eq. 3.13 (False)'),
         Param('fast_pole_hz', 1000.0, 'fast pole for causality [Hz]', 1.0, 1e6),
         Param('highpass_hz', 0.1, 'high-pass replacing integrators [Hz]', 1e-4, 100.0),

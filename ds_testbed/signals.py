@@ -41,7 +41,7 @@ from ds_sim.params import ParameterError, check_finite, check_nonnegative, check
 __all__ = ['G', 'DEFAULT_FS', 'Signal', 'MultisinePeriod', 'SignalStreamer', 'build_signal',
            'signal_types', 'multisine', 'multisine_period', 'schroeder_phases',
            'crest_factor', 'elcentro', 'load_elcentro', 'sine', 'harmonic', 'square',
-           'sawtooth', 'triangle', 'chirp', 'pad_quiet', 'apply_fade']
+           'sawtooth', 'triangle', 'chirp', 'sequence', 'pad_quiet', 'apply_fade']
 
 G = 9.80665
 """Standard gravity [m/s^2]; the El Centro record is stored in g."""
@@ -964,8 +964,70 @@ def chirp(f_start, f_end, duration, amplitude, method='linear', phase_deg=0.0, f
 
 # --------------------------------------------------------------------------- dict entry point
 
-_GENERATORS = {
-    'multisine': multisine,
+def sequence(segments, fs=DEFAULT_FS):
+    """Signals played one after another: e.g. shakings of rising amplitude with quiet windows
+    between them for free-vibration tests (chapter 5), in one test so that the soil keeps its
+    state. Each segment lasts its pre-roll + active + post-roll; two sequences with segments of
+    equal lengths stay aligned.
+
+    Parameters
+    ----------
+    segments : sequence of Mapping
+        Descriptions as for `build_signal` (not themselves sequences). In a scenario they are
+        flat keys, ``segment1.type``, ``segment1.amplitude``, ``segment2.type``, ... (1, 2, ...
+        in order, none missing).
+    fs : float
+        Sample rate [Hz] of every segment.
+
+    Returns
+    -------
+    Signal
+        Metadata: ``segment_starts`` (first sample of each segment), ``segment_types``.
+    """
+    fs = _fs(fs)
+    if not segments:
+        raise ParameterError('segment1.type', None, "given (a sequence needs segments)")
+    parts, description = [], {}
+    for i, segment in enumerate(segments, start=1):
+        name = f'segment{i}'
+        if isinstance(segment, Mapping) and segment.get('type') == 'sequence':
+            raise ParameterError(f'{name}.type', 'sequence', 'a signal type other than sequence')
+        part = build_signal(segment, fs, prefix=name)
+        parts.append(part)
+        description.update({f'{name}.{k}': v for k, v in part.description.items()})
+    lengths = [len(part) for part in parts]
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(int)
+    first, last = parts[0].metadata, parts[-1].metadata
+    samples = np.concatenate([part.samples for part in parts])
+    metadata = {'type': 'sequence', 'start_index': first['start_index'],
+                'active_samples': int(samples.size - first['pre_roll_samples'] -
+                                      last['post_roll_samples']),
+                'pre_roll_samples': first['pre_roll_samples'],
+                'post_roll_samples': last['post_roll_samples'],
+                'fade_in_samples': 0, 'fade_out_samples': 0,
+                'segment_starts': starts, 'segment_types': [p.description['type'] for p in parts]}
+    return Signal(samples=samples, fs=fs, description={'type': 'sequence', **description,
+                                                       'fs': fs}, metadata=metadata)
+
+
+def _segments(arguments):
+    """The flat ``segment<N>.<key>`` keys of a sequence as a list of descriptions."""
+    found = {}
+    for key, value in arguments.items():
+        head, _, rest = key.partition('.')
+        index = head[len('segment'):]
+        if not head.startswith('segment') or not index.isdigit() or int(index) < 1 or not rest:
+            raise ParameterError(key, value, "a key 'segment<N>.<key>' of type 'sequence' "
+                                 '(N = 1, 2, ...) or fs')
+        found.setdefault(int(index), {})[rest] = value
+    for n in range(1, len(found) + 1):
+        if n not in found:
+            raise ParameterError(f'segment{n}.type', None,
+                                 f'given: segments are numbered 1 to {max(found)} without gaps')
+    return [found[n] for n in sorted(found)]
+
+
+_GENERATORS = {    'multisine': multisine,
     'elcentro': elcentro,
     'sine': sine,
     'harmonic': harmonic,
@@ -1048,7 +1110,13 @@ def _build(description, fs):
             raise ParameterError(str(key), description[key], 'string keys')
     if 'type' not in description:
         raise ParameterError('type', None, f'one of {sorted(_GENERATORS)}')
-    kind = _choice('type', description['type'], sorted(_GENERATORS))
+    kind = _choice('type', description['type'], sorted(_GENERATORS) + ['sequence'])
+    if kind == 'sequence':
+        arguments = {k: v for k, v in description.items() if k not in ('type', 'fs')}
+        if 'fs' in description and fs is not None and _fs(description['fs']) != _fs(fs):
+            raise ParameterError('fs', description['fs'], f'absent or equal to fs = {fs} Hz')
+        return sequence(_segments(arguments), fs if fs is not None else
+                        description.get('fs', DEFAULT_FS))
     function = _GENERATORS[kind]
     keys, required = _keys(function)
     arguments = {k: v for k, v in description.items() if k != 'type' and v is not None}

@@ -437,3 +437,31 @@ def test_signal_types_lists_keys():
     assert types['multisine']['required'] == ['amplitude']
     assert 'period_samples' in types['multisine']['keys']
     assert types['chirp']['required'] == ['f_start', 'f_end', 'duration', 'amplitude']
+
+
+def test_sequence_plays_segments_in_order_and_rebuilds():
+    quiet_then_shake = {'type': 'harmonic', 'frequency': 3.0, 'amplitude': 0.5,
+                        'duration': 2.0, 'pre_roll': 1.0}
+    kick = {'type': 'sine', 'frequency': 8.0, 'amplitude': 0.005, 'cycles': 1,
+            'pre_roll': 0.5, 'post_roll': 2.375}
+    flat = {'type': 'sequence'}
+    for i, seg in enumerate((quiet_then_shake, kick), start=1):
+        flat.update({f'segment{i}.{k}': v for k, v in seg.items()})
+    sig = sg.build_signal(flat, fs=1024.0)
+    parts = [sg.build_signal(seg, fs=1024.0) for seg in (quiet_then_shake, kick)]
+    assert np.array_equal(sig.samples, np.concatenate([p.samples for p in parts]))
+    assert list(sig.metadata['segment_starts']) == [0, 3 * 1024]
+    assert np.array_equal(sg.build_signal(sig.description).samples, sig.samples)
+
+
+@pytest.mark.parametrize('keys, named', [
+    ({}, 'table.segment1.type'),
+    ({'segment2.type': 'sine'}, 'table.segment1.type'),
+    ({'segments': 3}, 'table.segments'),
+    ({'segment1.type': 'sequence'}, 'table.segment1.type'),
+    ({'segment1.type': 'sine', 'segment1.frequency': 3.0}, 'table.segment1.amplitude'),
+])
+def test_sequence_refusals_name_the_key(keys, named):
+    with pytest.raises(ParameterError) as info:
+        sg.build_signal({'type': 'sequence', **keys}, prefix='table')
+    assert info.value.name == named

@@ -1,0 +1,123 @@
+"""Laminar box (issue 6): the pile group against closed forms, the small-strain limit, the
+energy balance with the AMD on the cap, the system's softening after shaking, and the plant
+as plant_sim runs it."""
+import math
+
+import numpy as np
+import pytest
+
+from ds_sim.amd import AMDParams
+from ds_sim.laminar_box import LaminarBox, PileParams, api_sand_coefficients
+from ds_sim.params import ParameterError
+from ds_sim.soil import G, SoilParams
+from ds_sim.testbed import PLANT_CHANNELS
+from ds_sim.testbed import TestbedPlant as Plant
+from ds_testbed.build import build_plant
+
+FS = 1024.0
+
+
+def _box(**pile):
+    return LaminarBox(SoilParams(), PileParams(**pile), AMDParams(), FS, substeps=12)
+
+
+def test_api_sand_coefficients_match_the_api_chart():
+    """API RP 2A-WSD Fig. 6.8.6-1 at phi' = 30 deg: C1 = 1.9, C2 = 2.7, C3 = 28 (read from
+    the chart); at 35 deg: 3.0, 3.4, 50."""
+    assert api_sand_coefficients(30.0) == pytest.approx((1.9, 2.7, 28.0), rel=0.05)
+    assert api_sand_coefficients(35.0) == pytest.approx((3.0, 3.4, 50.0), rel=0.08)
+
+
+@pytest.mark.parametrize('element, tolerance', [(0.0508, 0.01), (0.1524, 0.04)])
+def test_fixed_head_pile_stiffness_matches_reese_and_matlock(element, tolerance):
+    """A long pile in a Winkler soil of modulus E_py = k z, head fixed against rotation at the
+    surface: y = 0.93 P T^3 / EI, T = (EI / k)^(1/5) (Reese and Matlock 1956). The model's
+    static cap stiffness with the soil held still, the group as n piles of n k."""
+    pile = PileParams(element_length=element, length=3.048)
+    box = LaminarBox(SoilParams(), pile, AMDParams(), FS, substeps=100)
+    K = box.linear_matrices()[0]
+    nodes = np.arange(box.cap, len(box.mass))
+    load = np.zeros(len(nodes))
+    load[0] = 1.0
+    head = np.linalg.solve(K[np.ix_(nodes, nodes)], load)[0]
+    ei, k = pile.youngs_modulus * pile.second_moment, pile.subgrade_modulus
+    T = (ei / k) ** 0.2
+    assert pile.embedment / T > 5.0                        # a long pile
+    assert 1.0 / head == pytest.approx(pile.count * ei / (0.93 * T ** 3), rel=tolerance)
+
+
+def _run(box, valve, a_g):
+    return np.array([box.step((u, a)) for u, a in zip(valve, a_g)])
+
+
+def test_tiny_input_nonlinear_equals_linear():
+    t = np.arange(2048) / FS
+    a_g = 1e-5 * G * np.sin(2 * math.pi * 3.0 * t)
+    valve = 1e-4 * np.sin(2 * math.pi * 5.0 * t)
+    lin = LaminarBox(SoilParams(), PileParams(), AMDParams(), FS, 12, nonlinear=False)
+    non = _box()
+    cap = lin.output_names.index('cap_accel')
+    y_lin, y_non = _run(lin, valve, a_g), _run(non, valve, a_g)
+    assert np.max(np.abs(y_non[:, cap] - y_lin[:, cap])) <= 1e-3 * np.max(np.abs(y_lin[:, cap]))
+
+
+@pytest.mark.parametrize('amd_fidelity', ['linear', 'nonlinear'])
+def test_energy_balance_with_the_amd_driving_the_cap(amd_fidelity):
+    """0.1 g at 3 Hz under the box and the AMD driven by a 4 Hz valve command: the work of the
+    base's inertial load and of the AMD on the cap equals the kinetic energy plus the work on
+    the soil springs, the piles and the p-y springs plus the viscous dissipation."""
+    box = LaminarBox(SoilParams(), PileParams(), AMDParams(), FS, 12,
+                     amd_fidelity=amd_fidelity)
+    t = np.arange(int(4 * FS)) / FS
+    _run(box, 0.5 * np.sin(2 * math.pi * 4.0 * t), 0.1 * G * np.sin(2 * math.pi * 3.0 * t))
+    supplied, kinetic, spring, viscous = box.energy()
+    assert supplied > 0.0 and viscous > 0.0 and box.py_springs.dissipated.sum() > 0.0
+    assert kinetic + spring + viscous == pytest.approx(supplied, rel=1e-3)
+
+
+def _ring_down_frequency(box, cap):
+    """Kick the cap with a 20 ms valve pulse and return the zero-crossing frequency [Hz] of
+    the cap acceleration over the next 2 s."""
+    valve = np.zeros(int(2.5 * FS))
+    valve[:int(0.02 * FS)] = 2.0
+    accel = _run(box, valve, np.zeros_like(valve))[int(0.2 * FS):, cap]
+    crossings = np.flatnonzero(np.diff(np.signbit(accel)))
+    return (len(crossings) - 1) / 2.0 / ((crossings[-1] - crossings[0]) / FS)
+
+
+def test_system_frequency_drops_after_strong_shaking():
+    """The cap's free-vibration frequency before and after 10 s of 0.2 g at 3 Hz: at least 4 %
+    lower after (pore pressure has softened the soil and the p-y springs)."""
+    box = _box()
+    cap = box.output_names.index('cap_accel')
+    before = _ring_down_frequency(box, cap)
+    t = np.arange(int(10 * FS)) / FS
+    _run(box, np.zeros_like(t), 0.2 * G * np.sin(2 * math.pi * 3.0 * t))
+    after = _ring_down_frequency(box, cap)
+    assert max(box.column.ru) > 0.2
+    assert after < 0.96 * before
+    assert 0.5 * box.natural_frequencies()[0] < before < 1.5 * box.natural_frequencies()[0]
+
+
+def test_plant_sim_frame_names_every_channel_by_depth():
+    plant = build_plant({'plant': 'laminar_box', 'fidelity': 'linear', 'fs': FS,
+                         'servovalve': True, 'substeps': 12, 'seed': 0}, {})
+    n = SoilParams().layers
+    assert len(plant.channels) == len(set(plant.channels)) == \
+        len(PLANT_CHANNELS['laminar_box']) + 4 * n
+    assert 'soil_accel_76mm' in plant.channels and 'soil_ru_4686mm' in plant.channels
+    frame = plant.step(0.1, 0.5, 0.5)
+    assert frame[plant.channels.index('table_accel')] == 0.5
+    assert frame[plant.channels.index('load_cell')] == pytest.approx(
+        AMDParams().piston_area * frame[plant.channels.index('delta_p')])
+
+
+def test_soil_and_pile_parameters_only_for_the_laminar_box():
+    with pytest.raises(ParameterError, match='soil'):
+        build_plant({'plant': 'amd_ps', 'fidelity': 'linear', 'fs': FS, 'servovalve': True,
+                     'substeps': 8, 'seed': 0}, {'soil': {'k2max': 40.0}})
+    with pytest.raises(ParameterError, match="'substeps' = 8"):
+        Plant('laminar_box', 'linear', AMDParams(), None, FS, substeps=8,
+                     soil=SoilParams(), pile=PileParams())
+    with pytest.raises(ParameterError, match='embedment'):
+        PileParams(embedment=4.0)
