@@ -60,7 +60,14 @@ RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME"
 mkdir -p "$RUN_DIR"
 cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
-if [ "$PLANT" = sim ]; then
+MODEL=$(python -c "import sys; from ds_testbed.scenario import load_scenario
+print(load_scenario(sys.argv[1]).get('plant_sim', {}).get('plant', ''))" "$SCENARIO" 2>/dev/null \
+    || true)
+if [ "$PLANT" = sim ] && [ "$MODEL" = laminar_box ]; then
+    MASTER=plant_sim
+    # no live FRF for the laminar box: ds-analyze makes its SFSI analysis after the test
+    NODES=(recorder hydraulic_controller ds_controller signal_generator plant_sim)
+elif [ "$PLANT" = sim ]; then
     MASTER=plant_sim
     # the frf_analyzer writes live_frf.* into the run directory; the master waits for it
     NODES=(recorder frf_analyzer hydraulic_controller ds_controller signal_generator plant_sim)
