@@ -75,6 +75,19 @@ def test_energy_balance_with_the_amd_driving_the_cap(amd_fidelity):
     assert kinetic + spring + viscous == pytest.approx(supplied, rel=1e-3)
 
 
+def test_twelve_substeps_are_accurate():
+    """The default 12 sub-steps at 1024 Hz against 48: cap and top-layer accelerations within
+    0.5 % of their peaks over 2 s of base shaking and AMD drive (nonlinear soil)."""
+    t = np.arange(int(2 * FS)) / FS
+    a_g, valve = 0.1 * G * np.sin(2 * math.pi * 3.0 * t), 0.5 * np.sin(2 * math.pi * 4.0 * t)
+    runs = [_run(LaminarBox(SoilParams(), PileParams(), AMDParams(), FS, n), valve, a_g)
+            for n in (12, 48)]
+    names = _box().output_names
+    for name in ('cap_accel', 'soil_accel_76mm'):
+        coarse, fine = (y[:, names.index(name)] for y in runs)
+        assert np.max(np.abs(coarse - fine)) <= 5e-3 * np.max(np.abs(fine))
+
+
 def _ring_down_frequency(box, cap):
     """Kick the cap with a 20 ms valve pulse and return the zero-crossing frequency [Hz] of
     the cap acceleration over the next 2 s."""
