@@ -341,7 +341,6 @@ def _compare_sfsi(paths, out, labels, options):
     """The SFSI comparison of several laminar-box runs (`sfsi.write_sfsi`) into `out`."""
     runs = [sfsi_run(read_bag(bag_and_out(path)[0]), label)
             for path, label in zip(paths, labels)]
-    out.mkdir(parents=True, exist_ok=True)
     return write_sfsi(runs, out, **options)
 
 

@@ -181,46 +181,53 @@ def fit_damped_sine(x, fs, f_min=0.5, f_max=None, f_seed=None):
 
 @dataclasses.dataclass(frozen=True)
 class RingDown:
-    """One free-vibration window and the damped sinusoid fitted to its ring-down."""
+    """One free-vibration window, the spectral peak of its ring-down (from the kick's end to
+    the window's end) and the damped sinusoid fitted to it."""
 
     window_start_s: float
     window_end_s: float
     fit_start_s: float
     fit_end_s: float
+    spectral_peak_hz: float
     fit: DampedSine
 
 
-def free_vibrations(cap_accel, base_accel, fs, quiet_accel=QUIET_ACCEL,
+def free_vibrations(cap_accel, base_accel, fs, amd_command=None, quiet_accel=QUIET_ACCEL,
                     min_quiet_s=MIN_QUIET_S, min_ring=None, settle_periods=0.5,
                     end_fraction=0.05, f_min=0.5, f_max=None):
     """Frequency and damping of the cap in each free-vibration window (Fig. 5.10b).
 
-    A window is a `quiet_windows` range of `base_accel`. In it the ring-down is taken from the
-    largest |cap_accel| (about its median; at least `min_ring`, default `quiet_accel` [m/s^2],
-    else the window has no kick and is skipped), `settle_periods` periods after it (past the
-    kick itself), to where the cap's one-period envelope falls below `end_fraction` of that
-    peak, or the window's end; a ring-down of fewer than two periods is skipped. Returns a
-    list of `RingDown`, in time order."""
+    A window is a `quiet_windows` range of `base_accel`. In it the ring-down starts where the
+    kick ends: the last sample with |`amd_command`| above 1 % of its peak in the window (the
+    AMD's reference pulse), or without a command there the largest |cap_accel| (about its
+    median); then `settle_periods` periods later, to where the cap's one-period envelope
+    falls below `end_fraction` of its value at the start, or the window's end. A window whose
+    cap rings with less than `min_ring` [m/s^2] (default `quiet_accel`) at that start, or for
+    fewer than two periods, is skipped. Returns a list of `RingDown`, in time order."""
     cap = np.asarray(cap_accel, dtype=float)
+    command = None if amd_command is None else np.abs(np.nan_to_num(amd_command))
     min_ring = quiet_accel if min_ring is None else min_ring
     f_max = 0.45 * fs if f_max is None else f_max
     out = []
     for i0, i1 in quiet_windows(base_accel, fs, quiet_accel, min_quiet_s):
         y = cap[i0:i1] - np.median(cap[i0:i1])
-        peak = int(np.argmax(np.abs(y)))
-        a_peak = abs(y[peak])
-        if a_peak < min_ring:
-            continue
-        f0 = _spectral_peak(y[peak:], fs, f_min, f_max)
+        kick = None if command is None else command[i0:i1]
+        if kick is not None and kick.max() > 0.0:
+            origin = int(np.flatnonzero(kick > 0.01 * kick.max())[-1])
+        else:
+            origin = int(np.argmax(np.abs(y)))
+        f0 = _spectral_peak(y[origin:], fs, f_min, f_max)
         period = max(2, int(round(fs / f0)))
-        start = min(peak + int(round(settle_periods * period)), len(y))
+        start = origin + int(round(settle_periods * period))
         envelope = scipy.ndimage.maximum_filter1d(np.abs(y), period)
-        below = np.flatnonzero(envelope[start:] < end_fraction * a_peak)
+        if start >= len(y) or envelope[start] < min_ring:
+            continue
+        below = np.flatnonzero(envelope[start:] < end_fraction * envelope[start])
         stop = start + int(below[0]) if below.size else len(y)
         if stop - start < 2 * period:
             continue
         fit = fit_damped_sine(y[start:stop], fs, f_min, f_max, f_seed=f0)
-        out.append(RingDown(i0 / fs, i1 / fs, (i0 + start) / fs, (i0 + stop) / fs, fit))
+        out.append(RingDown(i0 / fs, i1 / fs, (i0 + start) / fs, (i0 + stop) / fs, f0, fit))
     return out
 
 
@@ -268,9 +275,11 @@ def run_csr(run):
 
 
 def run_free_vibrations(run, **options):
-    """`free_vibrations` of a run's cap_accel against its table_accel."""
+    """`free_vibrations` of a run's cap_accel against its table_accel, the kicks from its
+    program command."""
     r = run.result
-    return free_vibrations(r.channel('cap_accel'), r.channel('table_accel'), r.fs, **options)
+    return free_vibrations(r.channel('cap_accel'), r.channel('table_accel'), r.fs,
+                           r.program_command, **options)
 
 
 def _pyplot():
@@ -315,6 +324,8 @@ def _plot_frequencies(runs, rings, path):
     x = [r.window_start_s for r in rings[0]] if one else \
         np.arange(1, 1 + sum(len(ring) for ring in rings))
     every = [r for ring in rings for r in ring]
+    ax_f.plot(x, [r.spectral_peak_hz for r in every], 's', mfc='none', color='0.4',
+              label='spectral peak')
     for ax, values in ((ax_f, [r.fit.frequency_hz for r in every]),
                        (ax_z, [100 * r.fit.damping_ratio for r in every])):
         ax.plot(x, values, '-', color='0.6', lw=0.8)
@@ -322,7 +333,7 @@ def _plot_frequencies(runs, rings, path):
         for i, (run, ring) in enumerate(zip(runs, rings)):
             if ring:
                 ax.plot(x[first:first + len(ring)], values[first:first + len(ring)], 'o',
-                        color=f'C{i}', label=run.label)
+                        color=f'C{i}', label=f'{run.label}: fit' if ax is ax_f else None)
             first += len(ring)
     if not one:
         ax_z.xaxis.get_major_locator().set_params(integer=True)
@@ -356,7 +367,7 @@ def _plot_histories(runs, channels, path):
     for ax, unit in zip(axes[:, 0], units):
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
-        ax.legend(loc='upper right', fontsize=7)
+        ax.legend(loc='upper left', fontsize=7)
     axes[-1, 0].set_xlabel('time [s]')
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -401,7 +412,7 @@ def _summary(run, p, ring, names):
     ru, z_ru = (_argmax(p.ru_max, p.spring_depth) if not np.all(np.isnan(p.ru_max))
                 else (math.nan, math.nan))
     onset = p.layer_depth[p.csr >= ONSET_CSR]
-    f_d = [x.fit.frequency_hz for x in ring]
+    f_d, peak = [x.fit.frequency_hz for x in ring], [x.spectral_peak_hz for x in ring]
     zeta = [100 * x.fit.damping_ratio for x in ring]
     return (run.label, f'{np.max(np.abs(r.channel("table_accel"))) / G:.4f}',
             f'{np.max(np.abs(r.channel("cap_accel"))) / G:.4f}',
@@ -409,8 +420,9 @@ def _summary(run, p, ring, names):
             f'{csr:.3f} at {z_csr:.3f} m',
             f'{onset[0]:.3f}-{onset[-1]:.3f} m ({onset.size})' if onset.size else 'none',
             f'{model:.3f} at {z_model:.3f} m', f'{ru:.3f} at {z_ru:.3f} m',
-            f'{len(ring)}: f_d {min(f_d):.3f}-{max(f_d):.3f} Hz, zeta {min(zeta):.2f}-'
-            f'{max(zeta):.2f} %' if ring else 'none')
+            f'{len(ring)}: f_d {min(f_d):.3f}-{max(f_d):.3f} Hz (spectral peak {min(peak):.3f}-'
+            f'{max(peak):.3f} Hz), zeta {min(zeta):.2f}-{max(zeta):.2f} %, R^2 >= '
+            f'{min(x.fit.r_squared for x in ring):.3f}' if ring else 'none')
 
 
 def write_sfsi(runs, out_dir, frequencies=None, ru_depths=RU_DEPTHS, **free_vibration):
@@ -422,6 +434,7 @@ def write_sfsi(runs, out_dir, frequencies=None, ru_depths=RU_DEPTHS, **free_vibr
     one), False = not looked for, None = shown when found. `free_vibration`: options of
     `free_vibrations` (quiet_accel, min_quiet_s, ...). Returns the summary lines."""
     out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     profiles = [run_csr(run) for run in runs]
     rings = [run_free_vibrations(run, **free_vibration) if frequencies is not False else []
              for run in runs]
@@ -462,16 +475,19 @@ def write_sfsi(runs, out_dir, frequencies=None, ru_depths=RU_DEPTHS, **free_vibr
     if any(rings):
         fv_csv, fv_png = out_dir / 'sfsi_free_vibration.csv', out_dir / 'sfsi_free_vibration.png'
         _write_csv(fv_csv, ['run', 'window', 'window_start_s', 'window_end_s', 'fit_start_s',
-                            'fit_end_s', 'frequency_hz', 'natural_frequency_hz',
+                            'fit_end_s', 'spectral_peak_hz', 'frequency_hz',
+                            'natural_frequency_hz',
                             'damping_ratio', 'amplitude_m_s2', 'r_squared'],
                    ([run.label, i, r.window_start_s, r.window_end_s, r.fit_start_s,
-                     r.fit_end_s, r.fit.frequency_hz, r.fit.natural_frequency_hz,
+                     r.fit_end_s, r.spectral_peak_hz, r.fit.frequency_hz,
+                     r.fit.natural_frequency_hz,
                      r.fit.damping_ratio, r.fit.amplitude, r.fit.r_squared]
                     for run, ring in zip(runs, rings) for i, r in enumerate(ring)))
         _plot_frequencies(runs, rings, fv_png)
         written.append(f'free vibration: {fv_csv}, {fv_png}')
         md += ['', 'Free vibration: a damped sinusoid fitted to the cap acceleration after each '
-               'kick while the base is quiet (f_d, zeta, R^2 in the CSV).', '',
+               'kick while the base is quiet (f_d, zeta, R^2 and the spectral peak in the CSV; '
+               'a low R^2 says one damped mode does not describe the ring-down).', '',
                f'![free vibration]({fv_png.name})']
     summary = out_dir / 'sfsi.md'
     summary.write_text('\n'.join(md) + '\n')

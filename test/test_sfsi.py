@@ -1,22 +1,27 @@
 """ds_testbed.sfsi: eq. 5.1 per layer against a hand computation, depth parsing, the quiet
-windows and the ring-down fit on synthetic records with known answers, the files written, and
-ds-analyze on laminar-box bags (one run, several, refusals)."""
+windows and the ring-down fit on synthetic records with known answers, the files written,
+ds-analyze on laminar-box bags (one run, several, refusals), and a short laminar_box run of
+the plant analysed in process and from its bag."""
 import csv
 import math
 import time
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 
 from ds_sim.params import ParameterError
 from ds_sim.soil import G, SoilParams
 from ds_testbed import analyze, sfsi, topics
 from ds_testbed.recorder import BagWriter
-from ds_testbed.runner import RunResult
+from ds_testbed.runner import RunResult, run_scenario
 from ds_testbed.scenario import resolve
 from ds_testbed.timing import sample_time_ns
 from test_recorder import CONF, LOOP, config, diagnostics, joint_state, write_test_bag
 
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
 FS = 1024.0
 SOIL = {'laminate_mass': 400.0}      # W_L = 400 kg g; W_S = 1950 kg/m^3 x 2.1025 m^3 g
 
@@ -29,7 +34,8 @@ def _depth_mm(soil):
     return np.rint(1000 * centres).astype(int), np.rint(1000 * springs).astype(int)
 
 
-def _laminar_run(table, cap, layer_accel, tau, ru, fs=FS, plant='laminar_box', soil=SOIL):
+def _laminar_run(table, cap, layer_accel, tau, ru, fs=FS, plant='laminar_box', soil=SOIL,
+                 command=None):
     """A RunResult with the laminar_box sensor frame (AMD channels zero), controller off."""
     layers, springs = _depth_mm(SoilParams(**soil))
     names = ['lvdt', 'delta_p', 'amd_accel', 'valve_command', 'load_cell', 'table_accel',
@@ -42,7 +48,8 @@ def _laminar_run(table, cap, layer_accel, tau, ru, fs=FS, plant='laminar_box', s
                 'signal_generator': resolve('signal_generator', {
                     'fs': fs, 'table.type': 'sine', 'table.frequency': 3.0,
                     'table.amplitude': 0.1 * G, 'table.duration': n / fs})}
-    return RunResult(tuple(names), frames, np.zeros(n), fs, 'finished', '', resolved)
+    return RunResult(tuple(names), frames, np.zeros(n) if command is None else command, fs,
+                     'finished', '', resolved)
 
 
 def _profile_run(scale=1.0, fs=256.0, seconds=2.0):
@@ -144,10 +151,10 @@ SPANS = ((0.0, 4.0, True), (4.0, 7.0, False), (7.0, 10.0, True), (10.0, 10.6, Fa
 KICKS = ((4.5, 5.0, 0.03), (12.5, 4.2, 0.05))
 
 
-def _series_run(kicks=KICKS, seed=3):
+def _series_run(kicks=KICKS, seed=3, command=True):
     """Base and cap of a free-vibration protocol: the cap follows the shaking (0.15 g), and
-    after each kick (a 25 Hz half-sine of 20 ms, 0.4 m/s^2) rings down from 0.2 m/s^2;
-    noise 0.002 m/s^2 on both."""
+    after each kick (a 25 Hz half-sine of 20 ms, 0.4 m/s^2; the AMD command a 1-mm pulse
+    then, if `command`) rings down from 0.2 m/s^2; noise 0.002 m/s^2 on both."""
     rng = np.random.default_rng(seed)
     t = np.arange(int(SPANS[-1][1] * FS)) / FS
     shaking = np.zeros_like(t, dtype=bool)
@@ -156,15 +163,18 @@ def _series_run(kicks=KICKS, seed=3):
     wave = np.sin(2 * math.pi * 3.0 * t) * shaking
     table = 0.1 * G * wave + 0.002 * rng.standard_normal(t.size)
     cap = 0.15 * G * wave + 0.002 * rng.standard_normal(t.size)
+    amd = np.zeros_like(t)
     for t_k, f_n, zeta in kicks:
         after = t >= t_k
         cap[after] += _damped(t[after] - t_k, f_n, zeta, 0.2, phase=-math.pi / 2)
         pulse = after & (t < t_k + 0.02)
         cap[pulse] += 0.4 * np.sin(2 * math.pi * 25.0 * (t[pulse] - t_k))
+        amd[pulse] = 1e-3 if command else 0.0
     n = t.size
     soil = SoilParams(**SOIL)
     return _laminar_run(table, cap, np.outer(wave, np.ones(soil.layers)),
-                        np.outer(wave, np.ones(soil.layers)), np.zeros((n, soil.layers)))
+                        np.outer(wave, np.ones(soil.layers)), np.zeros((n, soil.layers)),
+                        command=amd)
 
 
 def test_quiet_windows_are_found_where_the_base_is_still_for_a_second():
@@ -181,18 +191,24 @@ def test_quiet_windows_are_found_where_the_base_is_still_for_a_second():
         sfsi.quiet_windows(run.channel('table_accel'), FS, min_duration=0.0)
 
 
-def test_free_vibrations_track_the_frequency_of_each_window():
+@pytest.mark.parametrize('command', [True, False], ids=['kick-from-command', 'kick-from-cap'])
+def test_free_vibrations_track_the_frequency_of_each_window(command):
     """Each kick's ring-down, past the kick pulse, fitted: f_n within 0.5 %, zeta within 5 %;
-    a window without a kick gives nothing."""
-    rings = sfsi.run_free_vibrations(sfsi.sfsi_run(_series_run(), 's'))
+    with the AMD command the fit starts half a period after the pulse ends (within 2
+    samples); a window without a kick gives nothing."""
+    rings = sfsi.run_free_vibrations(sfsi.sfsi_run(_series_run(command=command), 's'))
     assert len(rings) == 2
     for ring, (t_k, f_n, zeta) in zip(rings, KICKS):
         assert ring.window_start_s < t_k + 0.02 < ring.fit_start_s < ring.fit_end_s <= \
             ring.window_end_s
+        if command:
+            assert abs(ring.fit_start_s - (t_k + 0.02 + 0.5 / f_n)) < 2 / FS
         assert ring.fit.natural_frequency_hz == pytest.approx(f_n, rel=5e-3)
         assert ring.fit.damping_ratio == pytest.approx(zeta, rel=0.05)
+        assert ring.spectral_peak_hz == pytest.approx(f_n, rel=0.02)
         assert ring.fit.r_squared > 0.95
-    assert len(sfsi.run_free_vibrations(sfsi.sfsi_run(_series_run(KICKS[:1]), 's'))) == 1
+    one = _series_run(KICKS[:1], command=command)
+    assert len(sfsi.run_free_vibrations(sfsi.sfsi_run(one, 's'))) == 1
 
 
 def _rows(path):
@@ -236,18 +252,20 @@ def test_frequencies_required_but_no_quiet_window_is_refused_by_name(tmp_path):
 
 
 def _write_bag(path, run):
-    """A recorder-like bag of a RunResult: configs, one sensor frame per sample, the status."""
+    """A recorder-like bag of a RunResult: configs, one sensor frame and one program command
+    per sample, the master's status."""
     t = time.time_ns()
     with BagWriter(path) as w:
-        for topic, qos in ((topics.SENSORS, LOOP), (topics.CONFIG, CONF),
-                           (topics.DIAGNOSTICS, LOOP)):
+        for topic, qos in ((topics.SENSORS, LOOP), (topics.PROGRAM_COMMAND, LOOP),
+                           (topics.CONFIG, CONF), (topics.DIAGNOSTICS, LOOP)):
             w.add_topic(topic, topics.TOPIC_TYPES[topic], qos)
         for i, (spec, (params, groups)) in enumerate(run.resolved.items()):
             w.write(topics.CONFIG, t + i, config(spec, spec, params, groups))
-        for k, frame in enumerate(run.frames):
-            w.write(topics.SENSORS, t + 10 + k,
-                    joint_state(sample_time_ns(k, run.fs), run.channels, frame))
-        w.write(topics.DIAGNOSTICS, t + 20 + len(run.frames),
+        for k, (frame, u) in enumerate(zip(run.frames, run.program_command)):
+            ns = sample_time_ns(k, run.fs)
+            w.write(topics.SENSORS, t + 10 + 2 * k, joint_state(ns, run.channels, frame))
+            w.write(topics.PROGRAM_COMMAND, t + 11 + 2 * k, joint_state(ns, ['amd'], [u]))
+        w.write(topics.DIAGNOSTICS, t + 20 + 2 * len(run.frames),
                 diagnostics('plant_sim', 'test finished', {'test_state': 'finished'}))
     return path
 
@@ -304,3 +322,60 @@ def test_ds_analyze_frequencies_asked_without_quiet_windows_exits_non_zero(run_d
     assert analyze.main([str(run_dirs[1]), '--frequencies', '--out',
                          str(run_dirs[1] / 'fv')]) == 2
     assert "parameter 'frequencies'" in capsys.readouterr().err
+
+
+# -- end to end: the laminar_box plant in process, then through a bag and ds-analyze ---------
+
+KICK_ENDS = (0.425, 3.925)      # [s]: one 8 Hz cycle of the AMD from 0.3 s and from 3.8 s
+
+
+@pytest.fixture(scope='module')
+def laminar_box_run():
+    """config/sfsi_free_vibration.yaml shortened to 5.5 s: 1.5 s quiet with a kick at 0.3 s,
+    2 s of 3 Hz at 0.2 g (fades of 0.25 s), 2 s quiet with a kick at 3.8 s."""
+    data = yaml.safe_load((CONFIG / 'sfsi_free_vibration.yaml').read_text())
+    table = {'type': 'harmonic', 'frequency': 3.0, 'amplitude': 0.2 * G, 'duration': 2.0,
+             'fade_in': 0.25, 'fade_out': 0.25, 'pre_roll': 1.5, 'post_roll': 2.0}
+    excitation = {'table.type': 'sequence', 'reference.type': 'sequence',
+                  **{f'table.segment1.{k}': v for k, v in table.items()}}
+    for i, (pre, post) in enumerate(((0.3, 3.375), (0.0, 1.575)), 1):
+        kick = {'type': 'sine', 'frequency': 8.0, 'amplitude': 1e-3, 'cycles': 1,
+                'pre_roll': pre, 'post_roll': post}
+        excitation.update({f'reference.segment{i}.{k}': v for k, v in kick.items()})
+    data['signal_generator']['ros__parameters'] = excitation
+    return run_scenario(data)
+
+
+def test_a_laminar_box_run_analysed_in_process_and_from_its_bag(laminar_box_run, tmp_path):
+    """Eq. 5.1 per layer equals the hand formula on the raw channels, one point per layer of
+    the soil the plant ran with; the quiet windows are the schedule's (shaking 1.5-3.5 s);
+    each ring-down starts half a period after its kick; the bag gives the same numbers."""
+    result = laminar_box_run
+    assert result.status == 'finished'
+    run = sfsi.sfsi_run(result, 'e2e')
+    soil = run.soil
+    profile = sfsi.run_csr(run)
+    centres = (np.arange(soil.layers) + 0.5) * soil.layer_thickness
+    a_max = np.array([np.max(np.abs(result.channel(f'soil_accel_{round(1000 * z)}mm')))
+                      for z in centres])
+    w_s = soil.saturated_density * soil.area * soil.layer_thickness
+    rho = soil.saturated_density
+    np.testing.assert_allclose(profile.csr, 0.65 * a_max / G * rho / (rho - soil.water_density)
+                               * (soil.laminate_mass + w_s) / w_s, rtol=1e-12)
+    (a0, a1), (b0, b1) = sfsi.quiet_windows(result.channel('table_accel'), result.fs)
+    assert a0 == 0 and 1.5 <= a1 / result.fs < 1.6
+    assert 3.3 < b0 / result.fs <= 3.5 and b1 == len(result.frames)
+    rings = sfsi.run_free_vibrations(run)
+    assert len(rings) == 2
+    for ring, kick_end in zip(rings, KICK_ENDS):
+        assert kick_end < ring.fit_start_s < kick_end + 1.0 / ring.spectral_peak_hz
+        assert 1.0 < ring.fit.frequency_hz < 20.0 and 0.0 < ring.fit.damping_ratio < 0.5
+
+    _write_bag(tmp_path / 'e2e' / 'bag', result)
+    assert analyze.main([str(tmp_path / 'e2e'), '--frequencies']) == 0
+    fv = _rows(tmp_path / 'e2e' / 'sfsi_free_vibration.csv')
+    column = fv[0].index('frequency_hz')
+    assert [float(row[column]) for row in fv[1:]] == \
+        pytest.approx([r.fit.frequency_hz for r in rings], rel=1e-7)
+    csr = [float(r[4]) for r in _rows(tmp_path / 'e2e' / 'sfsi_csr.csv')[1:] if r[4]]
+    np.testing.assert_allclose(csr, profile.csr, rtol=1e-7)
