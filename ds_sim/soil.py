@@ -137,17 +137,13 @@ def cycles_to_liquefaction(params, csr, depth=None, ru_alpha=None, max_cycles=20
     alpha = params.ru_alpha if ru_alpha is None else ru_alpha
     n_exp = params.reference_strain_exponent
     spring, ru = MasingSprings(1), 0.0
-    inverse = lambda f, k, x_r: f * x_r / (k * x_r - abs(f))     # the hyperbola's inverse
     for i in range(1, int(max_cycles * steps_per_cycle) + 1):
         k, x_r = g * math.sqrt(1.0 - ru), gamma_ref * (1.0 - ru) ** n_exp
-        tau = csr * sigma * math.sin(2.0 * math.pi * i / steps_per_cycle)
-        reach = 0.5 * abs(tau - spring.f_rev[0]) if spring.direction[0] != 0 else abs(tau)
-        if max(abs(tau), reach) >= k * x_r:
+        tau = np.array([csr * sigma * math.sin(2.0 * math.pi * i / steps_per_cycle)])
+        gamma = spring.deformation(tau, k, x_r)
+        if not np.isfinite(gamma[0]):
             return i / steps_per_cycle                   # strength exhausted: liquefied
-        x = spring.x_rev[0] + 2.0 * inverse(0.5 * (tau - spring.f_rev[0]), k, x_r)
-        if abs(x) >= spring.x_peak[0] or spring.direction[0] == 0:
-            x = inverse(tau, k, x_r)
-        spring.advance(np.array([x]), k, x_r)
+        spring.advance(gamma, k, x_r)
         ru = min(alpha * (spring.dissipated[0] / sigma) ** params.ru_beta, params.ru_max)
         if ru >= ru_liquefied:
             return i / steps_per_cycle
@@ -208,23 +204,32 @@ def check_substeps(mass, stiffness, damping, fs, substeps):
 class MasingSprings:
     """n hysteretic springs, vectorised: backbone f = k x_r b(x / x_r) of initial stiffness k
     and reference deformation x_r (b(s) = s / (1 + |s|), the hyperbola of Hardin and Drnevich
-    1972, or tanh, the API p-y curve), Masing unloading and reloading (the backbone scaled by
-    2 from the last reversal), and the backbone again once |x| exceeds its largest value so far
-    (extended Masing rules). `dissipated` accumulates per spring the work beyond the elastic
-    energy f^2 / 2k, never returned (in units of f x)."""
+    1972, or tanh, the API p-y curve) and the extended Masing rules (Pyke 1979): from a
+    reversal the curve is the backbone scaled by 2; when it passes the reversal before (the
+    point its loop closes on) it continues on the curve it had left, and on the backbone once
+    it passes the mirror image of the first reversal. The reversals are kept, newest last, up
+    to `MEMORY` nested ones per spring; beyond, a reversal is ignored (the spring retraces its
+    curve: no hysteresis for loops that small). The force never jumps. `dissipated` is per
+    spring the largest so far of the work done on it less its elastic energy f^2 / 2k: the
+    area of every closed loop (in units of f x), never decreasing."""
 
-    SHAPES = {'hyperbolic': lambda s: s / (1.0 + np.abs(s)), 'tanh': np.tanh}
+    SHAPES = {'hyperbolic': (lambda s: s / (1.0 + np.abs(s)), lambda y: y / (1.0 - np.abs(y))),
+              'tanh': (np.tanh, np.arctanh)}
+    MEMORY = 32
 
     def __init__(self, n, backbone='hyperbolic'):
         if backbone not in self.SHAPES:
             raise ParameterError('backbone', backbone, f'one of {sorted(self.SHAPES)}')
-        self._shape = self.SHAPES[backbone]
+        self._shape, self._inverse = self.SHAPES[backbone]
         self.x, self.f = np.zeros(n), np.zeros(n)
-        self.x_rev, self.f_rev = np.zeros(n), np.zeros(n)     # the last reversal
-        self.x_peak = np.zeros(n)                              # largest |x| so far
         self.direction = np.zeros(n)
+        self.reversals = np.zeros(n, dtype=int)        # how many are remembered
+        self._x_rev = np.zeros((n, self.MEMORY))
+        self._f_rev = np.zeros((n, self.MEMORY))
+        self._rows = np.arange(n)
         self.dissipated = np.zeros(n)
-        self._params = None                                    # k, x_ref of the last step
+        self._hysteresis = np.zeros(n)                 # work less the elastic energy f^2/2k
+        self._params = None                            # k, x_ref of the last step
 
     def backbone(self, x, k, x_ref):
         return k * x_ref * self._shape(x / x_ref)
@@ -234,27 +239,64 @@ class MasingSprings:
         self.x, self.f = x, k * x
         return self.f
 
-    def _branch(self, x, k, x_ref):
-        masing = self.f_rev + 2.0 * self.backbone(0.5 * (x - self.x_rev), k, x_ref)
-        return np.where(np.abs(x) >= self.x_peak, self.backbone(x, k, x_ref), masing)
+    def _memory(self, new, current, by_force):
+        """The reversal memory after moving from `current` to `new` (deformations, or forces
+        if `by_force`): (count, direction, x_rev, f_rev), the state left untouched."""
+        count, rows = self.reversals.copy(), self._rows
+        move = np.sign(new - current)
+        reversing = (move != 0.0) & (self.direction != 0.0) & (move != self.direction)
+        ignored = reversing & (count == self.MEMORY)   # retrace the curve, same direction
+        reversing &= ~ignored
+        x_rev, f_rev = self._x_rev, self._f_rev
+        if reversing.any():
+            x_rev, f_rev = x_rev.copy(), f_rev.copy()
+            at = rows[reversing], count[reversing]
+            x_rev[at], f_rev[at] = self.x[reversing], self.f[reversing]
+            count[reversing] += 1
+        direction = np.where((move != 0.0) & ~ignored, move, self.direction)
+        values = f_rev if by_force else x_rev
+        for _ in range(self.MEMORY // 2 + 1):          # unwind the loops the move closes
+            before = np.where(count >= 2, values[rows, np.maximum(count - 2, 0)],
+                              -values[rows, 0])        # one reversal: its mirror image
+            passed = (count >= 1) & (direction * (new - before) > 0.0)
+            if not passed.any():
+                break
+            count = np.where(passed, np.maximum(count - 2, 0), count)
+        return count, direction, x_rev, f_rev
+
+    def _branch(self, x, k, x_ref, count, x_rev, f_rev):
+        last = np.maximum(count - 1, 0)
+        x0, f0 = x_rev[self._rows, last], f_rev[self._rows, last]
+        masing = f0 + 2.0 * self.backbone(0.5 * (x - x0), k, x_ref)
+        return np.where(count == 0, self.backbone(x, k, x_ref), masing)
+
+    def deformation(self, f, k, x_ref):
+        """The deformations at which the springs, moving from their present state, carry the
+        forces f; NaN where f is beyond the strength k x_ref of the curve (the state is not
+        changed: `advance` to the result)."""
+        count, _, x_rev, f_rev = self._memory(f, self.f, by_force=True)
+        last = np.maximum(count - 1, 0)
+        x0, f0 = x_rev[self._rows, last], f_rev[self._rows, last]
+        inverse = lambda y: x_ref * self._inverse(np.where(np.abs(y) < 1.0, y, np.nan))
+        with np.errstate(invalid='ignore'):
+            return np.where(count == 0, inverse(f / (k * x_ref)),
+                            x0 + 2.0 * inverse(0.5 * (f - f0) / (k * x_ref)))
 
     def advance(self, x, k, x_ref):
         """Forces at deformations x, with the current k and x_ref (degraded by the caller).
         The step's dissipation is measured on the curve of the previous k and x_ref: the drop
         of force when the caller degrades the spring releases stored energy, which is not
         hysteresis (counting it would feed pore pressure with its own softening)."""
-        dx = x - self.x
-        reversing = (np.sign(dx) != self.direction) & (dx != 0.0) & (self.direction != 0.0)
-        self.x_rev = np.where(reversing, self.x, self.x_rev)
-        self.f_rev = np.where(reversing, self.f, self.f_rev)
-        f = self._branch(x, k, x_ref)
+        memory = self._memory(x, self.x, by_force=False)
+        count, self.direction, self._x_rev, self._f_rev = memory
+        self.reversals = count
+        f = self._branch(x, k, x_ref, count, self._x_rev, self._f_rev)
         k_was, x_ref_was = (k, x_ref) if self._params is None else self._params
-        f_was = self._branch(x, k_was, x_ref_was)
-        work = 0.5 * (f_was + self.f) * dx
+        f_was = self._branch(x, k_was, x_ref_was, count, self._x_rev, self._f_rev)
+        work = 0.5 * (f_was + self.f) * (x - self.x)
         stored = 0.5 * (f_was ** 2 - self.f ** 2) / k_was
-        self.dissipated += np.maximum(work - stored, 0.0)
-        self.direction = np.where(dx != 0.0, np.sign(dx), self.direction)
-        self.x_peak = np.maximum(self.x_peak, np.abs(x))
+        self._hysteresis += work - stored
+        self.dissipated = np.maximum(self.dissipated, self._hysteresis)
         self.x, self.f, self._params = x, f, (k, x_ref)
         return f
 

@@ -10,8 +10,8 @@ import scipy.signal
 import scipy.special
 
 from ds_sim.params import ParameterError
-from ds_sim.soil import (G, SoilColumn, SoilParams, cycles_to_liquefaction, cyclic_stress_ratio,
-                         ru_alpha_for)
+from ds_sim.soil import (G, MasingSprings, SoilColumn, SoilParams, cycles_to_liquefaction,
+                         cyclic_stress_ratio, ru_alpha_for)
 
 FS = 1024.0
 
@@ -131,3 +131,48 @@ def test_too_few_substeps_for_the_highest_mode_is_refused():
 
 def test_testbed_file_carries_the_soil_defaults():
     assert SoilParams.from_yaml() == SoilParams.paper()
+
+
+@pytest.mark.parametrize('backbone', ['hyperbolic', 'tanh'])
+def test_masing_springs_never_jump(backbone):
+    """On random deformation paths, with the memory of reversals nearly full or not, the force
+    is continuous: no step changes it by more than the initial stiffness times the step."""
+    rng = np.random.default_rng(3)
+    for memory in (2, MasingSprings.MEMORY):
+        springs = MasingSprings(40, backbone)
+        springs.MEMORY = memory
+        for x in np.cumsum(0.05 * rng.standard_normal((5000, 40)), axis=0):
+            f_before, x_before = springs.f, springs.x
+            f = springs.advance(x, 1.0, 1.0)
+            assert np.all(np.abs(f - f_before) <= np.abs(x - x_before) * (1 + 1e-9))
+
+
+def test_masing_inner_loop_rejoins_the_outer_curve():
+    """0 -> 2 -> -1 -> 0.5 -> -2: past -1 the curve is again the unloading branch from 2
+    (Pyke's rule), and at -2 it is on the backbone."""
+    springs = MasingSprings(1)
+    branch = lambda x: springs.backbone(2.0, 1.0, 1.0) + 2 * springs.backbone((x - 2) / 2,
+                                                                              1.0, 1.0)
+    for x in np.concatenate([np.linspace(0, 2, 201), np.linspace(2, -1, 301)[1:],
+                             np.linspace(-1, 0.5, 151)[1:], np.linspace(0.5, -2, 251)[1:]]):
+        f = springs.advance(np.array([x]), 1.0, 1.0)[0]
+        if x < -1.01 and springs.direction[0] < 0:
+            assert f == pytest.approx(branch(x), rel=1e-9)
+    assert f == pytest.approx(springs.backbone(-2.0, 1.0, 1.0), rel=1e-9)
+
+
+@pytest.mark.parametrize('amplitude', [0.1, 1.0, 10.0])
+def test_masing_loop_damping_matches_the_hyperbolic_closed_form(amplitude):
+    """Steady cycles of amplitude s x_r: D = (4/pi)(1 + 1/s)(1 - ln(1 + s)/s) - 2/pi
+    (Hardin and Drnevich 1972), D = dissipated / (4 pi W), W = f_a x_a / 2."""
+    springs, s = MasingSprings(1), amplitude
+    path = s * np.sin(np.linspace(0.0, 6 * math.pi, 30001))
+    for x in path[:10001]:                      # the first cycle, from the backbone
+        springs.advance(np.array([x]), 1.0, 1.0)
+    before = springs.dissipated[0]
+    for x in path[10001:20001]:
+        springs.advance(np.array([x]), 1.0, 1.0)
+    f_a = springs.backbone(s, 1.0, 1.0)
+    damping = (springs.dissipated[0] - before) / (4 * math.pi * 0.5 * f_a * s)
+    closed = 4 / math.pi * (1 + 1 / s) * (1 - math.log(1 + s) / s) - 2 / math.pi
+    assert damping == pytest.approx(closed, rel=0.01)
