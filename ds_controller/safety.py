@@ -33,8 +33,11 @@ class SafetyLimits:
 class Interlock:
     """Checks each command against `SafetyLimits` and ramps to zero, latched, on a trip.
 
-    ``step(u, lvdt=0.0, force=0.0) -> u_out``. After a trip, `tripped` is True and `reason`
-    says which limit, with the value, at which sample.
+    ``step(u, lvdt=0.0, force=0.0) -> u_out``, one call per sample; `k`, the sample of the
+    call, counts them, or a caller that skips samples (the hardware bridge, which drops late
+    commands) sets it before the call: the rate is the change since the last command passed,
+    over the samples between them. After a trip, `tripped` is True and `reason` says which
+    limit, with the value, at which sample.
     """
 
     def __init__(self, limits, fs):
@@ -47,7 +50,16 @@ class Interlock:
         self.reason = ''
         self.k = 0
         self._last = 0.0
+        self._last_k = -1                   # sample of the last command passed
         self._ramp_step = 0.0
+
+    def _rate(self, u):
+        return (u - self._last) * self.fs / max(1, self.k - self._last_k)
+
+    def _pass(self, u):
+        self._last, self._last_k = u, self.k
+        self.k += 1
+        return u
 
     def _check(self, u, lvdt, force):
         lim = self.limits
@@ -58,7 +70,7 @@ class Interlock:
             return f'program command {u:.5g} m beyond the stroke limit +-{lim.stroke:g} m'
         if abs(lvdt) > lim.stroke:
             return f'measured stroke (lvdt) {lvdt:.5g} m beyond +-{lim.stroke:g} m'
-        rate = (u - self._last) * self.fs
+        rate = self._rate(u)
         if abs(rate) > lim.rate:
             return f'program-command rate {rate:.4g} m/s beyond +-{lim.rate:g} m/s'
         if abs(force) > lim.force:
@@ -68,16 +80,12 @@ class Interlock:
     def step(self, u, lvdt=0.0, force=0.0):
         lim = self.limits
         if not self.tripped and abs(u) <= lim.stroke and abs(lvdt) <= lim.stroke and \
-                abs(force) <= lim.force and abs(u - self._last) * self.fs <= lim.rate:
-            self._last = u                  # within every limit (a NaN fails every test)
-            self.k += 1
-            return u
+                abs(force) <= lim.force and abs(self._rate(u)) <= lim.rate:
+            return self._pass(u)            # within every limit (a NaN fails every test)
         if not self.tripped:
             reason = self._check(u, lvdt, force)
             if not reason:
-                self._last = u
-                self.k += 1
-                return u
+                return self._pass(u)
             self.tripped = True
             self.reason = f'{reason} at sample {self.k}'
             self._ramp_step = abs(self._last) / max(1.0, self.limits.ramp_time * self.fs)

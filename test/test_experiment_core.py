@@ -48,6 +48,19 @@ def test_interlock_rate_limit():
     assert lock.tripped and 'rate' in lock.reason
 
 
+def test_interlock_rate_is_over_the_samples_between_commands():
+    """A caller that skips samples (the bridge drops late commands) sets k: a change of 1.5
+    m/s worth of one sample, spread over 2 samples, is 0.75 m/s."""
+    lock = Interlock(SafetyLimits(rate=1.0), FS)
+    lock.step(0.0)                            # sample 0
+    lock.k = 2                                # sample 1 was dropped
+    lock.step(1.5 / FS)
+    assert not lock.tripped
+    lock.k = 3
+    lock.step(3.0 / FS)                       # 1.5 m/s over one sample
+    assert lock.tripped and 'rate 1.5' in lock.reason
+
+
 def test_sample_clock_is_exact_from_k():
     for k in (0, 1, 3, 1023, 1024, 10 ** 7 + 5):
         assert sample_index(sample_time_ns(k, FS), FS) == k
