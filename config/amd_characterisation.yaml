@@ -3,6 +3,12 @@
 # u -> LVDT, u -> dP and u -> acceleration responses of eq. 3.13/3.14. Amplitude 0.1 in, half
 # of Fig. 3.34's 0.2 in: with the knobs at (1, 0) the linear model's force would peak near
 # 29 kN at 0.2 in, beyond both the 24.5 kN limit and P_S A_p = 28 kN.
+# A plant with friction (the nonlinear AMD's 445 N Coulomb force; a real rig): ds-identify then
+# fits the hydraulics alone (docs/identification.md, section 4.1), which needs the peak dP at
+# most 7 % of P_S - P_R (the valve's flow nonlinearity) and, at that small stroke, 12 periods
+# for the LVDT's noise. A 0.1 in test of such a plant is refused with the amplitude to use
+# (0.000376 m = 0.015 in for the AMD of docs/identification.md); then repeat it with
+# reference.amplitude set to that and reference.periods: 12.
 /**:
   ros__parameters:
     fs: 1024.0
