@@ -21,8 +21,11 @@ Method. FRFs by `frf.periodic_frf` (period-synchronous H1 with coherence and a p
 standard error). Lines with coherence below `min_coherence` are dropped; an FRF that keeps
 fewer than `MIN_KEPT` (25 %) of its lines refuses the fit (`IdentificationError`, naming the
 FRF and its median coherence). The residuals are ``(H_measured - H_model(theta)) / sigma``
-on every kept line, real and imaginary parts, with ``sigma^2 = std_error^2 + (REL_FLOOR
-|H|)^2``; theta is the logarithm of the fitted parameters (positive by construction);
+on every kept line, real and imaginary parts, each with ``sigma^2 = (v + (REL_FLOOR
+|H|)^2) / 2``, v the line's std_error^2 averaged over the neighbouring lines within
+`SMOOTHING` of the starting model's narrowest half-bandwidth (`_smoothed`: a variance from a
+few periods alone is too scattered to weight by); theta is the logarithm of the fitted
+parameters (positive by construction);
 `scipy.optimize.least_squares` ('trf'). Confidence intervals: ``cov = s^2 (J^T J)^-1``
 with the residual variance ``s^2 = chi^2 / (m - n)`` (so a model error widens them, not only
 noise), 95 % two-sided Student t.
@@ -102,6 +105,8 @@ PS_OUTPUTS = ('ps_accel', 'amd_accel')
 MIN_COHERENCE = 0.9         # lines below are dropped from the fit
 MIN_KEPT = 0.25             # an FRF keeping fewer of its lines than this fraction is refused
 REL_FLOOR = 1e-4            # relative floor of the line standard error (numerical noise)
+SETTLED = 1e-3              # transient periods skipped: until the slowest mode decays to this
+SMOOTHING = 0.25            # line variances averaged over +- this x the slowest half-bandwidth
 MAX_FIT_ERROR = 0.05        # a fit whose model misses an FRF by more is refused
 NOISE_CHI2 = 2.0            # a larger miss is refused only if chi^2/dof exceeds this
 MAX_PRESSURE = 0.07         # 'hydraulics' fit: peak |dP| / (P_S - P_R) above is refused
@@ -375,9 +380,31 @@ def ps_frfs(result, skip_periods=None, settling_time=0.0):
                      settling_time)
 
 
-def _settling_time(A, residue=1e-3):
-    """Time [s] for the slowest mode of the continuous model `A` to decay to `residue`."""
-    return math.log(1.0 / residue) / float(np.min(-np.linalg.eigvals(np.asarray(A)).real))
+def _line_estimates(frfs, A, *args, **kwargs):
+    """``frfs(*args, settling_time=..., **kwargs)`` (`amd_frfs`, `ps_frfs`) for a test whose
+    starting model is the continuous `A`: the transient skipped is the time its slowest mode
+    takes to decay to `SETTLED`, and the line variances are smoothed (`_smoothed`) over
+    +-`SMOOTHING` of that mode's half-power half-bandwidth, the finest scale on which the
+    noise spectra through the loop can change."""
+    decay = float(np.min(-np.linalg.eigvals(np.asarray(A)).real))          # [1/s]
+    est = frfs(*args, settling_time=math.log(1.0 / SETTLED) / decay, **kwargs)
+    return _smoothed(est, SMOOTHING * decay / (2 * math.pi))
+
+
+def _smoothed(est, half_width):
+    """`est` with each line's std_error^2 replaced by its mean over the lines within
+    +-`half_width` [Hz]. A variance from P periods scatters like chi^2 with 2(P - 1) degrees
+    of freedom (4 for the 3 periods kept of 4), and weighting by its inverse is inefficient
+    and heavy-tailed (a line whose noise came out small by chance dominates the fit); the
+    mean over n lines has n times the degrees of freedom. The noise is independent of the
+    mean FRF, so the weights stay independent of the data."""
+    f = est.freq
+    lo = np.searchsorted(f, f - half_width, 'left')
+    hi = np.searchsorted(f, f + half_width, 'right')
+    var = np.where(np.isfinite(est.std_error), est.std_error, 0.0) ** 2
+    total = np.concatenate([np.zeros((1,) + var.shape[1:]), np.cumsum(var, axis=0)])
+    mean = (total[hi] - total[lo]) / (hi - lo).reshape((-1,) + (1,) * (var.ndim - 1))
+    return dataclasses.replace(est, std_error=np.sqrt(mean))
 
 
 def _known_testbed(result, base, fitted):
@@ -401,10 +428,12 @@ def _known_testbed(result, base, fitted):
 # --------------------------------------------------------------------------- the fit
 
 def _weights(est):
-    """1/sigma per line and output: sigma^2 = std_error^2 + (REL_FLOOR |H|)^2."""
+    """1/sigma per line and output, sigma^2 = (std_error^2 + (REL_FLOOR |H|)^2) / 2: the
+    variance of each of the real and imaginary parts of a line (std_error^2 is that of the
+    complex value), so that chi^2/dof is 1 for honest errors."""
     H = est.H
     std = np.where(np.isfinite(est.std_error), est.std_error, 0.0)
-    return 1.0 / np.sqrt(std ** 2 + (REL_FLOOR * np.abs(H)) ** 2)
+    return np.sqrt(2.0 / (std ** 2 + (REL_FLOOR * np.abs(H)) ** 2))
 
 
 def _kept_lines(est, names, band, min_coherence):
@@ -537,9 +566,8 @@ def identify_amd(result, base=None, loop='auto', delay_samples=None,
     gains = hydraulic_gains(*_config(result, 'hydraulic_controller'))
     amd, ps, initial, path = _known_testbed(result, base, AMD_FITTED)
     start = {n: getattr(initial['amd'], n) for n in AMD_FITTED}
-    settling = _settling_time(close_hydraulic_loop(amd_open_loop(amd.replace(**start)),
-                                                   gains).A)
-    est = amd_frfs(result, skip_periods, settling, amd)
+    est = _line_estimates(amd_frfs, close_hydraulic_loop(amd_open_loop(amd.replace(**start)),
+                                                         gains).A, result, skip_periods, amd=amd)
     band = _band(est, f_min, f_max)
     force, detected = _unmodelled_force(est, band, min_coherence, amd)
     if method == 'auto':
@@ -612,7 +640,7 @@ def _fit_hydraulics(est, band, min_coherence, amd, gains, fs, loop, delay_sample
 
     def residuals(values):
         g_drive, g_x = responses(values)
-        sigma = np.sqrt(s_h ** 2 + np.abs(g_x * s_x) ** 2 + floor)
+        sigma = np.sqrt((s_h ** 2 + np.abs(g_x * s_x) ** 2 + floor) / 2)    # per part
         return ((H - g_drive * drive - g_x * x) / sigma)[k]
 
     def model(values):
@@ -703,9 +731,9 @@ def identify_ps(result, base=None, loop='auto', min_coherence=MIN_COHERENCE, f_m
     amd, ps, initial, path = _known_testbed(result, base, PS_FITTED)
     start = _ps_values(initial['ps'])
     ps0 = _ps_with(ps, start)
-    settling = _settling_time(amd_ps_locked(ps0, amd).A if plant == 'amd_ps_locked' else
-                              close_hydraulic_loop(amd_ps_open_loop(amd, ps0), gains).A)
-    est = ps_frfs(result, skip_periods, settling)
+    est = _line_estimates(ps_frfs, amd_ps_locked(ps0, amd).A if plant == 'amd_ps_locked' else
+                          close_hydraulic_loop(amd_ps_open_loop(amd, ps0), gains).A, result,
+                          skip_periods)
     band = _band(est, f_min, f_max)
     keep = _kept_lines(est, [f'a_g -> {o}' for o in PS_OUTPUTS], band, min_coherence)
 
