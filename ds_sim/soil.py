@@ -209,7 +209,9 @@ class MasingSprings:
     point its loop closes on) it continues on the curve it had left, and on the backbone once
     it passes the mirror image of the first reversal. The reversals are kept, newest last, up
     to `MEMORY` nested ones per spring; beyond, a reversal is ignored (the spring retraces its
-    curve: no hysteresis for loops that small). The force never jumps. `dissipated` is per
+    curve: no hysteresis for loops that small). When the caller degrades k and x_r, the
+    remembered reversals scale with them (x by the change of x_r, f by that of k x_r), so the
+    curves stay similar and every loop still closes where it began: the force never jumps. `dissipated` is per
     spring the largest so far of the work done on it less its elastic energy f^2 / 2k: the
     area of every closed loop (in units of f x), never decreasing."""
 
@@ -287,12 +289,16 @@ class MasingSprings:
         The step's dissipation is measured on the curve of the previous k and x_ref: the drop
         of force when the caller degrades the spring releases stored energy, which is not
         hysteresis (counting it would feed pore pressure with its own softening)."""
-        memory = self._memory(x, self.x, by_force=False)
-        count, self.direction, self._x_rev, self._f_rev = memory
+        count, self.direction, x_rev, f_rev = self._memory(x, self.x, by_force=False)
         self.reversals = count
-        f = self._branch(x, k, x_ref, count, self._x_rev, self._f_rev)
         k_was, x_ref_was = (k, x_ref) if self._params is None else self._params
-        f_was = self._branch(x, k_was, x_ref_was, count, self._x_rev, self._f_rev)
+        f_was = self._branch(x, k_was, x_ref_was, count, x_rev, f_rev)
+        if self._params is not None:       # the memory follows the degradation (similar curves)
+            scale_x = np.broadcast_to(x_ref / x_ref_was, count.shape)[:, None]
+            scale_f = np.broadcast_to(k * x_ref / (k_was * x_ref_was), count.shape)[:, None]
+            x_rev, f_rev = x_rev * scale_x, f_rev * scale_f
+        self._x_rev, self._f_rev = x_rev, f_rev
+        f = self._branch(x, k, x_ref, count, x_rev, f_rev)
         work = 0.5 * (f_was + self.f) * (x - self.x)
         stored = 0.5 * (f_was ** 2 - self.f ** 2) / k_was
         self._hysteresis += work - stored
