@@ -36,7 +36,7 @@ import scipy.optimize
 from .params import ParameterError, TestbedSection, check_nonnegative, check_positive, check_range
 
 __all__ = ['SoilParams', 'SoilColumn', 'MasingSprings', 'check_substeps', 'cyclic_stress_ratio',
-           'cycles_to_liquefaction', 'ru_alpha_for',
+           'cycles_to_liquefaction', 'ru_alpha_for', 'overburden',
            'G']
 
 G = 9.80665
@@ -100,7 +100,7 @@ class SoilParams(TestbedSection):
         return self.plan_length * self.plan_width
 
 
-def _overburden(p, z):
+def overburden(p, z):
     """Initial total and effective vertical stress [Pa] at depth z [m] (water table at the
     surface)."""
     return p.saturated_density * G * z, (p.saturated_density - p.water_density) * G * z
@@ -114,7 +114,7 @@ def _profile(p):
     z_mass = (np.arange(n) + 0.5) * h
     z_spring = np.append(z_mass[1:], p.depth)
     z_spring = 0.5 * (z_mass + z_spring)
-    sigma_m = (1.0 + 2.0 * p.k0) / 3.0 * _overburden(p, z_spring)[1]
+    sigma_m = (1.0 + 2.0 * p.k0) / 3.0 * overburden(p, z_spring)[1]
     if p.uniform_vs > 0.0:
         g_max = np.full(n, p.saturated_density * p.uniform_vs ** 2)
     else:
@@ -177,7 +177,7 @@ def cyclic_stress_ratio(a_max, depth, params, weight_laminate=None):
         raise ParameterError('a_max', a_max.shape, f'one value per depth ({depth.shape})')
     if np.any(depth <= 0.0):
         raise ParameterError('depth', depth.tolist(), '> 0 m')
-    sigma_v, sigma_ve = _overburden(params, depth)
+    sigma_v, sigma_ve = overburden(params, depth)
     w_s = params.saturated_density * G * params.area * params.layer_thickness
     w_l = params.laminate_mass * G if weight_laminate is None else weight_laminate
     return 0.65 * a_max / G * sigma_v / sigma_ve * (w_l + w_s) / w_s
@@ -334,7 +334,7 @@ class SoilColumn:
         self.mass = np.full(n, p.saturated_density * area * h + p.laminate_mass)
         self.length = np.full(n, h)
         self.length[-1] = 0.5 * h                        # the base spring spans half a layer
-        self.sigma_ve0 = _overburden(p, self.spring_depth)[1]
+        self.sigma_ve0 = overburden(p, self.spring_depth)[1]
         self.area = area
         self._k0 = self.g_max * area / self.length        # small-strain spring stiffness [N/m]
         w1 = 2.0 * math.pi * self.natural_frequencies()[0]

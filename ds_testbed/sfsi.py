@@ -29,13 +29,13 @@ import scipy.ndimage
 import scipy.optimize
 
 from ds_sim.params import ParameterError, check_positive
-from ds_sim.soil import G, _overburden, cyclic_stress_ratio
+from ds_sim.soil import G, overburden, cyclic_stress_ratio
 from .build import soil_model
 
 __all__ = ['PLANT', 'ONSET_CSR', 'DEPTH_3FT', 'RU_DEPTHS', 'QUIET_ACCEL', 'MIN_QUIET_S',
            'depth_channels', 'nearest_channel', 'CSRProfile', 'csr_profile', 'quiet_windows',
-           'DampedSine', 'fit_damped_sine', 'RingDown', 'free_vibrations', 'SFSIRun',
-           'is_sfsi', 'sfsi_run', 'run_csr', 'run_free_vibrations', 'write_sfsi']
+           'DampedSine', 'fit_damped_sine', 'fit_damped_sines', 'RingDown', 'free_vibrations',
+           'SFSIRun', 'is_sfsi', 'sfsi_run', 'run_csr', 'run_free_vibrations', 'write_sfsi']
 
 PLANT = 'laminar_box'
 ONSET_CSR = 0.2                 # onset of liquefaction for the paper's sand and cycles (5.4)
@@ -95,7 +95,7 @@ def csr_profile(layer_depth, layer_accel, spring_depth, spring_tau, spring_ru, s
               else np.max(np.asarray(spring_ru, dtype=float), axis=0))
     return CSRProfile(np.asarray(layer_depth, dtype=float), a_max,
                       cyclic_stress_ratio(a_max, layer_depth, soil), spring_depth, tau_max,
-                      _overburden(soil, spring_depth)[1], ru_max)
+                      overburden(soil, spring_depth)[1], ru_max)
 
 
 def quiet_windows(base_accel, fs, level=QUIET_ACCEL, min_duration=MIN_QUIET_S):
@@ -135,18 +135,23 @@ def _spectral_peak(x, fs, f_min, f_max):
     return float(freq[band][np.argmax(spectrum[band])])
 
 
-def fit_damped_sine(x, fs, f_min=0.5, f_max=None, f_seed=None):
-    """Fit a `DampedSine` to the free decay `x` sampled at `fs` [Hz].
+def fit_damped_sines(x, fs, modes=1, f_min=0.5, f_max=None, f_seed=None):
+    """Fit a sum of `modes` damped sinusoids and an offset to the free decay `x` sampled at
+    `fs` [Hz]; returns one `DampedSine` per mode, by frequency, each with the fit's offset and
+    R^2.
 
-    Least squares (`scipy.optimize.least_squares`) on f_d and the decay rate sigma = zeta w_n,
-    B, C and c solved linearly at each step (variable projection); seeded with `f_seed` or the
-    spectral peak in [`f_min`, `f_max`] (default 0.45 fs) and the decay of the per-period peaks
-    (log decrement). zeta = sigma / sqrt(sigma^2 + w_d^2)."""
+    Least squares (`scipy.optimize.least_squares`) on each mode's f_d and decay rate
+    sigma = zeta w_n, the amplitudes and the offset solved linearly at each step (variable
+    projection); seeded with `f_seed` or the spectral peak in [`f_min`, `f_max`] (default
+    0.45 fs) and the decay of the per-period peaks (log decrement); two modes from the seeds
+    (0.87 f0, f0) and (f0, 1.15 f0), the better kept. zeta = sigma / sqrt(sigma^2 + w_d^2)."""
     x = np.asarray(x, dtype=float)
     f_max = 0.45 * fs if f_max is None else f_max
     if not 0.0 < f_min < f_max <= 0.5 * fs:
         raise ParameterError('f_min, f_max', (f_min, f_max), f'0 < f_min < f_max <= fs/2 = '
                              f'{0.5 * fs:g} Hz')
+    if modes not in (1, 2):
+        raise ParameterError('modes', modes, '1 or 2')
     f0 = _spectral_peak(x, fs, f_min, f_max) if f_seed is None else float(f_seed)
     period = max(2, int(round(fs / f0)))
     if len(x) < 2 * period:
@@ -160,41 +165,62 @@ def fit_damped_sine(x, fs, f_min=0.5, f_max=None, f_seed=None):
                  0.01 * 2 * math.pi * f0)
 
     def basis(theta):
-        f, sigma = theta
-        decay, wt = np.exp(-sigma * t), 2 * math.pi * f * t
-        return np.column_stack([decay * np.cos(wt), decay * np.sin(wt), np.ones_like(t)])
+        columns = [np.ones_like(t)]
+        for f, sigma in np.reshape(theta, (-1, 2)):
+            decay, wt = np.exp(-sigma * t), 2 * math.pi * f * t
+            columns += [decay * np.cos(wt), decay * np.sin(wt)]
+        return np.column_stack(columns)
 
     def residual(theta):
         phi = basis(theta)
         return phi @ np.linalg.lstsq(phi, x, rcond=None)[0] - x
 
-    sol = scipy.optimize.least_squares(residual, [min(max(f0, f_min), f_max), sigma0],
-                                       bounds=([f_min, 0.0], [f_max, np.inf]),
-                                       x_scale=[f0, sigma0], method='trf')
-    f_d, sigma = sol.x
-    b, c, offset = np.linalg.lstsq(basis(sol.x), x, rcond=None)[0]
+    best = None
+    for seed in ([f0],) if modes == 1 else ([0.87 * f0, f0], [f0, 1.15 * f0]):
+        seed = np.clip(seed, f_min, f_max)
+        sol = scipy.optimize.least_squares(
+            residual, np.ravel([[f, sigma0] for f in seed]),
+            bounds=([f_min, 0.0] * modes, [f_max, np.inf] * modes),
+            x_scale=[f0, sigma0] * modes, method='trf')
+        if best is None or sol.cost < best.cost:
+            best = sol
+    coef = np.linalg.lstsq(basis(best.x), x, rcond=None)[0]
     total = float(np.sum((x - np.mean(x)) ** 2))
-    r2 = 1.0 - float(np.sum(sol.fun ** 2)) / total if total > 0 else math.nan
-    return DampedSine(float(f_d), float(sigma / math.hypot(sigma, 2 * math.pi * f_d)),
-                      float(math.hypot(b, c)), float(offset), r2)
+    r2 = 1.0 - float(np.sum(best.fun ** 2)) / total if total > 0 else math.nan
+    fits = [DampedSine(float(f_d), float(sigma / math.hypot(sigma, 2 * math.pi * f_d)),
+                       float(math.hypot(*coef[1 + 2 * i:3 + 2 * i])), float(coef[0]), r2)
+            for i, (f_d, sigma) in enumerate(np.reshape(best.x, (-1, 2)))]
+    return sorted(fits, key=lambda fit: fit.frequency_hz)
+
+
+def fit_damped_sine(x, fs, f_min=0.5, f_max=None, f_seed=None):
+    """`fit_damped_sines` with one mode: a `DampedSine`."""
+    return fit_damped_sines(x, fs, 1, f_min, f_max, f_seed)[0]
 
 
 @dataclasses.dataclass(frozen=True)
 class RingDown:
     """One free-vibration window, the spectral peak of its ring-down (from the kick's end to
-    the window's end) and the damped sinusoid fitted to it."""
+    the window's end), the damped sinusoids fitted to it (`modes`, by frequency) and `fit`,
+    the system's first mode: the lowest of those carrying at least a fifth of the largest
+    amplitude."""
 
     window_start_s: float
     window_end_s: float
     fit_start_s: float
     fit_end_s: float
     spectral_peak_hz: float
-    fit: DampedSine
+    modes: tuple
+
+    @property
+    def fit(self):
+        largest = max(m.amplitude for m in self.modes)
+        return next(m for m in self.modes if m.amplitude >= 0.2 * largest)
 
 
 def free_vibrations(cap_accel, base_accel, fs, amd_command=None, quiet_accel=QUIET_ACCEL,
                     min_quiet_s=MIN_QUIET_S, min_ring=None, settle_periods=0.5,
-                    end_fraction=0.05, f_min=0.5, f_max=None):
+                    end_fraction=0.05, f_min=0.5, f_max=None, modes=2):
     """Frequency and damping of the cap in each free-vibration window (Fig. 5.10b).
 
     A window is a `quiet_windows` range of `base_accel`. In it the ring-down starts where the
@@ -203,7 +229,9 @@ def free_vibrations(cap_accel, base_accel, fs, amd_command=None, quiet_accel=QUI
     median); then `settle_periods` periods later, to where the cap's one-period envelope
     falls below `end_fraction` of its value at the start, or the window's end. A window whose
     cap rings with less than `min_ring` [m/s^2] (default `quiet_accel`) at that start, or for
-    fewer than two periods, is skipped. Returns a list of `RingDown`, in time order."""
+    fewer than two periods, is skipped. The ring-down is fitted with `modes` damped sinusoids
+    (2: the laminar box's cap rings in two close modes, the cap on its piles and the soil
+    column). Returns a list of `RingDown`, in time order."""
     cap = np.asarray(cap_accel, dtype=float)
     command = None if amd_command is None else np.abs(np.nan_to_num(amd_command))
     min_ring = quiet_accel if min_ring is None else min_ring
@@ -226,8 +254,9 @@ def free_vibrations(cap_accel, base_accel, fs, amd_command=None, quiet_accel=QUI
         stop = start + int(below[0]) if below.size else len(y)
         if stop - start < 2 * period:
             continue
-        fit = fit_damped_sine(y[start:stop], fs, f_min, f_max, f_seed=f0)
-        out.append(RingDown(i0 / fs, i1 / fs, (i0 + start) / fs, (i0 + stop) / fs, f0, fit))
+        fits = fit_damped_sines(y[start:stop], fs, modes, f_min, f_max, f_seed=f0)
+        out.append(RingDown(i0 / fs, i1 / fs, (i0 + start) / fs, (i0 + stop) / fs, f0,
+                            tuple(fits)))
     return out
 
 
@@ -420,9 +449,10 @@ def _summary(run, p, ring, names):
             f'{csr:.3f} at {z_csr:.3f} m',
             f'{onset[0]:.3f}-{onset[-1]:.3f} m ({onset.size})' if onset.size else 'none',
             f'{model:.3f} at {z_model:.3f} m', f'{ru:.3f} at {z_ru:.3f} m',
-            f'{len(ring)}: f_d {min(f_d):.3f}-{max(f_d):.3f} Hz (spectral peak {min(peak):.3f}-'
-            f'{max(peak):.3f} Hz), zeta {min(zeta):.2f}-{max(zeta):.2f} %, R^2 >= '
-            f'{min(x.fit.r_squared for x in ring):.3f}' if ring else 'none')
+            f'{len(ring)}: first mode f_d ' + ', '.join(f'{f:.3f}' for f in f_d) +
+            ' Hz (spectral peak ' + ', '.join(f'{f:.3f}' for f in peak) + ' Hz), zeta ' +
+            ', '.join(f'{z:.1f}' for z in zeta) +
+            f' %, R^2 >= {min(x.fit.r_squared for x in ring):.3f}' if ring else 'none')
 
 
 def write_sfsi(runs, out_dir, frequencies=None, ru_depths=RU_DEPTHS, **free_vibration):
@@ -475,14 +505,14 @@ def write_sfsi(runs, out_dir, frequencies=None, ru_depths=RU_DEPTHS, **free_vibr
     if any(rings):
         fv_csv, fv_png = out_dir / 'sfsi_free_vibration.csv', out_dir / 'sfsi_free_vibration.png'
         _write_csv(fv_csv, ['run', 'window', 'window_start_s', 'window_end_s', 'fit_start_s',
-                            'fit_end_s', 'spectral_peak_hz', 'frequency_hz',
-                            'natural_frequency_hz',
-                            'damping_ratio', 'amplitude_m_s2', 'r_squared'],
+                            'fit_end_s', 'spectral_peak_hz', 'mode', 'frequency_hz',
+                            'natural_frequency_hz', 'damping_ratio', 'amplitude_m_s2',
+                            'r_squared', 'first_mode'],
                    ([run.label, i, r.window_start_s, r.window_end_s, r.fit_start_s,
-                     r.fit_end_s, r.spectral_peak_hz, r.fit.frequency_hz,
-                     r.fit.natural_frequency_hz,
-                     r.fit.damping_ratio, r.fit.amplitude, r.fit.r_squared]
-                    for run, ring in zip(runs, rings) for i, r in enumerate(ring)))
+                     r.fit_end_s, r.spectral_peak_hz, j, m.frequency_hz, m.natural_frequency_hz,
+                     m.damping_ratio, m.amplitude, m.r_squared, m is r.fit]
+                    for run, ring in zip(runs, rings) for i, r in enumerate(ring)
+                    for j, m in enumerate(r.modes)))
         _plot_frequencies(runs, rings, fv_png)
         written.append(f'free vibration: {fv_csv}, {fv_png}')
         md += ['', 'Free vibration: a damped sinusoid fitted to the cap acceleration after each '

@@ -139,6 +139,25 @@ def test_ring_down_fit_recovers_frequency_and_damping_with_noise(f_n, zeta):
         assert fit.r_squared > 0.97
 
 
+def test_two_mode_fit_separates_close_modes():
+    """The laminar box's cap rings in two close modes: 2 s of 6.4 Hz / 4 % and 7.1 Hz / 9 %
+    of similar amplitudes, 2 % noise: each f_n within 1 %, zeta within 10 %, and the ring's
+    first mode is the lower one (10 noise seeds)."""
+    rng = np.random.default_rng(11)
+    t = np.arange(int(2 * FS)) / FS
+    for _ in range(10):
+        x = _damped(t, 6.4, 0.04, 0.2) + _damped(t, 7.1, 0.09, 0.3, phase=2.0) + \
+            0.006 * rng.standard_normal(t.size)
+        low, high = sfsi.fit_damped_sines(x, FS, modes=2)
+        for fit, (f_n, zeta) in ((low, (6.4, 0.04)), (high, (7.1, 0.09))):
+            assert fit.natural_frequency_hz == pytest.approx(f_n, rel=0.01)
+            assert fit.damping_ratio == pytest.approx(zeta, rel=0.1)
+        ring = sfsi.RingDown(0.0, 2.0, 0.0, 2.0, 6.6, (low, high))
+        assert ring.fit is low and low.r_squared > 0.99
+    with pytest.raises(ParameterError, match="'modes'"):
+        sfsi.fit_damped_sines(x, FS, modes=3)
+
+
 def test_ring_down_fit_refuses_a_record_shorter_than_two_periods():
     t = np.arange(300) / FS
     with pytest.raises(ParameterError, match="'x'"):
@@ -228,7 +247,9 @@ def test_write_sfsi_writes_every_number_plotted(tmp_path):
     assert csr[1][:3] == ['rigid', 'soil_accel_76mm', '0.076'] and csr[1][5:] == [''] * 4
     fv = _rows(tmp_path / 'sfsi_free_vibration.csv')
     assert fv[0][:3] == ['run', 'window', 'window_start_s'] and 'damping_ratio' in fv[0]
-    assert [row[0] for row in fv[1:]] == ['rigid', 'rigid', 'ss1']
+    first = fv[0].index('first_mode')
+    assert [row[0] for row in fv[1:] if row[first] == 'True'] == ['rigid', 'rigid', 'ss1']
+    assert len(fv) == 1 + 2 * 3                      # two modes per ring-down
     th = _rows(tmp_path / 'sfsi_time_histories.csv')
     # 3 ft = 914.4 mm is a laminate interface: the centres 838.2 and 990.6 mm are 838 and 991
     # in the names, 838 the nearer; the r_u springs sit at 914, 1829 and 3048 mm
@@ -374,8 +395,8 @@ def test_a_laminar_box_run_analysed_in_process_and_from_its_bag(laminar_box_run,
     _write_bag(tmp_path / 'e2e' / 'bag', result)
     assert analyze.main([str(tmp_path / 'e2e'), '--frequencies']) == 0
     fv = _rows(tmp_path / 'e2e' / 'sfsi_free_vibration.csv')
-    column = fv[0].index('frequency_hz')
-    assert [float(row[column]) for row in fv[1:]] == \
+    column, first = fv[0].index('frequency_hz'), fv[0].index('first_mode')
+    assert [float(row[column]) for row in fv[1:] if row[first] == 'True'] == \
         pytest.approx([r.fit.frequency_hz for r in rings], rel=1e-7)
     csr = [float(r[4]) for r in _rows(tmp_path / 'e2e' / 'sfsi_csr.csv')[1:] if r[4]]
     np.testing.assert_allclose(csr, profile.csr, rtol=1e-7)
