@@ -12,7 +12,8 @@
 #   --rig HOST:PORT   ... or against the real-time target at that address (no emulator)
 #
 # Results go to runs/<timestamp>_<scenario>/: bag/, one log per node, summary.md, plot.png,
-# live_frf.* (the frf_analyzer's FRF against the target; sim only),
+# live_frf.* (the frf_analyzer's FRF against the target; sim only), sfsi.* (ds-analyze's SFSI
+# analysis, for a laminar_box scenario instead of live_frf),
 # the scenario and the resolved parameters. Exit status: 0 if every node finished cleanly,
 # 1 if one failed, 2 for bad arguments.
 source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
@@ -186,4 +187,10 @@ WALL=$(python3 -c "print(f'{$T1 - $T0:.3f}')")
 ds-report "$RUN_DIR" --wall-time "$WALL" || STATUS=1
 [ -f "$RUN_DIR/live_frf.md" ] && { echo "live analysis (frf_analyzer, $RUN_DIR/live_frf.md):";
     grep '^- ' "$RUN_DIR/live_frf.md" || true; }
+if [ "$MODEL" = laminar_box ] && [ "$STATUS" = 0 ]; then
+    # the SFSI analysis of the bag (CSR profile, ring-downs, histories): a failure is a warning
+    ds-analyze "$RUN_DIR" > "$RUN_DIR/ds-analyze.log" 2>&1 && \
+        echo "SFSI analysis: $RUN_DIR/sfsi.md" || \
+        echo "ds_test.sh: warning: ds-analyze failed (log: $RUN_DIR/ds-analyze.log)" >&2
+fi
 exit $STATUS
