@@ -56,6 +56,8 @@ soil:                             # laminar box of chapter 5 (ds_sim.soil.SoilPa
   reference_strain: 3.52e-4       # -         gamma_ref of the hyperbolic backbone at sigma'_m = 1 atm (Darendeli 2001, clean sand)
   reference_strain_exponent: 0.3483  # -      gamma_ref ~ sigma'_m^n (Darendeli 2001); 0: uniform
   laminate_mass: 0.0              # kg        ring mass per laminate: the box's own, not in the paper
+  laminate_friction: 0.0          # N         friction of the ball bearings between laminates (per interface): the box's own
+  friction_velocity: 1.0e-3       # m/s       its tanh regularisation
   viscous_damping: 0.01           # -         stiffness-proportional, at the first mode
   ru_alpha: 1.24                  # -         r_u = alpha (W/sigma'_v0)^beta: liquefies at CSR 0.2 in 15 cycles (5.4; ds_sim.soil.ru_alpha_for)
   ru_beta: 0.5                    # -

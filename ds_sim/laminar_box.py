@@ -243,9 +243,8 @@ class LaminarBox:
         AMD is not included), DOFs: soil layers top first, then the pile nodes, cap first."""
         n = len(self.mass)
         K, C = np.zeros((n, n)), np.zeros((n, n))
-        ks = self.column.stiffness_matrix()
-        K[self._soil, self._soil] = ks
-        C[self._soil, self._soil] = self.column.beta_rayleigh * ks
+        K[self._soil, self._soil] = self.column.stiffness_matrix()
+        C[self._soil, self._soil] = self.column.damping_matrix()
         K[self._piles, self._piles] += self._pile_k
         coupling = np.zeros((len(self._py_nodes), n))           # y = pile - soil
         coupling[np.arange(len(self._py_nodes)), self._py_nodes] = 1.0

@@ -22,7 +22,9 @@ gamma = (u_above - u_below) / h, stress tau, force F = tau A:
   The effective stress (1 - r_u) sigma'_v0 scales G by sqrt(1 - r_u) and gamma_ref by
   (1 - r_u)^n, as their dependences on sigma'_m. r_u is held below `ru_max` so the
   column keeps a stiffness (liquefaction is r_u reaching it);
-- a small viscous damping, stiffness-proportional, `viscous_damping` at the first mode.
+- a small viscous damping, stiffness-proportional, `viscous_damping` at the first mode, and
+  the friction of the laminates' bearings, a Coulomb force `laminate_friction` at each
+  interface (tanh-regularised over `friction_velocity`).
 
 Integration: explicit central differences (velocity Verlet) at `substeps` per sample; the step
 is checked against every mode at the start (`check_substeps`).
@@ -68,6 +70,8 @@ class SoilParams(TestbedSection):
     reference_strain: float = 3.52e-4         # gamma_ref of the backbone at sigma'_m = 1 atm
     reference_strain_exponent: float = 0.3483  # n of gamma_ref ~ sigma'_m^n [-] (0: uniform)
     laminate_mass: float = 0.0                # ring mass per laminate [kg] (box-specific)
+    laminate_friction: float = 0.0            # friction of the bearings between laminates [N]
+    friction_velocity: float = 1e-3           # v_eps of its tanh regularisation [m/s]
     viscous_damping: float = 0.01             # stiffness-proportional, at the first mode [-]
     ru_alpha: float = 1.24                    # energy model r_u = alpha (W/sigma')^beta
     ru_beta: float = 0.5
@@ -77,7 +81,9 @@ class SoilParams(TestbedSection):
         for name in ('depth', 'layer_thickness', 'plan_length', 'plan_width',
                      'saturated_density', 'water_density', 'k2max', 'reference_strain'):
             check_positive(name, getattr(self, name))
-        for name in ('uniform_vs', 'laminate_mass', 'viscous_damping', 'ru_alpha'):
+        check_positive('friction_velocity', self.friction_velocity)
+        for name in ('uniform_vs', 'laminate_mass', 'laminate_friction', 'viscous_damping',
+                     'ru_alpha'):
             check_nonnegative(name, getattr(self, name))
         check_range('k0', self.k0, 0.1, 3.0)
         check_range('reference_strain_exponent', self.reference_strain_exponent, 0.0, 1.0)
@@ -339,23 +345,28 @@ class SoilColumn:
         self._k0 = self.g_max * area / self.length        # small-strain spring stiffness [N/m]
         w1 = 2.0 * math.pi * self.natural_frequencies()[0]
         self.beta_rayleigh = 2.0 * p.viscous_damping / w1
-        check_substeps(self.mass, self.stiffness_matrix(), self.beta_rayleigh *
-                       self.stiffness_matrix(), fs, substeps)
+        check_substeps(self.mass, self.stiffness_matrix(), self.damping_matrix(), fs, substeps)
         self.reset()
 
     # ------------------------------------------------------------------ linear model
+    @staticmethod
+    def _chain(k):
+        """The matrix of elements k[j] joining mass j to mass j+1 (the last to the base)."""
+        n = len(k)
+        K = np.diag(k + np.append(0.0, k[:-1]))
+        K[np.arange(n - 1), np.arange(1, n)] = K[np.arange(1, n), np.arange(n - 1)] = -k[:-1]
+        return K
+
     def stiffness_matrix(self, g=None):
         """K [N/m] of the linear column for spring moduli `g` (default G_max); DOF top first."""
-        k = self._k0 if g is None else g * self.area / self.length
-        n = len(k)
-        K = np.zeros((n, n))
-        for j in range(n):               # spring j between mass j and mass j+1 (or the base)
-            K[j, j] += k[j]
-            if j + 1 < n:
-                K[j + 1, j + 1] += k[j]
-                K[j, j + 1] -= k[j]
-                K[j + 1, j] -= k[j]
-        return K
+        return self._chain(self._k0 if g is None else g * self.area / self.length)
+
+    def damping_matrix(self):
+        """C [N s/m]: the stiffness-proportional damping and the laminates' friction
+        linearised at its regularisation velocity (F / v_eps per interface)."""
+        p = self.params
+        return self._chain(self.beta_rayleigh * self._k0 +
+                           p.laminate_friction / p.friction_velocity)
 
     def natural_frequencies(self):
         """Small-strain natural frequencies [Hz] (generalised eigenproblem K phi = w^2 M phi)."""
@@ -424,9 +435,12 @@ class SoilColumn:
         return self.frame(a_g)
 
     def _viscous(self, v):
-        """Damping forces on the masses, -beta K_0 v (stiffness-proportional on the
-        small-strain stiffness)."""
-        return self._on_masses(self.beta_rayleigh * self._k0 * self._across(v))
+        """Damping forces on the masses: -beta K_0 v (stiffness-proportional on the
+        small-strain stiffness) and the laminates' friction, F tanh(dv / v_eps) per interface."""
+        dv = self._across(v)
+        p = self.params
+        return self._on_masses(self.beta_rayleigh * self._k0 * dv +
+                               p.laminate_friction * np.tanh(dv / p.friction_velocity))
 
     def frame(self, a_g):
         """Per layer (top first): relative displacement [m], absolute acceleration [m/s^2],

@@ -515,9 +515,10 @@ def write_sfsi(runs, out_dir, frequencies=None, ru_depths=RU_DEPTHS, **free_vibr
                     for j, m in enumerate(r.modes)))
         _plot_frequencies(runs, rings, fv_png)
         written.append(f'free vibration: {fv_csv}, {fv_png}')
-        md += ['', 'Free vibration: a damped sinusoid fitted to the cap acceleration after each '
-               'kick while the base is quiet (f_d, zeta, R^2 and the spectral peak in the CSV; '
-               'a low R^2 says one damped mode does not describe the ring-down).', '',
+        md += ['', 'Free vibration: two damped modes fitted to the cap acceleration after each '
+               'kick while the base is quiet; the first mode is the one shown (both, with R^2 '
+               'and the spectral peak, in the CSV; a low R^2 says two modes do not describe '
+               'the ring-down).', '',
                f'![free vibration]({fv_png.name})']
     summary = out_dir / 'sfsi.md'
     summary.write_text('\n'.join(md) + '\n')

@@ -48,4 +48,7 @@ ds-analyze "${RUN[sfsi_ds_1dof]}" --labels "DS: 1-DOF 2.5 Hz, El Centro 0.2 g" \
 for case in sfsi_ds_1dof sfsi_ds_2dof; do
     cp "${RUN[$case]}/summary.md" "$OUT/${case#sfsi_}_summary.md"
 done
+# the time histories' samples stay with the runs (ds-analyze RUN writes them again): in the
+# docs the figures, the CSR and free-vibration tables
+rm -f "$OUT"/*/sfsi_time_histories.csv
 echo "sfsi.sh: figures and tables in $OUT"

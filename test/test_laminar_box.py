@@ -1,10 +1,15 @@
 """Laminar box (issue 6): the pile group against closed forms, the small-strain limit, the
 energy balance with the AMD on the cap, the system's softening after shaking, and the plant
 as plant_sim runs it."""
+import csv
 import math
+import os
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from ds_sim.amd import AMDParams
 from ds_sim.laminar_box import LaminarBox, PileParams, api_sand_coefficients
@@ -13,8 +18,10 @@ from ds_sim.soil import G, SoilParams
 from ds_sim.testbed import PLANT_CHANNELS
 from ds_sim.testbed import TestbedPlant as Plant
 from ds_testbed.build import build_plant
+from ds_testbed.recorder import check_bag, read_bag
 
 FS = 1024.0
+REPO = Path(__file__).resolve().parent.parent
 
 
 def _box(**pile):
@@ -134,3 +141,32 @@ def test_soil_and_pile_parameters_only_for_the_laminar_box():
                      soil=SoilParams(), pile=PileParams())
     with pytest.raises(ParameterError, match='embedment'):
         PileParams(embedment=4.0)
+
+
+def test_a_closed_loop_sfsi_test_through_the_node_graph(tmp_path):
+    """config/sfsi_ds_2dof.yaml shortened to 2 s of shaking, through scripts/ds_test.sh: the
+    bag has one frame per sample with every soil channel, the DS force follows the VS force
+    from the measured cap acceleration (NRMSE below 10 %), and the SFSI analysis is written."""
+    data = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
+    data['signal_generator']['ros__parameters'].update(
+        {'table.duration': 2.0, 'table.fade_in': 0.5, 'table.fade_out': 0.5,
+         'table.post_roll': 0.5})
+    scenario = tmp_path / 'short_sfsi.yaml'
+    scenario.write_text(yaml.safe_dump(data))
+    out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), str(scenario)],
+                         capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    assert out.returncode == 0, out.stdout + out.stderr
+    run_dir = Path(next(line.split('-> ')[1].split(' (')[0] for line in out.stdout.splitlines()
+                        if line.startswith('ds_test.sh: scenario')))
+    assert check_bag(run_dir / 'bag') == []
+    result = read_bag(run_dir / 'bag')
+    assert result.status == 'finished' and len(result.frames) == int(3.0 * FS)
+    channels = build_plant(
+        {'plant': 'laminar_box', 'fidelity': 'linear', 'fs': FS, 'servovalve': True,
+         'substeps': 12, 'seed': 0}, {}).channels
+    assert tuple(result.channels) == channels
+    nrmse = float(out.stdout.split('NRMSE ')[1].split(' %')[0])
+    assert 0.0 < nrmse < 10.0
+    with open(run_dir / 'sfsi_csr.csv', newline='') as stream:
+        rows = list(csv.reader(stream))
+    assert len(rows) > SoilParams().layers and 'SFSI analysis' in out.stdout

@@ -98,13 +98,18 @@ def test_element_test_liquefies_at_the_calibrated_stress_ratio():
 
 
 def test_energy_balance():
-    """Work of the inertial load = kinetic + spring work (stored + hysteretic) + viscous."""
-    column = SoilColumn(SoilParams(), FS)
+    """Work of the inertial load = kinetic + spring work (stored + hysteretic) + viscous (with
+    the laminates' friction: more of it)."""
     t = np.arange(int(3 * FS)) / FS
-    _run(column, 0.15 * G * np.sin(2 * math.pi * 3.0 * t))
-    e_in, kinetic, spring, viscous = column.energy()
-    assert kinetic + spring + viscous == pytest.approx(e_in, rel=1e-3)
-    assert spring > 0 and viscous > 0
+    dissipated = []
+    for friction in (0.0, 200.0):
+        column = SoilColumn(SoilParams(laminate_friction=friction), FS)
+        _run(column, 0.15 * G * np.sin(2 * math.pi * 3.0 * t))
+        e_in, kinetic, spring, viscous = column.energy()
+        assert kinetic + spring + viscous == pytest.approx(e_in, rel=1e-3)
+        assert spring > 0 and viscous > 0
+        dissipated.append(viscous / e_in)
+    assert dissipated[1] > dissipated[0]
 
 
 def test_cyclic_stress_ratio_eq_5_1_by_hand():
