@@ -39,6 +39,15 @@ class DSControllerBlock:
             self.filter.reset()
         self.interlock.reset()
 
+    def skip(self, w, samples):
+        """Samples whose frames never came (wall clock): the filter advances over them with w
+        held, and the interlock's sample count with it (its rate check spans them); no
+        command."""
+        if self.filter is not None:
+            for _ in range(samples):
+                self.filter.step(w)
+        self.interlock.k += samples
+
     def step(self, w, reference=0.0, lvdt=0.0, force=0.0):
         u = reference if self.filter is None else self.filter.step(w) + reference
         return self.interlock.step(u, lvdt, force)

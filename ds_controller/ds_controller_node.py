@@ -44,6 +44,7 @@ class DSControllerNode(LoopController):
         self.reference_complete = False
         self.loop = None
         self._held = None              # frame waiting for its reference sample
+        self._last_w = None            # w of the last frame answered
         self._trip_reported = False
         self.start_watchdog('sensor frame')
         self.announce_ready(self.pub, 1)              # hydraulic_controller (+ recorder)
@@ -71,9 +72,12 @@ class DSControllerNode(LoopController):
     def _on_frame(self, msg):
         if self.done:
             return
+        due = self.expected
         k = self.frame_sample(msg)
         if k is None:
             return
+        if k > due and self._last_w is not None:
+            self.block.skip(self._last_w, k - due)      # frames never taken (wall clock)
         if self.loop is None:
             try:
                 self.loop = Loop(list(msg.name), self.params['measured_channel'])
@@ -92,7 +96,8 @@ class DSControllerNode(LoopController):
             ref = self.reference[k]
         frame = msg.position
         lvdt, dp = self.loop.lvdt(frame), self.loop.delta_p(frame)
-        u = self.block.step(frame[self.loop.iw], ref, lvdt, self.area * dp)
+        self._last_w = frame[self.loop.iw]
+        u = self.block.step(self._last_w, ref, lvdt, self.area * dp)
         set_stamp(self._msg.header.stamp, sample_time_ns(k, self.fs))
         self._msg.position = [u]
         self.pub.publish(self._msg)

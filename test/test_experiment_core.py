@@ -61,6 +61,24 @@ def test_interlock_rate_is_over_the_samples_between_commands():
     assert lock.tripped and 'rate 1.5' in lock.reason
 
 
+def test_skipped_samples_advance_the_controller_as_if_w_were_held():
+    """The DS controller on the wall clock skips frames it never took: its filter and the
+    interlock's sample count advance over them with w held, so the next command is the one a
+    controller fed w held over the gap would give."""
+    from ds_testbed.build import build_ds_controller
+    params, groups = resolve_scenario(CONFIG / 'ds_default.yaml')['ds_controller']
+    skipping, stepping = build_ds_controller(params, groups), build_ds_controller(params, groups)
+    w = 0.3 * np.sin(np.arange(40) / 5.0)
+    for k in range(20):
+        skipping.step(w[k]), stepping.step(w[k])
+    skipping.skip(w[19], 5)
+    for _ in range(5):
+        stepping.step(w[19])
+    assert skipping.interlock.k == stepping.interlock.k == 25
+    for k in range(25, 40):
+        assert skipping.step(w[k]) == pytest.approx(stepping.step(w[k]), abs=1e-15)
+
+
 def test_sample_clock_is_exact_from_k():
     for k in (0, 1, 3, 1023, 1024, 10 ** 7 + 5):
         assert sample_index(sample_time_ns(k, FS), FS) == k
