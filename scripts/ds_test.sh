@@ -12,8 +12,8 @@
 #   --rig HOST:PORT   ... or against the real-time target at that address (no emulator)
 #
 # Results go to runs/<timestamp>_<scenario>/: bag/, one log per node, summary.md, plot.png,
-# live_frf.* (the frf_analyzer's FRF against the target; sim only), sfsi.* (ds-analyze's SFSI
-# analysis, for a laminar_box scenario instead of live_frf),
+# live_frf.* (the frf_analyzer's FRF against the target; sim in lockstep only), sfsi.*
+# (ds-analyze's SFSI analysis, for a laminar_box scenario instead of live_frf),
 # the scenario and the resolved parameters. Exit status: 0 if every node finished cleanly,
 # 1 if one failed, 2 for bad arguments.
 source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
@@ -61,12 +61,14 @@ RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME"
 mkdir -p "$RUN_DIR"
 cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
-MODEL=$(python -c "import sys; from ds_testbed.scenario import load_scenario
-print(load_scenario(sys.argv[1]).get('plant_sim', {}).get('plant', ''))" "$SCENARIO" 2>/dev/null \
-    || true)
-if [ "$PLANT" = sim ] && [ "$MODEL" = laminar_box ]; then
+read -r MODEL CLOCK < <(python -c "import sys; from ds_testbed.scenario import load_scenario
+p = load_scenario(sys.argv[1]).get('plant_sim', {})
+print(p.get('plant', '-'), p.get('clock', 'lockstep'))" "$SCENARIO" 2>/dev/null || echo "- -")
+[ "$PLANT" = rig ] && CLOCK=wall
+if [ "$PLANT" = sim ] && { [ "$MODEL" = laminar_box ] || [ "$CLOCK" = wall ]; }; then
     MASTER=plant_sim
-    # no live FRF for the laminar box: ds-analyze makes its SFSI analysis after the test
+    # no live FRF for the laminar box (ds-analyze makes its SFSI analysis after the test), nor
+    # on the wall clock (one more reader of every frame: see the rig's case below)
     NODES=(recorder hydraulic_controller ds_controller signal_generator plant_sim)
 elif [ "$PLANT" = sim ]; then
     MASTER=plant_sim
@@ -81,14 +83,31 @@ else
     ARGS+=(-p clock:=wall -p "hardware_bridge:rig_description:=$RUN_DIR/scenario.yaml")
 fi
 
+# on the wall clock the loop's processes run at real-time priority (SCHED_FIFO at
+# DS_TEST_RT_PRIORITY, default 20; 0: off) where this user may set it, as on a rig's control
+# PC: on this 2-vCPU machine it took the rig runs of the default scenario from 4 of 6 to 13 of 14
+RT=()
+RT_PRIORITY="${DS_TEST_RT_PRIORITY:-20}"
+if [ "$CLOCK" = wall ] && [ "$RT_PRIORITY" != 0 ]; then
+    if chrt -f "$RT_PRIORITY" true 2>/dev/null; then
+        RT=(chrt -f "$RT_PRIORITY")
+        echo "ds_test.sh: the loop's processes at real-time priority (SCHED_FIFO $RT_PRIORITY)"
+    else
+        echo "ds_test.sh: note: no real-time priority for this user (chrt -f $RT_PRIORITY" \
+             "refused); the wall-clock loop runs at normal priority" >&2
+    fi
+fi
+LOOP_NODES=" plant_sim hydraulic_controller ds_controller hardware_bridge "
+
 # job control: each node in its own process group, so that it keeps its SIGINT handler (a
 # non-interactive shell makes background commands ignore SIGINT) and Ctrl-C reaches this
 # script, which stops the nodes in order
 set -m
 declare -A PIDS
 start() {   # start <node> [extra ros args...]
-    local node="$1"; shift
-    "$node" "${ARGS[@]}" "$@" > "$RUN_DIR/$node.log" 2>&1 &
+    local node="$1" rt=(); shift
+    [[ "$LOOP_NODES" == *" $node "* ]] && rt=("${RT[@]}")
+    "${rt[@]}" "$node" "${ARGS[@]}" "$@" > "$RUN_DIR/$node.log" 2>&1 &
     PIDS[$node]=$!
 }
 wait_all() {   # wait_all <tenths of a second>: true once every node has exited
@@ -114,7 +133,7 @@ trap 'echo "ds_test.sh: interrupted, stopping the nodes" >&2; stop_all; exit 130
 echo "ds_test.sh: scenario $SCENARIO -> $RUN_DIR (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
 if [ "$PLANT" = rig ] && [ -z "$RIG" ]; then
     # the rig's side first: the DAQ emulator on an ephemeral port of this machine
-    daq_emulator "$RUN_DIR/scenario.yaml" --port 0 --port-file "$RUN_DIR/daq_port" \
+    "${RT[@]}" daq_emulator "$RUN_DIR/scenario.yaml" --port 0 --port-file "$RUN_DIR/daq_port" \
         --record "$RUN_DIR/daq_emulator.npz" > "$RUN_DIR/daq_emulator.log" 2>&1 &
     PIDS[daq_emulator]=$!
     NODES+=(daq_emulator)
