@@ -48,6 +48,30 @@ def test_shell_script_runs_the_scenario_as_processes_and_records_a_bag(tmp_path)
     assert 'NRMSE' in out.stdout
 
 
+def _first_frame(timeout):
+    """True once a sensor frame is seen on the graph within `timeout` s (a probe of its own
+    context: the test is then streaming)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node('kill_test_probe', context=context)
+        seen = []
+        node.create_subscription(JointState, '/testbed/sensors', seen.append, 10)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + timeout
+        while not seen and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        executor.shutdown()
+        node.destroy_node()
+        return bool(seen)
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_path):
     scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
                                          'table.amplitude': 1.0, 'table.duration': 30.0,
@@ -62,10 +86,8 @@ def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_
                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                        text=True)
     try:
-        deadline = time.monotonic() + 60
-        while not (bag / 'bag.mcap').exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        time.sleep(3.0)                       # the test is running
+        assert _first_frame(120.0), 'the graph did not start streaming'
+        time.sleep(1.0)                       # the test is running
         assert procs['plant_sim'].poll() is None, 'the test ended before the kill'
         procs['ds_controller'].send_signal(signal.SIGKILL)
         codes = {n: p.wait(timeout=60) for n, p in procs.items() if n != 'ds_controller'}
