@@ -12,6 +12,7 @@ machine:
    process), with the DS controller in the bridge's process and in a process of its own: latency
    from a frame's arrival to its command leaving the bridge, and the ticks where the rig had no
    fresh command (``--rig-only`` runs this one alone and rewrites only its section),
+6. ``config/sfsi_rigid.yaml`` (the laminar box of chapter 5) with the in-process runner,
 
 and writes the results, with the date and the machine, to ``docs/benchmarks.md``. The
 real-time factor is test time over the wall time of the loop (first frame to the end of the
@@ -207,25 +208,28 @@ def main(argv=None):
         print('\n'.join(section))
         return 0
     rows = []
-    print('1/5 in-process runner ...', flush=True)
+    print('1/6 in-process runner ...', flush=True)
     rtf, wall = in_process(default)
     rows.append(('in-process runner (no ROS)', f'{rtf:.0f}x', f'{wall:.2f} s', '>= 100x'))
     with tempfile.TemporaryDirectory() as tmp:
-        print('2/5 one-process ROS graph with the recorder ...', flush=True)
+        print('2/6 one-process ROS graph with the recorder ...', flush=True)
         code, result, wall = one_process(default, Path(tmp) / 'one')
         rows.append(('one-process ROS graph + recorder',
                      f"{float(result.statistics['real_time_factor']):.2f}x",
                      f'{wall:.2f} s' + ('' if code == 0 else f' (exit {code})'), '>= 5x'))
-        print('3/5 separate processes (scripts/ds_test.sh) ...', flush=True)
+        print('3/6 separate processes (scripts/ds_test.sh) ...', flush=True)
         code, result, wall = separate_processes(default)
         rows.append(('separate processes + recorder (ds_test.sh)',
                      f"{float(result.statistics['real_time_factor']):.2f}x",
                      f'{wall:.2f} s' + ('' if code == 0 else f' (exit {code})'), '>= 1.5x'))
-        print('4/5 wall clock, 60 s, loop in one process ...', flush=True)
+        print('4/6 wall clock, 60 s, loop in one process ...', flush=True)
         code, result, wall = wall_clock(realtime, Path(tmp) / 'wall')
         stats = result.statistics
-        print('5/5 the rig side ...', flush=True)
+        print('5/6 the rig side ...', flush=True)
         rig = rig_section(realtime, rig_rows(realtime, tmp))
+    print('6/6 the laminar box, in process ...', flush=True)
+    box = REPO / 'config' / 'sfsi_rigid.yaml'
+    box_rtf, box_wall = in_process(box)
     test_s = len(result.frames) / result.fs
     today = datetime.date.today().isoformat()
     machine = _machine()
@@ -250,7 +254,14 @@ def main(argv=None):
         f"| {result.status}{'' if code == 0 else f' (exit {code})'} | "
         f"{stats.get('latency_p50_us', '?')} / {stats.get('latency_p99_us', '?')} / "
         f"{stats.get('latency_max_us', '?')} us | {stats.get('missed', '?')} | "
-        f"{len(result.frames)} |", ''] + rig
+        f"{len(result.frames)} |", ''] + rig + [
+        '', '## The laminar box (chapter 5), in process', '',
+        f'`config/{box.name}`: {box_rtf * box_wall:.1f} s of test, soil (31 layers), piles and '
+        'cap at 12 sub-steps per sample, the AMD, the MTS loop and the DS controller (off) in '
+        'one Python loop.', '',
+        '| real-time factor | wall time | per sample |', '|---|---|---|',
+        f'| {box_rtf:.2f}x | {box_wall:.2f} s | '
+        f'{box_wall / (box_rtf * box_wall * 1024) * 1e6:.0f} us |', '']
     text = '\n'.join(lines)
     if '--no-write' not in argv:
         out.write_text(text + _notes())
