@@ -3,7 +3,8 @@
 ``scripts/benchmark.sh`` (or ``python -m ds_testbed.benchmark``) measures, in one run on this
 machine:
 
-1. the default scenario's real-time factor with the in-process runner (no ROS),
+1. the default scenario's real-time factor with the in-process runner (no ROS; the fastest of
+   three runs),
 2. with the one-process ROS graph and the recorder (EventsExecutor),
 3. with separate processes started by ``scripts/ds_test.sh``,
 4. ``config/ds_realtime.yaml`` (``clock: wall``, 60 s) in one process: latency from a
@@ -48,13 +49,18 @@ def _machine():
             f'numpy {version("numpy")}')
 
 
-def in_process(scenario):
+def in_process(scenario, repeats=3):
+    """Real-time factor and wall time of the fastest of `repeats` runs (after one that warms
+    the imports and caches): a single run of a fraction of a second is at the mercy of the
+    scheduler."""
     from .runner import run_scenario
-    run_scenario(scenario)                       # imports and caches
-    start = time.perf_counter()
-    result = run_scenario(scenario)
-    wall = time.perf_counter() - start
-    return len(result.frames) / result.fs / wall, wall
+    run_scenario(scenario)
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = run_scenario(scenario)
+        walls.append(time.perf_counter() - start)
+    return len(result.frames) / result.fs / min(walls), min(walls)
 
 
 def one_process(scenario, bag):
@@ -229,7 +235,7 @@ def main(argv=None):
         rig = rig_section(realtime, rig_rows(realtime, tmp))
     print('6/6 the laminar box, in process ...', flush=True)
     box = REPO / 'config' / 'sfsi_rigid.yaml'
-    box_rtf, box_wall = in_process(box)
+    box_rtf, box_wall = in_process(box, repeats=1)
     test_s = len(result.frames) / result.fs
     today = datetime.date.today().isoformat()
     machine = _machine()
