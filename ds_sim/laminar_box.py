@@ -41,7 +41,7 @@ from .amd import amd_open_loop
 from .amd_nonlinear import AMDNonlinear
 from .blocks import LinearPlant
 from .params import ParameterError, TestbedSection, check_positive, check_range
-from .soil import G, MasingSprings, SoilColumn, check_substeps
+from .soil import G, MasingSprings, SoilColumn, check_substeps, verlet_step
 
 __all__ = ['PileParams', 'LaminarBox', 'api_sand_coefficients', 'channel_names']
 
@@ -180,17 +180,13 @@ class LaminarBox:
 
     def __init__(self, soil, pile, amd, fs=1024.0, substeps=8, nonlinear=True,
                  amd_fidelity='linear', servovalve=True):
-        self.fs = check_positive('fs', fs)
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or \
-                substeps < 1:
-            raise ParameterError('substeps', substeps, 'an integer >= 1')
-        self.substeps, self.dt = int(substeps), 1.0 / (fs * substeps)
         if pile.embedment >= soil.depth:
             raise ParameterError('pile.embedment', pile.embedment,
                                  f'< soil.depth = {soil.depth} m')
         self.soil_params, self.pile, self.amd_params = soil, pile, amd
         self.nonlinear = nonlinear
-        self.column = SoilColumn(soil, fs, self.substeps, nonlinear)
+        self.column = SoilColumn(soil, fs, substeps, nonlinear)      # checks fs and substeps
+        self.fs, self.substeps, self.dt = self.column.fs, self.column.substeps, self.column.dt
         n_el = max(1, round(pile.embedment / pile.element_length))
         embedded = np.linspace(0.0, pile.embedment, n_el + 1)
         stick_up = pile.length - pile.embedment
@@ -220,14 +216,15 @@ class LaminarBox:
         self._py_ref = pile.cyclic_factor * p_u / (pile.subgrade_modulus * z)   # [m]
         self._soil_at_py = _interpolation(z, np.append(self.column.depth, soil.depth))[:, :-1]
         self._springs_at_py = _interpolation(z, self.column.spring_depth)
-        self._amd_fidelity = amd_fidelity
         if amd_fidelity == 'linear':
             self.amd = LinearPlant(amd_open_loop(amd, servovalve), fs * self.substeps)
         elif amd_fidelity == 'nonlinear':
             self.amd = AMDNonlinear(amd, fs * self.substeps, 1)
         else:
             raise ParameterError('amd_fidelity', amd_fidelity, "'linear' or 'nonlinear'")
-        self._amd_out = {name: i for i, name in enumerate(self.amd.output_names)}
+        names = list(self.amd.output_names)
+        self._amd_accel = names.index('amd_accel')
+        self._amd_frame = [names.index(n) for n in ('lvdt', 'delta_p', 'amd_accel', 'force')]
         v_s = np.sqrt(self._springs_at_py @ self.column.g_max / soil.saturated_density)
         v_la = 3.4 * v_s / (math.pi * (1.0 - pile.poisson_ratio))
         self._py_c = pile.radiation_damping * scale * 2.0 * d * soil.saturated_density * (
@@ -313,31 +310,24 @@ class LaminarBox:
         """Advance one sample with the valve command [V] and the box base acceleration a_g
         [m/s^2] held; returns the outputs at the next sample."""
         valve_command, a_g = u
-        m, dt, cap = self.mass, self.dt, self.cap
-        accel_out = self._amd_out['amd_accel']
+        m, cap = self.mass, self.cap
         for _ in range(self.substeps):
             self._amd_y = self.amd.step((valve_command, self._accel[cap]))
             load = -m * a_g
-            load[cap] -= self.amd_params.proof_mass * self._amd_y[accel_out]
-            v_half = self.v + 0.5 * dt * (self._elastic + self._viscous(self.v) + load) / m
-            q = self.q + dt * v_half
-            dq = q - self.q
-            self.energy_input += float(load @ dq)
-            self.q = q
-            self._elastic = self._elastic_forces(q)
-            f_visc = self._viscous(v_half)
-            self.energy_viscous -= float(f_visc @ dq)
-            total = self._elastic + f_visc + load
-            self.v = v_half + 0.5 * dt * total / m
+            load[cap] -= self.amd_params.proof_mass * self._amd_y[self._amd_accel]
+            self.q, self.v, self._elastic, total, supplied, dissipated = verlet_step(
+                self.q, self.v, self._elastic, load, m, self.dt, self._elastic_forces,
+                self._viscous)
+            self.energy_input += supplied
+            self.energy_viscous += dissipated
             self._accel = total / m + a_g
         return self._outputs()
 
     def _outputs(self):
-        y, soil = self._amd_y, self._soil
-        amd = [y[self._amd_out[name]] for name in ('lvdt', 'delta_p', 'amd_accel', 'force')]
+        soil = self._soil
         cap = [self._accel[self.cap], self.q[self.cap],
                float(self._moment_row @ self.q[self._piles])]
-        return np.concatenate([amd, cap, self._accel[soil], self.q[soil],
+        return np.concatenate([self._amd_y[self._amd_frame], cap, self._accel[soil], self.q[soil],
                                self.column.springs.f, self.column.ru])
 
     def energy(self):

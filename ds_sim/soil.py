@@ -15,8 +15,8 @@ gamma = (u_above - u_below) / h, stress tau, force F = tau A:
   sigma'_v0, so G grows with sqrt(sigma'_v); or a uniform shear-wave velocity (`uniform_vs`);
 - hyperbolic backbone tau = G gamma / (1 + |gamma| / gamma_ref) (Hardin and Drnevich 1972),
   gamma_ref = gamma_ref,1 (sigma'_m / p_a)^n growing with confinement (Darendeli 2001: for a
-  clean sand, PI = 0, gamma_ref,1 = 0.0352 % at p_a = 1 atm and n = 0.3483), Masing unloading and reloading (the backbone scaled by 2 from the last reversal), and the
-  backbone again once |gamma| exceeds its largest value so far (extended Masing rules);
+  clean sand, PI = 0, gamma_ref,1 = 0.0352 % at p_a = 1 atm and n = 0.3483); unloading and
+  reloading by the extended Masing rules with a memory of reversals (`MasingSprings`);
 - excess pore pressure by dissipated energy (Berrill and Davis 1985):
   r_u = alpha (W_d / sigma'_v0)^beta, W_d the hysteretic energy dissipated per unit volume.
   The effective stress (1 - r_u) sigma'_v0 scales G by sqrt(1 - r_u) and gamma_ref by
@@ -38,8 +38,7 @@ import scipy.optimize
 from .params import ParameterError, TestbedSection, check_nonnegative, check_positive, check_range
 
 __all__ = ['SoilParams', 'SoilColumn', 'MasingSprings', 'check_substeps', 'cyclic_stress_ratio',
-           'cycles_to_liquefaction', 'ru_alpha_for', 'overburden',
-           'G']
+           'cycles_to_liquefaction', 'ru_alpha_for', 'overburden', 'verlet_step', 'G']
 
 G = 9.80665
 PSF = 47.880259          # Pa per lb/ft^2
@@ -136,10 +135,10 @@ def cycles_to_liquefaction(params, csr, depth=None, ru_alpha=None, max_cycles=20
     strength falls below the applied stress), for the spring nearest `depth` (default
     mid-depth) and `ru_alpha` (default the params'). Returns inf if it takes more than
     `max_cycles`."""
-    column = SoilColumn(params, nonlinear=True)
-    j = len(column.spring_depth) // 2 if depth is None else int(np.argmin(
-        np.abs(column.spring_depth - depth)))
-    g, gamma_ref, sigma = column.g_max[j], column.gamma_ref[j], column.sigma_ve0[j]
+    _, spring_depth, g_max, gamma_refs = _profile(params)
+    j = len(spring_depth) // 2 if depth is None else int(np.argmin(np.abs(spring_depth - depth)))
+    g, gamma_ref = g_max[j], gamma_refs[j]
+    sigma = overburden(params, spring_depth[j])[1]
     alpha = params.ru_alpha if ru_alpha is None else ru_alpha
     n_exp = params.reference_strain_exponent
     spring, ru = MasingSprings(1), 0.0
@@ -189,6 +188,21 @@ def cyclic_stress_ratio(a_max, depth, params, weight_laminate=None):
     return 0.65 * a_max / G * sigma_v / sigma_ve * (w_l + w_s) / w_s
 
 
+def verlet_step(x, v, elastic, load, mass, dt, restoring, viscous):
+    """One explicit central-difference (velocity Verlet) step of m x'' = F(x) + F_v(v) + load
+    with `load` held: `elastic` is F at x, `restoring(x)` F at a new x (advancing any
+    hysteresis), `viscous(v)` F_v. Returns the new x, v and F, the total force on the masses at
+    the new x, the work of the load and the viscous dissipation over the step [J]."""
+    v_half = v + 0.5 * dt * (elastic + viscous(v) + load) / mass
+    x_new = x + dt * v_half
+    dx = x_new - x
+    elastic = restoring(x_new)
+    damping = viscous(v_half)
+    total = elastic + damping + load
+    return (x_new, v_half + 0.5 * dt * total / mass, elastic, total, float(load @ dx),
+            -float(damping @ dx))
+
+
 def check_substeps(mass, stiffness, damping, fs, substeps):
     """Refuse a step too long for explicit central differences: for each mode of the linear
     system (lumped `mass` [kg], `stiffness` [N/m] and `damping` [N s/m] matrices), with
@@ -217,9 +231,9 @@ class MasingSprings:
     to `MEMORY` nested ones per spring; beyond, a reversal is ignored (the spring retraces its
     curve: no hysteresis for loops that small). When the caller degrades k and x_r, the
     remembered reversals scale with them (x by the change of x_r, f by that of k x_r), so the
-    curves stay similar and every loop still closes where it began: the force never jumps. `dissipated` is per
-    spring the largest so far of the work done on it less its elastic energy f^2 / 2k: the
-    area of every closed loop (in units of f x), never decreasing."""
+    curves stay similar and every loop still closes where it began: the force never jumps.
+    `dissipated` is per spring the largest so far of the work done on it less its elastic
+    energy f^2 / 2k: the area of every closed loop (in units of f x), never decreasing."""
 
     SHAPES = {'hyperbolic': (lambda s: s / (1.0 + np.abs(s)), lambda y: y / (1.0 - np.abs(y))),
               'tanh': (np.tanh, np.arctanh)}
@@ -331,10 +345,11 @@ class SoilColumn:
     def __init__(self, params, fs=1024.0, substeps=8, nonlinear=True):
         self.params = p = params
         self.fs = check_positive('fs', fs)
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or \
+                substeps < 1:
             raise ParameterError('substeps', substeps, 'an integer >= 1')
-        self.dt = 1.0 / (fs * substeps)
-        self.substeps, self.nonlinear = substeps, nonlinear
+        self.substeps, self.nonlinear = int(substeps), nonlinear
+        self.dt = 1.0 / (fs * self.substeps)
         self.depth, self.spring_depth, self.g_max, self.gamma_ref = _profile(p)
         n, h, area = p.layers, p.layer_thickness, p.area
         self.mass = np.full(n, p.saturated_density * area * h + p.laminate_mass)
@@ -423,15 +438,10 @@ class SoilColumn:
         m, dt = self.mass, self.dt
         load = -m * a_g
         for _ in range(self.substeps):
-            v_half = self.v + 0.5 * dt * (self._force + self._viscous(self.v) + load) / m
-            u_new = self.u + dt * v_half
-            du = u_new - self.u
-            self.energy_input += float(load @ du)
-            self.u = u_new
-            self._force = self._restoring(self.u)
-            f_visc = self._viscous(v_half)
-            self.energy_viscous -= float(f_visc @ du)
-            self.v = v_half + 0.5 * dt * (self._force + f_visc + load) / m
+            self.u, self.v, self._force, _, supplied, dissipated = verlet_step(
+                self.u, self.v, self._force, load, m, dt, self._restoring, self._viscous)
+            self.energy_input += supplied
+            self.energy_viscous += dissipated
         return self.frame(a_g)
 
     def _viscous(self, v):

@@ -10,10 +10,10 @@ Four configurations (parameter ``plant``):
   soil and piles always nonlinear, the AMD linear or nonlinear as ``fidelity``); w = cap
   acceleration. Its frame adds the cap, the pile head and the soil channels named by depth.
 
-the first three ``linear`` (exact ZOH of eq. 3.10/3.16 with the servovalve) or ``nonlinear`` (eq. 3.4-3.6
-with friction, valve saturation and end stops, `ds_sim.amd_nonlinear`). The block measures the
-sensor frame of Table 3.2 and section 3.3.1.2, with optional per-channel Gaussian noise (RMS, in
-the channel's SI unit) and quantisation (step, same unit).
+the first three ``linear`` (exact ZOH of eq. 3.10/3.16 with the servovalve) or ``nonlinear``
+(eq. 3.4-3.6 with friction, valve saturation and end stops, `ds_sim.amd_nonlinear`). The block
+measures the sensor frame of Table 3.2 and section 3.3.1.2, with optional per-channel Gaussian
+noise (RMS, in the channel's SI unit) and quantisation (step, same unit).
 
 Frame k holds the outputs at t_k, the table acceleration a_g(k), and the valve command applied
 over the last sample (the one computed for frame k-1). ``load_cell`` is the piston force on the

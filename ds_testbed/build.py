@@ -22,8 +22,9 @@ from ds_sim.soil import SoilParams
 from ds_sim.testbed import TestbedPlant
 from .signals import build_signal
 
-__all__ = ['Excitation', 'testbed_models', 'soil_model', 'pile_model', 'hydraulic_gains', 'build_plant', 'build_hydraulic',
-           'build_vs', 'build_ds_controller', 'build_excitation']
+__all__ = ['Excitation', 'testbed_models', 'soil_model', 'pile_model', 'hydraulic_gains',
+           'build_plant', 'build_hydraulic', 'build_vs', 'build_ds_controller',
+           'build_excitation']
 
 
 def _testbed_file(params):
@@ -41,18 +42,22 @@ def _read_yaml(path, mtime_ns):
         return yaml.safe_load(stream) or {}
 
 
+def _section_model(cls, params, groups):
+    """A `TestbedSection` dataclass from its section of the testbed file with the scenario's
+    group of the same name (``amd.*``, ``soil.*``, ...) over it."""
+    name = cls.section
+    return from_mapping(cls, {**_read_section(_testbed_file(params), name),
+                              **groups.get(name, {})}, name)
+
+
 def testbed_models(params, groups):
     """AMDParams and PSParams from the testbed file with the scenario's ``amd.*`` and ``ps.*``."""
-    path = _testbed_file(params)
-    amd = from_mapping(AMDParams, {**_read_section(path, 'amd'), **groups.get('amd', {})}, 'amd')
-    ps = from_mapping(PSParams, {**_read_section(path, 'ps'), **groups.get('ps', {})}, 'ps')
-    return amd, ps
+    return _section_model(AMDParams, params, groups), _section_model(PSParams, params, groups)
 
 
 def soil_model(params, groups):
     """SoilParams of the laminar box from the testbed file with the scenario's ``soil.*``."""
-    return from_mapping(SoilParams, {**_read_section(_testbed_file(params), 'soil'),
-                                     **groups.get('soil', {})}, 'soil')
+    return _section_model(SoilParams, params, groups)
 
 
 def hydraulic_gains(params, groups):
@@ -83,8 +88,7 @@ def hydraulic_gains(params, groups):
 
 def pile_model(params, groups):
     """PileParams of the laminar box from the testbed file with the scenario's ``pile.*``."""
-    return from_mapping(PileParams, {**_read_section(_testbed_file(params), 'pile'),
-                                     **groups.get('pile', {})}, 'pile')
+    return _section_model(PileParams, params, groups)
 
 
 def build_plant(params, groups):

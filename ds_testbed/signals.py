@@ -1111,23 +1111,20 @@ def _build(description, fs):
     if 'type' not in description:
         raise ParameterError('type', None, f'one of {sorted(_GENERATORS)}')
     kind = _choice('type', description['type'], sorted(_GENERATORS) + ['sequence'])
-    if kind == 'sequence':
-        arguments = {k: v for k, v in description.items() if k not in ('type', 'fs')}
-        if 'fs' in description and fs is not None and _fs(description['fs']) != _fs(fs):
-            raise ParameterError('fs', description['fs'], f'absent or equal to fs = {fs} Hz')
-        return sequence(_segments(arguments), fs if fs is not None else
-                        description.get('fs', DEFAULT_FS))
-    function = _GENERATORS[kind]
-    keys, required = _keys(function)
     arguments = {k: v for k, v in description.items() if k != 'type' and v is not None}
-    for key in sorted(arguments):
-        if key not in keys:
-            raise ParameterError(key, arguments[key], f"a key of type '{kind}': one of {keys}")
     if fs is not None:
         fs = _fs(fs)
         if 'fs' in arguments and _fs(arguments['fs']) != fs:
             raise ParameterError('fs', arguments['fs'], f'absent or equal to fs = {fs} Hz')
         arguments['fs'] = fs
+    if kind == 'sequence':
+        fs = arguments.pop('fs', DEFAULT_FS)
+        return sequence(_segments(arguments), fs)
+    function = _GENERATORS[kind]
+    keys, required = _keys(function)
+    for key in sorted(arguments):
+        if key not in keys:
+            raise ParameterError(key, arguments[key], f"a key of type '{kind}': one of {keys}")
     for key in required:
         if key not in arguments:
             raise ParameterError(key, None, f"given (required for type '{kind}')")

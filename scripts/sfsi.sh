@@ -13,7 +13,8 @@ source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
 OUT="$REPO/docs/sfsi"
 while [ $# -gt 0 ]; do
     case "$1" in
-        --out) OUT="${2:-}"; shift 2 || { echo "sfsi.sh: error: --out needs a directory" >&2; exit 2; } ;;
+        --out) OUT="${2:-}"
+               shift 2 || { echo "sfsi.sh: error: --out needs a directory" >&2; exit 2; } ;;
         -h|--help) sed -n '5,11p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "sfsi.sh: error: unknown argument '$1'" >&2; exit 2 ;;
     esac
