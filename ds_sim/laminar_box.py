@@ -41,7 +41,7 @@ from .amd import amd_open_loop
 from .amd_nonlinear import AMDNonlinear
 from .blocks import LinearPlant
 from .params import ParameterError, TestbedSection, check_positive, check_range
-from .soil import G, MasingSprings, SoilColumn, check_substeps, verlet_step
+from .soil import G, MasingSprings, SoilColumn, check_substeps, profile, verlet_step
 
 __all__ = ['PileParams', 'LaminarBox', 'api_sand_coefficients', 'channel_names']
 
@@ -146,12 +146,13 @@ def _interpolation(z, points):
     return np.column_stack([np.interp(z, points, eye[j]) for j in range(len(points))])
 
 
-def channel_names(soil_column):
-    """The sensor-frame names of the soil's channels, by depth in mm: per layer centre
-    ``soil_accel_<d>mm`` and ``soil_disp_<d>mm``, per spring midpoint ``soil_tau_<d>mm`` and
-    ``soil_ru_<d>mm``."""
-    layers = [f'{round(1000 * z)}mm' for z in soil_column.depth]
-    springs = [f'{round(1000 * z)}mm' for z in soil_column.spring_depth]
+def channel_names(soil):
+    """The sensor-frame names of the soil's channels (SoilParams `soil`), by depth in mm: per
+    layer centre ``soil_accel_<d>mm`` and ``soil_disp_<d>mm``, per spring midpoint
+    ``soil_tau_<d>mm`` and ``soil_ru_<d>mm``."""
+    layer_depth, spring_depth = profile(soil)[:2]
+    layers = [f'{round(1000 * z)}mm' for z in layer_depth]
+    springs = [f'{round(1000 * z)}mm' for z in spring_depth]
     return ([f'soil_accel_{d}' for d in layers] + [f'soil_disp_{d}' for d in layers] +
             [f'soil_tau_{d}' for d in springs] + [f'soil_ru_{d}' for d in springs])
 
@@ -231,7 +232,7 @@ class LaminarBox:
             v_s + v_la)
         check_substeps(self.mass, *self.linear_matrices(), fs, self.substeps)
         self.output_names = (('lvdt', 'delta_p', 'amd_accel', 'force', 'cap_accel', 'cap_disp',
-                              'pile_head_moment') + tuple(channel_names(self.column)))
+                              'pile_head_moment') + tuple(channel_names(soil)))
         self.reset()
 
     # ------------------------------------------------------------------ linear model

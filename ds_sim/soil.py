@@ -37,7 +37,7 @@ import scipy.optimize
 
 from .params import ParameterError, TestbedSection, check_nonnegative, check_positive, check_range
 
-__all__ = ['SoilParams', 'SoilColumn', 'MasingSprings', 'check_substeps', 'cyclic_stress_ratio',
+__all__ = ['SoilParams', 'SoilColumn', 'profile', 'MasingSprings', 'check_substeps', 'cyclic_stress_ratio',
            'cycles_to_liquefaction', 'ru_alpha_for', 'overburden', 'verlet_step', 'G']
 
 G = 9.80665
@@ -111,7 +111,7 @@ def overburden(p, z):
     return p.saturated_density * G * z, (p.saturated_density - p.water_density) * G * z
 
 
-def _profile(p):
+def profile(p):
     """Depths [m] of the layer centres (top first) and of the springs' midpoints (spring j
     joins centre j to centre j+1, the last one to the base), and the springs' small-strain
     moduli G_max [Pa] and reference strains gamma_ref [-] at their midpoints."""
@@ -135,7 +135,7 @@ def cycles_to_liquefaction(params, csr, depth=None, ru_alpha=None, max_cycles=20
     strength falls below the applied stress), for the spring nearest `depth` (default
     mid-depth) and `ru_alpha` (default the params'). Returns inf if it takes more than
     `max_cycles`."""
-    _, spring_depth, g_max, gamma_refs = _profile(params)
+    _, spring_depth, g_max, gamma_refs = profile(params)
     j = len(spring_depth) // 2 if depth is None else int(np.argmin(np.abs(spring_depth - depth)))
     g, gamma_ref = g_max[j], gamma_refs[j]
     sigma = overburden(params, spring_depth[j])[1]
@@ -350,7 +350,7 @@ class SoilColumn:
             raise ParameterError('substeps', substeps, 'an integer >= 1')
         self.substeps, self.nonlinear = int(substeps), nonlinear
         self.dt = 1.0 / (fs * self.substeps)
-        self.depth, self.spring_depth, self.g_max, self.gamma_ref = _profile(p)
+        self.depth, self.spring_depth, self.g_max, self.gamma_ref = profile(p)
         n, h, area = p.layers, p.layer_thickness, p.area
         self.mass = np.full(n, p.saturated_density * area * h + p.laminate_mass)
         self.length = np.full(n, h)

@@ -28,7 +28,7 @@ from .blocks import LinearPlant
 from .laminar_box import LaminarBox, channel_names
 from .params import ParameterError, check_nonnegative
 
-__all__ = ['TestbedPlant', 'PLANT_CHANNELS']
+__all__ = ['TestbedPlant', 'PLANT_CHANNELS', 'plant_channels']
 
 PLANT_CHANNELS = {
     'amd_on_table': ('lvdt', 'delta_p', 'amd_accel', 'table_accel', 'valve_command',
@@ -36,10 +36,20 @@ PLANT_CHANNELS = {
     'amd_ps': ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
                'load_cell'),
     'amd_ps_locked': ('amd_accel', 'ps_accel', 'table_accel', 'valve_command'),
-    # followed by the soil channels of `ds_sim.laminar_box.channel_names`
+    # followed by the soil channels of `ds_sim.laminar_box.channel_names` (`plant_channels`)
     'laminar_box': ('lvdt', 'delta_p', 'amd_accel', 'table_accel', 'valve_command', 'load_cell',
                     'cap_accel', 'cap_disp', 'pile_head_moment'),
 }
+
+
+def plant_channels(plant, soil=None):
+    """The sensor-frame channel names of `plant`; the laminar box's soil channels are named by
+    depth from its SoilParams `soil`."""
+    if plant not in PLANT_CHANNELS:
+        raise ParameterError('plant', plant, f'one of {sorted(PLANT_CHANNELS)}')
+    if plant == 'laminar_box':
+        return PLANT_CHANNELS[plant] + tuple(channel_names(soil))
+    return PLANT_CHANNELS[plant]
 
 
 def _ps_mechanics(amd, ps):
@@ -78,15 +88,11 @@ class TestbedPlant:
 
     def __init__(self, plant, fidelity, amd, ps, fs, servovalve=True, substeps=8, noise=None,
                  quantisation=None, seed=0, soil=None, pile=None):
-        if plant not in PLANT_CHANNELS:
-            raise ParameterError('plant', plant, f'one of {sorted(PLANT_CHANNELS)}')
+        self.channels = plant_channels(plant, soil)
         if fidelity not in ('linear', 'nonlinear'):
             raise ParameterError('fidelity', fidelity, "'linear' or 'nonlinear'")
         self.plant, self.fidelity, self.fs = plant, fidelity, fs
         self.model = self._model(plant, fidelity, amd, ps, fs, servovalve, substeps, soil, pile)
-        self.channels = PLANT_CHANNELS[plant]
-        if plant == 'laminar_box':
-            self.channels += tuple(channel_names(self.model.column))
         self.piston_area = amd.piston_area
         self._noise = self._per_channel('noise', noise)
         self._quant = self._per_channel('quantisation', quantisation)

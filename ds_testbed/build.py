@@ -19,7 +19,7 @@ from ds_sim.amd_ps import PSParams
 from ds_sim.params import ParameterError, default_testbed_file, from_mapping
 from ds_sim.laminar_box import PileParams
 from ds_sim.soil import SoilParams
-from ds_sim.testbed import TestbedPlant
+from ds_sim.testbed import TestbedPlant, plant_channels
 from .signals import build_signal
 
 __all__ = ['Excitation', 'testbed_models', 'soil_model', 'pile_model', 'hydraulic_gains',
@@ -102,6 +102,13 @@ def build_plant(params, groups):
                         noise=groups.get('noise'), quantisation=groups.get('quantisation'),
                         seed=params['seed'], soil=soil_model(params, groups) if box else None,
                         pile=pile_model(params, groups) if box else None)
+
+
+def sensor_channels(params, groups):
+    """The sensor-frame channel names of a plant_sim configuration (the laminar box's soil
+    channels from its ``soil.*``)."""
+    box = params['plant'] == 'laminar_box'
+    return plant_channels(params['plant'], soil_model(params, groups) if box else None)
 
 
 def build_hydraulic(params, groups):

@@ -44,9 +44,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
-from ds_sim.testbed import PLANT_CHANNELS
 from .analyze import compare_cases, estimation_blocks, frf_cases, write_frf
-from .build import build_excitation
+from .build import build_excitation, sensor_channels
 from .recorder import _JointStates, check_sample_stamps
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, MASTERS, SENSORS, TestbedNode,
                          main_for)
@@ -180,7 +179,7 @@ class FRFAnalyzerNode(TestbedNode):
             excitation = build_excitation(*self.resolved['signal_generator'])
             reference = excitation.reference if ds_p.get('use_reference') else \
                 np.zeros(len(excitation))
-            channels = PLANT_CHANNELS[plant_p['plant']]
+            channels = sensor_channels(*self.resolved['plant_sim'])
             self.test = _Test(float(plant_p['fs']), len(excitation), None, reference, channels)
             cases = self._cases(RunResult(channels, np.empty((0, len(channels))), reference[:0],
                                           self.test.fs, 'running', '', self.resolved))

@@ -42,8 +42,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ds_controller.safety import Interlock, SafetyLimits
 from ds_sim.params import ParameterError, check_positive, from_mapping
-from ds_sim.testbed import PLANT_CHANNELS
-from .build import testbed_models
+from .build import sensor_channels, testbed_models
 from .daq_protocol import (COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
                            RECORD_CHECK_SAMPLES, SENSORS as SENSOR_FRAME, START, STOP,
                            TABLE_3_2, Packet, ProtocolError, RigDescription, UdpTransport,
@@ -86,13 +85,13 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                               '[1, 65535]')
         self.rig = self._rig_description(p['rig_description'])
         plant_p, plant_g = self.rig['plant_sim']
-        self.channels = PLANT_CHANNELS[plant_p['plant']]
-        self.loop = Loop(self.channels)
         try:
+            self.channels = sensor_channels(plant_p, plant_g)
             self.area = testbed_models(plant_p, plant_g)[0].piston_area
             self.limits = from_mapping(SafetyLimits, self.groups.get('limit', {}), 'limit')
         except ParameterError as exc:
             raise NodeFailure(str(exc)) from exc
+        self.loop = Loop(self.channels)
         self.calibration, self.offset, self.command_calibration = self._calibrations()
         self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)
         self.clock_pub = self.create_publisher(Clock, CLOCK, LOOP_QOS)

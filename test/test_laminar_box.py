@@ -17,7 +17,7 @@ from ds_sim.params import ParameterError
 from ds_sim.soil import G, SoilParams
 from ds_sim.testbed import PLANT_CHANNELS
 from ds_sim.testbed import TestbedPlant as Plant
-from ds_testbed.build import build_plant
+from ds_testbed.build import build_plant, sensor_channels
 from ds_testbed.recorder import check_bag, read_bag
 
 FS = 1024.0
@@ -130,6 +130,19 @@ def test_plant_sim_frame_names_every_channel_by_depth():
     assert frame[plant.channels.index('table_accel')] == 0.5
     assert frame[plant.channels.index('load_cell')] == pytest.approx(
         AMDParams().piston_area * frame[plant.channels.index('delta_p')])
+
+
+def test_a_rig_knows_the_soil_channels_without_simulating_the_box():
+    """The hardware bridge and the FRF analyzer name a laminar box's frame from its soil.*
+    alone: the simulator's own names, whatever the rig's fs and sub-steps (a rig integrates
+    nothing; 8 sub-steps would be refused by the simulator)."""
+    config = {'plant': 'laminar_box', 'fidelity': 'linear', 'fs': FS, 'servovalve': True,
+              'seed': 0}
+    soil = {'soil': {'depth': 4.572}}           # 15 ft: 30 layers of 6 in, not the default 31
+    simulated = build_plant({**config, 'substeps': 12}, soil).channels
+    assert sensor_channels({**config, 'substeps': 8}, soil) == simulated
+    assert len(simulated) == len(PLANT_CHANNELS['laminar_box']) + 4 * 30
+    assert sensor_channels({**config, 'plant': 'amd_ps'}, {}) == PLANT_CHANNELS['amd_ps']
 
 
 def test_soil_and_pile_parameters_only_for_the_laminar_box():
