@@ -487,9 +487,11 @@ def _least_squares(residuals, names, start, lower, upper):
     t = float(scipy.stats.t.ppf(0.975, m - n))
     values = np.exp(sol.x)
     sd_log = np.sqrt(np.diag(cov))
+    with np.errstate(over='ignore'):      # a flat direction: an unbounded interval, noted
+        low, high = values * np.exp(-t * sd_log), values * np.exp(t * sd_log)
     params = tuple(FittedParameter(name, float(v), float(start[name]), float(v * s),
-                                   float(v * math.exp(-t * s)), float(v * math.exp(t * s)))
-                   for name, v, s in zip(names, values, sd_log))
+                                   float(lo), float(hi))
+                   for name, v, s, lo, hi in zip(names, values, sd_log, low, high))
     return params, chi2, dict(zip(names, values))
 
 

@@ -334,6 +334,21 @@ def test_ps_noise_free_and_noisy(tmp_path):
     assert dataclasses.asdict(written) == pytest.approx(dataclasses.asdict(ident.ps), rel=1e-6)
 
 
+def test_ps_with_the_friction_amd_resting_on_it(tmp_path):
+    """The nonlinear AMD with its 445 N friction on the PS, controller off: noise-free every
+    line is coherent and eq. 3.16 misses them by about 100 % (the proof mass sticks to the PS
+    part of each cycle), so the fit is refused. With the sensor noise only the lines around
+    the 3.9 Hz mode stay coherent: K_H, C_H within 5 %, the vertical bearings noted as poorly
+    determined, one of them without bound (an interval that used to overflow)."""
+    with pytest.raises(IdentificationError, match='does not describe this test'):
+        identify_ps(_ps_run(tmp_path, 'amd_ps', {'fidelity': 'nonlinear'}))
+    ident = identify_ps(_ps_run(tmp_path, 'amd_ps', {'fidelity': 'nonlinear', **PS_NOISE}))
+    errors = _ps_errors(ident)
+    assert max(abs(errors[n]) for n in ('horizontal_stiffness', 'horizontal_damping')) < 0.05
+    assert any('|K_2v - K_1v|' in note and 'poorly determined' in note for note in ident.notes)
+    assert any(p.ci_high == np.inf for p in ident.parameters)
+
+
 def test_command_on_a_recorded_bag_writes_a_file_ds_design_reads(tmp_path, capfd):
     """The command path: the characterisation through the ROS graph into a bag, ds-identify
     on it (exit 0), the file within 0.5 %, ds-design --testbed on it; a bad path exits 2."""
