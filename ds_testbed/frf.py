@@ -46,6 +46,14 @@ class FRFEstimate:
         Units of `H`, e.g. ``'(m/s^2)/(m/s^2)'``, if given.
     estimator : str
         ``'periodic-H1'``, ``'H1'`` or ``'H2'``.
+    covariance : numpy.ndarray or None
+        ``(n_lines, n_outputs, n_outputs)`` complex covariance of the outputs' `H` at each
+        line, ``E[(H_j - H_j,true) conj(H_k - H_k,true)]``: its diagonal is ``std_error^2``;
+        off the diagonal, noise the outputs share (`periodic_frf` with more than one period;
+        None otherwise).
+    noise_dof : numpy.ndarray or None
+        ``(n_lines,)`` complex degrees of freedom of `std_error` and `covariance` at each line
+        (P - 1 from `periodic_frf`; more after averaging over neighbouring lines).
     """
 
     freq: np.ndarray
@@ -55,6 +63,8 @@ class FRFEstimate:
     n_periods: int
     units: str = None
     estimator: str = 'periodic-H1'
+    covariance: np.ndarray = None
+    noise_dof: np.ndarray = None
 
     @property
     def magnitude_db(self):
@@ -121,6 +131,9 @@ def periodic_frf(u, y, period, excited_bins, skip_periods=1, fs=1024.0, start=0,
       ``std_error = sqrt(s_E^2 / (P S_uu))`` = ``sqrt(s_E^2 / sum_p |U_p|^2)``, the standard
       error of the least-squares H, i.e. an estimate of ``sqrt(E|H_est - H_true|^2)``.
       It is NaN when P = 1.
+    - ``covariance = sum_p E_p E_p^H / ((P - 1) P S_uu)`` per line, over the outputs: the
+      same for all outputs jointly (noise they share, e.g. a sensor's noise fed back through
+      a loop, correlates their errors). None when P = 1 or for a single output.
 
     The standard error covers noise that is not periodic with the excitation (measurement
     noise, random disturbances); it does not cover transient leakage (skip enough periods) or
@@ -185,18 +198,21 @@ def periodic_frf(u, y, period, excited_bins, skip_periods=1, fs=1024.0, start=0,
     h = syu / suu
     with np.errstate(invalid='ignore', divide='ignore'):
         coherence = np.where(syy > 0, np.abs(syu) ** 2 / (suu * syy), 1.0)
+    covariance = None
     if n_periods > 1:
         resid = yb - h[:, None, :] * ub[None]
-        s2 = np.sum(np.abs(resid) ** 2, axis=1) / (n_periods - 1)
-        std = np.sqrt(s2 / (n_periods * suu))
+        covariance = np.einsum('jpl,kpl->ljk', resid, np.conj(resid)) / (
+            (n_periods - 1) * n_periods * suu[:, None, None])
+        std = np.sqrt(np.einsum('ljj->jl', covariance).real)
     else:
         std = np.full(h.shape, np.nan)
     coherence = np.clip(coherence, 0.0, 1.0)
     h, coherence, std = h.T, coherence.T, std.T
     if one:
-        h, coherence, std = h[:, 0], coherence[:, 0], std[:, 0]
+        h, coherence, std, covariance = h[:, 0], coherence[:, 0], std[:, 0], None
     return FRFEstimate(freq=bins * fs / period, H=h, coherence=coherence, std_error=std,
-                       n_periods=n_periods, units=units, estimator='periodic-H1')
+                       n_periods=n_periods, units=units, estimator='periodic-H1',
+                       covariance=covariance, noise_dof=np.full(bins.size, n_periods - 1))
 
 
 # --------------------------------------------------------------------------- Welch

@@ -105,6 +105,7 @@ PS_OUTPUTS = ('ps_accel', 'amd_accel')
 MIN_COHERENCE = 0.9         # lines below are dropped from the fit
 MIN_KEPT = 0.25             # an FRF keeping fewer of its lines than this fraction is refused
 REL_FLOOR = 1e-4            # relative floor of the line standard error (numerical noise)
+JOINT_DOF = 4               # outputs whitened jointly where their covariance has >= this x k dof
 SETTLED = 1e-3              # transient periods skipped: until the slowest mode decays to this
 SMOOTHING = 0.25            # line variances averaged over +- this x the slowest half-bandwidth
 MAX_FIT_ERROR = 0.05        # a fit whose model misses an FRF by more is refused
@@ -392,19 +393,25 @@ def _line_estimates(frfs, A, *args, **kwargs):
 
 
 def _smoothed(est, half_width):
-    """`est` with each line's std_error^2 replaced by its mean over the lines within
-    +-`half_width` [Hz]. A variance from P periods scatters like chi^2 with 2(P - 1) degrees
-    of freedom (4 for the 3 periods kept of 4), and weighting by its inverse is inefficient
-    and heavy-tailed (a line whose noise came out small by chance dominates the fit); the
-    mean over n lines has n times the degrees of freedom. The noise is independent of the
-    mean FRF, so the weights stay independent of the data."""
+    """`est` with each line's std_error^2 and covariance replaced by their means over the
+    lines within +-`half_width` [Hz], and `noise_dof` by the degrees of freedom of that mean.
+    A variance from P periods scatters like chi^2 with 2(P - 1) degrees of freedom (4 for the
+    3 periods kept of 4), and weighting by its inverse is inefficient and heavy-tailed (a line
+    whose noise came out small by chance dominates the fit); the mean over n lines has n times
+    the degrees of freedom. The noise is independent of the mean FRF, so the weights stay
+    independent of the data."""
     f = est.freq
     lo = np.searchsorted(f, f - half_width, 'left')
     hi = np.searchsorted(f, f + half_width, 'right')
+
+    def mean(x):
+        total = np.concatenate([np.zeros((1,) + x.shape[1:], x.dtype), np.cumsum(x, axis=0)])
+        return (total[hi] - total[lo]) / (hi - lo).reshape((-1,) + (1,) * (x.ndim - 1))
+
     var = np.where(np.isfinite(est.std_error), est.std_error, 0.0) ** 2
-    total = np.concatenate([np.zeros((1,) + var.shape[1:]), np.cumsum(var, axis=0)])
-    mean = (total[hi] - total[lo]) / (hi - lo).reshape((-1,) + (1,) * (var.ndim - 1))
-    return dataclasses.replace(est, std_error=np.sqrt(mean))
+    cov = None if est.covariance is None else mean(est.covariance)
+    return dataclasses.replace(est, std_error=np.sqrt(mean(var)), covariance=cov,
+                               noise_dof=(hi - lo) * (est.n_periods - 1))
 
 
 def _known_testbed(result, base, fitted):
@@ -427,13 +434,43 @@ def _known_testbed(result, base, fitted):
 
 # --------------------------------------------------------------------------- the fit
 
-def _weights(est):
-    """1/sigma per line and output, sigma^2 = (std_error^2 + (REL_FLOOR |H|)^2) / 2: the
-    variance of each of the real and imaginary parts of a line (std_error^2 is that of the
-    complex value), so that chi^2/dof is 1 for honest errors."""
+def _whitening(est, keep):
+    """[(lines, outputs, W)] per pattern of kept outputs: W (lines, k, k) whitens the complex
+    residuals of those lines, ``sqrt(2) L^-1 r`` with ``C = L L^H`` the lines' covariance over
+    the k outputs kept (diagonal `REL_FLOOR |H|`^2 added for noise-free data), so that the real
+    and the imaginary parts are each of unit variance for honest errors and chi^2/dof is 1.
+
+    C is the joint covariance where it has at least `JOINT_DOF` k degrees of freedom (the
+    outputs' noise is correlated: the LVDT's noise is fed back through the loop into all three
+    AMD outputs), only its diagonal elsewhere (a k x k covariance from few periods is too
+    scattered to invert). An inverse covariance from nu degrees of freedom is nu / (nu - k)
+    too large on average (inverse Wishart), so W is scaled by sqrt((nu - k) / nu) where
+    nu > k."""
     H = est.H
-    std = np.where(np.isfinite(est.std_error), est.std_error, 0.0)
-    return np.sqrt(2.0 / (std ** 2 + (REL_FLOOR * np.abs(H)) ** 2))
+    n_out = H.shape[1]
+    if est.covariance is None:
+        std = np.where(np.isfinite(est.std_error), est.std_error, 0.0)
+        cov = np.einsum('lj,jk->ljk', std ** 2, np.eye(n_out))
+        dof = np.ones(len(H))
+    else:
+        cov, dof = est.covariance, est.noise_dof
+    out = []
+    for pattern in np.unique(keep, axis=0):
+        lines, = np.nonzero(np.all(keep == pattern, axis=1))
+        outputs, = np.nonzero(pattern)
+        k = outputs.size
+        if k == 0:
+            continue
+        c = cov[np.ix_(lines, outputs, outputs)]
+        nu = dof[lines].astype(float)
+        joint = nu >= JOINT_DOF * k
+        c = np.where(joint[:, None, None], c, c * np.eye(k)) + np.einsum(
+            'lj,jk->ljk', (REL_FLOOR * np.abs(H[np.ix_(lines, outputs)])) ** 2, np.eye(k))
+        rank = np.where(joint, k, 1)
+        scale = np.sqrt(2.0 * np.where(nu > rank, (nu - rank) / nu, 1.0))
+        w = np.linalg.inv(np.linalg.cholesky(c)) * scale[:, None, None]
+        out.append((lines, outputs, w))
+    return out
 
 
 def _kept_lines(est, names, band, min_coherence):
@@ -454,10 +491,15 @@ def _kept_lines(est, names, band, min_coherence):
 
 
 def _frf_residuals(est, keep, model):
-    """Weighted residuals ``(H - model) / sigma`` on the kept lines (`_least_squares`)."""
-    w = _weights(est)[keep]
-    H = est.H[keep]
-    return lambda values: (H - model(values, est.freq)[keep]) * w
+    """Whitened residuals of ``H - model`` on the kept lines (`_whitening`, `_least_squares`)."""
+    groups = _whitening(est, keep)
+
+    def residuals(values):
+        r = est.H - model(values, est.freq)
+        return np.concatenate([np.einsum('ljk,lk->lj', w, r[np.ix_(lines, outputs)]).ravel()
+                               for lines, outputs, w in groups])
+
+    return residuals
 
 
 def _least_squares(residuals, names, start, lower, upper):
@@ -602,7 +644,9 @@ def _columns(est, names):
     """The FRFs of `est` (outputs `AMD_CHANNELS`) to the channels `names`."""
     j = [AMD_CHANNELS.index(n) for n in names]
     return dataclasses.replace(est, H=est.H[:, j], coherence=est.coherence[:, j],
-                               std_error=est.std_error[:, j])
+                               std_error=est.std_error[:, j],
+                               covariance=None if est.covariance is None else
+                               est.covariance[np.ix_(range(len(est.freq)), j, j)])
 
 
 def _fit_loop(est, band, min_coherence, amd, gains, fs, loop, delay_samples):
@@ -622,17 +666,21 @@ def _fit_hydraulics(est, band, min_coherence, amd, gains, fs, loop, delay_sample
     """The hydraulics of eq. 3.10 on u -> dP, driven by the measured stroke and the valve
     command (sampled loop) or the program command (analog loop): `_fit_loop`'s tuple.
 
-    The residual ``H_dP - G_drive(theta) H_drive - G_x(theta) H_x`` has the variance
-    ``s_dP^2 + |G_x(theta)|^2 s_x^2`` (the LVDT's noise enters through G_x): its weight is
-    evaluated at theta, which keeps the fit consistent with a noisy stroke (errors in
-    variables)."""
+    The residual ``H_dP - G_drive(theta) H_drive - G_x(theta) H_x`` is ``a^H e`` in the
+    errors e of the measured (dP, drive, stroke) FRFs, ``a = (1, -G_drive, -G_x)`` (the
+    drive exact in the analog loop: the program command), so its variance is ``a^H C a``
+    with C their covariance (the recorded valve command is computed from the noisy LVDT and
+    dP: its errors are theirs): the weight is evaluated at theta, which keeps the fit
+    consistent with a noisy stroke (errors in variables)."""
     pressure = _columns(est, ('delta_p',))
     keep = _kept_lines(pressure, ['u -> delta_p'], band, min_coherence)
     keep &= _columns(est, ('lvdt',)).coherence >= min_coherence
-    drive = est.H[:, AMD_CHANNELS.index('valve_command')] if loop == 'sampled' else 1.0
-    stroke = _columns(est, ('lvdt',))
-    H, s_h = pressure.H[:, 0], pressure.std_error[:, 0]
-    x, s_x = stroke.H[:, 0], stroke.std_error[:, 0]
+    measured = _columns(est, ('delta_p', 'valve_command', 'lvdt'))
+    H, drive, x = measured.H.T
+    sampled = loop == 'sampled'
+    if not sampled:
+        drive = 1.0
+    cov, nu = measured.covariance, measured.noise_dof
     floor = (REL_FLOOR * np.abs(H)) ** 2
     k = keep[:, 0]
 
@@ -642,7 +690,10 @@ def _fit_hydraulics(est, band, min_coherence, amd, gains, fs, loop, delay_sample
 
     def residuals(values):
         g_drive, g_x = responses(values)
-        sigma = np.sqrt((s_h ** 2 + np.abs(g_x * s_x) ** 2 + floor) / 2)    # per part
+        a = np.column_stack([np.ones_like(g_x), -g_drive if sampled else np.zeros_like(g_x), -g_x])
+        var = np.einsum('lj,ljk,lk->l', np.conj(a), cov, a).real
+        # per part, and the inverse of a variance from nu dof unbiased (`_whitening`)
+        sigma = np.sqrt((var + floor) / 2 * nu / np.maximum(nu - 1, 1))
         return ((H - g_drive * drive - g_x * x) / sigma)[k]
 
     def model(values):

@@ -86,6 +86,25 @@ def test_periodic_noisy_within_own_error(kind):
     assert 0.6 < np.median(err / est.std_error) < 1.1
 
 
+def test_periodic_covariance_of_shared_noise():
+    """Two outputs that share one noise (one of them also has its own): the covariance's
+    diagonal is std_error^2, and its correlation is the shared share, 1/sqrt(1 + 1) = 0.71 for
+    equal parts, within its scatter over 400 lines of 9 degrees of freedom."""
+    sysd = _system('2nd')
+    sig = _ms(12)
+    y = sps.lfilter(*sysd, sig.samples)
+    rng = np.random.default_rng(3)
+    shared, own = (0.05 * np.std(y) * rng.standard_normal(y.size) for _ in range(2))
+    est = periodic_frf(sig.samples, np.column_stack([y + shared, 2 * y + shared + own]), N,
+                       sig.metadata['excited_bins'], skip_periods=2, fs=FS,
+                       start=sig.metadata['first_period_start'])
+    assert est.covariance.shape == (est.freq.size, 2, 2)
+    np.testing.assert_allclose(np.einsum('ljj->lj', est.covariance).real, est.std_error ** 2)
+    assert np.all(est.noise_dof == est.n_periods - 1)
+    correlation = np.abs(np.mean(est.covariance[:, 0, 1] / np.prod(est.std_error, axis=1)))
+    assert correlation == pytest.approx(1 / np.sqrt(2), abs=0.05)
+
+
 def test_periodic_single_period_has_nan_error():
     sig = _ms(2)
     y = sps.lfilter(*_system('2nd'), sig.samples)
