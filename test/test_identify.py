@@ -5,12 +5,11 @@ import dataclasses
 import re
 from pathlib import Path
 
-import control
 import numpy as np
 import pytest
 import yaml
 
-from ds_controller.design import design_controller, matching_band, matching_error
+from ds_controller.design import design_controller, matching_error
 from ds_controller.hydraulic import HydraulicGains
 from ds_controller.design_tool import main as design_main
 from ds_controller.vs import VirtualSubsystem
@@ -77,11 +76,12 @@ def _ps_errors(ident):
     return {p.name: p.value / true[p.name] - 1.0 for p in ident.parameters}
 
 
-CASES = {'noise-free': {},
+# the noisy case with the scenario's 32 periods; noise-free, 4 periods are exact
+CASES = {'noise-free': {'reference': {'reference.periods': 4}},
          'noisy': {'plant': AMD_NOISE},
          # eq. 3.4 without friction, at 0.02 in (docs/identification.md: why)
          'nonlinear': {'plant': {'fidelity': 'nonlinear', 'amd.friction_force': 0.0},
-                       'reference': {'reference.amplitude': 0.000508}}}
+                       'reference': {'reference.amplitude': 0.000508, 'reference.periods': 4}}}
 
 
 @pytest.fixture(scope='module')
@@ -147,14 +147,15 @@ def test_sensor_noise_within_3_percent_and_inside_the_confidence_interval(noisy_
 
 
 def test_line_weights_are_honest_whatever_the_record_length(noisy_amd, tmp_path):
-    """chi^2/dof is 1 within 25 % at 4 and at 16 periods: the weights are the lines' noise
-    variances, averaged over neighbouring lines. (Each line's own variance, from the 3 periods
-    kept of 4, scatters like chi^2 with 4 degrees of freedom; weighting by its inverse
-    overweights by 2x on average and gave chi^2/dof 2.1 at 4 periods, 1.2 at 8.)"""
-    longer = identify_amd(_amd_run(tmp_path, plant=AMD_NOISE,
-                                   reference={'reference.periods': 16}))
-    for ident in (noisy_amd[1], longer):
-        assert 0.8 < ident.chi2_per_dof < 1.25
+    """chi^2/dof is 1 within 20 % at 4 and at 32 periods: each line whitened with the outputs'
+    joint noise covariance, averaged over neighbouring lines, its inverse-Wishart bias removed.
+    (Each line's own variance, from the 3 periods kept of 4, scatters like chi^2 with 4
+    degrees of freedom; weighting by its inverse overweights by 2x on average and gave
+    chi^2/dof 2.1 at 4 periods, 1.2 at 8.)"""
+    shorter = identify_amd(_amd_run(tmp_path, plant=AMD_NOISE,
+                                    reference={'reference.periods': 4}))
+    for ident in (shorter, noisy_amd[1]):
+        assert 0.8 < ident.chi2_per_dof < 1.2
 
 
 def test_nonlinear_plant_within_3_percent(identified):
@@ -167,11 +168,13 @@ def test_nonlinear_plant_within_3_percent(identified):
     assert max(abs(e) for e in errors.values()) < 0.03
 
 
-def _matching_errors(identified, case, f_vs, method):
+def _matching_errors(identified, case, f_vs, method, knobs=None):
     """(e designed from the truth, e designed from the identified testbed), both on the true
-    plant, in the sampled loop."""
+    plant, in the sampled loop; at the bag's gains or the `knobs` (the AMD's parameters do not
+    depend on them)."""
     result, ident = identified[case]
-    gains = hydraulic_gains(*result.resolved['hydraulic_controller'])
+    gains = hydraulic_gains(*result.resolved['hydraulic_controller']) if knobs is None else \
+        HydraulicGains.from_knobs(*knobs)
     true_plant = amd_linear(AMDParams.paper().replace(**TRUE_AMD), gains)
     vs = VirtualSubsystem.one_dof(f_vs, 0.05, AMDParams.paper().proof_mass)
     errors = []
@@ -191,56 +194,16 @@ def test_controller_from_the_identified_testbed_matches_as_well_as_from_the_trut
     assert e_ident <= 1.2 * e_true
 
 
-def _design_floor(ident, knobs, f_vs):
-    """(e_true, e_fit, floor) of the 'discrete' design for a one-DOF VS on the true plant at
-    the knobs (the AMD's parameters do not depend on them). floor: by how much e can move when
-    the design's parameters are off by the fit's own 95 % intervals, to first order and with
-    any signs: max over the band of sum_i |P_u^zoh (H_i - H_true)| / max |H_Fw^VS|, H_i
-    designed from the truth with parameter i moved by its interval's half-width."""
-    gains = HydraulicGains.from_knobs(*knobs)
-    true = AMDParams.paper().replace(**TRUE_AMD)
-    plant = amd_linear(true, gains)
-    vs = VirtualSubsystem.one_dof(f_vs, 0.05, true.proof_mass)
-
-    def design(params):
-        return design_controller(amd_linear(params, gains), vs, method='discrete')
-
-    d_true = design(true)
-    e_true = matching_error(d_true, sampled=True, plant=plant)
-    e_fit = matching_error(design(ident.amd), sampled=True, plant=plant)
-    f = np.geomspace(*matching_band(vs), 2000)
-    z = np.exp(2j * np.pi * f / d_true.fs)
-    p_u = control.c2d(plant[plant.output_labels.index('force'), plant.input_labels.index('u')],
-                      1.0 / d_true.fs, 'zoh')
-    shift = sum(np.abs(np.squeeze(p_u(z) * (design(true.replace(**{
-        p.name: TRUE_AMD[p.name] * (1 + p.ci_percent / 100)})).discrete(z) - d_true.discrete(z))))
-        for p in ident.parameters)
-    return e_true, e_fit, float(np.max(shift) / np.max(np.abs(vs.ss()(2j * np.pi * f))))
-
-
 @pytest.mark.parametrize('knobs', [(1, 0), (1, 9)])
-@pytest.mark.parametrize('f_vs,literal', [(5.0, False), (10.0, False), (20.0, True),
-                                          (40.0, True)])
-def test_discrete_design_from_the_noisy_fit_within_1_2x_plus_what_its_intervals_allow(
-        noisy_amd, knobs, f_vs, literal):
-    """The 'discrete' design from the noisy fit (4 periods) against the design from the truth,
-    both on the true plant in the sampled loop: e_fit <= 1.2 e_true + floor, the floor being
-    what the fit's 95 % intervals allow (`_design_floor`), and 1.2x literally at 20 and 40 Hz
-    (where e_true is 0.07-0.23 %). At 5 and 10 Hz (e_true 0.014-0.017 %) the literal 1.2x is
-    not reachable: the intervals alone allow 3x (next test; docs/identification.md)."""
-    e_true, e_fit, floor = _design_floor(noisy_amd[1], knobs, f_vs)
-    assert e_fit <= 1.2 * e_true + floor
-    assert floor < 0.002            # 0.2 percentage points (measured: 0.1 at most)
-    if literal:
-        assert e_fit <= 1.2 * e_true
-
-
-def test_at_5_hz_the_intervals_alone_allow_more_than_the_literal_1_2x(noisy_amd):
-    """Why 1.2x is stated with a floor: the design from the truth matches a 5 Hz VS to
-    e ~ 0.014 %, and a design from parameters within the fit's 95 % intervals may differ from
-    it by more than that (measured 2.7-2.9x over 5 noise seeds), where 1.2x allows 0.2x."""
-    e_true, _, floor = _design_floor(noisy_amd[1], (1, 0), 5.0)
-    assert floor > e_true
+@pytest.mark.parametrize('f_vs', [5.0, 10.0, 20.0, 40.0])
+def test_discrete_design_from_the_noisy_fit_within_1_2x(identified, knobs, f_vs):
+    """The 'discrete' design from the noisy fit of the scenario's 32 periods against the
+    design from the truth, both on the true plant in the sampled loop: within 1.2x at every
+    one-DOF VS of 5-40 Hz and both knob settings. At 5-10 Hz the design from the truth
+    matches to e ~ 0.015 %, so the fit's parameters must be right to ~1e-5: 4 periods gave
+    up to 1.5x there (docs/identification.md)."""
+    e_true, e_fit = _matching_errors(identified, 'noisy', f_vs, 'discrete', knobs)
+    assert e_fit <= 1.2 * e_true
 
 
 def test_discrete_design_from_the_nonlinear_fit_is_not_within_1_2x(identified):
