@@ -15,6 +15,7 @@ from ds_controller.design_tool import main as design_main
 from ds_controller.vs import VirtualSubsystem
 from ds_sim.amd import AMDParams, amd_linear
 from ds_sim.amd_ps import PSParams
+from ds_testbed.analyze import _compare, frf_cases
 from ds_testbed.build import hydraulic_gains
 from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.graph import run_graph
@@ -214,6 +215,37 @@ def test_discrete_design_from_the_nonlinear_fit_is_not_within_1_2x(identified):
     paper's values."""
     e_true, e_ident = _matching_errors(identified, 'nonlinear', 5.0, 'discrete')
     assert e_ident <= e_true + 0.005
+
+
+def _error_on_the_nonlinear_plant(tmp_path, amd, f_vs):
+    """e of the w -> force FRF against the held VS (as ds-analyze computes it) of the AMD
+    alone on the table (eq. 3.4 without friction, the true parameters; 0.2 g multisine), its
+    'discrete' controller designed for the simulated loop from `amd`."""
+    design = {f'amd.{name}': float(getattr(amd, name)) for name in AMD_FITTED}
+    result = run_scenario(_scenario(
+        tmp_path, 'amd_only_1dof.yaml', f'vs{f_vs}',
+        plant_sim={'fidelity': 'nonlinear', 'amd.friction_force': 0.0,
+                   **{f'amd.{k}': v for k, v in TRUE_AMD.items()}},
+        ds_controller={'controller': 'discrete', 'design_loop': 'sampled', 'vs.f_hz': f_vs,
+                       **design},
+        signal_generator={'table.amplitude': 0.2 * 9.80665}))
+    assert result.status == 'finished', result.reason
+    (_, u, y, target, signal), = frf_cases(result)
+    return _compare(result, u, y, target, signal)[0]
+
+
+@pytest.mark.parametrize('f_vs', [5.0, 20.0, 40.0])
+def test_discrete_design_from_the_nonlinear_fit_within_1_2x_on_the_nonlinear_plant(
+        identified, tmp_path, f_vs):
+    """Judged where it runs, on the nonlinear plant at 0.2 g (e 3-8 %, the flow law's), the
+    design from the nonlinear fit is within 1.2x of the design from the true parameters (the
+    plant's linearisation at rest), where the design from the paper's values is not
+    (docs/identification.md: 0.05-0.5 g, 5-40 Hz)."""
+    true = AMDParams.paper().replace(**TRUE_AMD)
+    e_true, e_fit, e_paper = (_error_on_the_nonlinear_plant(tmp_path, amd, f_vs) for amd in (
+        true, identified['nonlinear'][1].amd, AMDParams.paper()))
+    assert e_fit <= 1.2 * e_true
+    assert e_paper > 1.2 * e_true
 
 
 def test_written_file_is_the_testbed_format_with_the_fitted_values(noisy_amd, tmp_path):
