@@ -10,8 +10,6 @@ plant_sim:
   ros__parameters:
     plant: amd_ps
     fidelity: linear
-    max_missed: 100             # consecutive late ticks that fail the test (100 ms: this
-                                # 2-vCPU machine stalls the Python loop for up to ~10 ms)
     ps.horizontal_stiffness: 1.050761e+6
 ds_controller:
   ros__parameters:

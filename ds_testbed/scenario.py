@@ -86,8 +86,8 @@ NODE_PARAMS = {
         _WITH_RECORDER,
         Param('clock_every', 16, 'publish /clock every n samples (16: 64 Hz at 1024 Hz; loop '
               'messages carry the exact sample time in their stamps)', 1, 100000),
-        Param('max_missed', 10, "consecutive missed ticks that trip the test (clock 'wall')",
-              1, 100000),
+        Param('max_missed', 100, "consecutive missed ticks that trip the test (clock "
+              "'wall'): 100 ms held, as the hardware bridge's rig", 1, 100000),
         Param('start_timeout', 60.0, 'seconds for the other nodes to come up before the test '
               'is refused', 1.0, 3600.0),
         _WITH_ANALYZER,
