@@ -132,8 +132,11 @@ def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
 
 def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     """clock: wall: the plant ticks on its own; every tick is a frame, late commands are held
-    and counted, and the latency statistics reach the bag (values are not asserted)."""
+    and counted, and the latency statistics reach the bag (values are not asserted). Misses
+    and the force limit lifted: on a loaded machine held commands can push the DS loop past
+    24.5 kN (24.6 kN once in a clean-clone CI), which is not what this test is about."""
     path = _scenario(tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
+                     ds_controller={'limit.force': 1.0e9},
                      signal_generator={'table.periods': 1})
     bag = tmp_path / 'bag'
     code, _ = run_graph(path, bag=bag, timeout=120)

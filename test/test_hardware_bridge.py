@@ -90,14 +90,17 @@ def test_rig_run_is_the_rig_model_under_the_commands_it_applied(tmp_path):
     timing (tested without ROS in test_daq_protocol: one sample of latency, 8 x fs analog
     loop: 7.6 % / 5.6 % J2) and by the commands that came late, which the emulator records:
     nothing else. How much late commands cost depends on the machine's load (measured, not
-    asserted: docs/daq_protocol.md section 5). At 0.5 g: the plant is linear, so the errors
-    are those of 0.9 g, with more room below the force limit for a loaded machine."""
+    asserted: docs/daq_protocol.md section 5). At 0.5 g (the plant is linear, so the errors
+    are those of 0.9 g) and with the force limits lifted: on a loaded machine the commands
+    held through a stall can still push the loop past 24.5 kN (-27.3 kN once in a clean-clone
+    CI), a trip that is right on a rig and says nothing about what this test checks."""
     from ds_testbed.daq_emulator import RigModel
     from ds_testbed.runner import resolve_scenario
     path = _scenario(tmp_path, signal_generator={'table.post_roll': 0.5,
                                                  'table.pre_roll': 0.25,
                                                  'table.amplitude': 4.903})
-    code, rig, _, emulator, _, bag = rig_run(path, tmp_path)
+    lifted = ('hardware_bridge:limit.force:=1.0e9', 'ds_controller:limit.force:=1.0e9')
+    code, rig, _, emulator, _, bag = rig_run(path, tmp_path, overrides=TOLERANT + lifted)
     assert code == 0 and rig.status == 'finished'
     assert check_bag(bag) == []
     assert {'plant_sim', 'hydraulic_controller', 'hardware_bridge'} <= set(rig.resolved)
