@@ -17,15 +17,15 @@ least squares on the complex FRFs, for two kinds of test:
   (the responses are the same with the bearings swapped) and the split C_1v : C_2v; both are
   kept from the base file (docs/identification.md, measured there).
 
-Method. FRFs by `frf.periodic_frf` (period-synchronous H1 with coherence and a per-line
-standard error). Lines with coherence below `min_coherence` are dropped; an FRF that keeps
-fewer than `MIN_KEPT` (25 %) of its lines refuses the fit (`IdentificationError`, naming the
-FRF and its median coherence). The residuals are ``(H_measured - H_model(theta)) / sigma``
-on every kept line, real and imaginary parts, each with ``sigma^2 = (v + (REL_FLOOR
-|H|)^2) / 2``, v the line's std_error^2 averaged over the neighbouring lines within
-`SMOOTHING` of the starting model's narrowest half-bandwidth (`_smoothed`: a variance from a
-few periods alone is too scattered to weight by); theta is the logarithm of the fitted
-parameters (positive by construction);
+Method. FRFs by `frf.periodic_frf` (period-synchronous H1 with coherence and the per-line
+covariance of the outputs' errors). Lines with coherence below `min_coherence` are dropped;
+an FRF that keeps fewer than `MIN_KEPT` (25 %) of its lines refuses the fit
+(`IdentificationError`, naming the FRF and its median coherence). The residuals
+``H_measured - H_model(theta)`` of each kept line are whitened with the outputs' joint noise
+covariance (`_whitening`; plus ``(REL_FLOOR |H|)^2`` for noise-free data), averaged over the
+neighbouring lines within `SMOOTHING` of the starting model's narrowest half-bandwidth
+(`_smoothed`: a covariance from a few periods alone is too scattered to weight by), real and
+imaginary parts; theta is the logarithm of the fitted parameters (positive by construction);
 `scipy.optimize.least_squares` ('trf'). Confidence intervals: ``cov = s^2 (J^T J)^-1``
 with the residual variance ``s^2 = chi^2 / (m - n)`` (so a model error widens them, not only
 noise), 95 % two-sided Student t.
@@ -409,8 +409,8 @@ def _smoothed(est, half_width):
         return (total[hi] - total[lo]) / (hi - lo).reshape((-1,) + (1,) * (x.ndim - 1))
 
     var = np.where(np.isfinite(est.std_error), est.std_error, 0.0) ** 2
-    cov = None if est.covariance is None else mean(est.covariance)
-    return dataclasses.replace(est, std_error=np.sqrt(mean(var)), covariance=cov,
+    return dataclasses.replace(est, std_error=np.sqrt(mean(var)),
+                               covariance=mean(est.covariance),
                                noise_dof=(hi - lo) * (est.n_periods - 1))
 
 
@@ -446,14 +446,7 @@ def _whitening(est, keep):
     scattered to invert). An inverse covariance from nu degrees of freedom is nu / (nu - k)
     too large on average (inverse Wishart), so W is scaled by sqrt((nu - k) / nu) where
     nu > k."""
-    H = est.H
-    n_out = H.shape[1]
-    if est.covariance is None:
-        std = np.where(np.isfinite(est.std_error), est.std_error, 0.0)
-        cov = np.einsum('lj,jk->ljk', std ** 2, np.eye(n_out))
-        dof = np.ones(len(H))
-    else:
-        cov, dof = est.covariance, est.noise_dof
+    H, cov, dof = est.H, est.covariance, est.noise_dof
     out = []
     for pattern in np.unique(keep, axis=0):
         lines, = np.nonzero(np.all(keep == pattern, axis=1))
@@ -645,8 +638,7 @@ def _columns(est, names):
     j = [AMD_CHANNELS.index(n) for n in names]
     return dataclasses.replace(est, H=est.H[:, j], coherence=est.coherence[:, j],
                                std_error=est.std_error[:, j],
-                               covariance=None if est.covariance is None else
-                               est.covariance[np.ix_(range(len(est.freq)), j, j)])
+                               covariance=est.covariance[np.ix_(range(len(est.freq)), j, j)])
 
 
 def _fit_loop(est, band, min_coherence, amd, gains, fs, loop, delay_samples):
