@@ -15,8 +15,8 @@ hydraulic_controller:
   ros__parameters: {}
 ds_controller:
   ros__parameters:
-    controller: discrete        # designed in z (docs/design.md): force NRMSE 2-3x lower than 'tf' here
-    design_loop: analog         # w, the cap's acceleration, is continuous within a sample (docs/sfsi.md)
+    controller: discrete        # designed in z (docs/design.md): force NRMSE 8-10x lower than 'tf' here
+    design_loop: sampled_continuous_w   # the loop closed at fs, w (the cap) moving between samples
     measured_channel: cap_accel
     vs.type: one_dof
     vs.f_hz: 2.5

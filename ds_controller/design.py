@@ -307,7 +307,7 @@ def _state_space_case(amd_u, amd_w, vs_ss):
 
 def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, method='tf',
                       differentiator_hz=1000.0, cancel_tol=1e-4, delay_samples=0,
-                      extra_order=4, loop=None):
+                      extra_order=4, loop=None, w_hold='zoh'):
     """Design the DS controller H_uw for an AMD model and a virtual subsystem.
 
     Parameters
@@ -337,6 +337,10 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
         inputs ``u``, ``w`` and output ``force`` (e.g. `ds_sim.amd.amd_sampled`, the
         simulator's); the target is then H_Fw^VS held like w. Default: the rig's, `amd` with
         its analog hydraulic loop, a hold on u and w acting continuously.
+    w_hold : {'zoh', 'foh'}
+        With `loop`: how w moves between its samples in it (`ds_sim.amd.amd_sampled`), held
+        or linearly (a continuous w, as the laminar box's cap acceleration); the target
+        H_Fw^VS is discretised the same way.
 
     Returns
     -------
@@ -348,6 +352,8 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
     check_positive('differentiator_hz', differentiator_hz)
     if method not in ('tf', 'ss', 'discrete'):
         raise ParameterError('method', method, "'tf', 'ss' or 'discrete'")
+    if w_hold not in ('zoh', 'foh'):
+        raise ParameterError('w_hold', w_hold, "'zoh' or 'foh'")
     for name, value, high in (('delay_samples', delay_samples, 8),
                               ('extra_order', extra_order, 16)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
@@ -410,7 +416,7 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
             i_f = loop.output_labels.index('force')
             g_u = loop[i_f, loop.input_labels.index('u')]
             g_w = loop[i_f, loop.input_labels.index('w')]
-            vs_held = control.c2d(vs_ss, T, 'zoh')
+            vs_held = control.c2d(vs_ss, T, w_hold)
 
             def residual(s, z):
                 return np.squeeze(vs_held(z)) - np.squeeze(g_w(z))
@@ -418,7 +424,9 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
                                            delay_samples, extra_order, cancel_tol,
                                            matching_band(vs))
         if loop is not None:
-            fixes.append('designed for the given sampled loop (w held, target H_Fw^VS held)')
+            fixes.append('designed for the given sampled loop (w and the target H_Fw^VS '
+                         + ('held' if w_hold == 'zoh' else 'moving linearly between samples')
+                         + ')')
         return ControllerDesign(continuous=None, raw=zpk_to_tf(*raw),
                                 discrete=_sos_ss(zd, pd, kd, fs), fixes=fixes, method=method,
                                 fs=fs, zpk=(zd, pd, kd), raw_zpk=raw, amd=amd, vs=vs,

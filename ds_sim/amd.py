@@ -23,6 +23,7 @@ import math
 
 import control
 import numpy as np
+import scipy.linalg
 
 from .params import ParameterError, TestbedSection, check_positive, check_nonnegative, \
     check_range
@@ -116,7 +117,7 @@ def amd_open_loop(params, servovalve=True):
                       outputs=list(AMD_OUTPUTS[:4]), states=states, name='amd_open_loop')
 
 
-def close_hydraulic_loop(plant, gains):
+def close_hydraulic_loop(plant, gains, state_offset=None):
     """Close the MTS 458 loop (eq. 3.12) around a plant driven by ``valve_command``.
 
     The plant must have the states ``x`` (actuator stroke), ``v`` (its rate) and ``delta_p``.
@@ -124,7 +125,8 @@ def close_hydraulic_loop(plant, gains):
     last output. For the AMD this turns eq. 3.10 into eq. 3.13, and its servovalve form into
     eq. 3.14; for the AMD on the PS, eq. 3.16. A discrete plant (e.g. its zero-order-hold
     equivalent) gives the loop closed on the sampled states, as the hydraulic_controller block
-    does at fs.
+    does at fs. `state_offset` ({input name: vector}) for a plant whose state is the physical
+    one minus vector x input (a first-order hold's): the loop feeds back the physical state.
     """
     states = list(plant.state_labels)
     row = np.zeros(plant.nstates)
@@ -140,6 +142,10 @@ def close_hydraulic_loop(plant, gains):
     C = np.vstack([plant.C, row])
     D = np.vstack([plant.D, np.zeros((1, plant.ninputs))])
     D[-1, iv] = gains.ke
+    for name, offset in (state_offset or {}).items():
+        j = inputs.index(name)
+        B[:, j] += bv * (row @ offset)
+        D[-1, j] += row @ offset
     inputs[iv] = 'u'
     return control.ss(A, B, C, D, plant.dt, inputs=inputs,
                       outputs=list(plant.output_labels) + ['valve_command'], states=states,
@@ -166,10 +172,34 @@ def amd_linear(params, gains, servovalve=True):
     return close_hydraulic_loop(amd_open_loop(params, servovalve), gains)
 
 
-def amd_sampled(params, gains, fs, servovalve=True):
+def amd_sampled(params, gains, fs, servovalve=True, w_hold='zoh'):
     """The AMD as plant_sim and hydraulic_controller run it: the valve-driven model (eq. 3.10)
-    held over each sample (ZOH, valve command and w), with eq. 3.12 closed at fs on the sampled
+    with the valve command held over each sample (ZOH) and eq. 3.12 closed at fs on the sampled
     LVDT and dP. Discrete, dt = 1/fs; inputs ``u``, ``w``, outputs as `amd_linear`. (The rig
-    closes the loop in analog: `amd_linear`.)"""
-    return close_hydraulic_loop(control.c2d(amd_open_loop(params, servovalve), 1.0 / fs, 'zoh'),
-                                gains)
+    closes the loop in analog: `amd_linear`.)
+
+    `w_hold` 'zoh': w held over each sample too, as plant_sim holds the table's acceleration;
+    'foh': w moving linearly between its samples (the triangle hold), for a w that moves
+    continuously, like the laminar box's cap acceleration: a sine through it is off by the
+    factor sinc^2(w T / 2) (0.04 % at 11.5 Hz, no phase) instead of the held one's half-sample
+    delay (2 deg)."""
+    if w_hold not in ('zoh', 'foh'):
+        raise ParameterError('w_hold', w_hold, "'zoh' or 'foh'")
+    T = 1.0 / fs
+    plant = amd_open_loop(params, servovalve)
+    held = control.c2d(plant, T, 'zoh')
+    if w_hold == 'zoh':
+        return close_hydraulic_loop(held, gains)
+    # the triangle hold on w (scipy's 'foh'): x_{k+1} = Ad x_k + (G1 - G2) w_k + G2 w_{k+1},
+    # realised on the state xi = x - G2 w
+    iw, n = plant.input_labels.index('w'), plant.nstates
+    block = np.zeros((n + 2, n + 2))
+    block[:n, :n], block[:n, n], block[n, n + 1] = plant.A * T, plant.B[:, iw] * T, 1.0
+    g1, g2 = scipy.linalg.expm(block)[:n, n:].T
+    B, D = np.array(held.B), np.array(held.D)
+    B[:, iw] = g1 - g2 + held.A @ g2
+    D[:, iw] = plant.D[:, iw] + plant.C @ g2
+    triangle = control.ss(held.A, B, held.C, D, T, inputs=plant.input_labels,
+                          outputs=plant.output_labels, states=plant.state_labels,
+                          name=plant.name)
+    return close_hydraulic_loop(triangle, gains, state_offset={'w': g2})

@@ -120,6 +120,11 @@ def build_vs(params, groups):
     return vs_from_config(groups.get('vs', {}), testbed_models(params, groups)[0].proof_mass)
 
 
+# ds_controller.design_loop: the hold of w in the sampled loop designed for (None: the rig's
+# analog loop, `amd_linear`)
+DESIGN_LOOP_W_HOLD = {'analog': None, 'sampled': 'zoh', 'sampled_continuous_w': 'foh'}
+
+
 def build_ds_controller(params, groups):
     """The DS controller block, designed from the node's own AMD model and VS."""
     amd, _ = testbed_models(params, groups)
@@ -131,13 +136,16 @@ def build_ds_controller(params, groups):
     vs = build_vs(params, groups)
     gains = hydraulic_gains(params, groups)
     model = amd_linear(amd, gains, servovalve=params['servovalve'])
-    loop = amd_sampled(amd, gains, params['fs'], servovalve=params['servovalve']) \
-        if params['design_loop'] == 'sampled' else None
+    w_hold = DESIGN_LOOP_W_HOLD.get(params['design_loop'])
+    loop = None if w_hold is None else amd_sampled(amd, gains, params['fs'],
+                                                   servovalve=params['servovalve'],
+                                                   w_hold=w_hold)
     return DSControllerBlock.from_models(model, vs, limits, params['fs'],
                                          method=params['controller'],
                                          fast_pole_hz=params['fast_pole_hz'],
                                          highpass_hz=params['highpass_hz'],
-                                         delay_samples=params['delay_samples'], loop=loop)
+                                         delay_samples=params['delay_samples'], loop=loop,
+                                         w_hold=w_hold or 'zoh')
 
 
 @dataclasses.dataclass

@@ -109,8 +109,11 @@ NODE_PARAMS = {
         Param('delay_samples', 0, "I/O delay the 'discrete' design compensates [samples]: 0 "
               'in lockstep, 1 for a rig applying the command at its next tick', 0, 8),
         Param('design_loop', 'analog', "loop the 'discrete' design inverts: 'analog' (the "
-              "rig's MTS 458 loop, w continuous) or 'sampled' (plant_sim + hydraulic_controller: "
-              'the loop closed at fs, w held)', choices=('analog', 'sampled')),
+              "rig's MTS 458 loop, w continuous), 'sampled' (plant_sim + hydraulic_controller: "
+              "the loop closed at fs, w held, as the table's acceleration) or "
+              "'sampled_continuous_w' (the loop closed at fs, w moving between samples, as the "
+              "laminar box's cap acceleration)",
+              choices=('analog', 'sampled', 'sampled_continuous_w')),
         Param('use_reference', False, "add the excitation's AMD reference to the command"),
     ),
     'signal_generator': (

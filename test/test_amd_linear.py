@@ -1,11 +1,12 @@
 """Linear AMD models against the paper's printed transfer functions (sections 3.5.2.3, 4.2.3)."""
 import numpy as np
 import pytest
+import scipy.linalg
 
 from conftest import LB_PER_IN, assert_sig
 from ds_controller.design import ss_to_zpk, zpk_to_tf
-from ds_controller.hydraulic import PAPER_SECTION_423_GAINS
-from ds_sim.amd import AMDParams, amd_linear, oil_column_frequency
+from ds_controller.hydraulic import PAPER_SECTION_423_GAINS, HydraulicGains
+from ds_sim.amd import AMDParams, amd_linear, amd_open_loop, amd_sampled, oil_column_frequency
 from ds_sim.params import ParameterError
 
 # Section 4.2.3, paper units (lb, in, s): numerators of H_Fu [lb/in] and H_Fw [lb s^2/in].
@@ -80,3 +81,48 @@ def test_yaml_with_unknown_or_non_numeric_key_is_refused(tmp_path):
     bad.write_text('amd:\n  proof_mass: heavy\n')
     with pytest.raises(ParameterError, match='amd.proof_mass'):
         AMDParams.from_yaml(bad)
+
+
+def _sampled_data_force(amd, gains, fs, f_hz, substeps=128):
+    """Steady-state force at the samples (complex amplitude) of the AMD with eq. 3.12 closed
+    at fs on the sampled LVDT and dP (valve command held) and a base acceleration
+    w = sin(2 pi f t) acting continuously: eq. 3.10 stepped exactly `substeps` times a sample,
+    w at each sub-step's midpoint."""
+    plant = amd_open_loop(amd)
+    n, h = plant.nstates, 1.0 / (fs * substeps)
+    step = scipy.linalg.expm(np.block([[plant.A * h, plant.B * h],
+                                       [np.zeros((2, n + 2))]]))[:n]
+    row = np.zeros(n)
+    row[plant.state_labels.index('x')] = -gains.ke
+    row[plant.state_labels.index('delta_p')] = -gains.kp
+    c_force = plant.C[plant.output_labels.index('force')]
+    omega, x, force = 2 * np.pi * f_hz, np.zeros(n), []
+    samples = int(3 * fs)
+    for k in range(samples):
+        valve = row @ x                                  # u = 0
+        force.append(c_force @ x)
+        for j in range(substeps):
+            x = step @ np.concatenate([x, [valve, np.sin(omega * (k + (j + 0.5) / substeps) / fs)]])
+    t = np.arange(samples // 2, samples) / fs
+    a, b = np.linalg.lstsq(np.column_stack([np.sin(omega * t), np.cos(omega * t)]),
+                           force[samples // 2:], rcond=None)[0]
+    return a + 1j * b
+
+
+@pytest.mark.parametrize('f_hz', [5.0, 11.5, 40.0])
+def test_sampled_loop_with_a_continuous_w_is_the_triangle_hold(amd, f_hz):
+    """amd_sampled(w_hold='foh') against the sampled-data loop it models, w moving
+    continuously (the laminar box's cap): the force within sinc^2(wT/2) (0.5 % at 40 Hz),
+    where the held-w model (plant_sim's table) is a half sample off (1.5 % at 5 Hz)."""
+    gains, fs = HydraulicGains.from_knobs(1, 0), 1024.0
+    truth = _sampled_data_force(amd, gains, fs, f_hz)
+    z = np.exp(2j * np.pi * f_hz / fs)
+    error = {}
+    for hold in ('foh', 'zoh'):
+        loop = amd_sampled(amd, gains, fs, w_hold=hold)
+        h = complex(np.squeeze(loop[loop.output_labels.index('force'),
+                                    loop.input_labels.index('w')](z)))
+        error[hold] = abs(h / truth - 1)
+    sinc2 = np.sinc(f_hz / fs) ** 2                     # np.sinc(x) = sin(pi x) / (pi x)
+    assert error['foh'] <= 1.2 * (1 - sinc2) + 1e-4
+    assert error['zoh'] > 10 * error['foh']

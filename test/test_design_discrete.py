@@ -129,7 +129,8 @@ def test_a_loop_at_another_rate_is_refused(amd):
 
 
 @pytest.mark.parametrize('name,value', [('delay_samples', -1), ('delay_samples', 1.5),
-                                        ('delay_samples', 9), ('extra_order', 17)])
+                                        ('delay_samples', 9), ('extra_order', 17),
+                                        ('w_hold', 'cubic')])
 def test_bad_discrete_arguments_are_refused_by_name(amd, name, value):
     vs = VirtualSubsystem.one_dof(10, 0.05, amd.proof_mass)
     with pytest.raises(ParameterError, match=name):

@@ -19,6 +19,8 @@ from ds_sim.testbed import PLANT_CHANNELS
 from ds_sim.testbed import TestbedPlant as Plant
 from ds_testbed.build import build_plant, sensor_channels
 from ds_testbed.recorder import check_bag, read_bag
+from ds_testbed.report import ds_metrics
+from ds_testbed.runner import run_scenario
 
 FS = 1024.0
 REPO = Path(__file__).resolve().parent.parent
@@ -154,6 +156,25 @@ def test_soil_and_pile_parameters_only_for_the_laminar_box():
                      soil=SoilParams(), pile=PileParams())
     with pytest.raises(ParameterError, match='embedment'):
         PileParams(embedment=4.0)
+
+
+def test_designed_for_the_sampled_loop_with_the_cap_moving_the_ds_force_is_closest():
+    """config/sfsi_ds_2dof.yaml shortened to 4 s, in process: the z design for the loop
+    plant_sim runs (hydraulics closed at fs) with w, the cap's acceleration, moving between
+    samples ('sampled_continuous_w', the scenario's) follows the VS force better than the
+    design for the rig's analog loop and than the one for w held (measured over the full test:
+    1.1 % against 5.1 % and 8.3 %; docs/sfsi.md)."""
+    data = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
+    data['signal_generator']['ros__parameters'].update(
+        {'table.duration': 4.0, 'table.fade_in': 0.5, 'table.fade_out': 0.5,
+         'table.post_roll': 0.5})
+    nrmse = {}
+    for loop in ('sampled_continuous_w', 'analog', 'sampled'):
+        data['ds_controller']['ros__parameters']['design_loop'] = loop
+        result = run_scenario(data)
+        assert result.status == 'finished', result.reason
+        nrmse[loop] = ds_metrics(result)['force_nrmse']
+    assert nrmse['sampled_continuous_w'] < 0.5 * min(nrmse['analog'], nrmse['sampled'])
 
 
 def test_a_closed_loop_sfsi_test_through_the_node_graph(tmp_path):
