@@ -136,7 +136,7 @@ def build_ds_controller(params, groups):
     vs = build_vs(params, groups)
     gains = hydraulic_gains(params, groups)
     model = amd_linear(amd, gains, servovalve=params['servovalve'])
-    w_hold = DESIGN_LOOP_W_HOLD.get(params['design_loop'])
+    w_hold = DESIGN_LOOP_W_HOLD[params['design_loop']]
     loop = None if w_hold is None else amd_sampled(amd, gains, params['fs'],
                                                    servovalve=params['servovalve'],
                                                    w_hold=w_hold)

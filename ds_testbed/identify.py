@@ -393,8 +393,9 @@ def _line_estimates(frfs, A, *args, **kwargs):
 
 
 def _smoothed(est, half_width):
-    """`est` with each line's std_error^2 and covariance replaced by their means over the
-    lines within +-`half_width` [Hz], and `noise_dof` by the degrees of freedom of that mean.
+    """`est` with each line's covariance replaced by its mean over the lines within
+    +-`half_width` [Hz] (std_error by the root of its diagonal), and `noise_dof` by the
+    degrees of freedom of that mean.
     A variance from P periods scatters like chi^2 with 2(P - 1) degrees of freedom (4 for the
     3 periods kept of 4), and weighting by its inverse is inefficient and heavy-tailed (a line
     whose noise came out small by chance dominates the fit); the mean over n lines has n times
@@ -408,10 +409,9 @@ def _smoothed(est, half_width):
         total = np.concatenate([np.zeros((1,) + x.shape[1:], x.dtype), np.cumsum(x, axis=0)])
         return (total[hi] - total[lo]) / (hi - lo).reshape((-1,) + (1,) * (x.ndim - 1))
 
-    var = np.where(np.isfinite(est.std_error), est.std_error, 0.0) ** 2
-    return dataclasses.replace(est, std_error=np.sqrt(mean(var)),
-                               covariance=mean(est.covariance),
-                               noise_dof=(hi - lo) * (est.n_periods - 1))
+    covariance = mean(est.covariance)
+    return dataclasses.replace(est, std_error=np.sqrt(np.einsum('ljj->lj', covariance).real),
+                               covariance=covariance, noise_dof=(hi - lo) * (est.n_periods - 1))
 
 
 def _known_testbed(result, base, fitted):
@@ -434,6 +434,13 @@ def _known_testbed(result, base, fitted):
 
 # --------------------------------------------------------------------------- the fit
 
+def _inverse_unbiased(nu, k):
+    """The factor (nu - k) / nu that makes the inverse of a k x k covariance estimated with nu
+    complex degrees of freedom unbiased (inverse Wishart: nu / (nu - k) too large on average);
+    1 where nu <= k (no unbiased inverse)."""
+    return np.where(nu > k, (nu - k) / nu, 1.0)
+
+
 def _whitening(est, keep):
     """[(lines, outputs, W)] per pattern of kept outputs: W (lines, k, k) whitens the complex
     residuals of those lines, ``sqrt(2) L^-1 r`` with ``C = L L^H`` the lines' covariance over
@@ -443,9 +450,7 @@ def _whitening(est, keep):
     C is the joint covariance where it has at least `JOINT_DOF` k degrees of freedom (the
     outputs' noise is correlated: the LVDT's noise is fed back through the loop into all three
     AMD outputs), only its diagonal elsewhere (a k x k covariance from few periods is too
-    scattered to invert). An inverse covariance from nu degrees of freedom is nu / (nu - k)
-    too large on average (inverse Wishart), so W is scaled by sqrt((nu - k) / nu) where
-    nu > k."""
+    scattered to invert); W is scaled by sqrt(`_inverse_unbiased`)."""
     H, cov, dof = est.H, est.covariance, est.noise_dof
     out = []
     for pattern in np.unique(keep, axis=0):
@@ -459,8 +464,7 @@ def _whitening(est, keep):
         joint = nu >= JOINT_DOF * k
         c = np.where(joint[:, None, None], c, c * np.eye(k)) + np.einsum(
             'lj,jk->ljk', (REL_FLOOR * np.abs(H[np.ix_(lines, outputs)])) ** 2, np.eye(k))
-        rank = np.where(joint, k, 1)
-        scale = np.sqrt(2.0 * np.where(nu > rank, (nu - rank) / nu, 1.0))
+        scale = np.sqrt(2.0 * _inverse_unbiased(nu, np.where(joint, k, 1)))
         w = np.linalg.inv(np.linalg.cholesky(c)) * scale[:, None, None]
         out.append((lines, outputs, w))
     return out
@@ -684,8 +688,7 @@ def _fit_hydraulics(est, band, min_coherence, amd, gains, fs, loop, delay_sample
         g_drive, g_x = responses(values)
         a = np.column_stack([np.ones_like(g_x), -g_drive if sampled else np.zeros_like(g_x), -g_x])
         var = np.einsum('lj,ljk,lk->l', np.conj(a), cov, a).real
-        # per part, and the inverse of a variance from nu dof unbiased (`_whitening`)
-        sigma = np.sqrt((var + floor) / 2 * nu / np.maximum(nu - 1, 1))
+        sigma = np.sqrt((var + floor) / (2 * _inverse_unbiased(nu, 1)))      # per part
         return ((H - g_drive * drive - g_x * x) / sigma)[k]
 
     def model(values):
