@@ -158,16 +158,22 @@ def test_soil_and_pile_parameters_only_for_the_laminar_box():
         PileParams(embedment=4.0)
 
 
+def _short_sfsi_2dof(seconds):
+    """config/sfsi_ds_2dof.yaml with `seconds` of shaking (0.5 s fades, 0.5 s post-roll)."""
+    data = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
+    data['signal_generator']['ros__parameters'].update(
+        {'table.duration': seconds, 'table.fade_in': 0.5, 'table.fade_out': 0.5,
+         'table.post_roll': 0.5})
+    return data
+
+
 def test_designed_for_the_sampled_loop_with_the_cap_moving_the_ds_force_is_closest():
     """config/sfsi_ds_2dof.yaml shortened to 4 s, in process: the z design for the loop
     plant_sim runs (hydraulics closed at fs) with w, the cap's acceleration, moving between
     samples ('sampled_continuous_w', the scenario's) follows the VS force better than the
     design for the rig's analog loop and than the one for w held (measured over the full test:
     1.1 % against 5.1 % and 8.3 %; docs/sfsi.md)."""
-    data = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
-    data['signal_generator']['ros__parameters'].update(
-        {'table.duration': 4.0, 'table.fade_in': 0.5, 'table.fade_out': 0.5,
-         'table.post_roll': 0.5})
+    data = _short_sfsi_2dof(4.0)
     nrmse = {}
     for loop in ('sampled_continuous_w', 'analog', 'sampled'):
         data['ds_controller']['ros__parameters']['design_loop'] = loop
@@ -181,12 +187,8 @@ def test_a_closed_loop_sfsi_test_through_the_node_graph(tmp_path):
     """config/sfsi_ds_2dof.yaml shortened to 2 s of shaking, through scripts/ds_test.sh: the
     bag has one frame per sample with every soil channel, the DS force follows the VS force
     from the measured cap acceleration (NRMSE below 10 %), and the SFSI analysis is written."""
-    data = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
-    data['signal_generator']['ros__parameters'].update(
-        {'table.duration': 2.0, 'table.fade_in': 0.5, 'table.fade_out': 0.5,
-         'table.post_roll': 0.5})
     scenario = tmp_path / 'short_sfsi.yaml'
-    scenario.write_text(yaml.safe_dump(data))
+    scenario.write_text(yaml.safe_dump(_short_sfsi_2dof(2.0)))
     out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), str(scenario)],
                          capture_output=True, text=True, timeout=600, env=os.environ.copy())
     assert out.returncode == 0, out.stdout + out.stderr
