@@ -13,7 +13,7 @@ from pathlib import Path
 
 import rclpy
 
-from .ros_common import NodeFailure, run_nodes
+from .ros_common import NodeFailure, run_nodes, teardown
 
 __all__ = ['node_classes', 'run_graph', 'main']
 
@@ -34,14 +34,15 @@ def node_classes(with_recorder, with_analyzer=False):
 
 
 def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=False,
-              analyzer=None):
+              analyzer=None, exit_as=None):
     """Run `scenario` through the ROS graph in this process; returns (exit code, nodes).
 
     `bag`: record into this directory (must not exist). `overrides`: extra ``name:=value``
     parameter assignments for every node (e.g. ``'clock:=wall'``). `external_recorder`: wait
     for a recorder running in another process. `analyzer`: run the frf_analyzer node too,
     writing into this directory (its other parameters from the scenario's ``frf_analyzer``
-    section or `overrides`).
+    section or `overrides`). `exit_as`: this process's name, for a teardown bounded by a
+    watchdog (ds-graph; `ds_testbed.ros_common.run_nodes`).
     """
     recorded = bool(bag) or external_recorder
     args = ['--ros-args', '--params-file', str(scenario),
@@ -58,12 +59,15 @@ def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=
     try:
         for cls in node_classes(bool(bag), bool(analyzer)):
             nodes.append(cls(context=context))
-        code = run_nodes(nodes, timeout=timeout, context=context)
-        return code, nodes
+    except BaseException:
+        teardown(nodes, context)
+        raise
+    try:
+        code = run_nodes(nodes, timeout=timeout, context=context, exit_as=exit_as)
     finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        if not exit_as:
+            teardown(nodes, context)
+    return code, nodes
 
 
 def _interrupt(signum, frame):
@@ -83,7 +87,8 @@ def main(argv=None):
     # Ctrl-C, so the nodes stop and the bag is closed
     signal.signal(signal.SIGTERM, _interrupt)
     try:
-        code, _ = run_graph(args.scenario, args.bag, args.overrides, analyzer=args.analyze)
+        code, _ = run_graph(args.scenario, args.bag, args.overrides, analyzer=args.analyze,
+                            exit_as='ds-graph')
     except NodeFailure as exc:
         print(f'ds-graph: error: {exc}', file=sys.stderr)
         return 2

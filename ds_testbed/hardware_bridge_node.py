@@ -611,7 +611,7 @@ def run_rig_graph(scenario, port, bag=None, overrides=(), timeout=None, nodes_ou
     import rclpy
     from ds_controller.ds_controller_node import DSControllerNode
     from .recorder_node import RecorderNode
-    from .ros_common import run_nodes
+    from .ros_common import run_nodes, teardown
     from .signal_generator_node import SignalGeneratorNode
     args = ['--ros-args', '--params-file', str(scenario), '-p', 'clock:=wall',
             '-p', f'with_recorder:={"true" if bag else "false"}',
@@ -631,6 +631,4 @@ def run_rig_graph(scenario, port, bag=None, overrides=(), timeout=None, nodes_ou
             nodes.append(cls(context=context))
         return run_nodes(nodes, timeout=timeout, context=context)
     finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        teardown(nodes, context)

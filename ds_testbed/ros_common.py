@@ -21,8 +21,13 @@ publishes its own status with ``test_state: failed`` and the reason; the master 
 test as failed. Exit codes: 0 finished, 1 the test failed (master) or this node failed, 2 bad
 parameters.
 """
+import ctypes
+import faulthandler
 import gc
+import os
+import signal
 import sys
+import threading
 import time
 
 import rclpy
@@ -43,7 +48,8 @@ from .topics import (CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS, PROGRAM_CO
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
            'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
            'DIAGNOSTICS_QOS', 'MASTERS', 'TestbedNode', 'LoopController', 'NodeFailure',
-           'run_nodes', 'main_for', 'set_stamp']
+           'run_nodes', 'main_for', 'set_stamp', 'teardown', 'TeardownWatchdog',
+           'TEARDOWN_TIMEOUT', 'HANG_HOOK']
 
 
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -61,6 +67,15 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 
 
 _ROS_BUILTIN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+TEARDOWN_TIMEOUT = 3.0     # s for a process's teardown once its test is over (then os._exit)
+TEARDOWN_BACKSTOP = 2.0    # s more, for a hang that holds the GIL (faulthandler, exit 1)
+# test hook: DS_TESTBED_HANG_IN_TEARDOWN=node[:how][,node[:how]...] makes those nodes block in
+# their teardown, before their node is destroyed: `sleep` (default; the GIL released: the
+# watchdog ends the process with its exit code), `gil` (a C call holding the GIL, as a hung
+# rcl_node_fini: the backstop ends it, exit 1) or `stop` (SIGSTOP: only the script's escalation
+# to SIGKILL ends it)
+HANG_HOOK = 'DS_TESTBED_HANG_IN_TEARDOWN'
 
 
 class NodeFailure(Exception):
@@ -191,6 +206,8 @@ class TestbedNode(Node):
     def finish(self, state='finished', reason=''):
         """Master only: announce the end of the test to every node."""
         level = DiagnosticStatus.OK if state == 'finished' else DiagnosticStatus.ERROR
+        # the supervising script's end-of-test mark (scripts/ds_test.sh reads the log)
+        self.get_logger().info(f'end of test: {state}' + (f': {reason}' if reason else ''))
         self.report(level, f'test {state}' + (f': {reason}' if reason else ''),
                     {'test_state': state, **self.statistics()})
         if state != 'finished':
@@ -283,10 +300,12 @@ class LoopController(TestbedNode):
         return k
 
 
-def run_nodes(nodes, timeout=None, context=None):
+def run_nodes(nodes, timeout=None, context=None, exit_as=None):
     """Spin `nodes` in one EventsExecutor until every node is done (or `timeout` s).
 
-    Returns the worst exit code. Ctrl-C / SIGTERM end every node through `on_stop`.
+    Returns the worst exit code. Ctrl-C / SIGTERM end every node through `on_stop`. With
+    `exit_as` (the name of a process's main: a node's console script, ds-graph), the executor's
+    shutdown and the nodes' `teardown` follow under a `TeardownWatchdog` for that code.
     """
     from rclpy.experimental import EventsExecutor
     from rclpy.task import Future
@@ -314,29 +333,103 @@ def run_nodes(nodes, timeout=None, context=None):
     finally:
         for node in nodes:
             node.stop()
+        code = max((n.exit_code for n in nodes), default=0)
+        code = 130 if interrupted and code == 0 else code
+        watchdog = TeardownWatchdog(exit_as, code) if exit_as else None
+        if watchdog is not None:
+            watchdog.stage = 'shutting the executor down'
         executor.shutdown(timeout_sec=0.1)
-    code = max((n.exit_code for n in nodes), default=0)
-    return 130 if interrupted and code == 0 else code
+        if watchdog is not None:
+            teardown(nodes, context, watchdog)
+            watchdog.cancel()
+    return code
+
+
+class TeardownWatchdog:
+    """Bounds a process's way out once its test is over (docs/ros_notes.md, "Teardown").
+
+    Armed with the exit code already decided: if the teardown (executor, nodes, context) is not
+    done within `timeout` s, the process says on stderr that it hung and in which `stage`,
+    prints every thread's stack, and exits with that code (``os._exit``). A hang inside a C call
+    that holds the GIL (Fast DDS' ``set_listener`` at participant destruction, seen 0.3 % of
+    teardowns) stops that Python timer too: faulthandler's own thread then ends the process
+    `TEARDOWN_BACKSTOP` s later with exit status 1 and the stacks.
+    """
+
+    def __init__(self, who, code, timeout=TEARDOWN_TIMEOUT):
+        self.who, self.code, self.timeout = who, code, timeout
+        self.stage = 'starting the teardown'
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self._timer = threading.Timer(timeout, self._expire)
+        self._timer.daemon = True
+        self._timer.start()
+        faulthandler.dump_traceback_later(timeout + TEARDOWN_BACKSTOP, exit=True)
+
+    def _expire(self):
+        sys.stderr.write(f'{self.who}: teardown hung for {self.timeout:g} s while {self.stage}; '
+                         f'exiting with status {self.code} (the test was already over)\n')
+        faulthandler.dump_traceback(all_threads=True)
+        sys.stderr.flush()
+        os._exit(self.code)
+
+    def cancel(self):
+        self._timer.cancel()
+        faulthandler.cancel_dump_traceback_later()
+
+
+def _hang_hook(name):
+    """The test hook of `HANG_HOOK`: block here if this node is named in it."""
+    for item in filter(None, os.environ.get(HANG_HOOK, '').split(',')):
+        node, _, how = item.partition(':')
+        if node != name:
+            continue
+        print(f'{name}: {HANG_HOOK}: blocking in teardown ({how or "sleep"})', file=sys.stderr,
+              flush=True)
+        if how == 'stop':
+            os.kill(os.getpid(), signal.SIGSTOP)
+        elif how == 'gil':
+            ctypes.PyDLL(None).sleep(3600)     # a C call that keeps the GIL
+        time.sleep(3600)
+
+
+def teardown(nodes, context=None, watchdog=None):
+    """Destroy `nodes`, then shut `context` down; with `watchdog` (a process's main), each
+    step named in it so that a hang says where."""
+    for node in nodes:
+        if watchdog is not None:
+            watchdog.stage = f'destroying node {node.get_name()}'
+        _hang_hook(node.get_name())
+        node.destroy_node()
+    if watchdog is not None:
+        watchdog.stage = 'shutting the rclpy context down'
+    rclpy.try_shutdown(context=context)
+
+
+def exit_when_orphaned():
+    """Under a supervising script (``DS_TESTBED_SUPERVISED=1``, scripts/ds_test.sh): SIGTERM
+    to this process when its parent dies, so a node never outlives a killed script."""
+    if os.environ.get('DS_TESTBED_SUPERVISED') != '1' or not sys.platform.startswith('linux'):
+        return
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+    if os.getppid() == 1:                         # the parent died before the prctl
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def main_for(node_class, args=None):
-    """The body of every node's console script."""
-    import sys
+    """The body of every node's console script: the node's exit code (0 finished, 1 failed,
+    2 bad parameters, 130 interrupted), its teardown bounded by a `TeardownWatchdog`."""
+    exit_when_orphaned()
     try:
         rclpy.init(args=args)
     except Exception as exc:  # noqa: BLE001 - bad --ros-args are reported, not traced
         print(f'error: {exc}', file=sys.stderr)
         return 2
     try:
-        try:
-            node = node_class()
-        except NodeFailure as exc:
-            print(f'{node_class.__name__}: error: {exc}', file=sys.stderr)
-            return 2
-        try:
-            return run_nodes([node])
-        finally:
-            node.destroy_node()
-    finally:
+        node = node_class()
+    except NodeFailure as exc:
+        print(f'{node_class.__name__}: error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
-
+        return 2
+    return run_nodes([node], exit_as=node.get_name())

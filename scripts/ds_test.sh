@@ -14,8 +14,16 @@
 # Results go to runs/<timestamp>_<scenario>/: bag/, one log per node, summary.md, plot.png,
 # live_frf.* (the frf_analyzer's FRF against the target; sim in lockstep only), sfsi.*
 # (ds-analyze's SFSI analysis, for a laminar_box scenario instead of live_frf),
-# the scenario and the resolved parameters. Exit status: 0 if every node finished cleanly,
-# 1 if one failed, 2 for bad arguments.
+# the scenario and the resolved parameters, exit_codes.txt (one line per node: name, exit status,
+# and why it was stopped if it was). Exit status: 0 if every node finished cleanly, 1 if one
+# failed or had to be stopped, 2 for bad arguments, 130 interrupted.
+#
+# Deadlines (nothing waits for ever): every node must have exited DS_TEST_POST_DEADLINE s
+# (default 30) after the end of the test (the master's end-of-test status, or the recorder
+# closing the bag, whichever comes first), and the whole run must end within DS_TEST_DEADLINE s
+# (default: 180 s of start-up + the scenario's duration over the plant's slowest expected
+# real-time factor + the post deadline). A node still running then gets SIGINT, SIGTERM, then
+# SIGKILL, 5 s apart, and is named in exit_codes.txt; the run fails.
 source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
 
 usage() { sed -n '5,12p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
@@ -61,10 +69,23 @@ RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME"
 mkdir -p "$RUN_DIR"
 cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
-read -r MODEL CLOCK < <(python -c "import sys; from ds_testbed.scenario import load_scenario
-p = load_scenario(sys.argv[1]).get('plant_sim', {})
-print(p.get('plant', '-'), p.get('clock', 'lockstep'))" "$SCENARIO" 2>/dev/null || echo "- -")
+# the plant, the clock and the test's duration [s] (a scenario the check refuses: the nodes
+# refuse it by name below)
+read -r MODEL CLOCK DURATION < <(python -c "import sys
+from ds_testbed.build import build_excitation
+from ds_testbed.runner import resolve_scenario
+r = resolve_scenario(sys.argv[1])
+p, (s, g) = r['plant_sim'][0], r['signal_generator']
+print(p['plant'], p['clock'], len(build_excitation(s, g)) / s['fs'])" "$SCENARIO" 2>/dev/null \
+    || echo "- lockstep 600")
 [ "$PLANT" = rig ] && CLOCK=wall
+# the slowest real-time factor expected through the graph on a loaded 2-core machine (measured:
+# docs/benchmarks.md): wall clock 1, AMD plants in lockstep ~1 (0.25 here), laminar box 0.22
+case "$CLOCK:$MODEL" in
+    wall:*) RTF=1.0 ;; *:laminar_box) RTF=0.05 ;; *) RTF=0.25 ;;
+esac
+POST_DEADLINE="${DS_TEST_POST_DEADLINE:-30}"
+DEADLINE="${DS_TEST_DEADLINE:-$(python3 -c "print(int(180 + $DURATION / $RTF + $POST_DEADLINE))")}"
 if [ "$PLANT" = sim ] && { [ "$MODEL" = laminar_box ] || [ "$CLOCK" = wall ]; }; then
     MASTER=plant_sim
     # no live FRF for the laminar box (ds-analyze makes its SFSI analysis after the test), nor
@@ -104,6 +125,7 @@ LOOP_NODES=" plant_sim hydraulic_controller ds_controller hardware_bridge "
 # script, which stops the nodes in order
 set -m
 declare -A PIDS
+export DS_TESTBED_SUPERVISED=1     # a node gets SIGTERM if this script dies (prctl PDEATHSIG)
 start() {   # start <node> [extra ros args...]
     local node="$1" rt=(); shift
     [[ "$LOOP_NODES" == *" $node "* ]] && rt=("${RT[@]}")
@@ -120,15 +142,59 @@ wait_all() {   # wait_all <tenths of a second>: true once every node has exited
     done
     return 1
 }
-stop_all() {   # SIGINT, then SIGTERM, then SIGKILL for whatever is still running
-    local sig pid
+declare -A STOPPED   # node -> the signal that had to be sent to it
+stop_all() {   # SIGINT, then SIGTERM, then SIGKILL, 5 s apart, for whatever is still running
+    local sig node
     for sig in INT TERM KILL; do
         wait_all 1 && return
-        for pid in "${PIDS[@]}"; do kill -s "$sig" "$pid" 2>/dev/null || true; done
+        for node in "${!PIDS[@]}"; do
+            if kill -0 "${PIDS[$node]}" 2>/dev/null; then
+                STOPPED[$node]=$sig
+                kill -s "$sig" "${PIDS[$node]}" 2>/dev/null || true
+            fi
+        done
         wait_all 50 && return
     done
 }
-trap 'echo "ds_test.sh: interrupted, stopping the nodes" >&2; stop_all; exit 130' INT TERM
+declare -A CODES
+reap() {   # reap <node>: true once it has exited, its status in CODES
+    local node="$1" code=0
+    [ -n "${CODES[$node]+set}" ] && return 0
+    kill -0 "${PIDS[$node]}" 2>/dev/null && return 1
+    wait "${PIDS[$node]}" || code=$?
+    CODES[$node]=$code
+}
+HUNG_WHY=""   # set when a deadline expired: what the stopped nodes were late for
+write_codes() {   # exit_codes.txt: "<node> <status> [note]" for every node started
+    local node note
+    : > "$RUN_DIR/exit_codes.txt"
+    for node in "${NODES[@]}"; do
+        [ -n "${PIDS[$node]+set}" ] || continue
+        reap "$node" || CODES[$node]=running
+        note=""
+        if [ -n "${STOPPED[$node]+set}" ]; then
+            note="stopped by SIG${STOPPED[$node]}${HUNG_WHY:+: hung, $HUNG_WHY}"
+        elif grep -q "teardown hung for\|^Timeout (0:" "$RUN_DIR/$node.log" 2>/dev/null; then
+            note="teardown hung after the test; ended by its own watchdog"
+        fi
+        echo "$node ${CODES[$node]}${note:+ $note}" >> "$RUN_DIR/exit_codes.txt"
+    done
+}
+interrupted() {
+    echo "ds_test.sh: interrupted, stopping the nodes" >&2
+    stop_all
+    write_codes
+    exit 130
+}
+trap interrupted INT TERM
+# whatever ends this script, no node outlives it
+kill_left() {
+    local node
+    for node in "${!PIDS[@]}"; do
+        [ -n "${CODES[$node]+set}" ] || kill -s KILL "${PIDS[$node]}" 2>/dev/null || true
+    done
+}
+trap kill_left EXIT
 
 echo "ds_test.sh: scenario $SCENARIO -> $RUN_DIR (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
 if [ "$PLANT" = rig ] && [ -z "$RIG" ]; then
@@ -158,37 +224,50 @@ for node in "${NODES[@]}"; do
     case "$node" in recorder|daq_emulator) ;; *) start "$node" ;; esac
 done
 
-declare -A CODES
-reap() {   # reap <node>: true once it has exited, its status in CODES
-    local node="$1" code=0
-    [ -n "${CODES[$node]+set}" ] && return 0
-    kill -0 "${PIDS[$node]}" 2>/dev/null && return 1
-    wait "${PIDS[$node]}" || code=$?
-    CODES[$node]=$code
-}
-
 # the master ends the test; the others follow its end-of-test status. A node that exits early
-# with an error (e.g. refused parameters) stops the run at once.
-while ! reap "$MASTER"; do
-    for node in "${!PIDS[@]}"; do
-        if [ "$node" != "$MASTER" ] && reap "$node" && [ "${CODES[$node]}" != 0 ]; then
-            echo "ds_test.sh: $node exited with status ${CODES[$node]} before the end of the" \
-                 "test; stopping the others" >&2
-            stop_all
-            break 2
-        fi
-    done
-    sleep 0.2
+# with an error (e.g. refused parameters) stops the run at once. Nothing waits past a deadline.
+ended() {   # true once the test is over: the master's end-of-test status or the bag closed
+    reap "$MASTER" || grep -q 'end of test: ' "$RUN_DIR/$MASTER.log" 2>/dev/null || \
+        grep -q 'bag closed: ' "$RUN_DIR/recorder.log" 2>/dev/null
+}
+START=$SECONDS
+END_AT=
+while ! wait_all 2; do
+    if [ -z "$END_AT" ]; then
+        ended && END_AT=$SECONDS && T1=$(date +%s.%N)
+        for node in "${!PIDS[@]}"; do
+            if [ "$node" != "$MASTER" ] && reap "$node" && [ "${CODES[$node]}" != 0 ]; then
+                echo "ds_test.sh: $node exited with status ${CODES[$node]} before the end of" \
+                     "the test; stopping the others" >&2
+                stop_all
+                break 2
+            fi
+        done
+    fi
+    if [ -n "$END_AT" ] && [ $((SECONDS - END_AT)) -ge "$POST_DEADLINE" ]; then
+        HUNG_WHY="still running ${POST_DEADLINE} s after the end of the test"
+    elif [ $((SECONDS - START)) -ge "$DEADLINE" ]; then
+        HUNG_WHY="the run's deadline of ${DEADLINE} s expired (DS_TEST_DEADLINE)"
+    fi
+    if [ -n "$HUNG_WHY" ]; then
+        echo "ds_test.sh: $HUNG_WHY; stopping what is left" >&2
+        stop_all
+        break
+    fi
 done
-T1=$(date +%s.%N)
-wait_all 100 || stop_all
+T1=${T1:-$(date +%s.%N)}
+write_codes
 STATUS=0
-: > "$RUN_DIR/exit_codes.txt"
 for node in "${NODES[@]}"; do
-    reap "$node" || CODES[$node]="(still running after SIGKILL)"
     code=${CODES[$node]}
-    echo "$node $code" >> "$RUN_DIR/exit_codes.txt"
-    if [ "$code" = 0 ]; then
+    if [ -n "${STOPPED[$node]+set}" ] && [ -n "$HUNG_WHY" ]; then
+        STATUS=1
+        echo "ds_test.sh: $node hung (${HUNG_WHY}): stopped by SIG${STOPPED[$node]}," \
+             "status $code (log: $RUN_DIR/$node.log)" >&2
+    elif [ "$code" = 0 ]; then
+        grep -q "teardown hung for" "$RUN_DIR/$node.log" && echo "ds_test.sh: warning:" \
+            "$node's teardown hung after the test; its watchdog ended it (log:" \
+            "$RUN_DIR/$node.log)" >&2
         continue
     elif [ "$node" = frf_analyzer ] && [ "$code" = 1 ]; then
         # an analysis that could not be made does not fail the test: say so

@@ -1,10 +1,14 @@
 """Shared fixtures. The network rule holds for every test process, with or without ROS."""
 import os
+import signal
+import time
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.setdefault('MPLBACKEND', 'Agg')
+# every process the suite starts inherits this mark: the session fixture below finds leftovers
+os.environ['DS_TESTBED_TEST_SUITE'] = f'{os.getpid()}-{os.urandom(4).hex()}'
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -17,6 +21,45 @@ LB = 4.4482216152605
 INCH = 0.0254
 LB_PER_IN = LB / INCH          # N/m per lb/in; also kg per lb*s^2/in
 LBS_PER_IN = LB / INCH         # N*s/m per lb*s/in
+
+
+def _suite_processes():
+    """(pid, command line) of the live processes carrying this suite's mark, but this one."""
+    mark = f"DS_TESTBED_TEST_SUITE={os.environ['DS_TESTBED_TEST_SUITE']}".encode()
+    found = []
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        if int(pid) == os.getpid():
+            continue
+        try:
+            with open(f'/proc/{pid}/environ', 'rb') as f:
+                environ = f.read().split(b'\0')
+            with open(f'/proc/{pid}/stat') as f:
+                zombie = f.read().rsplit(')', 1)[1].split()[0] == 'Z'
+            with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                cmdline = f.read().replace(b'\0', b' ').decode(errors='replace').strip()
+        except OSError:
+            continue
+        if mark in environ and not zombie:
+            found.append((int(pid), cmdline))
+    return found
+
+
+@pytest.fixture(scope='session', autouse=True)
+def no_process_left():
+    """Fails the suite if a process that it started (a node, a script, an emulator) is still
+    alive at its end; kills them."""
+    yield
+    deadline = time.monotonic() + 10.0           # a teardown watchdog's bound, and some
+    while _suite_processes() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = _suite_processes()
+    for pid, _ in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert not left, 'processes started by the suite still alive at its end (killed): ' + \
+        '; '.join(f'{pid}: {cmd}' for pid, cmd in left)
 
 
 @pytest.fixture

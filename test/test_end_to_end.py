@@ -1,5 +1,4 @@
 """End to end: the scenario as separate processes, started by the shell script or by hand."""
-import os
 import signal
 import subprocess
 import sys
@@ -9,7 +8,10 @@ from pathlib import Path
 import pytest
 import yaml
 
+from ds_testbed.build import build_excitation
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
+from ds_testbed.runner import resolve_scenario
+from helpers import ds_test, exit_codes, start
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -27,12 +29,9 @@ def _short_default(tmp_path, signal=None):
 
 
 def test_shell_script_runs_the_scenario_as_processes_and_records_a_bag(tmp_path):
-    scenario = _short_default(tmp_path)
-    out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), str(scenario)],
-                         capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    out, run_dir = ds_test(_short_default(tmp_path))
     assert out.returncode == 0, out.stdout + out.stderr
-    run_dir = Path(next(line.split('-> ')[1].split(' (')[0] for line in out.stdout.splitlines()
-                        if line.startswith('ds_test.sh: scenario')))
+    assert all(code == '0' and not note for code, note in exit_codes(run_dir).values())
     bag = run_dir / 'bag'
     summary = bag_summary(bag)
     for topic in ('/testbed/sensors', '/testbed/program_command', '/testbed/valve_command',
@@ -82,9 +81,8 @@ def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_
     procs = {}
     for node in NODES:
         extra = ['-p', f'recorder:output:={bag}'] if node == 'recorder' else []
-        procs[node] = subprocess.Popen([str(BIN / node)] + args + extra,
-                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                       text=True)
+        procs[node] = start([BIN / node] + args + extra, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
     try:
         assert _first_frame(120.0), 'the graph did not start streaming'
         time.sleep(1.0)                       # the test is running
@@ -93,8 +91,7 @@ def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_
         codes = {n: p.wait(timeout=60) for n, p in procs.items() if n != 'ds_controller'}
     finally:
         for p in procs.values():
-            if p.poll() is None:
-                p.kill()
+            p.__exit__(None, None, None)
     assert codes['plant_sim'] != 0
     result = read_bag(bag)
     assert result.status == 'failed' and 'a node died' in result.reason   # a watchdog saw it
@@ -108,8 +105,40 @@ def test_shell_script_stops_at_once_when_a_node_refuses_its_parameters(tmp_path)
     data['ds_controller']['ros__parameters']['vs.f_hz'] = -5.0
     scenario = tmp_path / 'bad.yaml'
     scenario.write_text(yaml.safe_dump(data))
-    out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), str(scenario)],
-                         capture_output=True, text=True, timeout=120, env=os.environ.copy())
+    out, _ = ds_test(scenario, timeout=300)
     assert out.returncode != 0
     assert "ds_controller exited with status 2" in out.stderr
     assert "'f_hz' = -5.0 is refused" in out.stderr
+
+
+@pytest.mark.parametrize('node,how', [('plant_sim', 'sleep'), ('ds_controller', 'gil'),
+                                      ('recorder', 'stop')])
+def test_a_node_hung_in_its_teardown_is_bounded_named_and_the_bag_intact(tmp_path, node, how):
+    """DS_TESTBED_HANG_IN_TEARDOWN makes `node` block once its test is over: `sleep` is ended by
+    the node's own watchdog with its exit code (the run passes, with a warning), `gil` (a C call
+    holding the GIL, as the Fast DDS hang) by faulthandler's backstop with status 1, `stop`
+    (SIGSTOP) only by the script's escalation after its post-test deadline. Each run ends, the
+    node is named in exit_codes.txt, and the bag has every frame."""
+    post = 8
+    scenario = _short_default(tmp_path)
+    out, run_dir = ds_test(scenario, timeout=400,
+                           env={'DS_TESTBED_HANG_IN_TEARDOWN': f'{node}:{how}',
+                                'DS_TEST_POST_DEADLINE': str(post)})
+    codes = exit_codes(run_dir)
+    code, note = codes.pop(node)
+    assert all(c == '0' and not n for c, n in codes.values()), codes
+    if how == 'sleep':
+        assert out.returncode == 0 and code == '0', out.stderr
+        assert 'ended by its own watchdog' in note
+        assert f"{node}'s teardown hung after the test" in out.stderr
+    elif how == 'gil':
+        assert out.returncode == 1 and code == '1', out.stderr
+        assert 'ended by its own watchdog' in note
+    else:
+        assert out.returncode == 1 and code == '137', (code, out.stderr)   # 128 + SIGKILL
+        assert note.startswith('stopped by SIGKILL: hung, still running') and \
+            f'{node} hung (still running {post} s after the end of the test)' in out.stderr
+    result = read_bag(run_dir / 'bag')
+    assert result.status == 'finished' and check_bag(run_dir / 'bag') == []
+    assert len(result.frames) == len(build_excitation(*resolve_scenario(scenario)[
+        'signal_generator']))

@@ -1,5 +1,4 @@
 """The ROS-free experiment layer: interlock, scenario parameters, in-process runner."""
-import math
 from pathlib import Path
 
 import numpy as np

@@ -19,6 +19,7 @@ from ds_testbed.hardware_bridge_node import run_rig_graph, start_emulator
 from ds_testbed.recorder import check_bag, read_bag
 from ds_testbed.report import ds_metrics
 
+from helpers import ds_test, exit_codes
 from test_graph import _scenario
 
 FS = 1024
@@ -379,25 +380,17 @@ def test_shell_script_runs_the_rig_with_the_emulator_as_processes(tmp_path):
     """``scripts/ds_test.sh --plant rig``: bridge, DS controller, generator, recorder and the
     emulator as separate processes; the scenario is the sim's, plus the tolerances of a loaded
     machine for the bridge."""
-    import os
-    import subprocess
-    from pathlib import Path
     path = _open_loop(tmp_path, hardware_bridge={       # TOLERANT, in the scenario file
         'max_missed': 100000000, 'limit.rate': 1000.0, 'frame_timeout': 2.0})
-    script = Path(__file__).resolve().parent.parent / 'scripts' / 'ds_test.sh'
-    out = subprocess.run(['bash', str(script), '--plant', 'rig', str(path)],
-                         capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    out, run_dir = ds_test('--plant', 'rig', path)
     assert out.returncode == 0, out.stdout + out.stderr
-    run_dir = Path(next(line.split('-> ')[1].split(' (')[0] for line in out.stdout.splitlines()
-                        if line.startswith('ds_test.sh: scenario')))
     assert 'plant rig: hardware_bridge -> 127.0.0.1:' in out.stdout
     assert 'daq_emulator: record played: 4608 ticks' in out.stdout
     result = read_bag(run_dir / 'bag')
     assert result.status == 'finished' and len(result.frames) == 4608
     assert check_bag(run_dir / 'bag') == []
-    codes = dict(line.split() for line in (run_dir / 'exit_codes.txt').read_text().splitlines())
-    assert codes == {'recorder': '0', 'ds_controller': '0', 'signal_generator': '0',
-                     'hardware_bridge': '0', 'daq_emulator': '0'}
+    assert exit_codes(run_dir) == {node: ('0', '') for node in (
+        'recorder', 'ds_controller', 'signal_generator', 'hardware_bridge', 'daq_emulator')}
 
 
 @pytest.mark.parametrize('args,match', [
@@ -407,10 +400,5 @@ def test_shell_script_runs_the_rig_with_the_emulator_as_processes(tmp_path):
     (['--plant', 'rig', '--rig', '127.0.0.1:70000'], "--rig '127.0.0.1:70000' is refused"),
 ])
 def test_shell_script_refuses_bad_plant_options(args, match):
-    import os
-    import subprocess
-    from pathlib import Path
-    script = Path(__file__).resolve().parent.parent / 'scripts' / 'ds_test.sh'
-    out = subprocess.run(['bash', str(script), *args], capture_output=True, text=True,
-                         timeout=60, env=os.environ.copy())
+    out, _ = ds_test(*args, timeout=60)
     assert out.returncode == 2 and match in out.stderr, out.stderr

@@ -3,8 +3,6 @@ energy balance with the AMD on the cap, the system's softening after shaking, an
 as plant_sim runs it."""
 import csv
 import math
-import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +19,7 @@ from ds_testbed.build import build_plant, sensor_channels
 from ds_testbed.recorder import check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import run_scenario
+from helpers import ds_test
 
 FS = 1024.0
 REPO = Path(__file__).resolve().parent.parent
@@ -189,11 +188,8 @@ def test_a_closed_loop_sfsi_test_through_the_node_graph(tmp_path):
     from the measured cap acceleration (NRMSE below 10 %), and the SFSI analysis is written."""
     scenario = tmp_path / 'short_sfsi.yaml'
     scenario.write_text(yaml.safe_dump(_short_sfsi_2dof(2.0)))
-    out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), str(scenario)],
-                         capture_output=True, text=True, timeout=600, env=os.environ.copy())
+    out, run_dir = ds_test(scenario)
     assert out.returncode == 0, out.stdout + out.stderr
-    run_dir = Path(next(line.split('-> ')[1].split(' (')[0] for line in out.stdout.splitlines()
-                        if line.startswith('ds_test.sh: scenario')))
     assert check_bag(run_dir / 'bag') == []
     result = read_bag(run_dir / 'bag')
     assert result.status == 'finished' and len(result.frames) == int(3.0 * FS)
