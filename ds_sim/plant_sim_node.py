@@ -18,19 +18,22 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
 from ds_testbed.build import build_plant
 from ds_testbed.ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
-                                   LOOP_QOS, SENSORS, VALVE_COMMAND, TestbedNode, main_for,
-                                   set_stamp)
+                                   LOOP_QOS, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
+                                   TestbedNode, main_for, set_stamp)
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['PlantSimNode', 'main']
 
 LOOP_PEERS = ('hydraulic_controller', 'ds_controller', 'signal_generator')
 WALL_START_BUFFER_S = 10.0     # wall clock: excitation buffered before the first tick [s]
+# lockstep with a recorder: frames ahead of the recorder's progress, at most (below the loop
+# topics' depth of 1000, so that a slow recorder slows the loop instead of losing samples)
+RECORDER_WINDOW = 512
 
 
 class PlantSimNode(TestbedNode):
@@ -47,6 +50,10 @@ class PlantSimNode(TestbedNode):
         self.create_subscription(JointTrajectory, EXCITATION, self._on_excitation,
                                  EXCITATION_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
+        self.recorded = None           # lockstep with a recorder: its progress [samples]
+        if self.params['with_recorder'] and not self.wall:
+            self.recorded = 0
+            self.create_subscription(UInt64, RECORDER_PROGRESS, self._on_recorded, LOOP_QOS)
         self.peer_params = {}          # spec name -> resolved params, from /testbed/config
         self.ready_peers = set()       # loop nodes whose publishers are matched
         self._backlog = []             # excitation held until every node's fs is known
@@ -209,8 +216,18 @@ class PlantSimNode(TestbedNode):
             return
         if len(self.table) < k + 2:
             return                                   # wait for the excitation stream
+        if self.recorded is not None and k + 1 >= self.recorded + RECORDER_WINDOW:
+            self._watch_what = 'progress from the recorder'   # it is behind: wait for it
+            return
         uv, self._pending = self._pending, None
         self._publish(k + 1, self.plant.step(uv, self.table[k], self.table[k + 1]))
+
+    def _on_recorded(self, msg):
+        self.recorded = max(self.recorded, msg.data)
+        if self._pending is not None and not self.done:
+            self._watch_what = 'valve command'
+            self.feed_watchdog()
+            self._advance()
 
     # -- wall clock --------------------------------------------------------------------------
     def _start_ticking(self):
@@ -267,7 +284,7 @@ class PlantSimNode(TestbedNode):
         self.finished_at = time.monotonic()
 
     def statistics(self):
-        stats = {'samples': self.k + 1}
+        stats = {'samples': self.k + 1, 'published': self.k + 1}
         if self.started_at is not None:
             elapsed = (self.finished_at or time.monotonic()) - self.started_at
             stats['real_time_factor'] = f'{(self.k + 1) / self.fs / elapsed:.3f}'

@@ -345,6 +345,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
 
     def reset_counters(self):
         self.k = -1                          # last published frame
+        self.published = 0                   # frames published (the rest were lost or bad)
         self.frame = None                    # its values in SI
         self.received_at = {}                # sample -> perf_counter at arrival
         self.arrivals = array('d')          # perf_counter at arrival of published frames
@@ -440,6 +441,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         set_stamp(msg.header.stamp, ns)
         msg.position = values.tolist()
         self.sensors_pub.publish(msg)
+        self.published += 1
         if k % self.params['clock_every'] == 0:
             set_stamp(self._clock_msg.clock, ns)
             self.clock_pub.publish(self._clock_msg)
@@ -568,7 +570,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self._close_link()
 
     def statistics(self):
-        stats = {'samples': self.k + 1, **self.counts,
+        stats = {'samples': self.k + 1, 'published': self.published, **self.counts,
                  'interlock': 'tripped' if self.interlock.tripped else 'ok',
                  'reason': self.interlock.reason}
         if self.started_at is not None:

@@ -844,17 +844,19 @@ def check_sample_stamps(stamps_ns, fs, start=0, tolerance_ns=0, limit=10, gaps=T
     return problems
 
 
-def check_bag(path, fs=None, command_gaps=True):
+def check_bag(path, fs=None, command_gaps=True, frame_gaps=True):
     """`check_sample_stamps` of each loop topic of the bag that has messages (fs from the bag's
     config unless given), each problem prefixed with its topic. `command_gaps` False: samples
     without a command are not problems (the wall clock, where a late command is skipped and
-    the last one held; the master counts them)."""
+    the last one held; the master counts them). `frame_gaps` False: nor samples without a
+    sensor frame (the rig, whose lost frames the bridge counts and never publishes)."""
     fs = read_bag(path).fs if fs is None else fs
     problems = []
     for topic in (SENSORS, PROGRAM_COMMAND, VALVE_COMMAND):
         stamps = read_stamps(path, topic)
         if topic == SENSORS:
-            problems += [f'{topic}: {p}' for p in check_sample_stamps(stamps, fs)]
+            problems += [f'{topic}: {p}' for p in check_sample_stamps(stamps, fs,
+                                                                      gaps=frame_gaps)]
         elif stamps.size:
             problems += [f'{topic}: {p}' for p in check_sample_stamps(
                 stamps, fs, start=0 if command_gaps else None, gaps=command_gaps)]

@@ -31,19 +31,22 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
 from ds_sim.params import ParameterError
 from .recorder import BagWriter
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EXCITATION,
-                         EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
+                         EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, RECORDER_PROGRESS,
+                         SENSORS, VALVE_COMMAND,
                          NodeFailure, TestbedNode, main_for)
 
 __all__ = ['RecorderNode', 'RECORDED', 'qos_dict', 'main']
 
 FLUSH_PERIOD = 0.5
 DRAIN_PERIOD = 0.5
+ACK_EVERY = 64        # samples between two progress messages on RECORDER_PROGRESS (lockstep backpressure)
+LOOP_TOPICS = (SENSORS, PROGRAM_COMMAND, VALVE_COMMAND)
 
 # topic -> (message class, QoS of the publishers: the offered QoS written into the bag)
 RECORDED = {
@@ -90,6 +93,9 @@ class RecorderNode(TestbedNode):
         self.failure = ''
         self._last_message = None       # monotonic time of the last message (once started)
         self._first = True
+        self._acked = 0                 # samples announced on RECORDER_PROGRESS
+        self._ack_msg = UInt64()
+        self.progress_pub = self.create_publisher(UInt64, RECORDER_PROGRESS, LOOP_QOS)
         self.bag_path = Path(self.params['output']).resolve()
         try:
             self._bag = BagWriter(self.params['output'])
@@ -166,7 +172,13 @@ class RecorderNode(TestbedNode):
         except Exception as exc:  # noqa: BLE001 - e.g. disk full: the test is not recorded
             self._write_failed(exc)
             return
-        self.counts[topic] += 1
+        counts = self.counts
+        counts[topic] += 1
+        if topic in LOOP_TOPICS:
+            done = min(counts[SENSORS], counts[PROGRAM_COMMAND], counts[VALVE_COMMAND])
+            if done >= self._acked + ACK_EVERY:
+                self._acked = self._ack_msg.data = done
+                self.progress_pub.publish(self._ack_msg)
         if self._first:
             self._first = False
             self.get_logger().info(f'first message recorded, on {topic}')

@@ -13,7 +13,7 @@ from ds_sim.params import ParameterError
 from .recorder import BagError, check_bag, read_bag
 from .report import ds_metrics, plot_time_histories, summary_lines
 
-__all__ = ['main', 'report_run', 'bag_and_out']
+__all__ = ['main', 'report_run', 'bag_and_out', 'recording_losses']
 
 
 def report_run(bag, out_dir, wall_time=None):
@@ -41,12 +41,19 @@ def report_run(bag, out_dir, wall_time=None):
                     f"{stats['latency_p50_us']} us, p99 {stats['latency_p99_us']} us, max "
                     f"{stats['latency_max_us']} us; missed ticks {stats.get('missed', '?')}")
     wall = rig or result.resolved['plant_sim'][0].get('clock') == 'wall'
-    problems = check_bag(bag, result.fs, command_gaps=not wall)
+    lost, link_losses = recording_losses(result)
+    problems = check_bag(bag, result.fs, command_gaps=not wall, frame_gaps=not rig or lost > 0)
+    if lost > 0:
+        problems.insert(0, f"{lost} of {stats['published']} frames that {master} published "
+                        'are not in the bag (the recorder lost them)')
     lines = head + summary_lines(result, metrics)
-    lines.append(('bag: one frame per sample, no gaps or duplicates' +
-                  ('; commands: late ones skipped (wall clock), the rest once each'
-                   if wall else '')) if not problems else
-                 'bag problems: ' + '; '.join(problems))
+    if link_losses:
+        lines.append(f'rig link: {link_losses} frames never published (lost, late or bad on '
+                     'the link; the rig held its command): counted, not a failure')
+    lines.append(('bag: every published frame, no duplicates' if rig else
+                  'bag: one frame per sample, no gaps or duplicates') +
+                 ('; commands: late ones skipped (wall clock), the rest once each'
+                  if wall else '') if not problems else 'bag problems: ' + '; '.join(problems))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     plot = out_dir / 'plot.png'
@@ -57,6 +64,20 @@ def report_run(bag, out_dir, wall_time=None):
                                         '\n'.join(f'- {line}' for line in lines) + '\n')
     lines += [f'bag: {bag}', f'plot: {plot}', f'summary: {out_dir / "summary.md"}']
     return lines, result, problems
+
+
+def recording_losses(result):
+    """(frames the master published that are missing from the bag, frames the rig link lost
+    before the bridge could publish them), from the master's end-of-test statistics.
+
+    The run's exit status follows from them (the table in the README and docs/daq_protocol.md):
+    a frame missing from the bag fails the run, on any clock; a frame lost on the rig link is
+    counted and tolerated (the bridge's ``max_missed`` and watchdog bound how many)."""
+    stats = result.statistics
+    lost = int(stats['published']) - len(result.frames) if 'published' in stats else 0
+    link = int(stats['samples']) - int(stats['published']) \
+        if 'hardware_bridge' in result.resolved and 'published' in stats else 0
+    return lost, link
 
 
 def bag_and_out(path, out=None):

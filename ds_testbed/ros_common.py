@@ -43,9 +43,10 @@ from ds_sim.params import ParameterError
 from .scenario import NODE_PARAMS, resolve
 from .timing import sample_index, stamp_to_ns
 from .topics import (CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS, PROGRAM_COMMAND,
-                     SENSORS, VALVE_COMMAND)
+                     RECORDER_PROGRESS, SENSORS, VALVE_COMMAND)
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
+           'RECORDER_PROGRESS',
            'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
            'DIAGNOSTICS_QOS', 'MASTERS', 'TestbedNode', 'LoopController', 'NodeFailure',
            'run_nodes', 'main_for', 'set_stamp', 'teardown', 'TeardownWatchdog',

@@ -2,7 +2,7 @@
 """
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG', 'DIAGNOSTICS',
-           'CLOCK', 'MASTERS', 'TOPIC_TYPES']
+           'CLOCK', 'RECORDER_PROGRESS', 'MASTERS', 'TOPIC_TYPES']
 
 SENSORS = '/testbed/sensors'
 PROGRAM_COMMAND = '/testbed/program_command'
@@ -11,6 +11,9 @@ EXCITATION = '/testbed/excitation'
 CONFIG = '/testbed/config'
 DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
+# the recorder's progress (std_msgs/UInt64: samples with all three loop topics in the bag): in
+# lockstep plant_sim stays within `RECORDER_WINDOW` samples of it. Not recorded itself.
+RECORDER_PROGRESS = '/testbed/recorded'
 MASTERS = ('plant_sim', 'hardware_bridge')     # the nodes that own the sample clock
 
 TOPIC_TYPES = {

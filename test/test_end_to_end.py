@@ -1,4 +1,5 @@
 """End to end: the scenario as separate processes, started by the shell script or by hand."""
+import os
 import signal
 import subprocess
 import sys
@@ -142,3 +143,44 @@ def test_a_node_hung_in_its_teardown_is_bounded_named_and_the_bag_intact(tmp_pat
     assert result.status == 'finished' and check_bag(run_dir / 'bag') == []
     assert len(result.frames) == len(build_excitation(*resolve_scenario(scenario)[
         'signal_generator']))
+
+
+def _process_of(sid, name):
+    """The PID of the process of session `sid` whose command line runs `name`."""
+    from helpers import session_processes
+    for pid in session_processes(sid):
+        try:
+            cmd = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if any(Path(c.decode(errors='replace')).name == name for c in cmd[:2]):
+            return pid
+    return None
+
+
+def test_a_stalled_recorder_slows_the_lockstep_loop_and_loses_nothing(tmp_path):
+    """The recorder stopped (SIGSTOP) for 3 s in the middle of a lockstep test through
+    ds_test.sh: plant_sim waits for its progress (RECORDER_WINDOW), the run passes and the bag
+    has every sample of every loop topic once (before: 551 frames lost on each topic)."""
+    from helpers import REPO as repo
+    scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
+                                         'table.amplitude': 1.0, 'table.duration': 20.0,
+                                         'table.fade_in': 1.0})
+    with start(['bash', repo / 'scripts' / 'ds_test.sh', scenario], stdout=subprocess.PIPE,
+               stderr=subprocess.PIPE, text=True) as proc:
+        assert _first_frame(240.0), 'the graph did not start streaming'
+        time.sleep(2.0)
+        recorder = _process_of(proc.pid, 'recorder')
+        assert recorder is not None and proc.poll() is None
+        os.kill(recorder, signal.SIGSTOP)
+        time.sleep(3.0)
+        os.kill(recorder, signal.SIGCONT)
+        out, err = proc.communicate(timeout=400)
+    assert proc.returncode == 0, out + err
+    run_dir = Path(next(line.split('-> ')[1].split(' (')[0] for line in out.splitlines()
+                        if line.startswith('ds_test.sh: scenario')))
+    result = read_bag(run_dir / 'bag')
+    assert result.status == 'finished' and check_bag(run_dir / 'bag') == []
+    n = len(build_excitation(*resolve_scenario(scenario)['signal_generator']))
+    assert len(result.frames) == n
+    assert int(result.statistics['published']) == n
