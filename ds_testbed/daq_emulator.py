@@ -32,6 +32,7 @@ from .build import (build_ds_controller, build_excitation, build_hydraulic, buil
 from .daq_protocol import (COMMAND, COMMAND_CALIBRATION, END, HELLO, SENSORS,
                            START, STOP, TABLE_3_2, VERSION, Packet, ProtocolError,
                            RigDescription, UdpTransport, decode, encode, record_fingerprint)
+from .process import exit_when_orphaned
 from .runner import Loop, RunResult, resolve_scenario
 from .timing import sample_time_ns
 
@@ -361,6 +362,7 @@ def main(argv=None):
     for f in dataclasses.fields(FaultPlan):
         p.add_argument('--' + f.name.replace('_', '-'), type=type(f.default), default=f.default)
     args = p.parse_args(argv)
+    exit_when_orphaned()
     try:
         if not 1 <= args.substeps <= 1000:
             raise ParameterError('substeps', args.substeps, 'in [1, 1000]')

@@ -40,6 +40,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
+from .process import exit_when_orphaned
 from .scenario import NODE_PARAMS, resolve
 from .timing import sample_index, stamp_to_ns
 from .topics import (CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS, PROGRAM_COMMAND,
@@ -405,17 +406,6 @@ def teardown(nodes, context=None, watchdog=None):
     if watchdog is not None:
         watchdog.stage = 'shutting the rclpy context down'
     rclpy.try_shutdown(context=context)
-
-
-def exit_when_orphaned():
-    """Under a supervising script (``DS_TESTBED_SUPERVISED=1``, scripts/ds_test.sh): SIGTERM
-    to this process when its parent dies, so a node never outlives a killed script."""
-    if os.environ.get('DS_TESTBED_SUPERVISED') != '1' or not sys.platform.startswith('linux'):
-        return
-    pr_set_pdeathsig = 1
-    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
-    if os.getppid() == 1:                         # the parent died before the prctl
-        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def main_for(node_class, args=None):

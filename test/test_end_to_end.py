@@ -184,3 +184,26 @@ def test_a_stalled_recorder_slows_the_lockstep_loop_and_loses_nothing(tmp_path):
     n = len(build_excitation(*resolve_scenario(scenario)['signal_generator']))
     assert len(result.frames) == n
     assert int(result.statistics['published']) == n
+
+
+def test_nodes_do_not_outlive_a_killed_script(tmp_path):
+    """ds_test.sh killed with SIGKILL in the middle of a test (its traps cannot run): every node
+    it started gets SIGTERM from the kernel (PR_SET_PDEATHSIG), stops, and the recorder
+    closes the bag; nothing of the run is left 30 s later."""
+    from helpers import REPO as repo, session_processes
+    scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
+                                         'table.amplitude': 1.0, 'table.duration': 60.0,
+                                         'table.fade_in': 1.0})
+    with start(['bash', repo / 'scripts' / 'ds_test.sh', scenario], stdout=subprocess.PIPE,
+               text=True) as proc:
+        assert _first_frame(240.0), 'the graph did not start streaming'
+        run_dir = Path(proc.stdout.readline().split('-> ')[1].split(' (')[0])
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 30.0
+        while session_processes(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        left = session_processes(proc.pid)
+    assert not left, f'left running after the script was killed: {left}'
+    result = read_bag(run_dir / 'bag')            # closed: a readable bag, not a salvage
+    assert 0 < len(result.frames) < 60 * 1024

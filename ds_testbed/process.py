@@ -1,0 +1,19 @@
+"""What a process started by a supervising script does for itself (ROS-free)."""
+import ctypes
+import os
+import signal
+import sys
+
+__all__ = ['exit_when_orphaned']
+
+PR_SET_PDEATHSIG = 1          # linux/prctl.h
+
+
+def exit_when_orphaned():
+    """Under a supervising script (``DS_TESTBED_SUPERVISED=1``, scripts/ds_test.sh): SIGTERM
+    to this process when its parent dies, so a node never outlives a killed script."""
+    if os.environ.get('DS_TESTBED_SUPERVISED') != '1' or not sys.platform.startswith('linux'):
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    if os.getppid() == 1:                         # the parent died before the prctl
+        os.kill(os.getpid(), signal.SIGTERM)
