@@ -16,7 +16,7 @@ from ds_sim.params import ParameterError
 from .build import build_ds_controller, build_excitation, build_hydraulic, build_plant
 from .scenario import NODE_PARAMS, load_scenario, resolve
 
-__all__ = ['RunResult', 'resolve_scenario', 'run_scenario', 'Loop']
+__all__ = ['build_scenario', 'RunResult', 'resolve_scenario', 'run_scenario', 'Loop']
 
 
 @dataclasses.dataclass
@@ -73,9 +73,10 @@ class Loop:
         return 0.0 if self.idp is None else frame[self.idp]
 
 
-def run_scenario(source, resolved=None):
-    """Run a scenario (a file, or its content as a mapping) in process; returns a
-    `RunResult`."""
+def build_scenario(source, resolved=None):
+    """Every block of a scenario, built as the nodes build them: the whole check of a scenario
+    before anything runs (ParameterError names the first mistake). Returns (resolved, plant,
+    hydraulic controller, DS controller, excitation, loop)."""
     resolved = resolved or resolve_scenario(source)
     plant_p, plant_g = resolved['plant_sim']
     ds_p, ds_g = resolved['ds_controller']
@@ -84,6 +85,15 @@ def run_scenario(source, resolved=None):
     ds = build_ds_controller(ds_p, ds_g)
     excitation = build_excitation(*resolved['signal_generator'])
     loop = Loop(plant.channels, ds_p['measured_channel'])
+    return resolved, plant, hydraulic, ds, excitation, loop
+
+
+def run_scenario(source, resolved=None):
+    """Run a scenario (a file, or its content as a mapping) in process; returns a
+    `RunResult`."""
+    resolved, plant, hydraulic, ds, excitation, loop = build_scenario(source, resolved)
+    plant_p, _ = resolved['plant_sim']
+    ds_p, _ = resolved['ds_controller']
     iw = loop.iw
     zero = len(plant.channels)                       # index of a 0 appended to each frame
     il = zero if loop.ilvdt is None else loop.ilvdt
@@ -126,7 +136,19 @@ def main(argv=None):
                                 'without ROS: the reference for the graph, and fast.')
     p.add_argument('scenario', type=Path)
     p.add_argument('--plot', type=Path, help='write a PNG of the time histories here')
+    p.add_argument('--check', action='store_true', help='only check the scenario (every '
+                   "node's parameters, the design, the signals) and print its plant, clock "
+                   'and duration [s]; exit 2 with the reason if it is refused')
     args = p.parse_args(argv)
+    if args.check:
+        try:
+            resolved, plant, *_, excitation, _ = build_scenario(args.scenario)
+        except (ParameterError, OSError) as exc:
+            print(f'error: {exc}', file=sys.stderr)
+            return 2
+        plant_p = resolved['plant_sim'][0]
+        print(plant_p['plant'], plant_p['clock'], f'{len(excitation) / excitation.fs:.6g}')
+        return 0
     try:
         start = time.perf_counter()
         result = run_scenario(args.scenario)

@@ -63,21 +63,22 @@ if [ ! -f "$SCENARIO" ]; then
     echo "ds_test.sh: error: scenario file '$SCENARIO' not found (try config/*.yaml)" >&2
     exit 2
 fi
+# the whole scenario checked before any node starts (every node's parameters, fs agreement,
+# the VS design, the signals: what ds-run checks); its plant, clock and duration [s]
+if ! CHECK="$(ds-run --check "$SCENARIO" 2>&1)"; then
+    echo "ds_test.sh: scenario $SCENARIO refused, no node started:" >&2
+    echo "$CHECK" | tail -n 3 >&2
+    exit 2
+fi
+read -r MODEL CLOCK DURATION <<< "$CHECK"
 NAME="$(basename "$SCENARIO" .yaml)"
 [ "$PLANT" = rig ] && NAME="${NAME}_rig"
+# a run directory of its own, also for two runs started in the same second (mkdir is atomic)
+mkdir -p "$REPO/runs"
 RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME"
-mkdir -p "$RUN_DIR"
+for i in $(seq 2 1000); do mkdir "$RUN_DIR" 2>/dev/null && break; RUN_DIR="${RUN_DIR%_$((i - 1))}_$i"; done
 cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
-# the plant, the clock and the test's duration [s] (a scenario the check refuses: the nodes
-# refuse it by name below)
-read -r MODEL CLOCK DURATION < <(python -c "import sys
-from ds_testbed.build import build_excitation
-from ds_testbed.runner import resolve_scenario
-r = resolve_scenario(sys.argv[1])
-p, (s, g) = r['plant_sim'][0], r['signal_generator']
-print(p['plant'], p['clock'], len(build_excitation(s, g)) / s['fs'])" "$SCENARIO" 2>/dev/null \
-    || echo "- lockstep 600")
 [ "$PLANT" = rig ] && CLOCK=wall
 # the slowest real-time factor expected through the graph on a loaded 2-core machine (measured:
 # docs/benchmarks.md): wall clock 1, AMD plants in lockstep ~1 (0.25 here), laminar box 0.22
@@ -223,6 +224,7 @@ start recorder -p "recorder:output:=$RUN_DIR/bag"
 for node in "${NODES[@]}"; do
     case "$node" in recorder|daq_emulator) ;; *) start "$node" ;; esac
 done
+set +m   # every node has its process group; no job-control notices ("[1] Interrupt ...")
 
 # the master ends the test; the others follow its end-of-test status. A node that exits early
 # with an error (e.g. refused parameters) stops the run at once. Nothing waits past a deadline.
@@ -232,18 +234,19 @@ ended() {   # true once the test is over: the master's end-of-test status or the
 }
 START=$SECONDS
 END_AT=
+FAILED=        # a node that exited with an error before the end of the test
 while ! wait_all 2; do
-    if [ -z "$END_AT" ]; then
-        ended && END_AT=$SECONDS && T1=$(date +%s.%N)
-        for node in "${!PIDS[@]}"; do
-            if [ "$node" != "$MASTER" ] && reap "$node" && [ "${CODES[$node]}" != 0 ]; then
-                echo "ds_test.sh: $node exited with status ${CODES[$node]} before the end of" \
-                     "the test; stopping the others" >&2
-                stop_all
-                break 2
-            fi
-        done
-    fi
+    for node in "${!PIDS[@]}"; do
+        # a refusal (2) stops the run at once; so does any other error exit before the end of
+        # the test, but the master's: the others follow its end-of-test status
+        if reap "$node" && [ "${CODES[$node]}" != 0 ] && { [ "${CODES[$node]}" = 2 ] || \
+                { [ -z "$END_AT" ] && [ "$node" != "$MASTER" ]; }; }; then
+            FAILED=$node
+            stop_all
+            break 2
+        fi
+    done
+    [ -z "$END_AT" ] && ended && END_AT=$SECONDS && T1=$(date +%s.%N)
     if [ -n "$END_AT" ] && [ $((SECONDS - END_AT)) -ge "$POST_DEADLINE" ]; then
         HUNG_WHY="still running ${POST_DEADLINE} s after the end of the test"
     elif [ $((SECONDS - START)) -ge "$DEADLINE" ]; then
@@ -257,13 +260,24 @@ while ! wait_all 2; do
 done
 T1=${T1:-$(date +%s.%N)}
 write_codes
+reason() {   # the last lines of a node's log that are not INFO
+    { grep -v '\[INFO\]\|^Failed to publish log message to rosout' "$RUN_DIR/$1.log" || true; } \
+        | tail -n "${2:-5}" | sed 's/^/    /' >&2
+}
 STATUS=0
+STOPPED_BY_US=()
 for node in "${NODES[@]}"; do
     code=${CODES[$node]}
     if [ -n "${STOPPED[$node]+set}" ] && [ -n "$HUNG_WHY" ]; then
         STATUS=1
         echo "ds_test.sh: $node hung (${HUNG_WHY}): stopped by SIG${STOPPED[$node]}," \
              "status $code (log: $RUN_DIR/$node.log)" >&2
+    elif [ -n "$FAILED" ] && [ "$node" != "$FAILED" ] && [ -n "${STOPPED[$node]+set}" ]; then
+        STOPPED_BY_US+=("$node")        # stopped because $FAILED failed: not a reason
+        continue
+    elif [ -n "$FAILED" ] && [ "$node" = "$FAILED" ]; then
+        STATUS=1
+        continue                        # its reason comes last, below
     elif [ "$code" = 0 ]; then
         grep -q "teardown hung for" "$RUN_DIR/$node.log" && echo "ds_test.sh: warning:" \
             "$node's teardown hung after the test; its watchdog ended it (log:" \
@@ -277,14 +291,25 @@ for node in "${NODES[@]}"; do
         STATUS=1
         echo "ds_test.sh: $node exited with status $code (log: $RUN_DIR/$node.log)" >&2
     fi
-    { grep -v '\[INFO\]' "$RUN_DIR/$node.log" || true; } | tail -n 5 | sed 's/^/    /' >&2
+    reason "$node"
 done
 [ "$PLANT" = rig ] && [ -f "$RUN_DIR/daq_emulator.log" ] && \
     grep -h '^daq_emulator: \(record played\|stopped\)' "$RUN_DIR/daq_emulator.log" || true
 WALL=$(python3 -c "print(f'{$T1 - $T0:.3f}')")
-ds-report "$RUN_DIR" --wall-time "$WALL" || STATUS=1
-[ -f "$RUN_DIR/live_frf.md" ] && { echo "live analysis (frf_analyzer, $RUN_DIR/live_frf.md):";
-    grep '^- ' "$RUN_DIR/live_frf.md" || true; }
+if [ -z "$FAILED" ] || { [ "${CODES[$FAILED]}" != 2 ] && [ -f "$RUN_DIR/bag/metadata.yaml" ]; }; then
+    ds-report "$RUN_DIR" --wall-time "$WALL" || STATUS=1
+    [ -f "$RUN_DIR/live_frf.md" ] && { echo "live analysis (frf_analyzer, $RUN_DIR/live_frf.md):";
+        grep '^- ' "$RUN_DIR/live_frf.md" || true; }
+fi
+if [ -n "$FAILED" ]; then
+    # the one reason, last: the node that failed, in its own words
+    [ ${#STOPPED_BY_US[@]} -gt 0 ] && echo "ds_test.sh: stopped ${STOPPED_BY_US[*]}" >&2
+    echo "ds_test.sh: $FAILED exited with status ${CODES[$FAILED]} before the end of the test" \
+         "(log: $RUN_DIR/$FAILED.log):" >&2
+    reason "$FAILED" 3
+    [ "${CODES[$FAILED]}" = 2 ] && exit 2
+    exit 1
+fi
 if [ "$MODEL" = laminar_box ] && [ "$STATUS" = 0 ]; then
     # the SFSI analysis of the bag (CSR profile, ring-downs, histories): a failure is a warning
     ds-analyze "$RUN_DIR" > "$RUN_DIR/ds-analyze.log" 2>&1 && \

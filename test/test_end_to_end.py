@@ -101,15 +101,39 @@ def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_
                                        for p in check_bag(bag))
 
 
-def test_shell_script_stops_at_once_when_a_node_refuses_its_parameters(tmp_path):
+def test_shell_script_refuses_a_bad_scenario_before_any_node_starts(tmp_path):
+    """The whole scenario is checked first (`ds-run --check`): exit 2, no run directory and no
+    node, the parameter, its value and the allowed range as the last line of stderr."""
     data = yaml.safe_load((REPO / 'config' / 'ds_default.yaml').read_text())
     data['ds_controller']['ros__parameters']['vs.f_hz'] = -5.0
     scenario = tmp_path / 'bad.yaml'
     scenario.write_text(yaml.safe_dump(data))
-    out, _ = ds_test(scenario, timeout=300)
-    assert out.returncode != 0
-    assert "ds_controller exited with status 2" in out.stderr
-    assert "'f_hz' = -5.0 is refused" in out.stderr
+    runs = set((REPO / 'runs').glob('*_bad')) if (REPO / 'runs').is_dir() else set()
+    out, run_dir = ds_test(scenario, timeout=120)
+    assert out.returncode == 2 and run_dir is None, out.stdout + out.stderr
+    assert out.stderr.strip().splitlines()[-1] == \
+        "error: parameter 'f_hz' = -5.0 is refused: allowed > 0"
+    assert set((REPO / 'runs').glob('*_bad')) == runs
+
+
+def test_shell_script_names_the_node_that_failed_last_and_once(tmp_path):
+    """A node that refuses at start-up for a reason no scenario check can see (the bridge, with
+    no rig at the address it is given) stops the run with its exit status 2: the nodes stopped
+    for it are listed once, with no statuses, tracebacks or report of the empty bag, and its
+    reason is the last line of stderr."""
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:   # a port nobody serves
+        sock.bind(('127.0.0.1', 0))
+        port = sock.getsockname()[1]
+    out, run_dir = ds_test('--plant', 'rig', '--rig', f'127.0.0.1:{port}',
+                           _short_default(tmp_path), timeout=300)
+    assert out.returncode == 2, out.stdout + out.stderr
+    err = out.stderr.strip().splitlines()
+    assert 'the rig at 127.0.0.1' in err[-1] and 'is refused' in err[-1]
+    assert err[-2].startswith('ds_test.sh: hardware_bridge exited with status 2 before the end')
+    assert not any(word in out.stderr for word in ('status 130', 'Traceback', 'ds-report',
+                                                    'Interrupt'))
+    assert exit_codes(run_dir)['hardware_bridge'] == ('2', '')
 
 
 @pytest.mark.parametrize('node,how', [('plant_sim', 'sleep'), ('ds_controller', 'gil'),
