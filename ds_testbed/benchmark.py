@@ -73,6 +73,17 @@ def one_process(scenario, bag):
     return code, result, wall
 
 
+def _stop(proc):
+    """End a process this benchmark started: SIGTERM, then SIGKILL after 10 s."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
 def wall_clock(scenario, bag):
     """Loop nodes in this process, the recorder in its own (as in the lab)."""
     from .graph import run_graph
@@ -86,9 +97,7 @@ def wall_clock(scenario, bag):
         wall = time.perf_counter() - start
         recorder.wait(timeout=60)
     finally:
-        if recorder.poll() is None:
-            recorder.terminate()
-            recorder.wait(timeout=30)
+        _stop(recorder)
     return code, read_bag(bag), wall
 
 
@@ -127,9 +136,7 @@ def rig_one_process(scenario, bag):
         emulator.wait(timeout=60)
     finally:
         for proc in (recorder, emulator):
-            if proc.poll() is None:
-                proc.terminate()
-                proc.wait(timeout=30)
+            _stop(proc)
     return code, read_bag(bag)
 
 
