@@ -4,7 +4,8 @@ At configure time it designs H_uw from its own AMD design model and the VS in it
 and logs the controller as the design tool prints it. Per sample it reads the measured
 acceleration (``measured_channel``) from the sensor frame, adds the open-loop AMD reference
 from the excitation stream, passes the command through the interlock and publishes
-program_command(k). An interlock trip ramps the command to zero, then fails the test.
+program_command(k). An interlock trip ramps the command to zero, then fails the test; the node
+exits 1 after a trip even if the test ended before the ramp did.
 """
 from array import array
 
@@ -106,9 +107,11 @@ class DSControllerNode(LoopController):
         if lock.tripped:
             if not self._trip_reported:
                 self._trip_reported = True
+                self.exit_code = 1          # a trip fails the test, however long the ramp
                 self.get_logger().error(f'interlock tripped: {lock.reason}')
                 self.report(DiagnosticStatus.ERROR, f'interlock tripped: {lock.reason}',
-                            {'interlock': 'tripped', 'test_state': 'running'})
+                            {'interlock': 'tripped', 'reason': lock.reason,
+                             'test_state': 'running'})
             if u == 0.0:
                 self.fail(f'interlock tripped: {lock.reason}; command ramped to zero')
 

@@ -544,7 +544,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self._trip_reported = True
             self.get_logger().error(f'interlock tripped: {lock.reason}')
             self.report(DiagnosticStatus.ERROR, f'interlock tripped: {lock.reason}',
-                        {'interlock': 'tripped', 'test_state': 'running'})
+                        {'interlock': 'tripped', 'reason': lock.reason,
+                         'test_state': 'running'})
         if self._ending is not None and not self.done:
             state, reason, code = self._ending
             self.finished_at = time.monotonic()

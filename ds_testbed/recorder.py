@@ -729,6 +729,7 @@ def read_bag(path):
     (NaN where none), `fs`: the plant's (master's) configured rate, else from the stamps,
     `status`/`reason`: the master's last ``test_state`` ('unknown' if the bag has none),
     `statistics`: the key/values of that status (loop real-time factor, latency, misses),
+    `trips`: (node, reason) of every node that reported its interlock tripped,
     `resolved`: {spec: (params, groups)} from the config messages (last one per spec wins).
     """
     with _Bag(path) as bag:
@@ -776,11 +777,14 @@ def read_bag(path):
 
         status, reason = 'unknown', 'no end-of-test status of the master in the bag'
         statistics = {}
+        trips = {}
         for c, _t, raw in bag.messages(bag.connections({DIAGNOSTICS})):
             for st in bag.deserialize(raw, c).status:
                 values = {kv.key: kv.value for kv in st.values}
                 if st.name in MASTERS and values.get('test_state') in ('finished', 'failed'):
                     status, reason, statistics = values['test_state'], st.message, values
+                if values.get('interlock') == 'tripped':
+                    trips.setdefault(st.name, values.get('reason') or st.message)
 
     fs = None
     for spec in (*MASTERS, *sorted(resolved)):
@@ -791,7 +795,7 @@ def read_bag(path):
     if fs is None:
         fs = _fs_from_stamps(stamps)
     return RunResult(channels, frames, program_command, fs, status, reason, resolved,
-                     statistics)
+                     statistics, tuple(trips.items()))
 
 
 def _fs_from_stamps(stamps):

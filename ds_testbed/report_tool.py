@@ -46,6 +46,7 @@ def report_run(bag, out_dir, wall_time=None):
     if lost > 0:
         problems.insert(0, f"{lost} of {stats['published']} frames that {master} published "
                         'are not in the bag (the recorder lost them)')
+    problems[:0] = [f'interlock of {node} tripped: {reason}' for node, reason in result.trips]
     lines = head + summary_lines(result, metrics)
     if link_losses:
         lines.append(f'rig link: {link_losses} frames never published (lost, late or bad on '

@@ -32,6 +32,7 @@ class RunResult:
     reason: str
     resolved: dict
     statistics: dict = dataclasses.field(default_factory=dict)   # the master's, from a bag
+    trips: tuple = ()  # (node, reason) of every interlock that tripped, whenever it was
 
     def channel(self, name):
         return self.frames[:, self.channels.index(name)]
@@ -121,7 +122,11 @@ def run_scenario(source, resolved=None):
         uv = step_hydraulic(u, lvdt, 0.0, dp)
         if k + 1 < n:
             frame = step_plant(uv, table[k], table[k + 1])
-    return RunResult(plant.channels, frames, commands, plant_p['fs'], status, reason, resolved)
+    trips = (('ds_controller', ds.interlock.reason),) if ds.interlock.tripped else ()
+    if trips and status == 'finished':          # the record ended before the ramp did
+        status, reason = 'tripped', ds.interlock.reason
+    return RunResult(plant.channels, frames, commands, plant_p['fs'], status, reason, resolved,
+                     trips=trips)
 
 
 def main(argv=None):

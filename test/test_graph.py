@@ -130,6 +130,26 @@ def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
     assert np.all(np.diff(np.abs(ramp)) <= 0.0)                          # towards zero
 
 
+def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
+    """The force limit at 5 kN (the test needs about 15 kN) and a ramp of 100 s, longer than
+    the test: the record ends during the ramp. The run is not a pass: the graph exits non-zero,
+    the bag names the trip, ds-report exits 1 with it, and the in-process runner says
+    'tripped' (before: exit 0 and 'status: finished', the command held)."""
+    from ds_testbed.report_tool import main as report
+    path = _scenario(tmp_path, ds_controller={'limit.force': 5000.0, 'limit.ramp_time': 100.0},
+                     signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
+    assert run_scenario(path).status == 'tripped'
+    bag = tmp_path / 'bag'
+    code, _ = run_graph(path, bag=bag, timeout=300)
+    assert code == 1
+    result = read_bag(bag)
+    assert [node for node, _ in result.trips] == ['ds_controller']
+    assert 'AMD force' in result.trips[0][1]
+    assert report([str(bag), '--out', str(tmp_path / 'report')]) == 1
+    summary = (tmp_path / 'report' / 'summary.md').read_text()
+    assert 'interlock of ds_controller tripped: AMD force' in summary
+
+
 def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     """clock: wall: the plant ticks on its own; every tick is a frame, late commands are held
     and counted, and the latency statistics reach the bag (values are not asserted). Misses
