@@ -18,7 +18,23 @@ if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ]; then
     echo "$WANT" > "$STAMP"
 fi
 export PATH="$VENV/bin:$PATH"
-# Network rule: DDS discovery never leaves this machine; a domain of our own unless chosen.
+# Network rule: DDS discovery never leaves this machine; a domain of our own unless chosen:
+# the first free one of 1-100, held by a lock file for as long as this script and the nodes it
+# starts (they inherit the descriptor) run, so that concurrent runs never share a domain
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 1 + $$ % 100 ))}"
+if [ -z "${ROS_DOMAIN_ID:-}" ]; then
+    for domain in $(seq 1 100 | shuf); do
+        exec {DS_DOMAIN_LOCK}>"${TMPDIR:-/tmp}/ds_testbed_domain_$domain.lock"
+        if flock -n "$DS_DOMAIN_LOCK"; then
+            export ROS_DOMAIN_ID=$domain
+            break
+        fi
+        exec {DS_DOMAIN_LOCK}>&-
+    done
+    if [ -z "${ROS_DOMAIN_ID:-}" ]; then
+        echo "ds_testbed: error: no free ROS domain in 1-100 (every" \
+             "${TMPDIR:-/tmp}/ds_testbed_domain_*.lock is held): set ROS_DOMAIN_ID" >&2
+        exit 1
+    fi
+fi
 export MPLBACKEND=Agg

@@ -5,7 +5,28 @@ import time
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+
+
+def _hold_free_domain():
+    """The first free ROS domain of 1-100, held for this process's life by a lock file (the
+    scheme of scripts/_setup.sh: concurrent suites and scripts never share a domain)."""
+    import fcntl
+    import random
+    import tempfile
+    for domain in random.sample(range(1, 101), 100):
+        lock = open(os.path.join(tempfile.gettempdir(), f'ds_testbed_domain_{domain}.lock'), 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        return str(domain), lock
+    raise RuntimeError('no free ROS domain in 1-100 (every ds_testbed_domain_*.lock is held): '
+                       'set ROS_DOMAIN_ID')
+
+
+if not os.environ.get('ROS_DOMAIN_ID'):
+    os.environ['ROS_DOMAIN_ID'], _DOMAIN_LOCK = _hold_free_domain()    # held until we exit
 os.environ.setdefault('MPLBACKEND', 'Agg')
 # every process the suite starts inherits this mark: the session fixture below finds leftovers
 os.environ['DS_TESTBED_TEST_SUITE'] = f'{os.getpid()}-{os.urandom(4).hex()}'

@@ -231,3 +231,27 @@ def test_nodes_do_not_outlive_a_killed_script(tmp_path):
     assert not left, f'left running after the script was killed: {left}'
     result = read_bag(run_dir / 'bag')            # closed: a readable bag, not a salvage
     assert 0 < len(result.frames) < 60 * 1024
+
+
+def test_two_runs_started_together_get_their_own_domain_and_run_directory(tmp_path):
+    """Two ds_test.sh started in the same instant, with no ROS_DOMAIN_ID given: each holds a
+    free domain of its own (a lock file, not the PID modulo 100) and a run directory of its
+    own. Both are refused by the bridge (no rig at the address), which makes them short."""
+    import socket
+    from helpers import REPO as repo
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        port = sock.getsockname()[1]
+    scenario = _short_default(tmp_path)
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+    cmd = ['bash', repo / 'scripts' / 'ds_test.sh', '--plant', 'rig', '--rig',
+           f'127.0.0.1:{port}', scenario]
+    with start(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) as a, \
+            start(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) as b:
+        outs = [p.communicate(timeout=300)[0] for p in (a, b)]
+    heads = [next(line for line in out.splitlines() if line.startswith('ds_test.sh: scenario'))
+             for out in outs]
+    run_dirs = {h.split('-> ')[1].split(' (')[0] for h in heads}
+    domains = {h.split('ROS_DOMAIN_ID=')[1].rstrip(')') for h in heads}
+    assert len(run_dirs) == 2 and len(domains) == 2, heads
+    assert os.environ['ROS_DOMAIN_ID'] not in domains     # the suite's own is held too
