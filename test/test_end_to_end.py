@@ -144,7 +144,7 @@ def test_a_node_hung_in_its_teardown_is_bounded_named_and_the_bag_intact(tmp_pat
     holding the GIL, as the Fast DDS hang) by faulthandler's backstop with status 1, `stop`
     (SIGSTOP) only by the script's escalation after its post-test deadline. Each run ends, the
     node is named in exit_codes.txt, and the bag has every frame."""
-    post = 8
+    post = 25                    # s: the frf_analyzer plots within it on a loaded machine
     scenario = _short_default(tmp_path)
     out, run_dir = ds_test(scenario, timeout=400,
                            env={'DS_TESTBED_HANG_IN_TEARDOWN': f'{node}:{how}',
