@@ -83,9 +83,13 @@ def ds_test(*args, timeout=600, env=None):
     """`scripts/ds_test.sh ARGS` under `run`; returns (completed process, run directory)."""
     out = run(['bash', REPO / 'scripts' / 'ds_test.sh', *args], timeout,
               env={**os.environ, **(env or {})})
-    run_dir = next((Path(line.split('-> ')[1].split(' (')[0]) for line in
-                    out.stdout.splitlines() if line.startswith('ds_test.sh: scenario')), None)
-    return out, run_dir
+    return out, run_dir_of(out.stdout)
+
+
+def run_dir_of(stdout):
+    """The run directory that ds_test.sh announced on its stdout, or None."""
+    return next((Path(line.split('-> ')[1].split(' (')[0]) for line in stdout.splitlines()
+                 if line.startswith('ds_test.sh: scenario')), None)
 
 
 def exit_codes(run_dir):

@@ -12,7 +12,7 @@ import yaml
 from ds_testbed.build import build_excitation
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
 from ds_testbed.runner import resolve_scenario
-from helpers import ds_test, exit_codes, start
+from helpers import ds_test, exit_codes, run_dir_of, start
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -201,8 +201,7 @@ def test_a_stalled_recorder_slows_the_lockstep_loop_and_loses_nothing(tmp_path):
         os.kill(recorder, signal.SIGCONT)
         out, err = proc.communicate(timeout=400)
     assert proc.returncode == 0, out + err
-    run_dir = Path(next(line.split('-> ')[1].split(' (')[0] for line in out.splitlines()
-                        if line.startswith('ds_test.sh: scenario')))
+    run_dir = run_dir_of(out)
     result = read_bag(run_dir / 'bag')
     assert result.status == 'finished' and check_bag(run_dir / 'bag') == []
     n = len(build_excitation(*resolve_scenario(scenario)['signal_generator']))
@@ -221,7 +220,7 @@ def test_nodes_do_not_outlive_a_killed_script(tmp_path):
     with start(['bash', repo / 'scripts' / 'ds_test.sh', scenario], stdout=subprocess.PIPE,
                text=True) as proc:
         assert _first_frame(240.0), 'the graph did not start streaming'
-        run_dir = Path(proc.stdout.readline().split('-> ')[1].split(' (')[0])
+        run_dir = run_dir_of(proc.stdout.readline())
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
         deadline = time.monotonic() + 30.0
@@ -251,7 +250,7 @@ def test_two_runs_started_together_get_their_own_domain_and_run_directory(tmp_pa
         outs = [p.communicate(timeout=300)[0] for p in (a, b)]
     heads = [next(line for line in out.splitlines() if line.startswith('ds_test.sh: scenario'))
              for out in outs]
-    run_dirs = {h.split('-> ')[1].split(' (')[0] for h in heads}
+    run_dirs = {run_dir_of(h) for h in heads}
     domains = {h.split('ROS_DOMAIN_ID=')[1].rstrip(')') for h in heads}
     assert len(run_dirs) == 2 and len(domains) == 2, heads
     assert os.environ['ROS_DOMAIN_ID'] not in domains     # the suite's own is held too
