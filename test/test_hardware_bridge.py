@@ -64,12 +64,13 @@ def rig_run(scenario, tmp_path, *faults, overrides=TOLERANT, timeout=180):
 
 
 def assert_every_published_frame_once(result, bag):
-    """The bag has every frame the bridge published, each once, on the sample grid. Frames
+    """The bag has every frame the bridge published, each once, on the sample grid, and each
+    command at most once (late ones are skipped on the wall clock: misses, counted). Frames
     the link lost are counted by the bridge and tolerated (the exit-status table of the
     README): on a loaded machine a few go missing even without an injected fault (1-9 in a row
     were seen with three graphs running on this 2-core machine), so gaps are not asserted
     here, only in the tests of the faults that make them."""
-    assert check_bag(bag, frame_gaps=False) == []
+    assert check_bag(bag, command_gaps=False, frame_gaps=False) == []   # as ds-report's rig
     assert len(result.frames) == int(result.statistics['published'])
 
 
