@@ -9,7 +9,6 @@ exits 1 after a trip even if the test ended before the ramp did.
 """
 from array import array
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -46,7 +45,6 @@ class DSControllerNode(LoopController):
         self.loop = None
         self._held = None              # frame waiting for its reference sample
         self._last_w = None            # w of the last frame answered
-        self._trip_reported = False
         self.start_watchdog('sensor frame')
         self.announce_ready(self.pub, 1)              # hydraulic_controller (+ recorder)
 
@@ -105,13 +103,8 @@ class DSControllerNode(LoopController):
         self.expected = k + 1
         lock = self.block.interlock
         if lock.tripped:
-            if not self._trip_reported:
-                self._trip_reported = True
-                self.exit_code = 1          # a trip fails the test, however long the ramp
-                self.get_logger().error(f'interlock tripped: {lock.reason}')
-                self.report(DiagnosticStatus.ERROR, f'interlock tripped: {lock.reason}',
-                            {'interlock': 'tripped', 'reason': lock.reason,
-                             'test_state': 'running'})
+            self.exit_code = 1              # a trip fails the test, however long the ramp
+            self.report_trip(lock)
             if u == 0.0:
                 self.fail(f'interlock tripped: {lock.reason}; command ramped to zero')
 

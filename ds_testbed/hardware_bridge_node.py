@@ -540,12 +540,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
     # -- the executor side of the end, and diagnostics ---------------------------------------
     def _poll(self):
         lock = self.interlock
-        if lock.tripped and not self._trip_reported:
-            self._trip_reported = True
-            self.get_logger().error(f'interlock tripped: {lock.reason}')
-            self.report(DiagnosticStatus.ERROR, f'interlock tripped: {lock.reason}',
-                        {'interlock': 'tripped', 'reason': lock.reason,
-                         'test_state': 'running'})
+        if lock.tripped:
+            self.report_trip(lock)
         if self._ending is not None and not self.done:
             state, reason, code = self._ending
             self.finished_at = time.monotonic()

@@ -38,14 +38,13 @@ from ds_sim.params import ParameterError
 from .recorder import BagWriter
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EXCITATION,
                          EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, RECORDER_PROGRESS,
-                         SENSORS, VALVE_COMMAND,
-                         NodeFailure, TestbedNode, main_for)
+                         SENSORS, VALVE_COMMAND, NodeFailure, TestbedNode, main_for)
 
 __all__ = ['RecorderNode', 'RECORDED', 'qos_dict', 'main']
 
 FLUSH_PERIOD = 0.5
 DRAIN_PERIOD = 0.5
-ACK_EVERY = 64        # samples between two progress messages on RECORDER_PROGRESS (lockstep backpressure)
+ACK_EVERY = 64        # samples between two messages on RECORDER_PROGRESS (lockstep backpressure)
 LOOP_TOPICS = (SENSORS, PROGRAM_COMMAND, VALVE_COMMAND)
 
 # topic -> (message class, QoS of the publishers: the offered QoS written into the bag)

@@ -117,6 +117,7 @@ class TestbedNode(Node):
         self.peers = ()
         self.exit_code = 0
         self._collector_held = False
+        self._trip_reported = False
         self._last_fed = None
         self.config_pub = self.create_publisher(String, CONFIG, CONFIG_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
@@ -173,6 +174,17 @@ class TestbedNode(Node):
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
+
+    def report_trip(self, interlock):
+        """An interlock's trip, logged and reported on /diagnostics with its reason; once per
+        trip (`_trip_reported`, which the node resets with its interlock)."""
+        if self._trip_reported:
+            return
+        self._trip_reported = True
+        self.get_logger().error(f'interlock tripped: {interlock.reason}')
+        self.report(DiagnosticStatus.ERROR, f'interlock tripped: {interlock.reason}',
+                    {'interlock': 'tripped', 'reason': interlock.reason,
+                     'test_state': 'running'})
 
     def fail(self, reason):
         """This node failed: report, stop, exit 1. The master ends the test on seeing it."""

@@ -147,7 +147,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     if args.check:
         try:
-            resolved, plant, *_, excitation, _ = build_scenario(args.scenario)
+            resolved, *_, excitation, _ = build_scenario(args.scenario)
         except (ParameterError, OSError) as exc:
             print(f'error: {exc}', file=sys.stderr)
             return 2
