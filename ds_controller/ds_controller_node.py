@@ -1,7 +1,10 @@
 """ds_controller: the DS controller as a ROS 2 node.
 
-At configure time it designs H_uw from its own AMD design model and the VS in its parameters,
-and logs the controller as the design tool prints it. Per sample it reads the measured
+Once the master has said what loop it runs (its ``link`` on /testbed/config: the I/O latency d
+between a frame and its command acting, and where the DS filter runs), it designs H_uw for that
+d from its own AMD design model and the VS in its parameters, logs the controller as the design
+tool prints it and publishes it (with its coefficients, which the hardware bridge loads onto the
+rig's target for ``controller_location: target``). Per sample it reads the measured
 acceleration (``measured_channel``) from the sensor frame, adds the open-loop AMD reference
 from the excitation stream, passes the command through the interlock and publishes
 program_command(k). An interlock trip ramps the command to zero, then fails the test; the node
@@ -9,13 +12,17 @@ exits 1 after a trip even if the test ended before the ramp did.
 """
 from array import array
 
+import yaml
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from ds_sim.params import ParameterError
 from ds_testbed.build import build_ds_controller, testbed_models
-from ds_testbed.ros_common import (EXCITATION, EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND,
-                                   SENSORS, LoopController, main_for, set_stamp)
+from ds_testbed.ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
+                                   MASTERS, PROGRAM_COMMAND, SENSORS, LoopController,
+                                   NodeFailure, main_for, set_stamp)
+from .design import matching_error
 from ds_testbed.runner import Loop
 from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
@@ -26,14 +33,11 @@ class DSControllerNode(LoopController):
 
     def __init__(self, name='ds_controller', **kwargs):
         super().__init__(name, spec_name='ds_controller', **kwargs)
-        self.block = self.build(build_ds_controller)
+        self.block = self.link = None
+        self.build(build_ds_controller)               # refuse bad parameters now, not later
         self.area = self.build(testbed_models)[0].piston_area
-        design = self.block.design
-        text = design.describe() if design is not None else 'controller: none (reference only)'
-        for line in text.splitlines():
-            self.get_logger().info(line)
-        self.publish_config({'controller_text': text})
         self.pub = self.create_publisher(JointState, PROGRAM_COMMAND, LOOP_QOS)
+        self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
         self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
         if self.params['use_reference']:
             self.create_subscription(JointTrajectory, EXCITATION, self._on_excitation,
@@ -46,7 +50,43 @@ class DSControllerNode(LoopController):
         self._held = None              # frame waiting for its reference sample
         self._last_w = None            # w of the last frame answered
         self.start_watchdog('sensor frame')
-        self.announce_ready(self.pub, 1)              # hydraulic_controller (+ recorder)
+
+    def _on_config(self, msg):
+        try:
+            body = yaml.safe_load(msg.data)
+            link = body['link'] if body['node'] in MASTERS else None
+        except (yaml.YAMLError, KeyError, TypeError):
+            return
+        if link is None or self.link is not None or self.done:
+            return
+        self.link = link
+        try:
+            self._design(link['latency_samples'], link['controller_location'])
+        except NodeFailure as exc:
+            self.fail(str(exc))
+
+    def _design(self, delay, location):
+        """Design for the master's loop, log and publish the controller, then announce ready."""
+        self.block = self.build(lambda p, g: build_ds_controller(p, g, delay_samples=delay))
+        design, log = self.block.design, self.get_logger()
+        text = design.describe() if design is not None else 'controller: none (reference only)'
+        for line in text.splitlines():
+            log.info(line)
+        log.info(f'designed for an I/O latency of {delay} sample(s), the DS filter on the '
+                 f'{location}')
+        if design is not None and design.method != 'discrete' and delay > 1:
+            e = matching_error(design, sampled=True, delay_samples=delay)
+            log.warning(f"controller '{design.method}' on a loop of {delay} samples of I/O "
+                        f'latency: matching error e = {100 * e:.2f} % (the discrete design '
+                        'compensates the latency: controller: discrete)')
+        extra = {'controller_text': text, 'designed_for': self.link}
+        if location == 'target':
+            f = self.block.filter
+            extra['filter'] = None if f is None else {
+                'A': f.A.ravel().tolist(), 'B': f.B.tolist(), 'C': f.C.tolist(), 'D': f.D,
+                'identifier': f"{design.method}: {design.vs.name}"}
+        self.publish_config(extra)
+        self.announce_ready(self.pub, 1)              # hardware_bridge/hydraulic_controller
 
     def _on_excitation(self, msg):
         if self.done:
@@ -69,7 +109,7 @@ class DSControllerNode(LoopController):
             self._on_frame(held)
 
     def _on_frame(self, msg):
-        if self.done:
+        if self.done or self.block is None:
             return
         due = self.expected
         k = self.frame_sample(msg)
@@ -109,6 +149,8 @@ class DSControllerNode(LoopController):
                 self.fail(f'interlock tripped: {lock.reason}; command ramped to zero')
 
     def statistics(self):
+        if self.block is None:
+            return {'interlock': 'not designed yet'}
         lock = self.block.interlock
         return {'interlock': 'tripped' if lock.tripped else 'ok', 'reason': lock.reason,
                 'skipped_samples': self.skipped}

@@ -15,12 +15,22 @@ class DiscreteFilter:
     output_names = ('u',)
 
     def __init__(self, sys):
-        self.A = np.array(sys.A, dtype=float)
-        self.B = np.array(sys.B, dtype=float).ravel()
-        self.C = np.array(sys.C, dtype=float).ravel()
-        self.D = float(np.asarray(sys.D)[0, 0])
-        self.dt = sys.dt
-        n = self.A.shape[0]
+        self._set(sys.A, sys.B, sys.C, np.asarray(sys.D)[0, 0], sys.dt)
+
+    @classmethod
+    def from_matrices(cls, A, B, C, D, dt=None):
+        """The filter of given matrices (a target loading the coefficients it was sent)."""
+        self = cls.__new__(cls)
+        self._set(A, B, C, D, dt)
+        return self
+
+    def _set(self, A, B, C, D, dt):
+        n = len(np.ravel(B))
+        self.A = np.array(A, dtype=float).reshape(n, n)
+        self.B = np.array(B, dtype=float).ravel()
+        self.C = np.array(C, dtype=float).ravel()
+        self.D = float(D)
+        self.dt = dt
         # one product per sample: [x[k+1]; u[k]] = [[A, B], [C, D]] [x[k]; w[k]]
         self._ABCD = np.block([[self.A, self.B.reshape(n, 1)],
                                [self.C.reshape(1, n), np.full((1, 1), self.D)]])

@@ -125,8 +125,10 @@ def build_vs(params, groups):
 DESIGN_LOOP_W_HOLD = {'analog': None, 'sampled': 'zoh', 'sampled_continuous_w': 'foh'}
 
 
-def build_ds_controller(params, groups):
-    """The DS controller block, designed from the node's own AMD model and VS."""
+def build_ds_controller(params, groups, delay_samples=0):
+    """The DS controller block, designed from the node's own AMD model and VS for a loop whose
+    command acts `delay_samples` after its frame (the link's latency: 0 in plant_sim's
+    lockstep loop and for a filter on the rig's target)."""
     amd, _ = testbed_models(params, groups)
     limits = from_mapping(SafetyLimits, groups.get('limit', {}), 'limit')
     if params['controller'] == 'none':
@@ -144,7 +146,7 @@ def build_ds_controller(params, groups):
                                          method=params['controller'],
                                          fast_pole_hz=params['fast_pole_hz'],
                                          highpass_hz=params['highpass_hz'],
-                                         delay_samples=params['delay_samples'], loop=loop,
+                                         delay_samples=delay_samples, loop=loop,
                                          w_hold=w_hold or 'zoh')
 
 

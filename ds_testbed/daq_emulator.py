@@ -20,18 +20,22 @@ import argparse
 import dataclasses
 import gc
 import heapq
+import math
 import sys
 import threading
 import time
 
 import numpy as np
 
+from ds_controller.filter import DiscreteFilter
+from ds_controller.safety import Interlock, SafetyLimits
 from ds_sim.params import ParameterError, check_positive
 from .build import (build_ds_controller, build_excitation, build_hydraulic, build_plant,
                     testbed_models)
-from .daq_protocol import (COMMAND, COMMAND_CALIBRATION, END, HELLO, SENSORS,
-                           START, STOP, TABLE_3_2, VERSION, Packet, ProtocolError,
-                           RigDescription, UdpTransport, decode, encode, record_fingerprint)
+from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, CONFIGURE, END, HELLO,
+                           REFUSED, SENSORS, START, STOP, TABLE_3_2, VERSION, LinkSetup,
+                           Packet, ProtocolError, RigDescription, UdpTransport, decode, encode,
+                           record_fingerprint)
 from .process import exit_when_orphaned
 from .runner import Loop, RunResult, resolve_scenario
 from .timing import sample_time_ns
@@ -109,21 +113,24 @@ class RigModel:
         return frame
 
 
-def run_rig_in_process(scenario, substeps=8):
+def run_rig_in_process(scenario, substeps=8, latency=1, ramp_in=0.0):
     """The rig test with every command in time, no ROS, no wall clock: `RigModel` with the DS
-    controller answering each frame and its command applied from the next tick on. The
-    reference that separates what the rig's timing does (one sample of I/O latency,
-    sub-stepping) from what a real-time run adds (misses). Returns a `RunResult`."""
+    controller designed for, and answering each frame with, an I/O latency of `latency`
+    samples (the command answering frame k acts from tick k + latency; 0 is the filter on the
+    target), its commands ramped in over `ramp_in` samples (as the bridge or the target does).
+    The reference that separates what the rig's timing does (the latency, sub-stepping) from
+    what a real-time run adds (misses). Returns a `RunResult` (its commands before the
+    ramp-in, as the DS controller publishes them)."""
     resolved = resolve_scenario(scenario)
     model = RigModel(resolved, substeps)
     ds_p, ds_g = resolved['ds_controller']
-    ds = build_ds_controller(ds_p, ds_g)
+    ds = build_ds_controller(ds_p, ds_g, delay_samples=latency)
     area = testbed_models(*resolved['plant_sim'])[0].piston_area
     loop = Loop(model.channels, ds_p['measured_channel'])
     n = len(model)
     frames, commands = np.empty((n, len(model.channels))), np.zeros(n)
     reference = model.excitation.reference if ds_p['use_reference'] else np.zeros(n)
-    frame, u_applied = model.reset(), 0.0
+    frame = model.reset()
     status, reason = 'finished', ''
     for k in range(n):
         frames[k] = frame
@@ -133,9 +140,12 @@ def run_rig_in_process(scenario, substeps=8):
             status, reason = 'tripped', ds.interlock.reason
             frames, commands = frames[:k + 1], commands[:k + 1]
             break
-        if k + 1 < n:
-            frame = model.step(u_applied)           # the answer to frame k-1
-        u_applied = commands[k]
+        if k + 1 < n and k >= latency:
+            j = k - latency
+            gain = 1.0 if ramp_in <= 0 else min(1.0, j / ramp_in)
+            frame = model.step(gain * commands[j])
+        elif k + 1 < n:
+            frame = model.step(0.0)
     return RunResult(model.channels, frames, commands, model.fs, status, reason, resolved)
 
 
@@ -200,19 +210,29 @@ class _Sender:
 
 
 class DaqEmulator:
-    """The rig's target: answers HELLO with its `RigDescription`, ticks after START, applies
-    the latest command at each tick, ends with END after the record (or at STOP).
+    """The rig's target: answers HELLO with its `RigDescription`, takes a `LinkSetup` before
+    START (the I/O latency d, the limits, and the DS filter when it runs on the target), ticks
+    after START, ends with END after the record; STOP ramps the command to zero over the
+    setup's ``ramp_time``, then ends.
 
-    `applied_index[k]`, `applied_volts[k]`: the command the rig applied from tick k on."""
+    At tick k the rig applies the answer to frame k - d if it came in time, else holds the
+    command it applied; with a filter it applies u_k = H(z) w_k (+ the record's AMD reference)
+    computed in the tick from frame k itself, through the ramp-in and its own interlock.
+    `applied_index[k]`, `applied_volts[k]`: the command the rig applied from tick k on (the
+    sample of the frame it answers). `filter_scale` != 1 is a deliberately wrong target (its
+    filter output scaled), for the shadow check of the hardware bridge."""
 
     def __init__(self, scenario, transport, substeps=8, faults=None, calibration=None,
-                 offset=None, version=VERSION):
+                 offset=None, version=VERSION, max_latency=8, filter_states=32,
+                 filter_scale=1.0):
         resolved = resolve_scenario(scenario)
         self.model = RigModel(resolved, substeps)
         self.fs = self.model.fs
+        self.area = testbed_models(*resolved['plant_sim'])[0].piston_area
         self.transport = transport
         self.plan = faults or FaultPlan()
         self.version = version
+        self.filter_scale = filter_scale
         channels = self.model.channels
         cal = {**TABLE_3_2, **(calibration or {})}
         off = dict(offset or {})
@@ -229,15 +249,18 @@ class DaqEmulator:
         self.description = RigDescription(self.fs, tuple(channels), tuple(self.calibration),
                                           tuple(self.offset),
                                           cal.get('program_command', COMMAND_CALIBRATION), n,
-                                          crc)
+                                          crc, max_latency, filter_states, 0)
         self.applied_index = np.full(len(self.model), -1, dtype=np.int64)
         self.applied_volts = np.zeros(len(self.model))
+        self.setup = None                # the LinkSetup accepted
         self._lock = threading.Lock()
-        self._latest = (-1, 0.0)         # (sample answered, volts)
+        self._commands = {}              # sample answered -> volts, not yet applied
         self._started = threading.Event()
         self._stopped = threading.Event()
         self.rejected = 0                # command packets refused (damaged, NaN, ours not)
         self.stopped_at = None
+        self.ramp_from = None            # the first tick of the ramp to zero after a STOP
+        self.end_text = ''               # why the target ended early (its interlock)
         self.ticks = 0
 
     # -- the receive side (its own thread) ---------------------------------------------------
@@ -257,18 +280,56 @@ class DaqEmulator:
                 self.transport.send(encode(reply))
             elif packet.version != self.version:
                 self.rejected += 1
+            elif packet.type == CONFIGURE:
+                self._configure(packet)
             elif packet.type == START:
-                self._started.set()
+                if self.setup is None:
+                    self._send(Packet(REFUSED, text='START refused: no link setup '
+                                      '(CONFIGURE) accepted'))
+                else:
+                    self._started.set()
             elif packet.type == STOP:
                 self._stopped.set()
             elif packet.type == COMMAND:
                 volts = packet.values[0] if len(packet.values) == 1 else float('nan')
-                if not np.isfinite(volts):
+                if not np.isfinite(volts) or self.setup is None or self.setup.filter:
                     self.rejected += 1
                     continue
                 with self._lock:
-                    if packet.sample > self._latest[0]:
-                        self._latest = (packet.sample, volts)
+                    self._commands[packet.sample] = volts
+
+    def _send(self, packet):
+        packet.version = self.version
+        self.transport.send(encode(packet))
+
+    def _configure(self, packet):
+        """Accept a `LinkSetup` (ACK echoing its checksum and filter identifier) or refuse it
+        (REFUSED with the reason, nothing loaded): only before START."""
+        d = self.description
+        try:
+            if self._started.is_set():
+                raise ProtocolError('a link setup after START is refused (load it before)')
+            setup = LinkSetup.from_packet(packet)
+            if not 1 <= setup.latency <= d.max_latency:
+                raise ProtocolError(f'latency {setup.latency} samples: this target supports '
+                                    f'1 to {d.max_latency}')
+            f = setup.filter
+            if f is not None and f.states > d.filter_states:
+                raise ProtocolError(f'a filter of {f.states} states: this target runs at most '
+                                    f'{d.filter_states}')
+            if f is not None and not 0 <= f.input < len(d.channels):
+                raise ProtocolError(f'filter input channel {f.input}: this target has '
+                                    f'{len(d.channels)}')
+            limits = SafetyLimits(*setup.limits)
+        except (ProtocolError, ParameterError) as exc:
+            self._send(Packet(REFUSED, aux=packet.aux, text=str(exc)))
+            return
+        if f is not None:
+            n = f.states
+            self.filter = DiscreteFilter.from_matrices(np.reshape(f.A, (n, n)), f.B, f.C, f.D)
+        self.interlock = Interlock(limits, self.fs)
+        self.setup = setup
+        self._send(Packet(ACK, aux=packet.aux, text=f.identifier if f else ''))
 
     def serve(self, start_timeout=120.0):
         """Answer hellos, wait for START, play the record; returns the exit status."""
@@ -285,50 +346,94 @@ class DaqEmulator:
         return 0
 
     # -- the tick --------------------------------------------------------------------------
+    def _next_command(self, k, index, volts):
+        """The command applied from tick k on: the newest answer to a frame <= k - d."""
+        due = k - self.setup.latency
+        with self._lock:
+            ready = [j for j in self._commands if j <= due]
+            if ready:
+                index = max(ready)
+                volts = self._commands[index]
+                for j in ready:
+                    del self._commands[j]
+        return index, volts
+
+    def _filter_command(self, k, values):
+        """u_k of the filter on the target, from frame k's volts as the bridge converts them:
+        the ramp-in, the record's reference, its own interlock; returns volts."""
+        setup, loop, interlock = self.setup, self.model.loop, self.interlock
+        si = self.calibration * (values - self.offset)
+        u = self.filter.step(si[setup.filter.input]) * self.filter_scale
+        if setup.filter.use_reference:
+            u += self.model.excitation.reference[k]
+        gain = 1.0 if setup.ramp_in <= 0 else min(1.0, k / setup.ramp_in)
+        u_out = interlock.step(gain * u, loop.lvdt(si), self.area * loop.delta_p(si))
+        if interlock.tripped and not self.end_text:
+            self.end_text = f'target interlock tripped: {interlock.reason}'
+        return u_out / self.description.command_calibration
+
     def _tick_loop(self):
-        model, plan, fs = self.model, self.plan, self.fs
+        model, plan, fs, setup = self.model, self.plan, self.fs, self.setup
         sender = self.sender = _Sender(self.transport, plan, fs)
         nan_k = round(plan.nan_at * fs) if plan.nan_at >= 0 else -1
         nan_i = model.channels.index(plan.nan_channel) if plan.nan_channel in \
             model.channels else 0
         period = (1.0 + plan.drift_ppm * 1e-6) / fs
         cal, off, cmd_cal = self.calibration, self.offset, self.description.command_calibration
+        ramp_step = None                 # volts per tick once stopping
+        held = 0                         # ticks in a row without a fresh command
         frame = model.reset()
         gc.collect()
         gc.freeze()
         gc.disable()
         sys.setswitchinterval(1e-4)
-        seq = 0
+        seq, index, volts = 0, -1, 0.0
         start = time.perf_counter()
         for k in range(len(model)):
-            if self._stopped.is_set():
-                self.stopped_at = k
-                break
             delay = start + k * period - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
-            with self._lock:
-                index, volts = self._latest
-            self.applied_index[k], self.applied_volts[k] = index, volts
             values = frame / cal + off
             if k == nan_k:
                 values[nan_i] = float('nan')
+            stopping = self._stopped.is_set() or (setup.filter and self.interlock.tripped
+                                                  and volts == 0.0)
+            if stopping:
+                if ramp_step is None:
+                    self.ramp_from = k
+                    ramp_step = abs(volts) / max(1.0, setup.limits[3] * fs)
+                if volts == 0.0:
+                    self.stopped_at = k
+                    break
+                volts = math.copysign(max(0.0, abs(volts) - ramp_step), volts)
+            elif setup.filter:
+                index, volts = k, self._filter_command(k, values)
+            else:
+                previous, (index, volts) = index, self._next_command(k, index, volts)
+                held = 0 if index != previous else held + 1
+                if held > setup.max_held:
+                    self.end_text = (f'no fresh command for {held} ticks (max_held of the '
+                                     'link setup): ramped to zero')
+                    self._stopped.set()
+            self.applied_index[k], self.applied_volts[k] = index, volts
             seq += 1
             sender.send(k, encode(Packet(SENSORS, seq, k, sample_time_ns(k, fs), index,
-                                         values, version=self.version)), time.perf_counter())
+                                         (*values, volts), version=self.version)),
+                        time.perf_counter())
             self.ticks = k + 1
             if k + 1 < len(model):
                 frame = model.step(volts * cmd_cal)
         gc.enable()
         sender.flush()
         end = encode(Packet(END, seq + 1, self.ticks, sample_time_ns(self.ticks, fs),
-                            version=self.version))
+                            text=self.end_text, version=self.version))
         for _ in range(3):                   # UDP: say it more than once
             self.transport.send(end)
 
     def save(self, path):
         np.savez(path, applied_index=self.applied_index[:self.ticks],
                  applied_volts=self.applied_volts[:self.ticks],
+                 ramp_from=-1 if self.ramp_from is None else self.ramp_from,
                  **{k: v for k, v in self.sender.counts.items()}, rejected=self.rejected)
 
 
@@ -359,6 +464,12 @@ def main(argv=None):
     p.add_argument('--protocol-version', type=int, default=VERSION)
     p.add_argument('--start-timeout', type=float, default=120.0)
     p.add_argument('--record', help='save the applied commands and fault counts (.npz)')
+    p.add_argument('--max-latency', type=int, default=8,
+                   help='the largest I/O latency the link supports [samples]')
+    p.add_argument('--filter-states', type=int, default=32,
+                   help='the largest DS filter this target runs [states] (0: none)')
+    p.add_argument('--filter-scale', type=float, default=1.0,
+                   help="scale the target filter's output (a wrong target, for tests)")
     for f in dataclasses.fields(FaultPlan):
         p.add_argument('--' + f.name.replace('_', '-'), type=type(f.default), default=f.default)
     args = p.parse_args(argv)
@@ -366,6 +477,10 @@ def main(argv=None):
     try:
         if not 1 <= args.substeps <= 1000:
             raise ParameterError('substeps', args.substeps, 'in [1, 1000]')
+        if not 1 <= args.max_latency <= 1000:
+            raise ParameterError('max_latency', args.max_latency, 'in [1, 1000] samples')
+        if not 0 <= args.filter_states <= 1000:
+            raise ParameterError('filter_states', args.filter_states, 'in [0, 1000]')
         if not 0 <= args.port <= 65535:
             raise ParameterError('port', args.port, 'in [0, 65535]')
         if args.host != '127.0.0.1':
@@ -376,7 +491,8 @@ def main(argv=None):
         transport = UdpTransport((args.host, args.port))
         emulator = DaqEmulator(args.scenario, transport, args.substeps, faults,
                                _mapping(args.calibration, '--calibration'),
-                               _mapping(args.offset, '--offset'), args.protocol_version)
+                               _mapping(args.offset, '--offset'), args.protocol_version,
+                               args.max_latency, args.filter_states, args.filter_scale)
     except (ParameterError, OSError) as exc:
         print(f'daq_emulator: error: {exc}', file=sys.stderr)
         return 2
@@ -393,13 +509,17 @@ def main(argv=None):
     finally:
         transport.close()
     if emulator.ticks:
-        late = int(np.sum(emulator.applied_index[1:emulator.ticks] !=
-                          np.arange(emulator.ticks - 1)))
-        how = f'stopped by the bridge at sample {emulator.stopped_at}' \
+        setup, n = emulator.setup, emulator.ticks
+        d = 0 if setup.filter else setup.latency
+        late = int(np.sum(emulator.applied_index[d:n] != np.arange(n - d)))
+        who = 'itself' if emulator.end_text else 'the bridge'
+        how = f'stopped by {who} at sample {emulator.stopped_at}' \
             if emulator.stopped_at is not None else 'record played'
-        print(f'daq_emulator: {how}: {emulator.ticks} ticks, {late} held (no command in '
-              f'time), faults {emulator.sender.counts}, rejected commands {emulator.rejected}',
-              flush=True)
+        where = f'DS filter {setup.filter.identifier!r} on the target' if setup.filter else \
+            f'commands from the graph, latency {d}'
+        print(f'daq_emulator: {how}: {n} ticks, {where}, {late} held (no command in time), '
+              f'faults {emulator.sender.counts}, rejected commands {emulator.rejected}'
+              + (f'; {emulator.end_text}' if emulator.end_text else ''), flush=True)
         if args.record:
             emulator.save(args.record)
     return code

@@ -6,12 +6,16 @@ a CRC-32 of everything before it::
     magic 'DSTB' | version u16 | type u8 | flags u8 | sequence u32 | sample i64 |
     time_ns i64 | aux i64 | count u16 | text_length u16 | values f64[count] | text | crc32 u32
 
-Sensor frames go from the rig each tick (values in volts, `aux` = the sample index of the
-command the rig applies from this tick on, -1 for none); command frames go back echoing the
-sample index of the frame they answer (values: the program command in volts). The hello and its
-answer carry the rig's description (fs, channels, calibrations, the table record's length and
-fingerprint). `Transport` is the small interface a TCP, shared-memory or vendor link would
-implement; `UdpTransport` is the one we have.
+Sensor frames go from the rig each tick (values: the channels in volts, then the program
+command in volts that the rig applies from this tick on; `aux` = the sample index of the frame
+that command answered, -1 for none); command frames go back echoing the sample index of the
+frame they answer (values: the program command in volts). The hello and its answer carry the
+rig's description (fs, channels, calibrations, the I/O latencies and filter order it supports,
+the table record's length and fingerprint). Before START the bridge sends the `LinkSetup`
+(CONFIGURE): the I/O latency d, the interlock's limits, and for ``controller_location:
+target`` the DS filter, which the target acknowledges (ACK, echoing the filter's checksum and
+identifier) or refuses (REFUSED, with the reason). `Transport` is the small interface a TCP,
+shared-memory or vendor link would implement; `UdpTransport` is the one we have.
 """
 import dataclasses
 import math
@@ -22,19 +26,20 @@ import zlib
 import numpy as np
 
 __all__ = ['VERSION', 'HELLO', 'DESCRIPTION', 'START', 'STOP', 'SENSORS', 'COMMAND', 'END',
-           'Packet', 'ProtocolError', 'VersionMismatch', 'encode', 'decode', 'RigDescription',
+           'CONFIGURE', 'ACK', 'REFUSED', 'Packet', 'LinkSetup', 'TargetFilter', 'ProtocolError', 'VersionMismatch', 'encode', 'decode', 'RigDescription',
            'TABLE_3_2', 'COMMAND_CALIBRATION', 'RECORD_CHECK_SAMPLES', 'record_fingerprint',
            'Transport', 'UdpTransport']
 
-VERSION = 1
+VERSION = 2
 MAGIC = b'DSTB'
 HEADER = struct.Struct('<4sHBBIqqqHH')
 CRC = struct.Struct('<I')
 MAX_PACKET = 65507                       # the largest UDP payload
 
-HELLO, DESCRIPTION, START, STOP, SENSORS, COMMAND, END = range(1, 8)
+HELLO, DESCRIPTION, START, STOP, SENSORS, COMMAND, END, CONFIGURE, ACK, REFUSED = range(1, 11)
 TYPE_NAMES = {HELLO: 'hello', DESCRIPTION: 'description', START: 'start', STOP: 'stop',
-              SENSORS: 'sensors', COMMAND: 'command', END: 'end'}
+              SENSORS: 'sensors', COMMAND: 'command', END: 'end', CONFIGURE: 'configure',
+              ACK: 'ack', REFUSED: 'refused'}
 
 # Table 3.2, in SI units per volt (the valve command is read back in volts)
 _INCH, _PSI, _G, _LB = 0.0254, 6894.757293168361, 9.80665, 4.4482216152605
@@ -118,9 +123,13 @@ class RigDescription:
     command_calibration: float  # m/V of the program command
     record_samples: int
     record_crc: int
+    max_latency: int = 1        # the largest I/O latency d [samples] the link supports (>= 1)
+    filter_states: int = 0      # the largest DS filter the target runs (states; 0: none) ...
+    filter_latency: int = 0     # ... and the samples between its frame and its command acting
 
     def packet(self):
-        values = (self.fs, self.command_calibration, *self.calibration, *self.offset)
+        values = (self.fs, self.command_calibration, self.max_latency, self.filter_states,
+                  self.filter_latency, *self.calibration, *self.offset)
         return Packet(DESCRIPTION, sample=self.record_samples, aux=self.record_crc,
                       values=values, text=','.join(self.channels))
 
@@ -128,12 +137,12 @@ class RigDescription:
     def from_packet(cls, packet):
         channels = tuple(packet.text.split(',')) if packet.text else ()
         n = len(channels)
-        if len(packet.values) != 2 + 2 * n:
+        if len(packet.values) != 5 + 2 * n:
             raise ProtocolError(f'description of {n} channels carries {len(packet.values)} '
-                                f'values, expected {2 + 2 * n}')
+                                f'values, expected {5 + 2 * n}')
         v = packet.values
-        return cls(v[0], channels, tuple(v[2:2 + n]), tuple(v[2 + n:]), v[1], packet.sample,
-                   packet.aux)
+        return cls(v[0], channels, tuple(v[5:5 + n]), tuple(v[5 + n:]), v[1], packet.sample,
+                   packet.aux, int(v[2]), int(v[3]), int(v[4]))
 
     def mismatches(self, fs, channels, calibration, offset, command_calibration):
         """What disagrees with the bridge's configuration, one line each (empty: agreed)."""
@@ -154,6 +163,78 @@ class RigDescription:
             out.append(f'calibration.program_command: rig {self.command_calibration:.9g}, '
                        f'bridge {command_calibration:.9g} m/V')
         return out
+
+
+@dataclasses.dataclass(frozen=True)
+class TargetFilter:
+    """The DS filter run on the target (``controller_location: target``): the discrete state
+    space of `ds_controller.filter.DiscreteFilter` (float64, dt = 1/fs), the channel it reads
+    (its index in the rig's channel list) and whether the AMD reference of the record is added;
+    `identifier` names the design (the target echoes it)."""
+
+    A: tuple                    # n x n, row-major
+    B: tuple                    # n
+    C: tuple                    # n
+    D: float
+    input: int
+    use_reference: bool
+    identifier: str
+
+    @property
+    def states(self):
+        return len(self.B)
+
+
+@dataclasses.dataclass(frozen=True)
+class LinkSetup:
+    """The CONFIGURE packet, sent before START: the I/O latency d (the command answering frame
+    k acts from tick k + d), the interlock's `SafetyLimits` (stroke, rate, force, ramp_time)
+    that the target applies too (its ramp to zero on STOP takes ramp_time), the command's
+    ramp-in [samples], the ticks without a fresh command after which the target ramps down on
+    its own (a link that died both ways), and the DS filter for ``controller_location:
+    target`` (None: the graph sends the commands)."""
+
+    latency: int
+    limits: tuple               # stroke [m], rate [m/s], force [N], ramp_time [s]
+    ramp_in: float = 0.0        # samples
+    max_held: int = 2 ** 31
+    filter: TargetFilter = None
+
+    def values(self):
+        f = self.filter
+        head = (self.latency, *self.limits, self.ramp_in, self.max_held)
+        if f is None:
+            return head + (-1,)
+        return head + (f.states, f.input, float(f.use_reference), *f.A, *f.B, *f.C, f.D)
+
+    def checksum(self):
+        """CRC-32 of the values as float64: what the target verifies and echoes."""
+        return zlib.crc32(np.asarray(self.values(), dtype='<f8').tobytes())
+
+    def packet(self):
+        return Packet(CONFIGURE, aux=self.checksum(), values=self.values(),
+                      text=self.filter.identifier if self.filter else '')
+
+    @classmethod
+    def from_packet(cls, packet):
+        """The setup of a CONFIGURE packet; `ProtocolError` if its layout or its checksum
+        (`aux`) is wrong."""
+        v = packet.values
+        if len(v) < 8:
+            raise ProtocolError(f'configure carries {len(v)} values, at least 8 expected')
+        if zlib.crc32(np.asarray(v, dtype='<f8').tobytes()) != packet.aux:
+            raise ProtocolError('filter checksum mismatch: the setup is not loaded')
+        latency, limits, ramp_in, max_held, n = int(v[0]), tuple(v[1:5]), v[5], int(v[6]), \
+            int(v[7])
+        if n < 0:
+            return cls(latency, limits, ramp_in, max_held)
+        a, b, c = 10 + n * n, 10 + n * n + n, 10 + n * n + 2 * n
+        if len(v) != c + 1:
+            raise ProtocolError(f'configure of a {n}-state filter carries {len(v)} values, '
+                                f'expected {c + 1}')
+        return cls(latency, limits, ramp_in, max_held,
+                   TargetFilter(v[10:a], v[a:b], v[b:c], v[c], int(v[8]), bool(v[9]),
+                                packet.text))
 
 
 class Transport:

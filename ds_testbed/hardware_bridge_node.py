@@ -25,6 +25,7 @@ rig says which command it applied) trip it; no frame for `frame_timeout` trips i
 the command to zero over ``limit.ramp_time``, latches, is reported, STOPs the rig and fails the
 test. Exit status: 0 finished, 1 tripped or failed, 2 refused (parameters, protocol mismatch).
 """
+import dataclasses
 import math
 import sys
 import threading
@@ -43,9 +44,10 @@ from trajectory_msgs.msg import JointTrajectory
 from ds_controller.safety import Interlock, SafetyLimits
 from ds_sim.params import ParameterError, check_positive, from_mapping
 from .build import sensor_channels, testbed_models
-from .daq_protocol import (COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
-                           RECORD_CHECK_SAMPLES, SENSORS as SENSOR_FRAME, START, STOP,
-                           TABLE_3_2, Packet, ProtocolError, RigDescription, UdpTransport,
+from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
+                           RECORD_CHECK_SAMPLES, REFUSED as REFUSED_PACKET,
+                           SENSORS as SENSOR_FRAME, START, STOP, TABLE_3_2, LinkSetup, Packet,
+                           ProtocolError, RigDescription, TargetFilter, UdpTransport,
                            VersionMismatch, decode, encode, record_fingerprint)
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for,
@@ -57,20 +59,21 @@ from .timing import sample_index, sample_time_ns, stamp_to_ns
 __all__ = ['HardwareBridgeNode', 'BridgeInterlock', 'main']
 
 LOOP_PEERS = ('ds_controller', 'signal_generator')
-REFUSED = 2                      # exit status of a refused configuration
+REFUSED_EXIT = 2                 # exit status of a refused configuration
 # the graph ready, wait this long before START: a writer can see its reader matched before the
 # reader has matched the writer (its first frames would be lost), as plant_sim waits 0.3 s
 START_SETTLE_S = 0.5
+SHADOW_WAIT_S = 5.0              # after the target's END, for the shadow of the last frames
 
 
 class BridgeInterlock(Interlock):
-    """`Interlock` that can also be tripped by the link (watchdog, NaN frame, missed ticks)."""
+    """`Interlock` that can also be tripped by the link (watchdog, NaN frame, missed ticks);
+    the ramp to zero after a trip is the target's (STOP)."""
 
     def trip(self, reason):
         if not self.tripped:
             self.tripped = True
             self.reason = reason
-            self._ramp_step = abs(self._last) / max(1.0, self.limits.ramp_time * self.fs)
 
 
 class HardwareBridgeNode(TestbedNode, LifecycleNode):
@@ -80,6 +83,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         super().__init__(name, spec_name='hardware_bridge', **kwargs)
         p = self.params
         self.fs = p['fs']
+        self.on_target = p['controller_location'] == 'target'
+        self.latency = 0 if self.on_target else p['io_latency']
         if p['rig_port'] == 0:
             raise NodeFailure("'rig_port' = 0 is refused: give the rig's UDP port, in "
                               '[1, 65535]')
@@ -102,6 +107,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self._frame_msg = JointState(name=list(self.channels))
         self._clock_msg = Clock()
         self.peer_params, self.ready_peers = {}, set()
+        self.controller = None              # the ds_controller's config (its filter)
         self.table = array('d')             # the generator's table stream, to check the rig's
         self.table_total = None
         self.transport = self.description = None
@@ -167,6 +173,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             body = yaml.safe_load(msg.data)
             if body['node'] != self.get_name():
                 self.peer_params[body['spec']] = body['params']
+                if body['spec'] == 'ds_controller' and 'designed_for' in body:
+                    self.controller = body
         except (yaml.YAMLError, KeyError, TypeError):
             self.get_logger().warning('ignored a /testbed/config message that is not ours')
 
@@ -187,17 +195,29 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self.description = self._hello(where)
             problems = self.description.mismatches(self.fs, self.channels, self.calibration,
                                                    self.offset, self.command_calibration)
+            d = self.description
+            if self.on_target and d.filter_states == 0:
+                problems.append("controller_location 'target': this target runs no DS filter "
+                                "(use 'graph')")
+            elif not self.on_target and p['io_latency'] > d.max_latency:
+                problems.append(f"io_latency = {p['io_latency']} samples: this target "
+                                f'supports 1 to {d.max_latency}')
             if problems:
                 raise ProtocolError('; '.join(problems))
         except ProtocolError as exc:
             self._refuse(f'the rig at {where} is refused: {exc}')
             return TransitionCallbackReturn.FAILURE
-        d = self.description
+        if self.on_target:
+            self.latency = d.filter_latency
+        where_runs = 'the target' if self.on_target else 'the graph'
         self.get_logger().info(f'rig at {where}: {len(d.channels)} channels at {d.fs:g} Hz, '
-                               f'record of {d.record_samples} samples')
+                               f'record of {d.record_samples} samples; the DS filter on '
+                               f'{where_runs}, I/O latency {self.latency} sample(s)')
         self.interlock = BridgeInterlock(self.limits, self.fs)
         self.publish_config({'rig': {'address': where, 'record_samples': d.record_samples,
-                                     'channels': list(d.channels)}})
+                                     'channels': list(d.channels)},
+                             'link': {'controller_location': p['controller_location'],
+                                      'latency_samples': self.latency}})
         return TransitionCallbackReturn.SUCCESS
 
     def _hello(self, where):
@@ -227,7 +247,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.get_logger().error(reason)
         if not self.done:
             self.finish('failed', reason)
-        self.exit_code = REFUSED
+        self.exit_code = REFUSED_EXIT
 
     def on_activate(self, state):
         self._ready_since = None
@@ -309,7 +329,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         r = 1 if self.params['with_recorder'] else 0
         a = 1 if self.params['with_analyzer'] else 0
         ready = self.sensors_pub.get_subscription_count() >= 1 + r + a and \
-            self.count_subscribers(EXCITATION) >= 1 + r and 'ds_controller' in self.ready_peers
+            self.count_subscribers(EXCITATION) >= 1 + r and 'ds_controller' in self.ready_peers \
+            and self.controller is not None
         peers = self._peers_problem()
         record = self._record_agrees() if ready and peers == '' else None
         problem = next((x for x in (peers, record) if x), None)
@@ -332,7 +353,62 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         if now - self._ready_since < START_SETTLE_S:
             return
         self._start_timer.cancel()
+        try:
+            self._load_setup()
+        except ProtocolError as exc:
+            self._refuse(f'the rig refused the link setup: {exc}')
+            return
         self._start_streaming()
+
+    def link_setup(self):
+        """The `LinkSetup` of this test: the latency, the limits, the ramp-in and, on the
+        target, the ds_controller's filter (controller none: a filter of no states)."""
+        lim = self.limits
+        # the target's own watchdog acts only where this node could not (max_missed, then
+        # frame_timeout)
+        max_held = self.params['max_missed'] + math.ceil(self.params['frame_timeout'] * self.fs)
+        setup = LinkSetup(max(1, self.latency), (lim.stroke, lim.rate, lim.force,
+                                                 lim.ramp_time),
+                          self.params['ramp_in_time'] * self.fs, max_held)
+        if not self.on_target:
+            return setup
+        f = self.controller.get('filter') or {'A': [], 'B': [], 'C': [], 'D': 0.0,
+                                              'identifier': 'none (reference only)'}
+        peer = self.peer_params['ds_controller']
+        return dataclasses.replace(setup, filter=TargetFilter(
+            tuple(f['A']), tuple(f['B']), tuple(f['C']), float(f['D']),
+            self.channels.index(peer['measured_channel']), bool(peer['use_reference']),
+            f['identifier']))
+
+    def _load_setup(self):
+        """CONFIGURE until the target acknowledges this very setup (its checksum and
+        identifier echoed) or refuses it; `ProtocolError` then, or after link_timeout."""
+        setup = self.link_setup()
+        data, checksum = encode(setup.packet()), setup.checksum()
+        name = setup.filter.identifier if setup.filter else ''
+        deadline = time.monotonic() + self.params['link_timeout']
+        while time.monotonic() < deadline:
+            self.transport.send(data)
+            reply = self.transport.receive(0.2)
+            try:
+                packet = decode(reply) if reply is not None else None
+            except ProtocolError:
+                continue
+            if packet is None or packet.aux != checksum:
+                continue
+            if packet.type == REFUSED_PACKET:
+                raise ProtocolError(packet.text)
+            if packet.type == ACK:
+                if packet.text != name:
+                    raise ProtocolError(f'the target echoed filter {packet.text!r}, not '
+                                        f'{name!r}')
+                if setup.filter:
+                    self.get_logger().info(f'DS filter {name!r} ({setup.filter.states} '
+                                           f'states, checksum {checksum:08x}) loaded onto '
+                                           'the target')
+                return
+        raise ProtocolError(f"no answer to the link setup within {self.params['link_timeout']:g}"
+                            ' s (link_timeout)')
 
     def _start_streaming(self):
         self.hold_collector()                # as plant_sim's wall clock: no collector pauses
@@ -350,10 +426,14 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.received_at = {}                # sample -> perf_counter at arrival
         self.arrivals = array('d')          # perf_counter at arrival of published frames
         self.arrival_k = array('q')         # ... and their sample indices
-        self.latency = array('d')
+        self.answer_time = array('d')
+        self.applied = {}                   # sample -> volts the target applied (target)
+        self.shadow_until = math.inf        # the shadow follows the target up to this frame
+        self.shadow_max_diff = 0.0
         self.last_command_k = -1
         self.counts = dict.fromkeys(('skipped', 'duplicates', 'out_of_order', 'checksum_errors',
-                                     'malformed', 'nan_frames', 'missed', 'late_commands'), 0)
+                                     'malformed', 'nan_frames', 'missed', 'late_commands',
+                                     'shadow_checked', 'shadow_unchecked'), 0)
         self._missed_in_row = 0
         self.trip_sample = None             # the last frame before a trip of the link
         self.ramp_start = None              # the first sample answered by the ramp
@@ -386,18 +466,34 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                 self.counts['checksum_errors' if 'checksum' in str(exc) else 'malformed'] += 1
                 continue
             if packet.type == END:
-                if self.interlock.tripped:      # the record ended during the ramp
-                    self._end('failed', f'interlock tripped: {self.interlock.reason}; the '
-                              'record ended during the ramp to zero', 1)
-                else:
-                    self._end('finished', '', 0)
+                self._on_end(packet.text)
                 return
-            if packet.type != SENSOR_FRAME or len(packet.values) != len(self.channels):
+            if packet.type != SENSOR_FRAME or len(packet.values) != len(self.channels) + 1:
                 self.counts['malformed'] += 1
                 continue
             last = now
             if self._on_frame(packet, now):
                 return
+
+    def _on_end(self, text):
+        """The target's END: the record played, or the ramp after a STOP done. On the target,
+        the DS controller's shadow of the last frames is waited for (SHADOW_WAIT_S)."""
+        deadline = time.monotonic() + SHADOW_WAIT_S
+        while self.on_target and self.last_command_k < self.k and \
+                time.monotonic() < deadline and not self.interlock.tripped:
+            time.sleep(0.01)
+        why = f' ({text})' if text else ''
+        if self._stop_reason == 'deactivated':
+            self._end('failed', f'deactivated at sample {self.k}, before the end of the '
+                      f'record; command ramped to zero{why}', 1)
+        elif self.interlock.tripped:
+            how = 'the target ramped the command to zero' if self.on_target else \
+                'the record ended during the ramp to zero'
+            self._end('failed', f'interlock tripped: {self.interlock.reason}; {how}{why}', 1)
+        elif text:
+            self._end('failed', f'the target ended the test: {text}', 1)
+        else:
+            self._end('finished', '', 0)
 
     def _on_frame(self, packet, now):
         """Publish one sensor frame; True once the test is over for the link."""
@@ -405,10 +501,16 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         if k <= self.k:
             counts['duplicates' if k == self.k else 'out_of_order'] += 1
             return False
-        values = self.calibration * (np.asarray(packet.values) - self.offset)
+        raw = np.asarray(packet.values)
+        values, applied = self.calibration * (raw[:-1] - self.offset), raw[-1]
         with self._lock:
             if k > self.k + 1:
                 counts['skipped'] += k - self.k - 1     # lost, or late: never published
+                if self.on_target and self.shadow_until == math.inf:
+                    self.shadow_until = self.k        # the shadow missed frame k: it can't
+                    self.get_logger().warning(          # follow the target's filter further
+                        f'frame {self.k + 1} lost on the link: the DS controller\'s shadow '
+                        'stops here; the interlock still checks every applied command')
             self.k = k
             finite = bool(np.all(np.isfinite(values)))
             if not finite:
@@ -416,7 +518,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                 bad = [c for c, v in zip(self.channels, values) if not math.isfinite(v)]
                 self._trip(f'sensor frame {k}: {bad} not a number (frame not '
                                     'published)')
-            elif k >= 1 and packet.aux != k - 1 and not self.interlock.tripped:
+            elif k >= self.latency and packet.aux != k - self.latency and \
+                    not self.interlock.tripped:
                 counts['missed'] += 1
                 self._missed_in_row += 1
                 if self._missed_in_row >= self.params['max_missed']:
@@ -424,10 +527,12 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                                         'command (max_missed)')
             else:
                 self._missed_in_row = 0
+            if finite and self.on_target:
+                self._check_applied(k, values, applied)
             if finite:
                 self.frame = values
                 self.received_at[k] = now
-                self.received_at.pop(k - 4, None)
+                self.received_at.pop(k - 4 - self.latency, None)
                 self.arrivals.append(now)
                 self.arrival_k.append(k)
                 self._publish(k, values)
@@ -452,41 +557,37 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self.trip_sample = self.k
             self.interlock.trip(f'{reason} at sample {self.k}')
 
+    def _check_applied(self, k, values, volts):
+        """The target's command for frame k through this node's interlock (kept for the
+        shadow check of `_on_command`; callers hold the lock)."""
+        self.applied[k] = volts
+        self.applied.pop(k - 4096, None)
+        if not self.interlock.tripped:
+            self.interlock.k = k
+            self.interlock.step(volts * self.command_calibration, self.loop.lvdt(values),
+                                self.area * self.loop.delta_p(values))
+            if self.interlock.tripped:
+                self.trip_sample = k
+
     def _ramp_down(self, k):
-        """After a trip, the command for frame k is the interlock's ramp; at zero, STOP."""
-        u = self.interlock.step(0.0)
-        self._send_ramp(k, u)
-        if u != 0.0:
-            return False
-        self.transport.send(encode(Packet(STOP)))
-        if self._stop_reason == 'deactivated':
-            self._end('failed', f'deactivated at sample {k}, before the end of the record; '
-                      'command ramped to zero', 1)
-        else:
-            self._end('failed', f'interlock tripped: {self.interlock.reason}; command ramped '
-                      'to zero', 1)
-        return True
-
-    def _link_lost(self, reason):
-        """No frames: ramp down on this side's clock at fs, then STOP."""
-        with self._lock:
-            self._trip(reason)         # from now on no command of the controller
-        k = self.k
-        while True:
-            k += 1
-            u = self.interlock.step(0.0)
-            self._send_ramp(k, u)
-            if u == 0.0:
-                break
-            time.sleep(1.0 / self.fs)
-        self.transport.send(encode(Packet(STOP)))
-        self._end('failed', f'interlock tripped: {self.interlock.reason}; command ramped to '
-                  'zero', 1)
-
-    def _send_ramp(self, k, u):
+        """After a trip: STOP, again with every frame until the target's END. The target
+        ramps its command to zero over the setup's ramp_time on its own tick (never a step, and
+        no stall of this process in it), then ends."""
         if self.ramp_start is None:
             self.ramp_start = k
-        self._send_command(k, u)
+        self.transport.send(encode(Packet(STOP)))
+        return False
+
+    def _link_lost(self, reason):
+        """No frames: STOP. A target that hears it ramps down; one that does not, ramps down
+        on its own after the setup's max_held ticks without a fresh command."""
+        with self._lock:
+            self._trip(reason)         # from now on no command of the controller
+            self.ramp_start = self.k + 1
+        for _ in range(3):             # UDP: say it more than once
+            self.transport.send(encode(Packet(STOP)))
+        self._end('failed', f'interlock tripped: {self.interlock.reason}; STOP sent (the '
+                  'target ramps the command to zero)', 1)
 
     def _send_command(self, k, u):
         self.transport.send(encode(Packet(COMMAND, k + 1, k, sample_time_ns(k, self.fs),
@@ -515,17 +616,19 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             if self.interlock.tripped or k <= self.last_command_k or self.frame is None:
                 return
             self.last_command_k = k
-            if k != self.k:                             # a newer frame is already out
+            if self.on_target:
+                self._compare_shadow(k, u)
+                return
+            if self.k >= k + self.latency:              # its tick has passed
                 self.counts['late_commands'] += 1
-                if k < self.k - self.params['max_command_age']:
+                if self.k >= k + self.latency + self.params['max_command_age']:
                     return                              # too old to help: the rig holds
             volts = u / self.command_calibration
             if abs(volts) > self.params['command_volts']:      # a NaN fails here too
                 self._trip(f'program command {u!r} m = {volts:.4g} V beyond '
                                     f"+-{self.params['command_volts']:g} V (command_volts)")
                 return
-            ramp_in = self.params['ramp_in_time'] * self.fs
-            gain = 1.0 if ramp_in <= 0 else min(1.0, k / ramp_in)
+            gain = self._ramp_in(k)
             frame = self.frame
             self.interlock.k = k                # its trip reasons name the frame's sample
             u_out = self.interlock.step(gain * u, self.loop.lvdt(frame),
@@ -533,9 +636,34 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             if self.interlock.tripped:
                 return                              # the ramp goes out with the next frames
             self._send_command(k, u_out)
-            sent = self.received_at.get(k)
-            if sent is not None:
-                self.latency.append(time.perf_counter() - sent)
+            self._answered(k)
+
+    def _answered(self, k):
+        sent = self.received_at.get(k)
+        if sent is not None:
+            self.answer_time.append(time.perf_counter() - sent)
+
+    def _ramp_in(self, k):
+        ramp_in = self.params['ramp_in_time'] * self.fs
+        return 1.0 if ramp_in <= 0 else min(1.0, k / ramp_in)
+
+    def _compare_shadow(self, k, u):
+        """On the target: the DS controller's command for frame k (its shadow of the target's
+        filter, through the same ramp-in) against what the target applied; a difference
+        beyond shadow_tolerance trips the interlock (callers hold the lock)."""
+        applied = self.applied.get(k)
+        if applied is None or k > self.shadow_until:
+            self.counts['shadow_unchecked'] += 1
+            return
+        self._answered(k)
+        shadow = self._ramp_in(k) * u / self.command_calibration
+        diff = abs(applied - shadow)
+        self.counts['shadow_checked'] += 1
+        self.shadow_max_diff = max(self.shadow_max_diff, diff)
+        if not diff <= self.params['shadow_tolerance']:         # a NaN fails here too
+            self._trip(f'the target applied {applied:.9g} V at sample {k}, the DS '
+                       f"controller's shadow is {shadow:.9g} V: {diff:.3g} V apart, beyond "
+                       f"shadow_tolerance {self.params['shadow_tolerance']:g} V")
 
     # -- the executor side of the end, and diagnostics ---------------------------------------
     def _poll(self):
@@ -568,18 +696,22 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
 
     def statistics(self):
         stats = {'samples': self.k + 1, 'published': self.published, **self.counts,
+                 'controller_location': self.params['controller_location'],
+                 'io_latency': self.latency,
                  'interlock': 'tripped' if self.interlock.tripped else 'ok',
                  'reason': self.interlock.reason}
         if self.started_at is not None:
             elapsed = (self.finished_at or time.monotonic()) - self.started_at
             stats['real_time_factor'] = f'{(self.k + 1) / self.fs / elapsed:.3f}'
         with self._lock:                    # the receive thread appends to these
-            lat = np.array(self.latency)
+            lat = np.array(self.answer_time)
             k, t = np.array(self.arrival_k), np.array(self.arrivals)
         if len(lat):
             p50, p99 = np.percentile(lat, [50, 99]) * 1e6
             stats.update(latency_p50_us=f'{p50:.0f}', latency_p99_us=f'{p99:.0f}',
                          latency_max_us=f'{lat.max() * 1e6:.0f}', answered=len(lat))
+        if self.on_target:
+            stats['shadow_max_diff_v'] = f'{self.shadow_max_diff:.3g}'
         if len(t) > 2 * self.fs:
             stats['rig_clock_ppm'] = f'{self._clock_drift_ppm(k, t):.0f}'
         return stats

@@ -70,6 +70,7 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 
 _ROS_BUILTIN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
+END_ACK_TIMEOUT = 5.0      # s a master waits for the recorder to confirm the end of the test
 TEARDOWN_TIMEOUT = 3.0     # s for a process's teardown once its test is over (then os._exit)
 TEARDOWN_BACKSTOP = 2.0    # s more, for a hang that holds the GIL (faulthandler, exit 1)
 # test hook: DS_TESTBED_HANG_IN_TEARDOWN=node[:how][,node[:how]...] makes those nodes block in
@@ -118,12 +119,16 @@ class TestbedNode(Node):
         self.exit_code = 0
         self._collector_held = False
         self._trip_reported = False
+        self._finishing = False
+        self._recorder_stopped = False
         self._last_fed = None
         self.config_pub = self.create_publisher(String, CONFIG, CONFIG_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
                                  DIAGNOSTICS_QOS)
         self.params, self.groups = self._declare_and_resolve()
+        self._end_timer = self.create_timer(0.02, self._wait_for_recorder)
+        self._end_timer.cancel()
 
     # -- parameters --------------------------------------------------------------------------
     def _declare_and_resolve(self):
@@ -218,7 +223,13 @@ class TestbedNode(Node):
                 self.all_done.set_result(True)
 
     def finish(self, state='finished', reason=''):
-        """Master only: announce the end of the test to every node."""
+        """Master only: announce the end of the test to every node, once; with a recorder,
+        stop when it confirms it has the announcement (its 'stopped' status) or after
+        END_ACK_TIMEOUT: a process that exits at once can take its last, not yet delivered,
+        messages with it (the end-of-test status was lost so on a loaded machine)."""
+        if self.done or self._finishing:
+            return
+        self._finishing = True
         level = DiagnosticStatus.OK if state == 'finished' else DiagnosticStatus.ERROR
         # the supervising script's end-of-test mark (scripts/ds_test.sh reads the log)
         self.get_logger().info(f'end of test: {state}' + (f': {reason}' if reason else ''))
@@ -226,7 +237,17 @@ class TestbedNode(Node):
                     {'test_state': state, **self.statistics()})
         if state != 'finished':
             self.exit_code = 1
-        self.stop()
+        if not self.params.get('with_recorder') or self._recorder_stopped:
+            self.stop()
+            return
+        self._end_deadline = time.monotonic() + END_ACK_TIMEOUT
+        self._end_timer.reset()            # finish may run in a tick thread: no new entity
+
+    def _wait_for_recorder(self):
+        if self._recorder_stopped or time.monotonic() > self._end_deadline or \
+                not self.context.ok():
+            self._end_timer.cancel()
+            self.stop()
 
     def statistics(self):
         """Key/values added to the end-of-test status (subclasses override)."""
@@ -243,6 +264,8 @@ class TestbedNode(Node):
             if status.name == self.get_name() or self.done:
                 continue
             state = next((kv.value for kv in status.values if kv.key == 'test_state'), None)
+            if status.name == 'recorder' and state in ('stopped', 'failed'):
+                self._recorder_stopped = True
             if status.name in MASTERS and state in ('finished', 'failed'):
                 self.report(DiagnosticStatus.OK, 'stopped: test ' + state,
                             {'test_state': 'stopped', **self.statistics()})

@@ -142,8 +142,9 @@ def main(argv=None):
     p.add_argument('scenario', type=Path)
     p.add_argument('--plot', type=Path, help='write a PNG of the time histories here')
     p.add_argument('--check', action='store_true', help='only check the scenario (every '
-                   "node's parameters, the design, the signals) and print its plant, clock "
-                   'and duration [s]; exit 2 with the reason if it is refused')
+                   "node's parameters, the design, the signals) and print its plant, clock, "
+                   "duration [s] and the rig's controller_location; exit 2 with the reason if "
+                   'it is refused')
     args = p.parse_args(argv)
     if args.check:
         try:
@@ -152,7 +153,8 @@ def main(argv=None):
             print(f'error: {exc}', file=sys.stderr)
             return 2
         plant_p = resolved['plant_sim'][0]
-        print(plant_p['plant'], plant_p['clock'], f'{len(excitation) / excitation.fs:.6g}')
+        print(plant_p['plant'], plant_p['clock'], f'{len(excitation) / excitation.fs:.6g}',
+              resolved['hardware_bridge'][0]['controller_location'])
         return 0
     try:
         start = time.perf_counter()

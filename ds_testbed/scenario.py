@@ -135,8 +135,18 @@ NODE_PARAMS = {
               'trip the interlock', 0.001, 600.0),
         Param('max_missed', 100, 'consecutive ticks where the rig had no fresh command that '
               'trip the interlock', 1, 10 ** 8),
-        Param('max_command_age', 2, 'a command answering a frame this many samples older than '
-              'the latest is not sent (the rig holds the last one)', 0, 1000),
+        Param('controller_location', 'graph', "where the DS filter runs: 'graph' (the "
+              "ds_controller node; its commands go over the link) or 'target' (loaded onto the "
+              "rig's target before START, run in its tick; the node's commands are its shadow, "
+              'compared with what the target applied)', choices=('graph', 'target')),
+        Param('io_latency', 2, "'graph': the I/O latency d of the link [samples]: the command "
+              'answering frame k acts from tick k + d, so the command path has d periods; the '
+              "ds_controller designs for it (docs/daq_protocol.md section 5)", 1, 64),
+        Param('shadow_tolerance', 1e-9, "'target': the largest difference between the command "
+              "the target applied and the ds_controller's shadow of it [V] (the emulator: 0, "
+              'bit for bit; a target in float32: about 1e-6)', 0.0, 1.0),
+        Param('max_command_age', 2, 'a command this many samples past its tick (k + d) is not '
+              'sent (the rig holds the last one)', 0, 1000),
         Param('ramp_in_time', 0.25, 'the command is ramped in from zero over this time [s]',
               0.0, 60.0),
         Param('command_volts', 10.0, 'limit of the program command on the wire [V]', 0.01,

@@ -70,7 +70,7 @@ if ! CHECK="$(ds-run --check "$SCENARIO" 2>&1)"; then
     echo "$CHECK" | tail -n 3 >&2
     exit 2
 fi
-read -r MODEL CLOCK DURATION <<< "$CHECK"
+read -r MODEL CLOCK DURATION LOCATION <<< "$CHECK"
 NAME="$(basename "$SCENARIO" .yaml)"
 [ "$PLANT" = rig ] && NAME="${NAME}_rig"
 # a run directory of its own, also for two runs started in the same second (mkdir is atomic)
@@ -107,19 +107,27 @@ fi
 
 # on the wall clock the loop's processes run at real-time priority (SCHED_FIFO at
 # DS_TEST_RT_PRIORITY, default 20; 0: off) where this user may set it, as on a rig's control
-# PC: on this 2-vCPU machine it took the rig runs of the default scenario from 4 of 6 to 13 of 14
+# PC: on this 2-vCPU machine it took the rig runs of the default scenario from 4 of 6 to 13 of 14.
+# With the DS filter on the rig's target only the emulated target is real-time: the graph then
+# needs throughput, not latency, and at real-time priority it starved the recorder (2106 of 4608
+# frames lost in 1 of 3 runs)
 RT=()
 RT_PRIORITY="${DS_TEST_RT_PRIORITY:-20}"
+LOOP_NODES=" plant_sim hydraulic_controller ds_controller hardware_bridge "
+if [ "$PLANT" = rig ] && [ "$LOCATION" = target ]; then
+    LOOP_NODES=" "
+fi
 if [ "$CLOCK" = wall ] && [ "$RT_PRIORITY" != 0 ]; then
     if chrt -f "$RT_PRIORITY" true 2>/dev/null; then
         RT=(chrt -f "$RT_PRIORITY")
-        echo "ds_test.sh: the loop's processes at real-time priority (SCHED_FIFO $RT_PRIORITY)"
+        WHICH="the loop's processes"
+        [ "$LOOP_NODES" = " " ] && WHICH="the emulated target (the DS filter runs on it)"
+        echo "ds_test.sh: $WHICH at real-time priority (SCHED_FIFO $RT_PRIORITY)"
     else
         echo "ds_test.sh: note: no real-time priority for this user (chrt -f $RT_PRIORITY" \
              "refused); the wall-clock loop runs at normal priority" >&2
     fi
 fi
-LOOP_NODES=" plant_sim hydraulic_controller ds_controller hardware_bridge "
 
 # job control: each node in its own process group, so that it keeps its SIGINT handler (a
 # non-interactive shell makes background commands ignore SIGINT) and Ctrl-C reaches this

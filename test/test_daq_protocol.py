@@ -5,10 +5,11 @@ import zlib
 import numpy as np
 import pytest
 
-from ds_testbed.daq_emulator import FaultPlan, RigModel, _Sender, run_rig_in_process
-from ds_testbed.daq_protocol import (COMMAND, SENSORS, TABLE_3_2, VERSION, Packet,
-                                     ProtocolError, RigDescription, UdpTransport, decode,
-                                     encode)
+from ds_testbed.daq_emulator import (DaqEmulator, FaultPlan, RigModel, _Sender,
+                                     run_rig_in_process)
+from ds_testbed.daq_protocol import (ACK, COMMAND, REFUSED, SENSORS, TABLE_3_2, VERSION,
+                                     LinkSetup, Packet, ProtocolError, RigDescription,
+                                     TargetFilter, UdpTransport, decode, encode)
 from ds_testbed.metrics import nrmse_j2
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import resolve_scenario, run_scenario
@@ -171,3 +172,97 @@ def test_the_rigs_io_latency_costs_what_the_docs_say(tmp_path):
     assert 2.0 <= nrmse_j2(rig.channel('ps_accel'), ref.channel('ps_accel')) <= 10.0   # %
     assert nrmse_j2(rig.channel('load_cell'), ref.channel('load_cell')) <= 8.0
     assert abs(m['ps_accel_peak'] / ds_metrics(ref)['ps_accel_peak'] - 1) <= 0.06
+
+
+# -- the link setup: latency, limits, the DS filter on the target --------------------------------
+class _Wire:
+    """A transport that keeps what is sent (the emulator's replies)."""
+
+    def __init__(self):
+        self.sent = []
+
+    def send(self, data):
+        self.sent.append(decode(data))
+
+
+def _emulator(**kwargs):
+    return DaqEmulator(CONFIG / 'rig_open_loop.yaml', _Wire(), **kwargs)
+
+
+def _refused(emulator, reason):
+    reply = emulator.transport.sent[-1]
+    return reply.type == REFUSED and reason in reply.text
+
+
+def _default_filter(input_channel=3, use_reference=False):
+    from ds_testbed.build import build_ds_controller
+    f = build_ds_controller(*resolve_scenario(CONFIG / 'ds_default.yaml')['ds_controller']).filter
+    return f, TargetFilter(tuple(f.A.ravel()), tuple(f.B), tuple(f.C), f.D, input_channel,
+                           use_reference, 'tf: default VS')
+
+
+LIMITS = (0.0762, 2.0, 24465.0, 0.5)
+
+
+def test_a_link_setup_round_trips_and_its_checksum_guards_the_filter():
+    _, target = _default_filter()
+    for setup in (LinkSetup(3, LIMITS, 256.0, 612), LinkSetup(1, LIMITS, 0.0, 10, target)):
+        packet = decode(encode(setup.packet()))
+        assert LinkSetup.from_packet(packet) == setup and packet.aux == setup.checksum()
+    packet = setup.packet()
+    values = list(packet.values)
+    i = 10 + int(np.flatnonzero(target.A)[0])                  # the first non-zero of A
+    values[i] = np.nextafter(values[i], np.inf)                # one coefficient, one ulp off
+    packet.values = tuple(values)
+    with pytest.raises(ProtocolError, match='filter checksum mismatch'):
+        LinkSetup.from_packet(decode(encode(packet)))
+
+
+def test_the_emulator_acknowledges_a_setup_and_refuses_a_wrong_one_by_name():
+    _, target = _default_filter()
+    emulator = _emulator(max_latency=4, filter_states=2)
+    emulator._configure(LinkSetup(5, LIMITS).packet())
+    assert _refused(emulator, 'latency 5 samples: this target supports 1 to 4')
+    emulator._configure(LinkSetup(1, LIMITS, 0.0, 10, target).packet())     # 3 states > 2
+    assert _refused(emulator, 'a filter of 3 states: this target runs at most 2')
+    bad = LinkSetup(2, LIMITS).packet()
+    bad.aux ^= 1
+    emulator._configure(bad)
+    assert _refused(emulator, 'filter checksum mismatch') and emulator.setup is None
+    good = LinkSetup(4, LIMITS)
+    emulator._configure(good.packet())
+    reply = emulator.transport.sent[-1]
+    assert (reply.type, reply.aux) == (ACK, good.checksum()) and emulator.setup == good
+    emulator._started.set()
+    emulator._configure(LinkSetup(1, LIMITS).packet())
+    assert _refused(emulator, 'after START is refused') and emulator.setup == good
+
+
+def test_the_emulator_applies_the_answer_to_frame_k_minus_d_at_tick_k():
+    emulator = _emulator()
+    emulator._configure(LinkSetup(3, LIMITS).packet())
+    emulator._commands = {j: float(j) for j in range(10) if j != 5}      # 5 never came
+    index = []
+    last = (-1, 0.0)
+    for k in range(13):
+        last = emulator._next_command(k, *last)
+        index.append(last[0])
+    assert index == [-1, -1, -1, 0, 1, 2, 3, 4, 4, 6, 7, 8, 9]   # 5 missing: 4 held at tick 8
+
+
+def test_the_target_filter_equals_the_graphs_bit_for_bit_on_a_recorded_w():
+    """What `daq_emulator` computes in its tick from a frame's volts is what `DiscreteFilter`
+    gives on the w the bridge publishes from the same volts (El Centro's ps_accel-like w)."""
+    graph, target = _default_filter()
+    emulator = _emulator()
+    emulator._configure(LinkSetup(1, (1.0, 1e9, 1e12, 0.5), 0.0, 10, target).packet())
+    cal, off = emulator.calibration, emulator.offset
+    w = 2.0 * np.sin(np.arange(4096) * 0.07) * np.exp(-np.arange(4096) / 2000.0)
+    mine, theirs = [], []
+    for k, wk in enumerate(w):
+        volts = np.zeros(len(cal)) + off
+        volts[3] = wk / cal[3] + off[3]
+        mine.append(emulator._filter_command(k, volts))
+        si = cal * (volts - off)                                # as the bridge converts
+        theirs.append(graph.step(si[3]) / emulator.description.command_calibration)
+    assert np.array_equal(mine, theirs) and np.max(np.abs(mine)) > 0

@@ -78,63 +78,81 @@ def _stats(result):
     return {k: int(v) for k, v in result.statistics.items() if v.lstrip('-').isdigit()}
 
 
-def assert_ramp_to_zero(emulator, bridge, ramp_time=0.5):
-    """The commands the rig applied from the first of the interlock's ramp after a trip: a
-    ramp to zero, not a step. Monotone towards zero,
-    reaching it no sooner than the ramp time (one ramp step per frame, so a stall of the bridge
-    can only make it longer), and no jump of more than a quarter of the way (a stall makes the
-    rig take several ramp steps at once; a step to zero would be all of them)."""
-    start = int(np.argmax(emulator['applied_index'] >= bridge.ramp_start))
-    ramp = emulator['applied_volts'][start:]
-    ramp = np.where(np.abs(ramp) < 1e-9, 0.0, ramp)     # the interlock's last step leaves 1e-15
-    assert abs(ramp[0]) > 1e-3 and ramp[-1] == 0.0      # something was moving, and stopped
-    assert np.all(np.diff(np.abs(ramp)) <= 1e-15)
-    assert np.argmax(ramp == 0.0) >= ramp_time * FS - 3
-    assert np.max(np.abs(np.diff(ramp))) <= 0.25 * abs(ramp[0])
+def assert_ramp_to_zero(emulator, ramp_time=0.5):
+    """The commands the rig applied after the STOP of a trip: from the command it held to
+    zero in equal steps over the ramp time (the target's own ramp, on its tick: never a step,
+    whatever the graph's timing)."""
+    start = int(emulator['ramp_from'])
+    assert start > 0
+    ramp = np.abs(emulator['applied_volts'][start - 1:])
+    assert ramp[0] > 1e-3 and ramp[-1] == 0.0           # something was moving, and stopped
+    steps = -np.diff(ramp)
+    assert np.all(steps >= 0.0) and np.max(steps) <= ramp[0] / (ramp_time * FS) * (1 + 1e-9)
+    assert len(steps) >= ramp_time * FS
+
+
+def _target(path, **sections):
+    """`path`'s scenario with the DS filter on the rig's target."""
+    return _scenario(path.parent, base=path, name='target_' + path.name,
+                     hardware_bridge={'controller_location': 'target'}, **sections)
 
 
 # -- the rig run (acceptance 1) ----------------------------------------------------------------
-def test_rig_run_is_the_rig_model_under_the_commands_it_applied(tmp_path):
-    """The default DS scenario (shortened) through bridge + emulator: it finishes, the bag has
-    one frame and one command per sample and is read like a sim bag; what the rig applied is
-    what the DS controller sent (through the ramp-in); and the recorded frames are the rig
-    model driven by those applied commands. So a rig run differs from plant_sim by the rig's
-    timing (tested without ROS in test_daq_protocol: one sample of latency, 8 x fs analog
-    loop: 7.6 % / 5.6 % J2) and by the commands that came late, which the emulator records:
-    nothing else. How much late commands cost depends on the machine's load (measured, not
-    asserted: docs/daq_protocol.md section 5). At 0.5 g (the plant is linear, so the errors
-    are those of 0.9 g) and with the force limits lifted: on a loaded machine the commands
-    held through a stall can still push the loop past 24.5 kN (-27.3 kN once in a clean-clone
-    CI), a trip that is right on a rig and says nothing about what this test checks."""
-    from ds_testbed.daq_emulator import RigModel
-    from ds_testbed.runner import resolve_scenario
-    path = _scenario(tmp_path, signal_generator={'table.post_roll': 0.5,
-                                                 'table.pre_roll': 0.25,
-                                                 'table.amplitude': 4.903})
-    lifted = ('hardware_bridge:limit.force:=1.0e9', 'ds_controller:limit.force:=1.0e9')
-    code, rig, _, emulator, _, bag = rig_run(path, tmp_path, overrides=TOLERANT + lifted)
-    assert code == 0 and rig.status == 'finished'
+def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
+    """The default DS scenario (shortened, 0.5 g) through bridge + emulator with the DS filter
+    on the target: it finishes with no tick missing its command (by construction); the bag has
+    every frame and is read like a sim bag; the target applied, bit for bit, the command of
+    the DS controller's shadow through the ramp-in; and the recorded frames are those of the
+    in-process rig reference (`run_rig_in_process`, latency 0, no ROS, no wall clock): the
+    graph's timing changes nothing."""
+    path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.5,
+                                                         'table.pre_roll': 0.25,
+                                                         'table.amplitude': 4.903}))
+    code, rig, bridge, emulator, out, bag = rig_run(path, tmp_path, overrides=())
+    assert code == 0 and rig.status == 'finished', rig.reason
     assert_every_published_frame_once(rig, bag)
     assert {'plant_sim', 'hydraulic_controller', 'hardware_bridge'} <= set(rig.resolved)
     metrics = ds_metrics(rig)                       # read like a sim bag
     assert metrics['samples'] == len(rig.frames) and 'force_nrmse' in metrics
     applied_index, applied = emulator['applied_index'], emulator['applied_volts']
+    n = len(rig.frames)
+    np.testing.assert_array_equal(applied_index, np.arange(n))     # every tick its own
+    assert ' 0 held' in out
+    gain = np.minimum(1.0, np.arange(n) / (0.25 * FS))             # the ramp-in
+    np.testing.assert_array_equal(applied, gain * rig.program_command / COMMAND_CALIBRATION)
+    s = _stats(rig)
+    assert s['shadow_checked'] == n and s['shadow_unchecked'] == 0
+    ideal = run_rig_in_process(path, latency=0, ramp_in=0.25 * FS)
+    assert ideal.status == 'finished' and len(ideal.frames) == n
+    scale = np.max(np.abs(ideal.frames), axis=0)
+    assert np.all(np.max(np.abs(rig.frames - ideal.frames), axis=0) <= 1e-12 * scale)
+
+
+def test_rig_run_from_the_graph_is_the_rig_model_under_the_commands_it_applied(sine, tmp_path):
+    """The DS filter in the graph (io_latency 2; the link-test scenario: late commands only
+    hold the command): what the rig applied at tick k is the command answering frame k - 2
+    where it came in time (the rest are counted as held, not asserted: timing), and the
+    recorded frames are the rig model driven by what it applied."""
+    from ds_testbed.daq_emulator import RigModel
+    from ds_testbed.runner import resolve_scenario
+    code, rig, bridge, emulator, _, bag = rig_run(sine, tmp_path)
+    assert code == 0 and rig.status == 'finished'
+    assert_every_published_frame_once(rig, bag)
+    assert int(rig.statistics['io_latency']) == 2
+    applied_index, applied = emulator['applied_index'], emulator['applied_volts']
     assert len(applied) == len(rig.frames)
-    ok = applied_index[1:] == np.arange(len(applied) - 1)     # the answer to frame k-1
-    k = np.arange(len(applied) - 1)[ok]
-    gain = np.minimum(1.0, k / (0.25 * FS))                    # the ramp-in
-    np.testing.assert_allclose(applied[1:][ok], gain * rig.program_command[k] /
+    ok = applied_index[2:] == np.arange(len(applied) - 2)      # the answer to frame k - 2
+    k = np.arange(len(applied) - 2)[ok]
+    gain = np.minimum(1.0, k / (0.25 * FS))                     # the ramp-in
+    np.testing.assert_allclose(applied[2:][ok], gain * rig.program_command[k] /
                                COMMAND_CALIBRATION, rtol=1e-12, atol=1e-15)
-    model = RigModel(resolve_scenario(path), substeps=8)
+    model = RigModel(resolve_scenario(sine), substeps=8)
     frames = [model.reset().copy()]
     for volts in applied[:-1]:                  # applied from tick k to k+1
         frames.append(model.step(volts * COMMAND_CALIBRATION).copy())
     frames = np.array(frames)
     scale = np.max(np.abs(frames), axis=0)
     assert np.all(np.max(np.abs(rig.frames - frames), axis=0) <= 1e-12 * scale)
-    # and with every command in time it is the in-process rig reference
-    ideal = run_rig_in_process(path)
-    assert ideal.status == 'finished' and len(ideal.frames) == len(rig.frames)
 
 
 # -- lifecycle ---------------------------------------------------------------------------------
@@ -228,7 +246,7 @@ def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(sine,
     emulator = np.load(record)
     assert len(emulator['applied_volts']) < 30 * FS
     assert bridge.ramp_start == bridge.trip_sample + 1
-    assert_ramp_to_zero(emulator, bridge)
+    assert_ramp_to_zero(emulator)
 
 
 # -- refusals at configure (acceptance 3) ------------------------------------------------------
@@ -246,7 +264,7 @@ def refused(scenario, rig_scenario, *emulator_args):
 
 
 @pytest.mark.parametrize('emulator_args,match', [
-    (('--protocol-version', '2'), 'protocol version 2'),
+    (('--protocol-version', '3'), 'protocol version 3'),
     (('--calibration', 'lvdt=0.0254'), 'calibration.lvdt: rig 0.0254'),
     (('--offset', 'delta_p=0.05'), 'offset.delta_p'),
     (('--calibration', 'program_command=0.02'), 'calibration.program_command'),
@@ -270,6 +288,54 @@ def test_no_rig_at_the_address_is_refused_after_link_timeout(sine):
         code = run_rig_graph(sine, s.getsockname()[1], timeout=60, nodes_out=nodes,
                              overrides=('hardware_bridge:link_timeout:=1.0',))
     assert code == 2 and 'link_timeout' in nodes[-1].end_reason
+
+
+def test_a_latency_or_a_filter_the_target_cannot_do_is_refused_by_name(sine, tmp_path):
+    late = _open_loop(tmp_path, name='late.yaml', hardware_bridge={'io_latency': 5})
+    code, reason = refused(late, sine, '--max-latency', '4')
+    assert code == 2 and 'io_latency = 5 samples: this target supports 1 to 4' in reason, reason
+    code, reason = refused(_target(sine), sine, '--filter-states', '0')
+    assert code == 2 and "'target': this target runs no DS filter" in reason, reason
+
+
+def test_the_ds_controller_designs_for_the_latency_of_the_link(tmp_path):
+    """`controller: discrete` designs for the link's d (io_latency 3 here), not for a
+    parameter of its own; on the target, for the target filter's latency (0)."""
+    from ds_controller.design import matching_error
+    for location, d in (('graph', 3), ('target', 0)):
+        path = _scenario(tmp_path, name=f'{location}.yaml',
+                         ds_controller={'controller': 'discrete'},
+                         hardware_bridge={'controller_location': location, 'io_latency': 3},
+                         signal_generator={'table.post_roll': 0.25, 'table.pre_roll': 0.25})
+        proc, port = start_emulator(path)
+        nodes = []
+        try:
+            run_rig_graph(path, port, timeout=120, nodes_out=nodes,
+                          overrides=TOLERANT + ('hardware_bridge:limit.force:=1.0e9',))
+        finally:
+            proc.kill()
+            proc.wait()
+        design = nodes[0].block.design
+        assert nodes[0].link == {'controller_location': location, 'latency_samples': d}
+        assert design.case == f'designed in z, I/O delay {d} sample(s)'
+        assert matching_error(design, sampled=True, delay_samples=d) < 0.02
+
+
+def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_path):
+    """A target told to scale its filter's output by 1.01: the bridge's comparison with the DS
+    controller's shadow trips, STOP, the target ramps to zero; the test fails (exit 1), the bag
+    is intact and says why."""
+    path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.25,
+                                                         'table.pre_roll': 0.25}))
+    code, result, bridge, emulator, out, bag = rig_run(path, tmp_path, '--filter-scale',
+                                                       '1.01', overrides=())
+    assert code == 1 and result.status == 'failed'
+    assert "controller's shadow is" in result.reason and 'shadow_tolerance' in result.reason
+    assert check_bag(bag, command_gaps=False, frame_gaps=False) == []
+    assert len(result.frames) == int(result.statistics['published'])
+    assert 'stopped by the bridge at sample' in out
+    volts = emulator['applied_volts']
+    assert int(emulator['ramp_from']) > bridge.trip_sample and volts[-1] == 0.0
 
 
 def test_a_rig_playing_another_record_is_refused_before_start(sine, tmp_path):
@@ -355,10 +421,10 @@ def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine, tmp_pa
         sine, tmp_path, '--stop-at', '2.0', '--stop-for', '3.0',
         overrides=TOLERANT[:2] + ('hardware_bridge:frame_timeout:=0.5',))
     assert code == 1 and result.status == 'failed'
-    assert 'no sensor frame for 0.5 s' in result.reason and 'ramped to zero' in result.reason
+    assert 'no sensor frame for 0.5 s' in result.reason and 'STOP sent' in result.reason
     assert len(result.frames) <= 2 * FS + 1       # nothing after the silence began
     assert bridge.trip_sample == 2 * FS - 1 and bridge.ramp_start == 2 * FS
-    assert_ramp_to_zero(emulator, bridge)           # the rig kept ticking: the ramp reached it
+    assert_ramp_to_zero(emulator)           # the rig kept ticking: the ramp reached it
     assert not [p for p in check_bag(bag) if 'out of order' in p or 'duplicated' in p]
 
 
@@ -373,7 +439,7 @@ def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine, tmp_path):
     samples = np.rint(read_stamps(bag) * (FS / 1e9)).astype(int)
     assert 2048 not in samples and samples.max() > 2048   # the NaN frame not, the ramp's are
     assert bridge.trip_sample == bridge.ramp_start == 2048
-    assert_ramp_to_zero(emulator, bridge)
+    assert_ramp_to_zero(emulator)
     assert 'stopped by the bridge' in out
 
 
@@ -388,16 +454,17 @@ def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tm
 
 
 # -- the swap in the shell script --------------------------------------------------------------
-def test_shell_script_runs_the_rig_with_the_emulator_as_processes(tmp_path):
-    """``scripts/ds_test.sh --plant rig``: bridge, DS controller, generator, recorder and the
-    emulator as separate processes; the scenario is the sim's, plus the tolerances of a loaded
-    machine for the bridge."""
-    path = _open_loop(tmp_path, hardware_bridge={       # TOLERANT, in the scenario file
-        'max_missed': 100000000, 'limit.rate': 1000.0, 'frame_timeout': 2.0})
+def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
+    """``scripts/ds_test.sh --plant rig`` with ``controller_location: target``: bridge, DS
+    controller (the shadow), generator, recorder and the emulator as separate processes; only
+    the emulated target at real-time priority; no tick without its command. (The graph
+    location through the script is timing: measured in docs/daq_protocol.md section 5, not
+    tested: on this 2-core machine its loop at real-time priority starved the recorder.)"""
+    path = _open_loop(tmp_path, hardware_bridge={'controller_location': 'target'})
     out, run_dir = ds_test('--plant', 'rig', path)
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'plant rig: hardware_bridge -> 127.0.0.1:' in out.stdout
-    assert 'daq_emulator: record played: 4608 ticks' in out.stdout
+    assert 'daq_emulator: record played: 4608 ticks' in out.stdout and ' 0 held' in out.stdout
     result = read_bag(run_dir / 'bag')
     assert result.status == 'finished' and len(result.frames) == int(
         result.statistics['published']) == 4608 - int(result.statistics['skipped'])
