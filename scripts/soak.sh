@@ -3,11 +3,14 @@
 # runs ended (creates .venv and installs everything first if needed).
 #
 #   scripts/soak.sh N [--plant sim|rig] [--clock lockstep|wall] [--scenario FILE]
+#                     [--set NODE:PARAM=VALUE ...]
 #
 #   N                  number of runs, 1 to 10000
 #   --plant sim|rig    as ds_test.sh (rig: the DAQ emulator, always the wall clock)
 #   --clock            the sim's clock (default: the scenario's, lockstep for the default)
 #   --scenario FILE    default: config/ds_default.yaml
+#   --set              a parameter of one node set in the scenario (repeatable), e.g.
+#                      hardware_bridge:controller_location=target
 #
 # Each run is classified from its exit status and exit_codes.txt: finished (exit 0, no node
 # stopped), hung (a node had to be stopped after a deadline, or its teardown hung), failed
@@ -15,16 +18,18 @@
 # directories of the runs that did not finish; writes them to runs/soak_<time>.txt too.
 # Exit status: 0 if every run finished, 1 otherwise, 2 for bad arguments.
 source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
-usage() { sed -n '5,10p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '5,13p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 N=
 PLANT=sim
 CLOCK=
 SCENARIO="$REPO/config/ds_default.yaml"
+SETS=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --plant) PLANT="${2:-}"; shift 2 || { usage >&2; exit 2; } ;;
         --clock) CLOCK="${2:-}"; shift 2 || { usage >&2; exit 2; } ;;
         --scenario) SCENARIO="${2:-}"; shift 2 || { usage >&2; exit 2; } ;;
+        --set) SETS+=("${2:-}"); shift 2 || { usage >&2; exit 2; } ;;
         -h|--help) usage; exit 0 ;;
         -*) echo "soak.sh: error: unknown option '$1'" >&2; usage >&2; exit 2 ;;
         *) [ -z "$N" ] || { echo "soak.sh: error: one N only" >&2; exit 2; }; N="$1"; shift ;;
@@ -47,22 +52,33 @@ if [ "$PLANT" = rig ] && [ "$CLOCK" = lockstep ]; then
     exit 2
 fi
 [ -f "$SCENARIO" ] || { echo "soak.sh: error: scenario '$SCENARIO' not found" >&2; exit 2; }
+for item in "${SETS[@]}"; do
+    if ! [[ "$item" =~ ^[a-z_]+:[a-z_.]+=.+$ ]]; then
+        echo "soak.sh: error: --set '$item' is refused: allowed NODE:PARAM=VALUE" >&2
+        exit 2
+    fi
+done
 
 WORK="$(mktemp -d)"
 trap 'rm -rf "$WORK"' EXIT
 NAME="$(basename "$SCENARIO" .yaml)"
 RUN_SCENARIO="$WORK/$NAME.yaml"
-if [ -n "$CLOCK" ]; then
-    python - "$SCENARIO" "$RUN_SCENARIO" "$CLOCK" <<'EOF'
+# the scenario with --clock (in /**) and each --set (in its node's section); a set value is
+# read as YAML (3 -> 3, target -> 'target')
+python - "$SCENARIO" "$RUN_SCENARIO" "$CLOCK" "${SETS[@]}" <<'EOF'
 import sys
 import yaml
 data = yaml.safe_load(open(sys.argv[1]))
-data.setdefault('/**', {}).setdefault('ros__parameters', {})['clock'] = sys.argv[3]
+if sys.argv[3]:
+    data.setdefault('/**', {}).setdefault('ros__parameters', {})['clock'] = sys.argv[3]
+for item in sys.argv[4:]:
+    node, rest = item.split(':', 1)
+    name, value = rest.split('=', 1)
+    section = data.setdefault(node, {}).get('ros__parameters') or {}
+    section[name] = yaml.safe_load(value)
+    data[node]['ros__parameters'] = section
 yaml.safe_dump(data, open(sys.argv[2], 'w'), sort_keys=False)
 EOF
-else
-    cp "$SCENARIO" "$RUN_SCENARIO"
-fi
 mkdir -p "$REPO/runs"
 REPORT="$REPO/runs/soak_$(date +%Y%m%d_%H%M%S)_${NAME}_${PLANT}${CLOCK:+_$CLOCK}.txt"
 declare -A COUNT=([finished]=0 [failed]=0 [hung]=0)
@@ -83,14 +99,17 @@ for i in $(seq "$N"); do
     fi
     COUNT[$kind]=$(( COUNT[$kind] + 1 ))
     why=""
+    # the rig's ticks without a fresh command, and the AMD force against the VS force
+    held="$(sed -n 's/^daq_emulator: .*: \([0-9]*\) ticks, .*, \([0-9]*\) held .*/\2 of \1 held/p' "$log")"
+    nrmse="$(sed -n 's/.*AMD force vs VS force from the measured w: NRMSE \([0-9.]* %\).*/force NRMSE \1/p' "$log")"
     if [ "$kind" != finished ]; then
         why="$(grep -m1 'error\|failed\|hung\|tripped\|bag problems' "$log" | cut -c1-200)"
         NOT_FINISHED+=("$kind (exit $code): $run_dir: $why")
     fi
-    echo "soak.sh: run $i/$N: $kind (exit $code, $((SECONDS - T0)) s so far)${why:+: $why}"
+    echo "soak.sh: run $i/$N: $kind (exit $code, $((SECONDS - T0)) s so far)${held:+, $held}${nrmse:+, $nrmse}${why:+: $why}"
 done
 {
-    echo "soak: $N runs of $NAME, --plant $PLANT${CLOCK:+ --clock $CLOCK}, $(date -u +%F) on" \
+    echo "soak: $N runs of $NAME, --plant $PLANT${CLOCK:+ --clock $CLOCK}${SETS[*]:+ --set ${SETS[*]}}, $(date -u +%F) on" \
          "$(nproc) cores, $((SECONDS - T0)) s"
     echo "finished ${COUNT[finished]} / failed ${COUNT[failed]} / hung ${COUNT[hung]}"
     for line in "${NOT_FINISHED[@]}"; do echo "  $line"; done
