@@ -2,7 +2,8 @@
 # 3 Hz, 5 mm program-command sine while the table shakes a 3 Hz, 1 m/s^2 sine, 4 s each.
 # The first test to run on a new rig link (scripts/ds_test.sh --plant rig), and the scenario
 # of the fault-injection tests: no feedback through the link, so late commands only hold
-# the command (nothing can go unstable), and every command is known in advance.
+# the command (nothing can go unstable), and every command is known in advance. The commands
+# go over the link (controller_location: graph), so the command path is what it tests.
 /**:
   ros__parameters:
     fs: 1024.0
@@ -34,3 +35,6 @@ signal_generator:
     reference.fade_in: 0.5
     reference.pre_roll: 0.25
     reference.post_roll: 0.25
+hardware_bridge:
+  ros__parameters:
+    controller_location: graph

@@ -50,8 +50,9 @@ Loop model (``loop``): the model must be the loop that produced the data.
   hydraulic_controller block: ``v_k = K_e (u_k - x_k) - K_p dP_k``.
 - ``'analog'``: a rig with the analog MTS 458: eq. 3.14 / 3.16 closed in continuous time, the
   program command held by the DAC (zero-order hold) and applied `delay_samples` later.
-- ``'auto'`` (default): 'analog' with one sample of delay for a bag whose master is the
-  hardware_bridge (the rig applies a command at its next tick), 'sampled' with none otherwise.
+- ``'auto'`` (default): 'analog' for a bag whose master is the hardware_bridge, with the
+  link's delay (none for the command computed on the target, ``io_latency`` for one sent from
+  the graph), 'sampled' with none otherwise.
 
 Fitting the continuous eq. 3.14 to a simulated bag is biased by up to 0.22 dB / 1 deg
 (docs/analysis.md), which is a few per cent on the parameters; the sampled model removes that
@@ -272,12 +273,16 @@ def loop_model_of(result, loop='auto', delay_samples=None):
     """(loop model, I/O delay in samples) for a test: see the module docstring."""
     if loop not in LOOP_MODELS:
         raise ParameterError('loop', loop, f'one of {list(LOOP_MODELS)}')
-    # a rig bag carries the hardware_bridge's config, which names the rig's description
-    rig = bool(result.resolved.get('hardware_bridge', ({}, {}))[0].get('rig_description'))
+    # a rig bag carries the hardware_bridge's config, which names the rig's description and
+    # where the commands came from: the target's filter (its latency, 0 in the emulator) or
+    # the graph over a link of io_latency samples (1 in a bag from before that parameter)
+    bridge = result.resolved.get('hardware_bridge', ({}, {}))[0]
+    rig = bool(bridge.get('rig_description'))
     if loop == 'auto':
         loop = 'analog' if rig else 'sampled'
     if delay_samples is None:
-        delay_samples = 1 if rig else 0
+        delay_samples = 0 if not rig or bridge.get('controller_location') == 'target' else \
+            bridge.get('io_latency', 1)
     if isinstance(delay_samples, bool) or not isinstance(delay_samples, (int, np.integer)) \
             or not 0 <= delay_samples <= 8:
         raise ParameterError('delay_samples', delay_samples, 'an integer in [0, 8]')

@@ -135,10 +135,11 @@ NODE_PARAMS = {
               'trip the interlock', 0.001, 600.0),
         Param('max_missed', 100, 'consecutive ticks where the rig had no fresh command that '
               'trip the interlock', 1, 10 ** 8),
-        Param('controller_location', 'graph', "where the DS filter runs: 'graph' (the "
-              "ds_controller node; its commands go over the link) or 'target' (loaded onto the "
-              "rig's target before START, run in its tick; the node's commands are its shadow, "
-              'compared with what the target applied)', choices=('graph', 'target')),
+        Param('controller_location', 'target', "where the DS filter runs: 'target' (loaded "
+              "onto the rig's target before START, run in its tick: no tick misses its "
+              "command; the node's commands are its shadow, compared with what the target "
+              "applied) or 'graph' (the ds_controller node; its commands go over the link, "
+              "io_latency periods for each)", choices=('target', 'graph')),
         Param('io_latency', 2, "'graph': the I/O latency d of the link [samples]: the command "
               'answering frame k acts from tick k + d, so the command path has d periods; the '
               "ds_controller designs for it (docs/daq_protocol.md section 5)", 1, 64),

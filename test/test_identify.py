@@ -133,7 +133,10 @@ def test_rig_loop_is_fitted_with_the_analog_model_and_one_sample_of_delay(tmp_pa
     with pytest.raises(IdentificationError, match='does not describe this test'):
         identify_amd(result, loop='sampled')
     assert loop_model_of(result) == ('sampled', 0)
-    result.resolved['hardware_bridge'][0]['rig_description'] = 'config/rig.yaml'
+    bridge = result.resolved['hardware_bridge'][0]
+    bridge['rig_description'] = 'config/rig.yaml'
+    assert loop_model_of(result) == ('analog', 0)            # the target's filter: no latency
+    bridge.update(controller_location='graph', io_latency=1)
     assert loop_model_of(result) == ('analog', 1)
 
 
