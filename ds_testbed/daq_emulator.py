@@ -292,8 +292,9 @@ class DaqEmulator:
                 self._stopped.set()
             elif packet.type == COMMAND:
                 volts = packet.values[0] if len(packet.values) == 1 else float('nan')
-                if not np.isfinite(volts) or self.setup is None or self.setup.filter:
-                    self.rejected += 1
+                if not np.isfinite(volts) or self.setup is None or self.setup.filter or \
+                        not self.ticks - 1000 <= packet.sample <= self.ticks:
+                    self.rejected += 1              # ... or no frame of that sample was sent
                     continue
                 with self._lock:
                     self._commands[packet.sample] = volts
@@ -329,6 +330,8 @@ class DaqEmulator:
             self.filter = DiscreteFilter.from_matrices(np.reshape(f.A, (n, n)), f.B, f.C, f.D)
         self.interlock = Interlock(limits, self.fs)
         self.setup = setup
+        if hasattr(self.transport, 'lock_peer'):
+            self.transport.lock_peer()      # the session's bridge, and nobody else from now on
         self._send(Packet(ACK, aux=packet.aux, text=f.identifier if f else ''))
 
     def serve(self, start_timeout=120.0):
@@ -347,15 +350,16 @@ class DaqEmulator:
 
     # -- the tick --------------------------------------------------------------------------
     def _next_command(self, k, index, volts):
-        """The command applied from tick k on: the newest answer to a frame <= k - d."""
+        """The command applied from tick k on: the newest answer to a frame <= k - d, if it is
+        newer than the one applied (`index`, `volts`), else that one, held."""
         due = k - self.setup.latency
         with self._lock:
             ready = [j for j in self._commands if j <= due]
-            if ready:
-                index = max(ready)
-                volts = self._commands[index]
-                for j in ready:
-                    del self._commands[j]
+            newest = max(ready, default=index)
+            if newest > index:
+                index, volts = newest, self._commands[newest]
+            for j in ready:
+                del self._commands[j]
         return index, volts
 
     def _filter_command(self, k, values):

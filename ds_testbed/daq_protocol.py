@@ -254,7 +254,9 @@ class Transport:
 class UdpTransport(Transport):
     """UDP on `bind` (host, port; port 0 = ephemeral). With a `peer` the socket is connected
     to it: `send` goes there and the kernel drops datagrams from anyone else. A server
-    (``peer=None``) answers whoever sent it the last datagram."""
+    (``peer=None``) answers whoever sent it the last datagram until `lock_peer`: from then on
+    it answers that peer only and drops (and counts in `foreign`) datagrams from any other
+    address."""
 
     def __init__(self, bind=('127.0.0.1', 0), peer=None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -264,6 +266,7 @@ class UdpTransport(Transport):
             self.sock.connect(peer)
         self.peer = peer
         self._server = peer is None
+        self.foreign = 0
         self.address = self.sock.getsockname()
 
     def send(self, data):
@@ -286,7 +289,14 @@ class UdpTransport(Transport):
                 return None                 # closed under us
             if self._server:
                 self.peer = sender
+            elif sender != self.peer:
+                self.foreign += 1           # a locked server: not the peer of the session
+                continue
             return data
+
+    def lock_peer(self):
+        """A server: from now on only the current peer (the sender of the last datagram)."""
+        self._server = False
 
     def close(self):
         self.sock.close()

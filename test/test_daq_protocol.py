@@ -7,8 +7,8 @@ import pytest
 
 from ds_testbed.daq_emulator import (DaqEmulator, FaultPlan, RigModel, _Sender,
                                      run_rig_in_process)
-from ds_testbed.daq_protocol import (ACK, COMMAND, REFUSED, SENSORS, TABLE_3_2, VERSION,
-                                     LinkSetup, Packet, ProtocolError, RigDescription,
+from ds_testbed.daq_protocol import (ACK, COMMAND, DESCRIPTION, HELLO, REFUSED, SENSORS,
+                                     TABLE_3_2, VERSION, LinkSetup, Packet, ProtocolError, RigDescription,
                                      TargetFilter, UdpTransport, decode, encode)
 from ds_testbed.metrics import nrmse_j2
 from ds_testbed.report import ds_metrics
@@ -245,9 +245,12 @@ def test_the_emulator_applies_the_answer_to_frame_k_minus_d_at_tick_k():
     index = []
     last = (-1, 0.0)
     for k in range(13):
+        if k == 10:
+            emulator._commands[5] = 5.0                       # ... until after 6: not applied
         last = emulator._next_command(k, *last)
         index.append(last[0])
     assert index == [-1, -1, -1, 0, 1, 2, 3, 4, 4, 6, 7, 8, 9]   # 5 missing: 4 held at tick 8
+    assert last == (9, 9.0) and emulator._commands == {}
 
 
 def test_the_target_filter_equals_the_graphs_bit_for_bit_on_a_recorded_w():
@@ -266,3 +269,29 @@ def test_the_target_filter_equals_the_graphs_bit_for_bit_on_a_recorded_w():
         si = cal * (volts - off)                                # as the bridge converts
         theirs.append(graph.step(si[3]) / emulator.description.command_calibration)
     assert np.array_equal(mine, theirs) and np.max(np.abs(mine)) > 0
+
+
+def test_after_the_setup_the_target_hears_its_bridge_only():
+    """Once a setup is accepted the emulator answers that peer only: another sender's hello or
+    garbage no longer redirects its stream, and its forged command is not taken."""
+    import threading
+    server = UdpTransport()
+    emulator = DaqEmulator(CONFIG / 'rig_open_loop.yaml', server)
+    receiver = threading.Thread(target=emulator._receive_loop, daemon=True)
+    receiver.start()
+    bridge, other = UdpTransport(peer=server.address), UdpTransport(peer=server.address)
+    try:
+        bridge.send(encode(LinkSetup(2, LIMITS).packet()))
+        assert decode(bridge.receive(5.0)).type == ACK
+        other.send(encode(Packet(HELLO)))
+        other.send(b'not a packet')
+        other.send(encode(Packet(COMMAND, sample=0, values=(7.0,))))
+        assert other.receive(0.5) is None
+        bridge.send(encode(Packet(HELLO)))
+        assert decode(bridge.receive(5.0)).type == DESCRIPTION
+        assert server.foreign == 3 and emulator._commands == {}
+    finally:
+        emulator._stopped.set()
+        receiver.join(timeout=2.0)
+        for transport in (server, bridge, other):
+            transport.close()
