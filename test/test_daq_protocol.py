@@ -8,8 +8,9 @@ import pytest
 from ds_testbed.daq_emulator import (DaqEmulator, FaultPlan, RigModel, _Sender,
                                      run_rig_in_process)
 from ds_testbed.daq_protocol import (ACK, COMMAND, DESCRIPTION, HELLO, REFUSED, SENSORS,
-                                     TABLE_3_2, VERSION, LinkSetup, Packet, ProtocolError, RigDescription,
-                                     TargetFilter, UdpTransport, decode, encode)
+                                     TABLE_3_2, VERSION, LinkSetup, Packet, ProtocolError,
+                                     RigDescription, TargetFilter, UdpTransport, decode,
+                                     encode)
 from ds_testbed.metrics import nrmse_j2
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import resolve_scenario, run_scenario
