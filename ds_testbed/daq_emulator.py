@@ -515,7 +515,8 @@ def main(argv=None):
     if emulator.ticks:
         setup, n = emulator.setup, emulator.ticks
         d = 0 if setup.filter else setup.latency
-        late = int(np.sum(emulator.applied_index[d:n] != np.arange(n - d)))
+        end = n if emulator.ramp_from is None else emulator.ramp_from      # not the ramp
+        late = int(np.sum(emulator.applied_index[d:end] != np.arange(end - d)))
         who = 'itself' if emulator.end_text else 'the bridge'
         how = f'stopped by {who} at sample {emulator.stopped_at}' \
             if emulator.stopped_at is not None else 'record played'

@@ -615,9 +615,9 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         with self._lock:
             if self.interlock.tripped or k <= self.last_command_k or self.frame is None:
                 return
-            self.last_command_k = k
+            previous, self.last_command_k = self.last_command_k, k
             if self.on_target:
-                self._compare_shadow(k, u)
+                self._compare_shadow(k, u, previous)
                 return
             if self.k >= k + self.latency:              # its tick has passed
                 self.counts['late_commands'] += 1
@@ -647,10 +647,18 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         ramp_in = self.params['ramp_in_time'] * self.fs
         return 1.0 if ramp_in <= 0 else min(1.0, k / ramp_in)
 
-    def _compare_shadow(self, k, u):
+    def _compare_shadow(self, k, u, previous):
         """On the target: the DS controller's command for frame k (its shadow of the target's
         filter, through the same ramp-in) against what the target applied; a difference
-        beyond shadow_tolerance trips the interlock (callers hold the lock)."""
+        beyond shadow_tolerance trips the interlock (callers hold the lock). A shadow that
+        skipped frames (after `previous`: frames the DS controller never got) cannot follow
+        the target's filter further: the comparison stops there."""
+        if k > previous + 1 and self.shadow_until == math.inf:
+            self.shadow_until = previous
+            self.get_logger().warning(
+                f"the DS controller's shadow skipped samples {previous + 1}..{k - 1} (frames it "
+                'never got): it stops following the target\'s filter here; the interlock '
+                'still checks every applied command')
         applied = self.applied.get(k)
         if applied is None or k > self.shadow_until:
             self.counts['shadow_unchecked'] += 1
