@@ -36,10 +36,21 @@ def report_run(bag, out_dir, wall_time=None):
     if 'real_time_factor' in stats:
         head.append(f"loop real-time factor ({master}, first frame to end): "
                     f"{stats['real_time_factor']}")
+    on_target = stats.get('controller_location') == 'target'
+    if on_target:
+        unchecked = int(stats.get('shadow_unchecked', 0))
+        head.append(f"the DS filter on the rig's target: missed ticks {stats.get('missed', '?')}"
+                    f"; the applied command against the DS controller's shadow at "
+                    f"{stats.get('shadow_checked', '?')} samples, largest difference "
+                    f"{stats.get('shadow_max_diff_v', '?')} V"
+                    + (f', {unchecked} not compared (the shadow missed frames)'
+                       if unchecked else ''))
     if 'latency_p50_us' in stats:
-        head.append(f"wall clock: frame -> {answer} command latency p50 "
+        what = 'shadow' if on_target else f'{answer} command'
+        missed = '' if on_target else f"; missed ticks {stats.get('missed', '?')}"
+        head.append(f"wall clock: frame -> {what} latency p50 "
                     f"{stats['latency_p50_us']} us, p99 {stats['latency_p99_us']} us, max "
-                    f"{stats['latency_max_us']} us; missed ticks {stats.get('missed', '?')}")
+                    f"{stats['latency_max_us']} us{missed}")
     wall = rig or result.resolved['plant_sim'][0].get('clock') == 'wall'
     lost, link_losses = recording_losses(result)
     problems = check_bag(bag, result.fs, command_gaps=not wall, frame_gaps=not rig or lost > 0)
