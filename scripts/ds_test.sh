@@ -268,6 +268,11 @@ while ! wait_all 2; do
 done
 T1=${T1:-$(date +%s.%N)}
 write_codes
+if [ -z "$FAILED" ]; then   # a refusal the loop did not see before the others had exited too
+    for node in "${NODES[@]}"; do
+        [ "${CODES[$node]:-}" = 2 ] && FAILED=$node && break
+    done
+fi
 reason() {   # the last lines of a node's log that are not INFO
     { grep -v '\[INFO\]\|^Failed to publish log message to rosout' "$RUN_DIR/$1.log" || true; } \
         | tail -n "${2:-5}" | sed 's/^/    /' >&2
