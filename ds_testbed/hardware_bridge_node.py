@@ -506,7 +506,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         with self._lock:
             if k > self.k + 1:
                 counts['skipped'] += k - self.k - 1     # lost, or late: never published
-                if self.on_target and self.shadow_until == math.inf:
+                if self.on_target and self.k < self.shadow_until:
                     self.shadow_until = self.k        # the shadow missed frame k: it can't
                     self.get_logger().warning(          # follow the target's filter further
                         f'frame {self.k + 1} lost on the link: the DS controller\'s shadow '
@@ -653,7 +653,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         beyond shadow_tolerance trips the interlock (callers hold the lock). A shadow that
         skipped frames (after `previous`: frames the DS controller never got) cannot follow
         the target's filter further: the comparison stops there."""
-        if k > previous + 1 and self.shadow_until == math.inf:
+        if k > previous + 1 and previous < self.shadow_until:
             self.shadow_until = previous
             self.get_logger().warning(
                 f"the DS controller's shadow skipped samples {previous + 1}..{k - 1} (frames it "

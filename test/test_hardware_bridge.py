@@ -503,6 +503,7 @@ def test_a_shadow_that_skipped_frames_stops_being_compared_and_does_not_trip(sin
         for k in (0, 1, 2):
             bridge._compare_shadow(k, 0.1 * k * COMMAND_CALIBRATION, k - 1)
         assert bridge.counts['shadow_checked'] == 3 and not bridge.interlock.tripped
+        bridge.shadow_until = 10                          # a frame after 10 lost on the link
         bridge._compare_shadow(6, 5.0, 2)                 # 3..5 skipped, and it differs
         bridge._compare_shadow(7, 5.0, 6)
         assert bridge.shadow_until == 2 and bridge.counts['shadow_unchecked'] == 2
