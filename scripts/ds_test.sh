@@ -108,20 +108,22 @@ fi
 # on the wall clock the loop's processes run at real-time priority (SCHED_FIFO at
 # DS_TEST_RT_PRIORITY, default 20; 0: off) where this user may set it, as on a rig's control
 # PC: on this 2-vCPU machine it took the rig runs of the default scenario from 4 of 6 to 13 of 14.
-# With the DS filter on the rig's target only the emulated target is real-time: the graph then
-# needs throughput, not latency, and at real-time priority it starved the recorder (2106 of 4608
-# frames lost in 1 of 3 runs)
+# With the DS filter on the rig's target the command path is not in the graph: only the
+# emulated target and the bridge (which must read every frame: starved for 0.5 s beside a test
+# suite, its frame_timeout tripped) run at real-time priority; with the DS controller as well,
+# the recorder starved (2106 of 4608 frames lost in 1 of 3 runs)
 RT=()
 RT_PRIORITY="${DS_TEST_RT_PRIORITY:-20}"
 LOOP_NODES=" plant_sim hydraulic_controller ds_controller hardware_bridge "
 if [ "$PLANT" = rig ] && [ "$LOCATION" = target ]; then
-    LOOP_NODES=" "
+    LOOP_NODES=" hardware_bridge "
 fi
 if [ "$CLOCK" = wall ] && [ "$RT_PRIORITY" != 0 ]; then
     if chrt -f "$RT_PRIORITY" true 2>/dev/null; then
         RT=(chrt -f "$RT_PRIORITY")
         WHICH="the loop's processes"
-        [ "$LOOP_NODES" = " " ] && WHICH="the emulated target (the DS filter runs on it)"
+        [ "$LOOP_NODES" = " hardware_bridge " ] && \
+            WHICH="the emulated target (the DS filter runs on it) and the bridge"
         echo "ds_test.sh: $WHICH at real-time priority (SCHED_FIFO $RT_PRIORITY)"
     else
         echo "ds_test.sh: note: no real-time priority for this user (chrt -f $RT_PRIORITY" \
