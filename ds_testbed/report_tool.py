@@ -60,8 +60,11 @@ def report_run(bag, out_dir, wall_time=None):
     problems[:0] = [f'interlock of {node} tripped: {reason}' for node, reason in result.trips]
     lines = head + summary_lines(result, metrics)
     if link_losses:
+        held = "the target's filter did not need them" if on_target else \
+            'the rig held its command'
         lines.append(f'rig link: {link_losses} frames never published (lost, late or bad on '
-                     'the link; the rig held its command): counted, not a failure')
+                     f'the link; {held}): counted, not a failure; the errors above are over '
+                     'the record with those gaps')
     lines.append(('bag: every published frame, no duplicates' if rig else
                   'bag: one frame per sample, no gaps or duplicates') +
                  ('; commands: late ones skipped (wall clock), the rest once each'
