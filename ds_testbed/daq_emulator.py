@@ -374,6 +374,7 @@ class DaqEmulator:
         u_out = interlock.step(gain * u, loop.lvdt(si), self.area * loop.delta_p(si))
         if interlock.tripped and not self.end_text:
             self.end_text = f'target interlock tripped: {interlock.reason}'
+            self.ramp_from = k              # its interlock ramps from here
         return u_out / self.description.command_calibration
 
     def _tick_loop(self):
@@ -404,7 +405,8 @@ class DaqEmulator:
                                                   and volts == 0.0)
             if stopping:
                 if ramp_step is None:
-                    self.ramp_from = k
+                    if self.ramp_from is None:      # (not already its interlock's ramp)
+                        self.ramp_from = k
                     ramp_step = abs(volts) / max(1.0, setup.limits[3] * fs)
                 if volts == 0.0:
                     self.stopped_at = k

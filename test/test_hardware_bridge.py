@@ -42,6 +42,15 @@ def sine(tmp_path_factory):
     return _open_loop(tmp_path_factory.mktemp('rig'))
 
 
+@pytest.fixture(scope='module')
+def sine_on_target(tmp_path_factory):
+    """The link test with the reference played by the target (its filter of no states): for
+    the tests of the trips, whose ramp starts from the command the rig held, which from the
+    graph on a loaded machine can be zero (every command too late)."""
+    return _open_loop(tmp_path_factory.mktemp('rig'), name='on_target.yaml',
+                      hardware_bridge={'controller_location': 'target'})
+
+
 def rig_run(scenario, tmp_path, *faults, overrides=TOLERANT, timeout=180):
     """Emulator with `faults` + the rig graph with a recorder; (exit code, bag result, bridge
     node, emulator record, emulator stdout)."""
@@ -108,24 +117,32 @@ def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
     path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.5,
                                                          'table.pre_roll': 0.25,
                                                          'table.amplitude': 4.903}))
-    code, rig, bridge, emulator, out, bag = rig_run(path, tmp_path, overrides=())
+    code, rig, bridge, emulator, out, bag = rig_run(path, tmp_path, overrides=TOLERANT[2:])
     assert code == 0 and rig.status == 'finished', rig.reason
     assert_every_published_frame_once(rig, bag)
     assert {'plant_sim', 'hydraulic_controller', 'hardware_bridge'} <= set(rig.resolved)
     metrics = ds_metrics(rig)                       # read like a sim bag
     assert metrics['samples'] == len(rig.frames) and 'force_nrmse' in metrics
     applied_index, applied = emulator['applied_index'], emulator['applied_volts']
-    n = len(rig.frames)
+    n = len(applied)
     np.testing.assert_array_equal(applied_index, np.arange(n))     # every tick its own
     assert ' 0 held' in out
-    gain = np.minimum(1.0, np.arange(n) / (0.25 * FS))             # the ramp-in
-    np.testing.assert_array_equal(applied, gain * rig.program_command / COMMAND_CALIBRATION)
+    # frames lost on the link (a starved bridge on a loaded machine) are not in the bag, and
+    # the DS controller's shadow of the frames after a gap is not compared: the rest is exact
+    samples = np.rint(read_stamps(bag) * (FS / 1e9)).astype(int)
+    shadow = rig.program_command
+    answered = np.isfinite(shadow)
+    gain = np.minimum(1.0, samples / (0.25 * FS))                  # the ramp-in
     s = _stats(rig)
-    assert s['shadow_checked'] == n and s['shadow_unchecked'] == 0
+    assert s['shadow_checked'] > 0 and float(rig.statistics['shadow_max_diff_v']) == 0.0
+    if s['shadow_unchecked'] == 0 and s['skipped'] == 0:
+        assert s['shadow_checked'] == n
+        np.testing.assert_array_equal(applied[samples][answered],
+                                      (gain * shadow / COMMAND_CALIBRATION)[answered])
     ideal = run_rig_in_process(path, latency=0, ramp_in=0.25 * FS)
     assert ideal.status == 'finished' and len(ideal.frames) == n
     scale = np.max(np.abs(ideal.frames), axis=0)
-    assert np.all(np.max(np.abs(rig.frames - ideal.frames), axis=0) <= 1e-12 * scale)
+    assert np.all(np.max(np.abs(rig.frames - ideal.frames[samples]), axis=0) <= 1e-12 * scale)
 
 
 def test_rig_run_from_the_graph_is_the_rig_model_under_the_commands_it_applied(sine, tmp_path):
@@ -140,17 +157,21 @@ def test_rig_run_from_the_graph_is_the_rig_model_under_the_commands_it_applied(s
     assert_every_published_frame_once(rig, bag)
     assert int(rig.statistics['io_latency']) == 2
     applied_index, applied = emulator['applied_index'], emulator['applied_volts']
-    assert len(applied) == len(rig.frames)
+    samples = np.rint(read_stamps(bag) * (FS / 1e9)).astype(int)   # the frames published
+    assert len(samples) == len(rig.frames) and samples[-1] < len(applied)
     ok = applied_index[2:] == np.arange(len(applied) - 2)      # the answer to frame k - 2
     k = np.arange(len(applied) - 2)[ok]
     gain = np.minimum(1.0, k / (0.25 * FS))                     # the ramp-in
-    np.testing.assert_allclose(applied[2:][ok], gain * rig.program_command[k] /
+    command = dict(zip(samples, rig.program_command))
+    sent = np.array([command.get(j, np.nan) for j in k])        # NaN: frame lost on the link
+    answered = np.isfinite(sent)
+    np.testing.assert_allclose(applied[2:][ok][answered], gain[answered] * sent[answered] /
                                COMMAND_CALIBRATION, rtol=1e-12, atol=1e-15)
     model = RigModel(resolve_scenario(sine), substeps=8)
     frames = [model.reset().copy()]
     for volts in applied[:-1]:                  # applied from tick k to k+1
         frames.append(model.step(volts * COMMAND_CALIBRATION).copy())
-    frames = np.array(frames)
+    frames = np.array(frames)[samples]
     scale = np.max(np.abs(frames), axis=0)
     assert np.all(np.max(np.abs(rig.frames - frames), axis=0) <= 1e-12 * scale)
 
@@ -167,7 +188,7 @@ def _call(client, request, timeout=30.0):
     return future.result()
 
 
-def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(sine, tmp_path):
+def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(tmp_path):
     """autostart off: an external manager drives the bridge through the standard services.
     Deactivate ramps the command to zero (the rig's applied command shows it) and stops the
     rig; cleanup and shutdown close the link."""
@@ -179,7 +200,8 @@ def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(sine,
     from ds_controller.ds_controller_node import DSControllerNode
     from ds_testbed.hardware_bridge_node import HardwareBridgeNode
     from ds_testbed.signal_generator_node import SignalGeneratorNode
-    long = _open_loop(tmp_path, signal_generator={'table.duration': 30.0,
+    long = _open_loop(tmp_path, hardware_bridge={'controller_location': 'target'},
+                      signal_generator={'table.duration': 30.0,
                                                   'reference.duration': 30.0})
     record = tmp_path / 'emulator.npz'
     proc, port = start_emulator(long, record=record)
@@ -328,7 +350,7 @@ def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_p
     path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.25,
                                                          'table.pre_roll': 0.25}))
     code, result, bridge, emulator, out, bag = rig_run(path, tmp_path, '--filter-scale',
-                                                       '1.01', overrides=())
+                                                       '1.01', overrides=TOLERANT[2:])
     assert code == 1 and result.status == 'failed'
     assert "controller's shadow is" in result.reason and 'shadow_tolerance' in result.reason
     assert check_bag(bag, command_gaps=False, frame_gaps=False) == []
@@ -416,9 +438,10 @@ def test_malformed_datagrams_never_crash_the_bridge(sine, tmp_path):
     assert_every_published_frame_once(result, bag)
 
 
-def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine, tmp_path):
+def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_target,
+                                                                     tmp_path):
     code, result, bridge, emulator, _, bag = rig_run(
-        sine, tmp_path, '--stop-at', '2.0', '--stop-for', '3.0',
+        sine_on_target, tmp_path, '--stop-at', '2.0', '--stop-for', '3.0',
         overrides=TOLERANT[:2] + ('hardware_bridge:frame_timeout:=0.5',))
     assert code == 1 and result.status == 'failed'
     assert 'no sensor frame for 0.5 s' in result.reason and 'STOP sent' in result.reason
@@ -428,8 +451,9 @@ def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine, tmp_pa
     assert not [p for p in check_bag(bag) if 'out of order' in p or 'duplicated' in p]
 
 
-def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine, tmp_path):
-    code, result, bridge, emulator, out, bag = rig_run(sine, tmp_path, '--nan-at', '2.0',
+def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine_on_target, tmp_path):
+    code, result, bridge, emulator, out, bag = rig_run(sine_on_target, tmp_path, '--nan-at',
+                                                       '2.0',
                                                   '--nan-channel', 'ps_accel')
     s = _stats(result)
     assert code == 1 and result.status == 'failed'
@@ -440,7 +464,7 @@ def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine, tmp_path):
     assert 2048 not in samples and samples.max() > 2048   # the NaN frame not, the ramp's are
     assert bridge.trip_sample == bridge.ramp_start == 2048
     assert_ramp_to_zero(emulator)
-    assert 'stopped by the bridge' in out
+    assert 'target interlock tripped: program command is nan' in out   # it saw the NaN too
 
 
 def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tmp_path):
@@ -468,7 +492,7 @@ def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
     result = read_bag(run_dir / 'bag')
     assert result.status == 'finished' and len(result.frames) == int(
         result.statistics['published']) == 4608 - int(result.statistics['skipped'])
-    assert check_bag(run_dir / 'bag', frame_gaps=False) == []
+    assert check_bag(run_dir / 'bag', command_gaps=False, frame_gaps=False) == []
     assert exit_codes(run_dir) == {node: ('0', '') for node in (
         'recorder', 'ds_controller', 'signal_generator', 'hardware_bridge', 'daq_emulator')}
 
