@@ -32,7 +32,7 @@ __all__ = ['PlantSimNode', 'main']
 LOOP_PEERS = ('hydraulic_controller', 'ds_controller', 'signal_generator')
 WALL_START_BUFFER_S = 10.0     # wall clock: excitation buffered before the first tick [s]
 # lockstep with a recorder: frames ahead of the recorder's progress, at most (below the loop
-# topics' depth of 8192, so that a slow recorder slows the loop instead of losing samples)
+# topics' depth of 1000, so that a slow recorder slows the loop instead of losing samples)
 RECORDER_WINDOW = 512
 
 

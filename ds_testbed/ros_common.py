@@ -54,7 +54,7 @@ __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG'
            'TEARDOWN_TIMEOUT', 'HANG_HOOK']
 
 
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=8192,
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 EXCITATION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
