@@ -9,9 +9,11 @@ from pathlib import Path
 import pytest
 import yaml
 
+from ds_sim.plant_sim_node import RECORDER_WINDOW
 from ds_testbed.build import build_excitation
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
 from ds_testbed.runner import resolve_scenario
+from ds_testbed.timing import sample_index, stamp_to_ns
 from helpers import ds_test, exit_codes, run_dir_of, start
 
 REPO = Path(__file__).resolve().parent.parent
@@ -48,9 +50,9 @@ def test_shell_script_runs_the_scenario_as_processes_and_records_a_bag(tmp_path)
     assert 'NRMSE' in out.stdout
 
 
-def _first_frame(timeout):
-    """True once a sensor frame is seen on the graph within `timeout` s (a probe of its own
-    context: the test is then streaming)."""
+def _first_frame(timeout, sample=0):
+    """True once a sensor frame of `sample` or later is seen on the graph within `timeout` s
+    (a probe of its own context: the test is then streaming)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
@@ -59,7 +61,9 @@ def _first_frame(timeout):
     try:
         node = rclpy.create_node('kill_test_probe', context=context)
         seen = []
-        node.create_subscription(JointState, '/testbed/sensors', seen.append, 10)
+        node.create_subscription(JointState, '/testbed/sensors', lambda msg: seen.append(
+            msg) if sample_index(stamp_to_ns(msg.header.stamp), 1024.0) >= sample else None,
+            10)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = time.monotonic() + timeout
@@ -219,7 +223,10 @@ def test_nodes_do_not_outlive_a_killed_script(tmp_path):
                                          'table.fade_in': 1.0})
     with start(['bash', repo / 'scripts' / 'ds_test.sh', scenario], stdout=subprocess.PIPE,
                text=True) as proc:
-        assert _first_frame(240.0), 'the graph did not start streaming'
+        # in lockstep plant_sim publishes frame k once the recorder has k - RECORDER_WINDOW:
+        # past that, the bag has frames (killed at the first frame, a lagging recorder had
+        # none yet on a loaded machine)
+        assert _first_frame(240.0, RECORDER_WINDOW + 64), 'the graph did not start streaming'
         run_dir = run_dir_of(proc.stdout.readline())
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
