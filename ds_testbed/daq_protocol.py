@@ -26,7 +26,8 @@ import zlib
 import numpy as np
 
 __all__ = ['VERSION', 'HELLO', 'DESCRIPTION', 'START', 'STOP', 'SENSORS', 'COMMAND', 'END',
-           'CONFIGURE', 'ACK', 'REFUSED', 'Packet', 'LinkSetup', 'TargetFilter', 'ProtocolError', 'VersionMismatch', 'encode', 'decode', 'RigDescription',
+           'CONFIGURE', 'ACK', 'REFUSED', 'Packet', 'LinkSetup', 'TargetFilter', 'ProtocolError',
+           'VersionMismatch', 'encode', 'decode', 'RigDescription',
            'TABLE_3_2', 'COMMAND_CALIBRATION', 'RECORD_CHECK_SAMPLES', 'record_fingerprint',
            'Transport', 'UdpTransport']
 

@@ -481,8 +481,8 @@ def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tm
 def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
     """``scripts/ds_test.sh --plant rig`` with ``controller_location: target``: bridge, DS
     controller (the shadow), generator, recorder and the emulator as separate processes; only
-    the emulated target and the bridge at real-time priority; no tick without its command. (The graph
-    location through the script is timing: measured in docs/daq_protocol.md section 5, not
+    the emulated target and the bridge at real-time priority; no tick without its command. (The
+    graph location through the script is timing: measured in docs/daq_protocol.md section 5, not
     tested: on this 2-core machine its loop at real-time priority starved the recorder.)"""
     path = _open_loop(tmp_path, hardware_bridge={'controller_location': 'target'})
     out, run_dir = ds_test('--plant', 'rig', path)
