@@ -35,7 +35,7 @@ from .build import (build_ds_controller, build_excitation, build_hydraulic, buil
 from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, CONFIGURE, END, HELLO,
                            REFUSED, SENSORS, START, STOP, TABLE_3_2, VERSION, LinkSetup,
                            Packet, ProtocolError, RigDescription, UdpTransport, decode, encode,
-                           record_fingerprint)
+                           ramp_in_gain, record_fingerprint)
 from .process import exit_when_orphaned
 from .runner import Loop, RunResult, resolve_scenario
 from .timing import sample_time_ns
@@ -142,8 +142,7 @@ def run_rig_in_process(scenario, substeps=8, latency=1, ramp_in=0.0):
             break
         if k + 1 < n and k >= latency:
             j = k - latency
-            gain = 1.0 if ramp_in <= 0 else min(1.0, j / ramp_in)
-            frame = model.step(gain * commands[j])
+            frame = model.step(ramp_in_gain(j, ramp_in) * commands[j])
         elif k + 1 < n:
             frame = model.step(0.0)
     return RunResult(model.channels, frames, commands, model.fs, status, reason, resolved)
@@ -330,8 +329,7 @@ class DaqEmulator:
             self.filter = DiscreteFilter.from_matrices(np.reshape(f.A, (n, n)), f.B, f.C, f.D)
         self.interlock = Interlock(limits, self.fs)
         self.setup = setup
-        if hasattr(self.transport, 'lock_peer'):
-            self.transport.lock_peer()      # the session's bridge, and nobody else from now on
+        self.transport.lock_peer()          # the session's bridge, and nobody else from now on
         self._send(Packet(ACK, aux=packet.aux, text=f.identifier if f else ''))
 
     def serve(self, start_timeout=120.0):
@@ -370,8 +368,8 @@ class DaqEmulator:
         u = self.filter.step(si[setup.filter.input]) * self.filter_scale
         if setup.filter.use_reference:
             u += self.model.excitation.reference[k]
-        gain = 1.0 if setup.ramp_in <= 0 else min(1.0, k / setup.ramp_in)
-        u_out = interlock.step(gain * u, loop.lvdt(si), self.area * loop.delta_p(si))
+        u_out = interlock.step(ramp_in_gain(k, setup.ramp_in) * u, loop.lvdt(si),
+                               self.area * loop.delta_p(si))
         if interlock.tripped and not self.end_text:
             self.end_text = f'target interlock tripped: {interlock.reason}'
             self.ramp_from = k              # its interlock ramps from here

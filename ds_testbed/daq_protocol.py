@@ -26,7 +26,8 @@ import zlib
 import numpy as np
 
 __all__ = ['VERSION', 'HELLO', 'DESCRIPTION', 'START', 'STOP', 'SENSORS', 'COMMAND', 'END',
-           'CONFIGURE', 'ACK', 'REFUSED', 'Packet', 'LinkSetup', 'TargetFilter', 'ProtocolError',
+           'CONFIGURE', 'ACK', 'REFUSED', 'Packet', 'LinkSetup', 'TargetFilter', 'ramp_in_gain',
+           'ProtocolError',
            'VersionMismatch', 'encode', 'decode', 'RigDescription',
            'TABLE_3_2', 'COMMAND_CALIBRATION', 'RECORD_CHECK_SAMPLES', 'record_fingerprint',
            'Transport', 'UdpTransport']
@@ -166,6 +167,13 @@ class RigDescription:
         return out
 
 
+def ramp_in_gain(k, ramp_in):
+    """The command's gain at sample k, ramped in linearly over `ramp_in` samples (0: none).
+    The bridge, the target and the in-process rig all use this one, so that the target's
+    commands equal the bridge's shadow of them bit for bit."""
+    return 1.0 if ramp_in <= 0 else min(1.0, k / ramp_in)
+
+
 @dataclasses.dataclass(frozen=True)
 class TargetFilter:
     """The DS filter run on the target (``controller_location: target``): the discrete state
@@ -240,7 +248,12 @@ class LinkSetup:
 
 class Transport:
     """A datagram link to one peer: `send(bytes)`, `receive(timeout) -> bytes or None`,
-    `close()`. Implementations must allow `send` and `receive` from two threads."""
+    `close()`, and `lock_peer()` (a target's: from now on only the peer of the session; a link
+    whose peer is fixed already keeps this no-op). Implementations must allow `send` and
+    `receive` from two threads."""
+
+    def lock_peer(self):
+        pass
 
     def send(self, data):
         raise NotImplementedError

@@ -48,7 +48,7 @@ from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, 
                            RECORD_CHECK_SAMPLES, REFUSED as REFUSED_PACKET,
                            SENSORS as SENSOR_FRAME, START, STOP, TABLE_3_2, LinkSetup, Packet,
                            ProtocolError, RigDescription, TargetFilter, UdpTransport,
-                           VersionMismatch, decode, encode, record_fingerprint)
+                           VersionMismatch, decode, encode, ramp_in_gain, record_fingerprint)
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for,
                          set_stamp)
@@ -644,8 +644,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self.answer_time.append(time.perf_counter() - sent)
 
     def _ramp_in(self, k):
-        ramp_in = self.params['ramp_in_time'] * self.fs
-        return 1.0 if ramp_in <= 0 else min(1.0, k / ramp_in)
+        return ramp_in_gain(k, self.params['ramp_in_time'] * self.fs)
 
     def _compare_shadow(self, k, u, previous):
         """On the target: the DS controller's command for frame k (its shadow of the target's

@@ -9,8 +9,8 @@ from ds_testbed.daq_emulator import (DaqEmulator, FaultPlan, RigModel, _Sender,
                                      run_rig_in_process)
 from ds_testbed.daq_protocol import (ACK, COMMAND, DESCRIPTION, HELLO, REFUSED, SENSORS,
                                      TABLE_3_2, VERSION, LinkSetup, Packet, ProtocolError,
-                                     RigDescription, TargetFilter, UdpTransport, decode,
-                                     encode)
+                                     RigDescription, TargetFilter, Transport, UdpTransport,
+                                     decode, encode)
 from ds_testbed.metrics import nrmse_j2
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import resolve_scenario, run_scenario
@@ -176,7 +176,7 @@ def test_the_rigs_io_latency_costs_what_the_docs_say(tmp_path):
 
 
 # -- the link setup: latency, limits, the DS filter on the target --------------------------------
-class _Wire:
+class _Wire(Transport):
     """A transport that keeps what is sent (the emulator's replies)."""
 
     def __init__(self):
