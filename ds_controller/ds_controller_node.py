@@ -33,8 +33,10 @@ class DSControllerNode(LoopController):
 
     def __init__(self, name='ds_controller', **kwargs):
         super().__init__(name, spec_name='ds_controller', **kwargs)
-        self.block = self.link = None
-        self.build(build_ds_controller)               # refuse bad parameters now, not later
+        self.link = None
+        # for a loop without latency (plant_sim, the target's filter): bad parameters are
+        # refused now, and a link of latency 0 needs no second design
+        self.block = self.build(build_ds_controller)
         self.area = self.build(testbed_models)[0].piston_area
         self.pub = self.create_publisher(JointState, PROGRAM_COMMAND, LOOP_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
@@ -67,7 +69,8 @@ class DSControllerNode(LoopController):
 
     def _design(self, delay, location):
         """Design for the master's loop, log and publish the controller, then announce ready."""
-        self.block = self.build(lambda p, g: build_ds_controller(p, g, delay_samples=delay))
+        if delay:
+            self.block = self.build(lambda p, g: build_ds_controller(p, g, delay_samples=delay))
         design, log = self.block.design, self.get_logger()
         text = design.describe() if design is not None else 'controller: none (reference only)'
         for line in text.splitlines():
@@ -109,7 +112,7 @@ class DSControllerNode(LoopController):
             self._on_frame(held)
 
     def _on_frame(self, msg):
-        if self.done or self.block is None:
+        if self.done or self.link is None:
             return
         due = self.expected
         k = self.frame_sample(msg)
@@ -149,8 +152,6 @@ class DSControllerNode(LoopController):
                 self.fail(f'interlock tripped: {lock.reason}; command ramped to zero')
 
     def statistics(self):
-        if self.block is None:
-            return {'interlock': 'not designed yet'}
         lock = self.block.interlock
         return {'interlock': 'tripped' if lock.tripped else 'ok', 'reason': lock.reason,
                 'skipped_samples': self.skipped}

@@ -506,11 +506,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         with self._lock:
             if k > self.k + 1:
                 counts['skipped'] += k - self.k - 1     # lost, or late: never published
-                if self.on_target and self.k < self.shadow_until:
-                    self.shadow_until = self.k        # the shadow missed frame k: it can't
-                    self.get_logger().warning(          # follow the target's filter further
-                        f'frame {self.k + 1} lost on the link: the DS controller\'s shadow '
-                        'stops here; the interlock still checks every applied command')
+                if self.on_target:
+                    self._stop_shadow(self.k, f'frame {self.k + 1} lost on the link')
             self.k = k
             finite = bool(np.all(np.isfinite(values)))
             if not finite:
@@ -646,18 +643,24 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
     def _ramp_in(self, k):
         return ramp_in_gain(k, self.params['ramp_in_time'] * self.fs)
 
+    def _stop_shadow(self, last, why):
+        """The shadow cannot follow the target's filter past frame `last` (`why`): compare no
+        later frame; the earliest such stop holds (callers hold the lock)."""
+        if last < self.shadow_until:
+            self.shadow_until = last
+            self.get_logger().warning(f'{why}: the DS controller\'s shadow stops following the '
+                                      "target's filter after sample {last}; the interlock "
+                                      'still checks every applied command')
+
     def _compare_shadow(self, k, u, previous):
         """On the target: the DS controller's command for frame k (its shadow of the target's
         filter, through the same ramp-in) against what the target applied; a difference
         beyond shadow_tolerance trips the interlock (callers hold the lock). A shadow that
         skipped frames (after `previous`: frames the DS controller never got) cannot follow
         the target's filter further: the comparison stops there."""
-        if k > previous + 1 and previous < self.shadow_until:
-            self.shadow_until = previous
-            self.get_logger().warning(
-                f"the DS controller's shadow skipped samples {previous + 1}..{k - 1} (frames it "
-                'never got): it stops following the target\'s filter here; the interlock '
-                'still checks every applied command')
+        if k > previous + 1:
+            self._stop_shadow(previous, f"the DS controller's shadow skipped samples "
+                              f'{previous + 1}..{k - 1} (frames it never got)')
         applied = self.applied.get(k)
         if applied is None or k > self.shadow_until:
             self.counts['shadow_unchecked'] += 1
