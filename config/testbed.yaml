@@ -2,7 +2,7 @@
 # Each value carries the paper's original in a comment. Conversions: 1 in = 0.0254 m,
 # 1 lb = 4.4482216152605 N, 1 psi = 6894.757293 Pa, 1 lb*s^2/in = 175.126835 kg.
 amd:
-  proof_mass: 688.2485            # kg        M_t = 3.93 lb*s^2/in (1520 lb)
+  proof_mass: 688.24846252        # kg        M_t = 3.93 lb*s^2/in (1520 lb), to all digits
   piston_area: 1.354836e-3        # m^2       A_p = 2.1 in^2
   mid_stroke: 0.0762              # m         x_m = 3 in (dynamic stroke +-3 in)
   oil_column_frequency: 27.0      # Hz        Table 3.6

@@ -29,6 +29,7 @@ __all__ = ['ControllerDesign', 'design_controller', 'fix', 'ss_to_zpk', 'ss_to_t
            'zpk_to_tf', 'matching_error', 'matching_band', 'state_space_controller']
 
 _CANCEL_TOL = 1e-9     # relative size of a polynomial coefficient that is rounding residue
+_INTEGRATOR_W = 2 * math.pi * 1e-3   # poles below this [rad/s] are integrators (fix)
 
 
 def ss_to_zpk(sys):
@@ -103,14 +104,20 @@ def _cancel(zeros, poles, tol):
 
 
 def fix(zeros, poles, gain, fast_pole_hz=1000.0, highpass_hz=0.1, cancel_tol=1e-4,
-        integrator_hz=1e-3):
+        integrator_w=_INTEGRATOR_W, integrators='residue'):
     """The "fix" operator of eq. 4.10, on a continuous controller given as zeros/poles/gain.
 
     1. Near-cancelling pole/zero pairs are removed (minimal realisation, relative `cancel_tol`,
        as ``minreal(H, 1e-4)`` in section 4.2.5).
-    2. Integrators, poles below `integrator_hz`, are replaced by a high-pass at `highpass_hz`:
-       first order s/(s + w_h) for a single integrator, second order
-       s^2/(s^2 + 1.4 w_h s + w_h^2) (zeta = 0.7) for each pair (section 4.2.4, eq. 4.21).
+    2. Integrators, the i poles below `integrator_w` [rad/s], would make the proof mass drift; they
+       get the high-pass HP of eq. 4.21 at `highpass_hz`: first order s/(s + w_h) for one,
+       second order s^2/(s^2 + 1.4 w_h s + w_h^2) (zeta = 0.7) for each pair.
+       ``integrators='residue'`` (default) high-passes only the integrator terms of the partial
+       fractions, H = P(s)/s^i + H_rest(s) -> P(s) HP(s)/s^i + H_rest(s) (`integrator_part`):
+       P carries the VS's mass minus M_t and its non-proportional damping, so the change to H
+       is in proportion to them and vanishes as they do. ``'paper'`` multiplies the whole
+       controller by HP, as the paper does (section 4.2.4): it distorts the matching by about
+       1.4 f_hp / f at every frequency f however small P is.
     3. An improper controller gets fast first-order poles 1/(s/w_f + 1) at `fast_pole_hz`
        until it is proper (eq. 4.13).
 
@@ -119,26 +126,40 @@ def fix(zeros, poles, gain, fast_pole_hz=1000.0, highpass_hz=0.1, cancel_tol=1e-
     zeros, poles, gain, fixes
         The fixed controller and a list of human-readable notes on what was done and why.
     """
+    if integrators not in INTEGRATOR_FIXES:
+        raise ParameterError('fix', integrators, ' or '.join(map(repr, INTEGRATOR_FIXES)))
     fixes = []
     zeros, poles, removed = _cancel(zeros, poles, cancel_tol)
     if removed:
         fixes.append(f'minimal realisation: cancelled {len(removed)} pole/zero pair(s) at '
                      + ', '.join(_fmt_root(p) for _, p in removed) + ' rad/s '
                      f'(tolerance {cancel_tol:g} relative)')
-    w_int = 2 * math.pi * integrator_hz
-    integrators = [p for p in poles if abs(p) < w_int]
-    if integrators:
-        poles = [p for p in poles if abs(p) >= w_int] + _highpass_poles(len(integrators),
-                                                                      highpass_hz)
-        n = len(integrators)
-        # each integrator 1/s becomes 1/(s + w_h): a high-pass s/(s + w_h) times 1/s
+    w_int = integrator_w
+    origin = [p for p in poles if abs(p) < w_int]
+    if origin:
+        n = len(origin)
+        hp = _highpass_poles(n, highpass_hz)
         kind = {1: 'a single integrator', 2: 'a double integrator'}.get(n, f'{n} integrators')
         order = ('second-order (zeta = 0.7)' if n == 2 else
                  'first-order' if n == 1 else 'cascaded second/first-order')
-        fixes.append(f'{kind} (pole(s) at ' + ', '.join(_fmt_root(p) for p in integrators)
-                     + f' rad/s) would make the proof mass drift: added a {order} high-pass '
-                     f'at {highpass_hz:g} Hz')
-        poles = _sorted(poles)
+        where = f'{kind} (pole(s) at ' + ', '.join(_fmt_root(p) for p in origin) + ' rad/s)'
+        if integrators == 'paper':
+            # each integrator 1/s becomes 1/(s + w_h): a high-pass s/(s + w_h) times 1/s
+            poles = _sorted([p for p in poles if abs(p) >= w_int] + hp)
+            fixes.append(f'{where} would make the proof mass drift: the whole controller '
+                         f'high-passed, {order} at {highpass_hz:g} Hz (fix: paper, eq. 4.21)')
+        else:
+            part = integrator_part(zeros, poles, gain, w_int)
+            hp_den = np.real(np.poly(hp))
+            num = np.polyadd(np.polymul(part.residues, np.real(np.poly(part.rest_poles))),
+                             np.polymul(part.rest_num, hp_den))
+            zeros, lead = _roots_with_origin(num)
+            poles, gain = _sorted(list(part.rest_poles) + hp), float(lead)
+            fixes.append(f'{where} would make the proof mass drift: its partial-fraction terms '
+                         f'P(s)/s^{n}, P = ' + _poly_text(part.residues) + ' (the VS mass minus'
+                         f' M_t, non-proportional damping), high-passed, {order} at '
+                         f'{highpass_hz:g} Hz; the rest of H_uw unchanged (fix: residue; '
+                         "'paper' high-passes the whole controller, eq. 4.21)")
     excess = len(zeros) - len(poles)
     if excess > 0:
         w_f = 2 * math.pi * fast_pole_hz
@@ -148,6 +169,43 @@ def fix(zeros, poles, gain, fast_pole_hz=1000.0, highpass_hz=0.1, cancel_tol=1e-
                      f'{len(poles) - excess}): added {excess} fast pole(s) at {fast_pole_hz:g} Hz '
                      f'(-{w_f:.1f} rad/s) for causality')
     return _sorted(zeros), _sorted(poles), gain, fixes
+
+
+INTEGRATOR_FIXES = ('residue', 'paper')
+
+
+@dataclasses.dataclass
+class IntegratorPart:
+    """H(s) = P(s)/s^n + rest_num(s)/prod(s - rest_poles): the n integrators' partial fractions.
+
+    Polynomials highest power first; P = `residues` has degree n - 1 (its s^j coefficient is
+    the residue of 1/s^(n-j))."""
+
+    n: int
+    residues: np.ndarray
+    rest_num: np.ndarray
+    rest_poles: np.ndarray
+
+
+def integrator_part(zeros, poles, gain, integrator_w):
+    """Split a zpk transfer function at its poles below `integrator_w` [rad/s], taken as s = 0.
+
+    With H = N/(s^n D), P is the Taylor polynomial of N/D at 0 to order n - 1, and the rest
+    (N - P D)/(s^n D) is exact: N - P D has n zero low-order coefficients, dropped."""
+    origin = [p for p in poles if abs(p) < integrator_w]
+    rest_poles = _sorted([p for p in poles if abs(p) >= integrator_w])
+    n = len(origin)
+    num = gain * np.real(np.poly(zeros)) if len(zeros) else np.array([float(gain)])
+    den = np.real(np.poly(rest_poles)) if len(rest_poles) else np.array([1.0])
+    num_up, den_up = num[::-1], den[::-1]                  # lowest power first
+    taylor = np.zeros(n)
+    for j in range(n):
+        known = sum(taylor[i] * den_up[j - i] for i in range(j) if j - i < len(den_up))
+        taylor[j] = ((num_up[j] if j < len(num_up) else 0.0) - known) / den_up[0]
+    residues = taylor[::-1]
+    rest = np.polysub(num, np.polymul(residues, den))
+    rest_num = np.trim_zeros(rest[:-n], 'f') if len(rest) > n else np.zeros(1)
+    return IntegratorPart(n, residues, rest_num, rest_poles)
 
 
 def _highpass_poles(n, highpass_hz):
@@ -274,19 +332,22 @@ class ControllerDesign:
         return '\n'.join(lines)
 
 
+def _poly_text(c):
+    """A polynomial in s (coefficients highest power first) as the paper prints it."""
+    c = np.asarray(c, dtype=float)
+    n = len(c) - 1
+    terms = []
+    for i, a in enumerate(c):
+        if a == 0.0:
+            continue
+        power = n - i
+        s = '' if power == 0 else ('s' if power == 1 else f's^{power}')
+        terms.append(f'{a:+.4g}' + (f' {s}' if s else ''))
+    return ' '.join(terms) or '0'
+
+
 def _tf_text(tf):
-    def poly(c):
-        c = np.asarray(c, dtype=float)
-        n = len(c) - 1
-        terms = []
-        for i, a in enumerate(c):
-            if a == 0.0:
-                continue
-            power = n - i
-            s = '' if power == 0 else ('s' if power == 1 else f's^{power}')
-            terms.append(f'{a:+.4g}' + (f' {s}' if s else ''))
-        return ' '.join(terms) or '0'
-    return f'({poly(tf.num[0][0])}) / ({poly(tf.den[0][0])})'
+    return f'({_poly_text(tf.num[0][0])}) / ({_poly_text(tf.den[0][0])})'
 
 
 def _mode_hz(poles):
@@ -307,7 +368,7 @@ def _state_space_case(amd_u, amd_w, vs_ss):
 
 def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, method='tf',
                       differentiator_hz=1000.0, cancel_tol=1e-4, delay_samples=0,
-                      extra_order=4, loop=None, w_hold='zoh'):
+                      extra_order=4, loop=None, w_hold='zoh', integrators='residue'):
     """Design the DS controller H_uw for an AMD model and a virtual subsystem.
 
     Parameters
@@ -341,6 +402,10 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
         With `loop`: how w moves between its samples in it (`ds_sim.amd.amd_sampled`), held
         or linearly (a continuous w, as the laminar box's cap acceleration); the target
         H_Fw^VS is discretised the same way.
+    integrators : {'residue', 'paper'}
+        How `fix` high-passes the integrators of a VS whose mass differs from M_t or whose
+        damping is not proportional: only their partial-fraction terms (default), or the whole
+        controller as the paper does (eq. 4.21). ``method='discrete'`` fits the same target.
 
     Returns
     -------
@@ -354,6 +419,8 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
         raise ParameterError('method', method, "'tf', 'ss' or 'discrete'")
     if w_hold not in ('zoh', 'foh'):
         raise ParameterError('w_hold', w_hold, "'zoh' or 'foh'")
+    if integrators not in INTEGRATOR_FIXES:
+        raise ParameterError('fix', integrators, ' or '.join(map(repr, INTEGRATOR_FIXES)))
     for name, value, high in (('delay_samples', delay_samples, 8),
                               ('extra_order', extra_order, 16)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
@@ -420,9 +487,9 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
 
             def residual(s, z):
                 return np.squeeze(vs_held(z)) - np.squeeze(g_w(z))
-        (zd, pd, kd), fixes = _design_in_z(g_u, residual, vs_ss, raw, fs, highpass_hz,
-                                           delay_samples, extra_order, cancel_tol,
-                                           matching_band(vs))
+        (zd, pd, kd), fixes = _design_in_z(g_u, residual, amd_u, raw, vs_ss, fs,
+                                           highpass_hz, delay_samples, extra_order, cancel_tol,
+                                           matching_band(vs), integrators)
         if loop is not None:
             fixes.append('designed for the given sampled loop (w and the target H_Fw^VS '
                          + ('held' if w_hold == 'zoh' else 'moving linearly between samples')
@@ -432,7 +499,7 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
                                 fs=fs, zpk=(zd, pd, kd), raw_zpk=raw, amd=amd, vs=vs,
                                 case=f'designed in z, I/O delay {delay_samples} sample(s)')
     z, p, k, fixes = fix(*raw, fast_pole_hz=fast_pole_hz, highpass_hz=highpass_hz,
-                         cancel_tol=cancel_tol)
+                         cancel_tol=cancel_tol, integrators=integrators)
     if len(p) and np.max(np.real(p)) >= 0:
         raise ParameterError('vs', vs.name, 'a VS whose designed controller is stable after fix '
                              f'(poles {[_fmt_root(x) for x in p if x.real >= 0]} rad/s remain)')
@@ -444,8 +511,8 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
                             zpk=(z, p, k), raw_zpk=raw, amd=amd, vs=vs, case=case)
 
 
-def _design_in_z(g_u, residual, vs_ss, raw, fs, highpass_hz, delay, extra_order, cancel_tol,
-                 band, iterations=8):
+def _design_in_z(g_u, residual, amd_u, raw, vs_ss, fs, highpass_hz, delay, extra_order,
+                 cancel_tol, band, integrators, iterations=8):
     """H_uw(z) matching the VS in the sampled-data loop (``method='discrete'``).
 
     The loop at 1/fs = T: from the program command the AMD is `g_u` = P_u^zoh(z) (the AMD
@@ -454,26 +521,28 @@ def _design_in_z(g_u, residual, vs_ss, raw, fs, highpass_hz, delay, extra_order,
     controller must add, R = H_Fw^VS - P_w (eq. 4.1, 4.9: the VS force minus the AMD's passive
     part, w acting continuously on the rig, held in the simulator), so the ideal controller is
 
-        D(w) = HP(jw)^i R z^n / P_u^zoh(z)
+        D(w) = (R - L) z^n / P_u^zoh(z)
 
-    with HP the high-pass `fix` puts in place of each of the i integrators of the continuous
-    design (eq. 4.21). D is not rational in z; H = B(z)/A(z) approximates it with a fixed,
-    stable denominator: the VS poles mapped exactly, exp(p T); the zeros of P_u^zoh strictly
-    inside the unit circle with a positive real part (the images of continuous zeros below
-    fs/4; the double zero at z = 1 of the force's s^2 is cancelled by R or becomes the
-    high-pass poles); `extra_order` poles at z = 0. The sampling zeros of the hold (on the
-    negative real axis, near z = -1 here, where an exact inverse would ring at Nyquist) are not
-    inverted: the fit approximates their inverse where it matters, like a zero-phase-error
-    tracking controller. The numerator minimises the force error sum |P_u^zoh z^-n (H - D)|^2
-    on a grid to 0.49 fs (linear least squares), reweighted (Lawson) towards the minimax error
-    over the matching `band`.
+    where L is the force `fix` gives up for the i integrators of the continuous design
+    (eq. 4.21): with ``integrators='residue'`` L = H_Fu (P/s^i - P/HPden), their partial
+    fractions P/s^i (`integrator_part`) against their high-passed form; with 'paper' L = (1 -
+    HP^i) R, the whole controller high-passed. D is not rational in z; H = B(z)/A(z)
+    approximates it with a fixed, stable denominator: the VS poles mapped exactly, exp(p T);
+    the high-pass poles; the zeros of P_u^zoh strictly inside the unit circle with a positive
+    real part (the images of continuous zeros below fs/4; the double zero at z = 1 of the
+    force's s^2 is cancelled by R or becomes the high-pass poles); `extra_order` poles at
+    z = 0. The sampling zeros of the hold (on the negative real axis, near z = -1 here, where
+    an exact inverse would ring at Nyquist) are not inverted: the fit approximates their
+    inverse where it matters, like a zero-phase-error tracking controller. The numerator
+    minimises the force error sum |P_u^zoh z^-n (H - D)|^2 on a grid to 0.49 fs (linear least
+    squares), reweighted (Lawson) towards the minimax error over the matching `band`.
     Returns ((zeros, poles, gain) in z, notes).
     """
     T = 1.0 / fs
     zd = _sorted(g_u.zeros())
     kept = [x for x in zd if abs(x) < 1.0 - 1e-6 and x.real > 0.0]
-    integrators = sum(abs(p) < 2 * math.pi * 1e-3 for p in _cancel(*raw[:2], cancel_tol)[1])
-    hp = _highpass_poles(integrators, highpass_hz)
+    part = integrator_part(*_cancel(*raw[:2], cancel_tol)[:2], raw[2], _INTEGRATOR_W)
+    hp = _highpass_poles(part.n, highpass_hz)
     poles = _sorted(list(np.exp(np.concatenate([np.linalg.eigvals(vs_ss.A), hp]) * T)) + kept
                     + [0.0] * extra_order)
     f_lo = min(0.05, 0.1 * band[0])
@@ -481,13 +550,16 @@ def _design_in_z(g_u, residual, vs_ss, raw, fs, highpass_hz, delay, extra_order,
     s = 2j * math.pi * f
     z = np.exp(s * T)
     G = np.squeeze(g_u(z)) * z ** -delay
-    hp_resp = np.ones_like(s)
-    for p in hp:
-        hp_resp *= s / (s - p)
+    target = residual(s, z)                       # G D: the force the controller must add
+    if hp and integrators == 'paper':
+        target = target * np.prod([s / (s - p) for p in hp], axis=0)
+    elif hp:
+        terms = np.polyval(part.residues, s)
+        target = target - np.squeeze(amd_u(s)) * terms * (
+            s ** -part.n - 1.0 / np.polyval(np.real(np.poly(hp)), s))
     A = np.real(np.poly(poles))
     n = len(A) - 1
     basis = G[:, None] * np.vander(z, n + 1) / np.polyval(A, z)[:, None]
-    target = hp_resp * residual(s, z)             # G D: the force the controller must add
     in_band = (f >= band[0]) & (f <= band[1])
     weight = np.where(in_band, 1.0, 0.1)
     for _ in range(iterations):
@@ -502,8 +574,12 @@ def _design_in_z(g_u, residual, vs_ss, raw, fs, highpass_hz, delay, extra_order,
              f'{len(zd) - len(kept)} (sampling zeros, z = 1) not; numerator of order {n} '
              'fitted to the force error (least squares, minimax over the matching band)']
     if hp:
-        notes.append(f'{integrators} integrator(s) of the continuous design replaced by a '
-                     f'high-pass at {highpass_hz:g} Hz (as fix)')
+        how = ('the whole controller high-passed (fix: paper, eq. 4.21)'
+               if integrators == 'paper' else
+               'only their partial-fraction terms P(s)/s^i high-passed, P = '
+               + _poly_text(part.residues) + ' (fix: residue)')
+        notes.append(f'{part.n} integrator(s) of the continuous design, high-pass at '
+                     f'{highpass_hz:g} Hz: {how}')
     return (_sorted(np.roots(b)), poles, float(b[0])), notes
 
 
@@ -530,7 +606,8 @@ def matching_band(vs, f_max=100.0):
     return 0.5 * f[0], min(2.0 * f[-1], f_max)
 
 
-def matching_error(design, band=None, sampled=False, plant=None, points=2000, delay_samples=0):
+def matching_error(design, band=None, sampled=False, plant=None, points=2000, delay_samples=0,
+                   loop=None, w_hold='zoh'):
     """Normalised complex error e = max|F - V| / max|V| over `band` (Hz).
 
     F is the AMD plus controller from w to force, V is H_Fw^VS.
@@ -549,25 +626,35 @@ def matching_error(design, band=None, sampled=False, plant=None, points=2000, de
     delay_samples : int
         Sampled loop only: samples between the controller and the hold (F = H_Fw + H_Fu^zoh
         z^-n H_uw^d).
+    loop : control.StateSpace, optional
+        Sampled: a discrete loop at the design's fs with inputs ``u``, ``w`` and output
+        ``force`` (`ds_sim.amd.amd_sampled`, plant_sim's) instead of `plant` held: F = P_w(z) +
+        P_u(z) z^-n H_uw^d(z) against V discretised with `w_hold`, as w enters that loop.
     """
-    if not sampled and design.continuous is None:
-        raise ParameterError('sampled', sampled, "True: a 'discrete' design has no continuous "
-                             'controller')
+    if not sampled and (design.continuous is None or loop is not None):
+        raise ParameterError('sampled', sampled, "True: a 'discrete' design or a sampled loop "
+                             'has no continuous controller to judge')
     plant = design.amd if plant is None else plant
     lo, hi = matching_band(design.vs) if band is None else band
     f = np.geomspace(lo, hi, points)
     w = 2 * math.pi * f
-    iy = plant.output_labels.index('force')
-    p_u = plant[iy, plant.input_labels.index('u')]
-    p_w = plant[iy, plant.input_labels.index('w')]
-    V = design.vs.ss()(1j * w)
-    Fw = p_w(1j * w)
-    if sampled:
-        T = 1.0 / design.fs
-        zz = np.exp(1j * w * T)
-        Fu = control.c2d(p_u, T, 'zoh')(zz) * design.discrete(zz) * zz ** -delay_samples
+    T = 1.0 / design.fs
+    zz = np.exp(1j * w * T)
+    if loop is not None:
+        i_f = loop.output_labels.index('force')
+        V = control.c2d(design.vs.ss(), T, w_hold)(zz)
+        Fw = loop[i_f, loop.input_labels.index('w')](zz)
+        Fu = loop[i_f, loop.input_labels.index('u')](zz) * design.discrete(zz) \
+            * zz ** -delay_samples
     else:
-        Fu = p_u(1j * w) * design.continuous(1j * w)
+        iy = plant.output_labels.index('force')
+        p_u = plant[iy, plant.input_labels.index('u')]
+        V = design.vs.ss()(1j * w)
+        Fw = plant[iy, plant.input_labels.index('w')](1j * w)
+        if sampled:
+            Fu = control.c2d(p_u, T, 'zoh')(zz) * design.discrete(zz) * zz ** -delay_samples
+        else:
+            Fu = p_u(1j * w) * design.continuous(1j * w)
     F = np.squeeze(Fw + Fu)
     V = np.squeeze(V)
     return float(np.max(np.abs(F - V)) / np.max(np.abs(V)))

@@ -44,7 +44,7 @@ class AMDParams(TestbedSection):
 
     section = 'amd'
 
-    proof_mass: float = 688.2485              # M_t [kg]
+    proof_mass: float = 688.24846252          # M_t [kg] = 3.93 lb s^2/in, all digits
     piston_area: float = 1.354836e-3          # A_p [m^2]
     mid_stroke: float = 0.0762                # x_m [m]
     oil_column_frequency: float = 27.0        # omega_oil / 2 pi [Hz]
