@@ -21,12 +21,14 @@ import math
 
 import control
 import numpy as np
+import scipy.linalg
 import scipy.signal
 
 from ds_sim.params import ParameterError, check_positive
 
-__all__ = ['ControllerDesign', 'design_controller', 'fix', 'ss_to_zpk', 'ss_to_tf',
-           'zpk_to_tf', 'matching_error', 'matching_band', 'state_space_controller']
+__all__ = ['ControllerDesign', 'design_controller', 'fix', 'integrator_part', 'ss_to_zpk',
+           'ss_to_tf', 'zpk_to_tf', 'response', 'matching_error', 'matching_band',
+           'state_space_controller']
 
 _CANCEL_TOL = 1e-9     # relative size of a polynomial coefficient that is rounding residue
 _INTEGRATOR_W = 2 * math.pi * 1e-3   # poles below this [rad/s] are integrators (fix)
@@ -49,6 +51,21 @@ def ss_to_zpk(sys):
     else:
         gain = float(np.real((sys.C @ np.linalg.matrix_power(sys.A, r - 1) @ sys.B)[0, 0]))
     return _sorted(zeros), _sorted(poles), gain
+
+
+def response(sys, points):
+    """Frequency response of a SISO model at complex points (s, or z for a discrete model),
+    as a 1-D array: C (pI - A)^-1 B + D in one batched solve (python-control's ``sys(x)``
+    solves point by point, a hundred times slower on the grids of a design), or num/den."""
+    points = np.asarray(points, dtype=complex)
+    if isinstance(sys, control.TransferFunction):
+        return np.polyval(sys.num[0][0], points) / np.polyval(sys.den[0][0], points)
+    D = complex(np.asarray(sys.D)[0, 0])
+    if not sys.nstates:
+        return np.full(points.shape, D)
+    shifted = points[:, None, None] * np.eye(sys.nstates) - sys.A
+    x = np.linalg.solve(shifted, np.broadcast_to(sys.B, (len(points),) + sys.B.shape))
+    return (sys.C @ x)[:, 0, 0] + D
 
 
 def zpk_to_tf(zeros, poles, gain, dt=None):
@@ -290,7 +307,8 @@ class ControllerDesign:
         H_uw before fix, e.g. eq. 4.11, 4.12.
     discrete : control.StateSpace
         The real-time controller at dt = 1/fs (Tustin of `continuous`, or designed in z),
-        realised as a cascade of second-order sections.
+        realised as a cascade of second-order sections (Tustin) or a parallel of partial
+        fractions (designed in z).
     zpk : tuple
         Zeros, poles, gain of `continuous` in rad/s; of `discrete` in z for 'discrete'.
     fixes : list of str
@@ -474,7 +492,7 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
             g_u = control.c2d(amd_u, T, 'zoh')
 
             def residual(s, z):
-                return np.squeeze(vs_ss(s)) - np.squeeze(amd_w(s))
+                return response(vs_ss, s) - response(amd_w, s)
         else:
             if not loop.isdtime() or not math.isclose(loop.dt, T) or 'force' not in \
                     loop.output_labels or not {'u', 'w'} <= set(loop.input_labels):
@@ -486,17 +504,17 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
             vs_held = control.c2d(vs_ss, T, w_hold)
 
             def residual(s, z):
-                return np.squeeze(vs_held(z)) - np.squeeze(g_w(z))
-        (zd, pd, kd), fixes = _design_in_z(g_u, residual, amd_u, raw, vs_ss, fs,
+                return response(vs_held, z) - response(g_w, z)
+        discrete, zpk, fixes = _design_in_z(g_u, residual, amd_u, raw, vs_ss, fs,
                                            highpass_hz, delay_samples, extra_order, cancel_tol,
                                            matching_band(vs), integrators)
         if loop is not None:
             fixes.append('designed for the given sampled loop (w and the target H_Fw^VS '
                          + ('held' if w_hold == 'zoh' else 'moving linearly between samples')
                          + ')')
-        return ControllerDesign(continuous=None, raw=zpk_to_tf(*raw),
-                                discrete=_sos_ss(zd, pd, kd, fs), fixes=fixes, method=method,
-                                fs=fs, zpk=(zd, pd, kd), raw_zpk=raw, amd=amd, vs=vs,
+        return ControllerDesign(continuous=None, raw=zpk_to_tf(*raw), discrete=discrete,
+                                fixes=fixes, method=method, fs=fs, zpk=zpk, raw_zpk=raw,
+                                amd=amd, vs=vs,
                                 case=f'designed in z, I/O delay {delay_samples} sample(s)')
     z, p, k, fixes = fix(*raw, fast_pole_hz=fast_pole_hz, highpass_hz=highpass_hz,
                          cancel_tol=cancel_tol, integrators=integrators)
@@ -526,17 +544,18 @@ def _design_in_z(g_u, residual, amd_u, raw, vs_ss, fs, highpass_hz, delay, extra
     where L is the force `fix` gives up for the i integrators of the continuous design
     (eq. 4.21): with ``integrators='residue'`` L = H_Fu (P/s^i - P/HPden), their partial
     fractions P/s^i (`integrator_part`) against their high-passed form; with 'paper' L = (1 -
-    HP^i) R, the whole controller high-passed. D is not rational in z; H = B(z)/A(z)
-    approximates it with a fixed, stable denominator: the VS poles mapped exactly, exp(p T);
-    the high-pass poles; the zeros of P_u^zoh strictly inside the unit circle with a positive
+    HP^i) R, the whole controller high-passed. D is not rational in z; H = B(z)/A(z),
+    written as partial fractions, approximates it with a fixed, stable denominator: the VS
+    poles mapped exactly, exp(p T); the high-pass poles; the zeros of P_u^zoh strictly inside the unit circle with a positive
     real part (the images of continuous zeros below fs/4; the double zero at z = 1 of the
     force's s^2 is cancelled by R or becomes the high-pass poles); `extra_order` poles at
     z = 0. The sampling zeros of the hold (on the negative real axis, near z = -1 here, where
     an exact inverse would ring at Nyquist) are not inverted: the fit approximates their
-    inverse where it matters, like a zero-phase-error tracking controller. The numerator
-    minimises the force error sum |P_u^zoh z^-n (H - D)|^2 on a grid to 0.49 fs (linear least
+    inverse where it matters, like a zero-phase-error tracking controller. The coefficients
+    minimise the force error sum |P_u^zoh z^-n (H - D)|^2 on a grid to 0.49 fs (linear least
     squares), reweighted (Lawson) towards the minimax error over the matching `band`.
-    Returns ((zeros, poles, gain) in z, notes).
+    Returns the controller (a parallel of sections, `_partial_fraction_ss`), its (zeros, poles,
+    gain) in z and notes.
     """
     T = 1.0 / fs
     zd = _sorted(g_u.zeros())
@@ -549,17 +568,16 @@ def _design_in_z(g_u, residual, amd_u, raw, vs_ss, fs, highpass_hz, delay, extra
     f = np.geomspace(f_lo, 0.49 * fs, 4000)
     s = 2j * math.pi * f
     z = np.exp(s * T)
-    G = np.squeeze(g_u(z)) * z ** -delay
+    G = response(g_u, z) * z ** -delay
     target = residual(s, z)                       # G D: the force the controller must add
     if hp and integrators == 'paper':
         target = target * np.prod([s / (s - p) for p in hp], axis=0)
     elif hp:
         terms = np.polyval(part.residues, s)
-        target = target - np.squeeze(amd_u(s)) * terms * (
+        target = target - response(amd_u, s) * terms * (
             s ** -part.n - 1.0 / np.polyval(np.real(np.poly(hp)), s))
-    A = np.real(np.poly(poles))
-    n = len(A) - 1
-    basis = G[:, None] * np.vander(z, n + 1) / np.polyval(A, z)[:, None]
+    groups = _pole_groups(poles)
+    basis = G[:, None] * _partial_fraction_basis(groups, z)
     in_band = (f >= band[0]) & (f <= band[1])
     weight = np.where(in_band, 1.0, 0.1)
     for _ in range(iterations):
@@ -571,8 +589,9 @@ def _design_in_z(g_u, residual, amd_u, raw, vs_ss, fs, highpass_hz, delay, extra
         weight = weight * err / err.max() + 1e-9
     notes = [f'designed in z at 1/{fs:g} s against the zero-order-hold AMD with an I/O delay of '
              f'{delay} sample(s): {len(kept)} zeros of P_u^zoh inverted, '
-             f'{len(zd) - len(kept)} (sampling zeros, z = 1) not; numerator of order {n} '
-             'fitted to the force error (least squares, minimax over the matching band)']
+             f'{len(zd) - len(kept)} (sampling zeros, z = 1) not; the {len(b)} partial-fraction '
+             'coefficients over the fixed poles fitted to the force error (least squares, '
+             'minimax over the matching band)']
     if hp:
         how = ('the whole controller high-passed (fix: paper, eq. 4.21)'
                if integrators == 'paper' else
@@ -580,7 +599,63 @@ def _design_in_z(g_u, residual, amd_u, raw, vs_ss, fs, highpass_hz, delay, extra
                + _poly_text(part.residues) + ' (fix: residue)')
         notes.append(f'{part.n} integrator(s) of the continuous design, high-pass at '
                      f'{highpass_hz:g} Hz: {how}')
-    return (_sorted(np.roots(b)), poles, float(b[0])), notes
+    sys = _partial_fraction_ss(groups, b, T)
+    zeros, _, gain = ss_to_zpk(sys)
+    return sys, (zeros, poles, gain), notes
+
+
+def _pole_groups(poles, tol=1e-9):
+    """[(pole, multiplicity)] of the distinct poles, one of each conjugate pair (Im > 0)."""
+    groups = []
+    for p in poles:
+        if p.imag < 0:
+            continue
+        for i, (q, m) in enumerate(groups):
+            if abs(p - q) <= tol * max(1.0, abs(q)):
+                groups[i] = (q, m + 1)
+                break
+        else:
+            groups.append((complex(p), 1))
+    return groups
+
+
+def _partial_fraction_basis(groups, z):
+    """Columns of H(z) = D + sum of real partial fractions over the fixed poles at points z: 1,
+    then 1/(z - p)^k for a real pole, (phi + conj phi) and j (phi - conj phi), phi =
+    1/(z - p)^k, for a pair (k = 1 .. multiplicity). Far better conditioned for a fit than the
+    monomials of B(z)/A(z), whose roots a high order would lose."""
+    columns = [np.ones_like(z)]
+    for p, m in groups:
+        for k in range(1, m + 1):
+            if p.imag == 0:
+                columns.append((z - p.real) ** -k)
+            else:
+                phi, phi_c = (z - p) ** -k, (z - np.conj(p)) ** -k
+                columns += [phi + phi_c, 1j * (phi - phi_c)]
+    return np.column_stack(columns)
+
+
+def _partial_fraction_ss(groups, coefficients, dt):
+    """The state space of `_partial_fraction_basis` with these coefficients: a parallel of
+    one low-order section per distinct pole or pair."""
+    D, rest = coefficients[0], list(coefficients[1:])
+    sections = []
+    for p, m in groups:
+        num = np.zeros(1)
+        for k in range(1, m + 1):
+            if p.imag == 0:
+                term = rest.pop(0) * np.poly([p.real] * (m - k))
+            else:
+                r = rest.pop(0) + 1j * rest.pop(0)
+                term = 2 * np.real(r * np.poly([p] * (m - k) + [np.conj(p)] * m))
+            num = np.polyadd(num, term)
+        den = np.real(np.poly([p.real] * m if p.imag == 0 else [p, np.conj(p)] * m))
+        sections.append(control.ss(control.tf(np.atleast_1d(num), den, dt)))
+    A = scipy.linalg.block_diag(*[x.A for x in sections])
+    B = np.vstack([x.B for x in sections])
+    C = np.hstack([x.C for x in sections])
+    D = D + sum(float(x.D[0, 0]) for x in sections)
+    return control.ss(A, B, C, [[D]], dt, inputs=['w'], outputs=['u'], name='ds_controller')
 
 
 def _sos_ss(zd, pd, kd, fs):
@@ -642,19 +717,19 @@ def matching_error(design, band=None, sampled=False, plant=None, points=2000, de
     zz = np.exp(1j * w * T)
     if loop is not None:
         i_f = loop.output_labels.index('force')
-        V = control.c2d(design.vs.ss(), T, w_hold)(zz)
-        Fw = loop[i_f, loop.input_labels.index('w')](zz)
-        Fu = loop[i_f, loop.input_labels.index('u')](zz) * design.discrete(zz) \
-            * zz ** -delay_samples
+        V = response(control.c2d(design.vs.ss(), T, w_hold), zz)
+        Fw = response(loop[i_f, loop.input_labels.index('w')], zz)
+        Fu = response(loop[i_f, loop.input_labels.index('u')], zz) \
+            * response(design.discrete, zz) * zz ** -delay_samples
     else:
         iy = plant.output_labels.index('force')
         p_u = plant[iy, plant.input_labels.index('u')]
-        V = design.vs.ss()(1j * w)
-        Fw = plant[iy, plant.input_labels.index('w')](1j * w)
+        V = response(design.vs.ss(), 1j * w)
+        Fw = response(plant[iy, plant.input_labels.index('w')], 1j * w)
         if sampled:
-            Fu = control.c2d(p_u, T, 'zoh')(zz) * design.discrete(zz) * zz ** -delay_samples
+            Fu = response(control.c2d(p_u, T, 'zoh'), zz) * response(design.discrete, zz) \
+                * zz ** -delay_samples
         else:
-            Fu = p_u(1j * w) * design.continuous(1j * w)
-    F = np.squeeze(Fw + Fu)
-    V = np.squeeze(V)
+            Fu = response(p_u, 1j * w) * response(design.continuous, 1j * w)
+    F = Fw + Fu
     return float(np.max(np.abs(F - V)) / np.max(np.abs(V)))

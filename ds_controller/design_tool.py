@@ -57,6 +57,9 @@ def _parser():
     p.add_argument('--fs', type=float, default=1024.0, help='sample rate [Hz] (default 1024)')
     p.add_argument('--fast-pole-hz', type=float, default=1000.0)
     p.add_argument('--highpass-hz', type=float, default=0.1)
+    p.add_argument('--fix', choices=['residue', 'paper'], default='residue',
+                   help="integrators: high-pass only their partial-fraction terms ('residue', "
+                        "default) or the whole controller as the paper ('paper', eq. 4.21)")
     p.add_argument('--out', type=Path, default=Path('runs/design'),
                    help='output directory for the PNG (default runs/design)')
     return p
@@ -154,6 +157,7 @@ def main(argv=None):
         amd = amd_linear(amd_params, gains, servovalve=not args.no_servovalve)
         designs = {m: design_controller(amd, vs, fs=args.fs, fast_pole_hz=args.fast_pole_hz,
                                         highpass_hz=args.highpass_hz, method=m,
+                                        integrators=args.fix,
                                         delay_samples=args.delay_samples)
                    for m in dict.fromkeys([args.method, 'tf', 'ss', 'discrete'])}
     except (ParameterError, OSError, yaml.YAMLError) as exc:

@@ -146,6 +146,7 @@ def build_ds_controller(params, groups, delay_samples=0):
                                          method=params['controller'],
                                          fast_pole_hz=params['fast_pole_hz'],
                                          highpass_hz=params['highpass_hz'],
+                                         integrators=params['fix'],
                                          delay_samples=delay_samples, loop=loop,
                                          w_hold=w_hold or 'zoh')
 

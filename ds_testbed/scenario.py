@@ -106,8 +106,9 @@ NODE_PARAMS = {
         Param('servovalve', True, 'design from eq. 3.14 (True) or eq. 3.13 (False)'),
         Param('fast_pole_hz', 1000.0, 'fast pole for causality [Hz]', 1.0, 1e6),
         Param('highpass_hz', 0.1, 'high-pass replacing integrators [Hz]', 1e-4, 100.0),
-        Param('delay_samples', 0, "I/O delay the 'discrete' design compensates [samples]: 0 "
-              'in lockstep, 1 for a rig applying the command at its next tick', 0, 8),
+        Param('fix', 'residue', "how integrators (VS mass not M_t, non-proportional damping) "
+              "are high-passed: 'residue' (only their partial-fraction terms) or 'paper' (the "
+              'whole controller, eq. 4.21; docs/design.md)', choices=('residue', 'paper')),
         Param('design_loop', 'analog', "loop the 'discrete' design inverts: 'analog' (the "
               "rig's MTS 458 loop, w continuous), 'sampled' (plant_sim + hydraulic_controller: "
               "the loop closed at fs, w held, as the table's acceleration) or "
