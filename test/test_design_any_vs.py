@@ -94,7 +94,7 @@ def test_shear_buildings_of_two_to_five_storeys_within_3_percent(amd, knobs, loo
 
 def test_the_integrator_terms_are_exact_partial_fractions():
     """H = P/s^2 + rest on a grid, with P the Taylor part of N/D (residues at s = 0)."""
-    zeros, poles, gain = np.array([-3.0, -40.0 + 5j, -40.0 - 5j]), np.array([0, 0, -7.0, -90.0]), 2.5
+    zeros, poles, gain = np.array([-3.0, -40.0 + 5j, -40.0 - 5j]), np.array([0, 0, -7, -90.0]), 2.5
     part = integrator_part(zeros, poles, gain, 1e-3)
     s = 1j * np.geomspace(0.1, 1e3, 50)
     H = gain * np.prod([s - z for z in zeros], 0) / np.prod([s - p for p in poles], 0)
