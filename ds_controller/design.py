@@ -551,9 +551,10 @@ def _design_in_z(g_u, residual, amd_u, raw, vs_ss, fs, highpass_hz, delay, extra
     double zero at z = 1 of the force's s^2 is cancelled by R or becomes the high-pass poles);
     `extra_order` poles at z = 0. The sampling zeros of the hold (on the negative real axis,
     near z = -1 here, where an exact inverse would ring at Nyquist) are not inverted: the fit
-    approximates their inverse where it matters, like a zero-phase-error tracking controller. The coefficients
-    minimise the force error sum |P_u^zoh z^-n (H - D)|^2 on a grid to 0.49 fs (linear least
-    squares), reweighted (Lawson) towards the minimax error over the matching `band`.
+    approximates their inverse where it matters, like a zero-phase-error tracking controller.
+    The coefficients minimise the force error sum |P_u^zoh z^-n (H - D)|^2 on a grid to
+    0.49 fs (linear least squares), reweighted (Lawson) towards the minimax error over the
+    matching `band`.
     Returns the controller (a parallel of sections, `_partial_fraction_ss`), its (zeros, poles,
     gain) in z and notes.
     """
