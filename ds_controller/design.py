@@ -240,16 +240,18 @@ def _fmt_root(r):
 
 
 def state_space_controller(amd_u, amd_w, vs_ss, alpha=2 * math.pi * 1000.0):
-    """Continuous DS controller of the state-space approach (section 4.3).
+    """Continuous DS controller of the state-space approach (section 4.3), SISO or multi-axis.
 
     Parameters
     ----------
     amd_u, amd_w : control.StateSpace
-        The AMD (eq. 4.14) from ``u`` and from ``w`` to ``force`` (same A and C).
+        The AMD (eq. 4.14, or eq. 4.22 for several axes) from ``u`` and from ``w`` to
+        ``force`` (same A and C).
     vs_ss : control.StateSpace
         The VS (eq. 4.15) from ``w`` to ``force``.
     alpha : float
-        Bandwidth [rad/s] of the causal differentiator of eq. 4.18 (used when CB = 0).
+        Bandwidth [rad/s] of the causal differentiator of eq. 4.18 (used when CB = 0), one per
+        input w.
 
     Returns
     -------
@@ -270,28 +272,32 @@ def state_space_controller(amd_u, amd_w, vs_ss, alpha=2 * math.pi * 1000.0):
     """
     A, B, C, E = amd_u.A, amd_u.B, amd_u.C, amd_w.B
     Ab, Eb, Cb = vs_ss.A, vs_ss.B, vs_ss.C
-    CB = C @ B
-    n, nb = A.shape[0], Ab.shape[0]
-    if abs(CB[0, 0]) > 1e-9 * np.linalg.norm(C) * np.linalg.norm(B):
-        G = np.linalg.inv(CB)                                         # eq. 4.16
+    n, nb, nw = A.shape[0], Ab.shape[0], E.shape[1]
+    if _nonsingular(C @ B, C, B):
+        G = np.linalg.inv(C @ B)                                      # eq. 4.16
         At = np.block([[A - B @ G @ C @ A, B @ G @ Cb @ Ab], [np.zeros((nb, n)), Ab]])
         Ft = G @ (Cb @ Eb - C @ E)
         Et = np.vstack([E + B @ Ft, Eb])
         Ct = np.hstack([-G @ C @ A, G @ Cb @ Ab])
         return control.ss(At, Et, Ct, Ft), 'eq. 4.16 (CB != 0)'
-    CAB = C @ A @ B
-    if abs(CAB[0, 0]) <= 1e-9 * np.linalg.norm(C) * np.linalg.norm(A @ B):
+    if not _nonsingular(C @ A @ B, C, A @ B):
         raise ParameterError('amd', 'CB = CAB = 0', 'an AMD model with CB != 0 or CAB != 0 '
                              '(relative degree 1 or 2 from u to force)')
-    G = np.linalg.inv(CAB)                                            # eq. 4.19
+    G = np.linalg.inv(C @ A @ B)                                      # eq. 4.19
     D1 = Cb @ Eb - C @ E
     Ft = G @ ((Cb @ Ab @ Eb - C @ A @ E) + alpha * D1)
     At = np.block([[A - B @ G @ C @ A @ A, B @ G @ Cb @ Ab @ Ab, B @ G @ D1],
-                   [np.zeros((nb, n)), Ab, np.zeros((nb, 1))],
-                   [np.zeros((1, n + nb)), -alpha * np.ones((1, 1))]])
-    Et = np.vstack([E + B @ Ft, Eb, -alpha ** 2 * np.ones((1, 1))])
+                   [np.zeros((nb, n)), Ab, np.zeros((nb, nw))],
+                   [np.zeros((nw, n + nb)), -alpha * np.eye(nw)]])
+    Et = np.vstack([E + B @ Ft, Eb, -alpha ** 2 * np.eye(nw)])
     Ct = np.hstack([-G @ C @ A @ A, G @ Cb @ Ab @ Ab, G @ D1])
     return control.ss(At, Et, Ct, Ft), 'eq. 4.19 (CB = 0, CAB != 0)'
+
+
+def _nonsingular(product, left, right):
+    """CB (or CAB) invertible, judged against the size of its factors."""
+    scale = np.linalg.norm(left) * np.linalg.norm(right)
+    return np.min(np.linalg.svd(np.atleast_2d(product), compute_uv=False)) > 1e-9 * scale
 
 
 @dataclasses.dataclass
@@ -375,9 +381,9 @@ def _mode_hz(poles):
 def _state_space_case(amd_u, amd_w, vs_ss):
     """Which case of section 4.3 applies; for eq. 4.19 also the mismatch C_bar E_bar - C E."""
     C, B, A = amd_u.C, amd_u.B, amd_u.A
-    if abs((C @ B)[0, 0]) > 1e-9 * np.linalg.norm(C) * np.linalg.norm(B):
+    if _nonsingular(C @ B, C, B):
         return 'eq. 4.16 (CB != 0): identical to the transfer-function approach', None
-    if abs((C @ A @ B)[0, 0]) <= 1e-9 * np.linalg.norm(C) * np.linalg.norm(A @ B):
+    if not _nonsingular(C @ A @ B, C, A @ B):
         raise ParameterError('amd', 'CB = CAB = 0', 'an AMD model with CB != 0 or CAB != 0 '
                              '(relative degree 1 or 2 from u to force)')
     mismatch = float((vs_ss.C @ vs_ss.B)[0, 0] - (C @ amd_w.B)[0, 0])
