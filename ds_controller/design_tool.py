@@ -60,6 +60,12 @@ def _parser():
     p.add_argument('--fix', choices=['residue', 'paper'], default='residue',
                    help="integrators: high-pass only their partial-fraction terms ('residue', "
                         "default) or the whole controller as the paper ('paper', eq. 4.21)")
+    p.add_argument('--scenario', type=Path,
+                   help='a scenario file (config/*.yaml): design its DS controller as its '
+                        "ds_controller node does and predict the test's peak stroke, program "
+                        'command, valve command and force with the linear model over its '
+                        'excitation, warning of any limit exceeded (the design options above '
+                        'are then the scenario\'s, and refused)')
     p.add_argument('--out', type=Path, default=Path('runs/design'),
                    help='output directory for the PNG (default runs/design)')
     return p
@@ -147,8 +153,48 @@ def bode_figure(design, path):
     plt.close(fig)
 
 
+def _scenario_main(args, argv):
+    """--scenario: the scenario's design and its predicted peaks."""
+    from ds_testbed.build import build_ds_controller
+    from ds_testbed.prediction import predict_peaks
+    from ds_testbed.runner import resolve_scenario
+    given = [a.split('=')[0] for a in argv if a.startswith('--') and a.split('=')[0]
+             not in ('--scenario', '--out')]
+    try:
+        if given:
+            raise ParameterError(given[0], 'with --scenario', 'nothing: the scenario sets the '
+                                 'design (edit its ds_controller section)')
+        resolved = resolve_scenario(args.scenario)
+        ds_p, ds_g = resolved['ds_controller']
+        design = build_ds_controller(ds_p, ds_g).design
+        prediction = None if design is None else predict_peaks(resolved, design)
+    except (ParameterError, OSError, yaml.YAMLError) as exc:
+        print(f'ds-design: error: {exc}', file=sys.stderr)
+        return 2
+    print(f'scenario: {args.scenario}')
+    if design is None:
+        print("controller: none (the reference alone): no DS controller to design")
+        return 0
+    print(design.describe())
+    print(f'matching error e = {100 * matching_error(design, sampled=True):.2f} % (sampled-data '
+          'loop, ZOH)')
+    if prediction is None:
+        print(f"no peak prediction: no linear model of plant {resolved['plant_sim'][0]['plant']!r}")
+    else:
+        print('\n'.join(prediction.lines()))
+        for warning in prediction.warnings():
+            print(f'ds-design: warning: {warning}', file=sys.stderr)
+    png = args.out / f'design_{design.method}.png'
+    bode_figure(design, png)
+    print(f'Bode plots: {png}')
+    return 0
+
+
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
+    if args.scenario:
+        return _scenario_main(args, argv)
     try:
         testbed = args.testbed or default_testbed_file()
         amd_params = AMDParams.from_yaml(testbed)

@@ -4,9 +4,11 @@ Once the master has said what loop it runs (its ``link`` on /testbed/config: the
 between a frame and its command acting, and where the DS filter runs), it designs H_uw for that
 d from its own AMD design model and the VS in its parameters, logs the controller as the design
 tool prints it and publishes it (with its coefficients, which the hardware bridge loads onto the
-rig's target for ``controller_location: target``). Per sample it reads the measured
-acceleration (``measured_channel``) from the sensor frame, adds the open-loop AMD reference
-from the excitation stream, passes the command through the interlock and publishes
+rig's target for ``controller_location: target``). From the excitation's and the plant's
+configurations it then logs the peaks the test will reach with the linear model, with a warning
+for each limit they exceed (`ds_testbed.prediction`), and announces ready. Per sample it reads
+the measured acceleration (``measured_channel``) from the sensor frame, adds the open-loop AMD
+reference from the excitation stream, passes the command through the interlock and publishes
 program_command(k). An interlock trip ramps the command to zero, then fails the test; the node
 exits 1 after a trip even if the test ended before the ramp did.
 """
@@ -19,6 +21,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ds_sim.params import ParameterError
 from ds_testbed.build import build_ds_controller, testbed_models
+from ds_testbed.prediction import predict_peaks
 from ds_testbed.ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                                    MASTERS, PROGRAM_COMMAND, SENSORS, LoopController,
                                    NodeFailure, main_for, set_stamp)
@@ -28,12 +31,17 @@ from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['DSControllerNode', 'main']
 
+PREDICTION_WAIT_S = 2.0        # for the excitation's and plant's configs after the design
+
 
 class DSControllerNode(LoopController):
 
     def __init__(self, name='ds_controller', **kwargs):
         super().__init__(name, spec_name='ds_controller', **kwargs)
-        self.link = None
+        self.link = self.master = None
+        self.peer_configs = {}                # spec -> (params, groups) of every node's config
+        self._ready = False
+        self._wait_timer = None
         # for a loop without latency (plant_sim, the target's filter): bad parameters are
         # refused now, and a link of latency 0 needs no second design
         self.block = self.build(build_ds_controller)
@@ -56,19 +64,45 @@ class DSControllerNode(LoopController):
     def _on_config(self, msg):
         try:
             body = yaml.safe_load(msg.data)
-            link = body['link'] if body['node'] in MASTERS else None
+            spec, link = body['spec'], body['link'] if body['node'] in MASTERS else None
+            self.peer_configs[spec] = (body['params'], body['groups'])
         except (yaml.YAMLError, KeyError, TypeError):
             return
-        if link is None or self.link is not None or self.done:
+        if self.done:
             return
-        self.link = link
-        try:
-            self._design(link['latency_samples'], link['controller_location'])
-        except NodeFailure as exc:
-            self.fail(str(exc))
+        if link is not None and self.link is None:
+            self.link, self.master = link, spec
+            try:
+                self._design(link['latency_samples'], link['controller_location'])
+            except NodeFailure as exc:
+                self.fail(str(exc))
+                return
+        self._predict_then_ready()
+
+    def _predict_then_ready(self, waited=False):
+        """Once designed: log the peaks the test will reach (`predict_peaks`, from the
+        excitation's and the plant's configs), warn of each limit they exceed, then announce
+        ready. Without the configs after PREDICTION_WAIT_S (or no DS filter), ready without."""
+        if self.link is None or self._ready or self.done:
+            return
+        needed = {'signal_generator'} | ({'plant_sim', 'hydraulic_controller'}
+                                         if self.master == 'plant_sim' else set())
+        missing = sorted(needed - set(self.peer_configs))
+        if self.block.design is not None and missing and not waited:
+            if self._wait_timer is None:
+                self._wait_timer = self.create_timer(
+                    PREDICTION_WAIT_S, lambda: self._predict_then_ready(waited=True))
+            return
+        if self.block.design is not None:
+            self._log_prediction(missing, {spec: self.peer_configs[spec] for spec in needed
+                                           if spec in self.peer_configs})
+        if self._wait_timer is not None:
+            self._wait_timer.cancel()
+        self._ready = True
+        self.announce_ready(self.pub, 1)              # hardware_bridge/hydraulic_controller
 
     def _design(self, delay, location):
-        """Design for the master's loop, log and publish the controller, then announce ready."""
+        """Design for the master's loop, log and publish the controller."""
         if delay:
             self.block = self.build(lambda p, g: build_ds_controller(p, g, delay_samples=delay))
         design, log = self.block.design, self.get_logger()
@@ -89,7 +123,26 @@ class DSControllerNode(LoopController):
                 'A': f.A.ravel().tolist(), 'B': f.B.tolist(), 'C': f.C.tolist(), 'D': f.D,
                 'identifier': f"{design.method}: {design.vs.name}"}
         self.publish_config(extra)
-        self.announce_ready(self.pub, 1)              # hardware_bridge/hydraulic_controller
+
+    def _log_prediction(self, missing, peers):
+        log = self.get_logger()
+        if missing:
+            log.info(f'no peak prediction: no configuration from {", ".join(missing)} within '
+                     f'{PREDICTION_WAIT_S:g} s')
+            return
+        try:
+            prediction = predict_peaks({'ds_controller': (self.params, self.groups), **peers},
+                                       self.block.design, self.link['latency_samples'])
+        except (ParameterError, KeyError, TypeError, ValueError) as exc:
+            log.warning(f'no peak prediction: {exc}')
+            return
+        if prediction is None:
+            log.info('no peak prediction: no linear model of this plant')
+            return
+        for line in prediction.lines():
+            log.info(line)
+        for warning in prediction.warnings():
+            log.warning(warning)
 
     def _on_excitation(self, msg):
         if self.done:

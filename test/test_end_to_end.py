@@ -48,6 +48,8 @@ def test_shell_script_runs_the_scenario_as_processes_and_records_a_bag(tmp_path)
     for name in ('summary.md', 'plot.png', 'resolved.yaml', 'scenario.yaml'):
         assert (run_dir / name).is_file(), name
     assert 'NRMSE' in out.stdout
+    log = (run_dir / 'ds_controller.log').read_text()       # predicted before the test
+    assert "predicted peaks (plant_sim 'amd_ps'" in log and 'valve_command' in log
 
 
 def _first_frame(timeout, sample=0):

@@ -1,0 +1,98 @@
+"""Know before running (issue 16): the linear prediction of a DS test's peaks against the
+in-process run of the same scenario, and its warnings."""
+import numpy as np
+import pytest
+import yaml
+
+from ds_controller.design_tool import main as design_main
+from ds_testbed import build
+from ds_testbed.prediction import predict_peaks
+from ds_testbed.runner import resolve_scenario, run_scenario
+from ds_testbed.scenario import config_dir
+
+
+def _scenario(name, **changes):
+    """A scenario of config/ with {node: {param: value}} changed."""
+    scenario = yaml.safe_load((config_dir() / name).read_text())
+    for node, values in changes.items():
+        scenario[node]['ros__parameters'].update(values)
+    return scenario
+
+
+def _run_peaks(result):
+    u = result.program_command
+    area = build.testbed_models(*result.resolved['plant_sim'])[0].piston_area
+    return {'stroke': np.max(np.abs(result.channel('lvdt'))),
+            'program_command': np.max(np.abs(u)),
+            'command_rate': np.max(np.abs(np.diff(u))) * result.fs,
+            'valve_command': np.max(np.abs(result.channel('valve_command'))),
+            'force': area * np.max(np.abs(result.channel('delta_p')))}
+
+
+@pytest.mark.parametrize('name,changes', [
+    ('ds_default.yaml', {}),
+    ('ds_default.yaml', {'ds_controller': {'controller': 'discrete', 'vs.mass': 600.0}}),
+    ('amd_only_1dof.yaml', {'ds_controller': {'vs.f_hz': 20.0}}),
+])
+def test_the_linear_plants_peaks_are_predicted_within_5_percent(name, changes):
+    scenario = _scenario(name, **changes)
+    prediction = predict_peaks(resolve_scenario(scenario))
+    result = run_scenario(scenario)
+    assert result.status == 'finished', result.reason
+    assert prediction.exceeded() == [] and prediction.warnings() == []
+    for channel, peak in _run_peaks(result).items():
+        assert prediction.peaks[channel] == pytest.approx(peak, rel=0.05), channel
+
+
+def test_a_heavy_vs_is_warned_of_before_the_run_saturates_the_valve():
+    """A VS of 1.2 M_t under the default El Centro: predicted above 10 V, and the run's valve
+    command does sit at its saturation."""
+    scenario = _scenario('ds_default.yaml', ds_controller={'vs.mass': 1.2 * 688.24846252})
+    prediction = predict_peaks(resolve_scenario(scenario))
+    assert prediction.exceeded() == ['valve_command']
+    assert prediction.peaks['valve_command'] > 10.5
+    warning, = prediction.warnings()
+    assert 'valve_command' in warning and 'saturate the valve' in warning and '10 V' in warning
+    result = run_scenario(scenario)
+    assert np.max(np.abs(result.channel('valve_command'))) == pytest.approx(10.0, abs=1e-9)
+
+
+def test_a_stroke_beyond_the_limit_is_warned_of_as_a_trip():
+    scenario = _scenario('ds_default.yaml', ds_controller={'limit.stroke': 0.01})
+    prediction = predict_peaks(resolve_scenario(scenario))
+    assert {'stroke', 'program_command'} <= set(prediction.exceeded())
+    assert any('trip the interlock' in w and 'stroke' in w for w in prediction.warnings())
+    assert run_scenario(scenario).status == 'tripped'
+
+
+def test_on_the_rig_it_predicts_with_the_controllers_own_model_and_the_latency():
+    """Without plant_sim: the DS controller's own testbed (the PS of config/testbed.yaml, so
+    the scenario's softer bearings are left out here) with the analog MTS loop."""
+    scenario = _scenario('ds_default.yaml')
+    del scenario['plant_sim']['ros__parameters']['ps.horizontal_stiffness']
+    resolved = resolve_scenario(scenario)
+    rig = {k: resolved[k] for k in ('ds_controller', 'signal_generator')}
+    analog, late = predict_peaks(rig), predict_peaks(rig, latency_samples=2)
+    sim = predict_peaks(resolved)
+    assert 'rig' in analog.note and 'latency 2' in late.note
+    # the analog MTS loop against plant_sim's loop closed at fs: the same test, close
+    assert analog.peaks['stroke'] == pytest.approx(sim.peaks['stroke'], rel=0.1)
+    assert late.peaks != analog.peaks
+
+
+def test_no_prediction_for_a_plant_without_a_linear_model():
+    assert predict_peaks(resolve_scenario(_scenario('sfsi_ds_1dof.yaml'))) is None
+
+
+def test_ds_design_predicts_a_scenario_and_warns(tmp_path, capsys):
+    path = tmp_path / 'heavy.yaml'
+    path.write_text(yaml.safe_dump(_scenario('ds_default.yaml',
+                                             ds_controller={'vs.mass': 825.9})))
+    args = ['--scenario', str(path), '--out', str(tmp_path)]
+    assert design_main(args) == 0
+    out = capsys.readouterr()
+    assert 'predicted peaks' in out.out and 'EXCEEDS THE LIMIT' in out.out
+    assert 'ds-design: warning: predicted peak valve_command' in out.err
+    assert (tmp_path / 'design_tf.png').is_file()
+    assert design_main(args + ['--vs-f', '3']) == 2
+    assert "'--vs-f'" in capsys.readouterr().err
