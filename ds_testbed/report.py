@@ -19,14 +19,15 @@ import control
 import numpy as np
 import scipy.signal
 
+from ds_controller.safety import SafetyLimits
 from ds_sim.amd_ps import imitated_two_dof
-from ds_sim.params import ParameterError
+from ds_sim.params import ParameterError, from_mapping
 from .build import build_vs, testbed_models
 from .frf import butter_filtfilt
 from .metrics import estimate_delay, frequency_evaluation_index, nrmse_j2, peak_error_j3
 
-__all__ = ['ds_metrics', 'summary_lines', 'plot_time_histories', 'TimeHistoryMetrics',
-           'time_history_metrics']
+__all__ = ['ds_metrics', 'summary_lines', 'warning_lines', 'plot_time_histories',
+           'TimeHistoryMetrics', 'time_history_metrics']
 
 
 def _nrmse(measured, target):
@@ -49,8 +50,19 @@ def ds_metrics(result):
     ds_p, ds_g = result.resolved['ds_controller']
     plant_p, plant_g = result.resolved['plant_sim']
     out = {'samples': len(result.frames), 'duration_s': len(result.frames) / result.fs}
+    amd, _ = testbed_models(plant_p, plant_g)
     if 'valve_command' in result.channels:
-        out['valve_peak_v'] = float(np.max(np.abs(result.channel('valve_command'))))
+        valve = np.abs(result.channel('valve_command'))
+        hydraulic_p, _ = result.resolved.get('hydraulic_controller', ({}, {}))
+        saturation = hydraulic_p.get('valve_saturation', amd.valve_saturation)
+        out.update(valve_peak_v=float(np.max(valve)), valve_saturation_v=saturation,
+                   valve_saturated=int(np.sum(valve >= saturation * (1 - 1e-9))))
+    limits = from_mapping(SafetyLimits, ds_g.get('limit', {}), 'limit')
+    for name, column, scale, limit in (('stroke', 'lvdt', 1.0, limits.stroke),
+                                       ('force', 'delta_p', amd.piston_area, limits.force)):
+        if column in result.channels:
+            out[f'{name}_peak'] = scale * float(np.max(np.abs(result.channel(column))))
+            out[f'{name}_limit'] = limit
     if ds_p['controller'] == 'none' or 'load_cell' not in result.channels:
         return out
     vs = build_vs(ds_p, ds_g)
@@ -80,7 +92,9 @@ def summary_lines(result, metrics):
              f"samples: {metrics['samples']} at {result.fs:g} Hz = {metrics['duration_s']:.3f} s"
              ' of test time']
     if 'valve_peak_v' in metrics:
-        lines.append(f"peak valve command: {metrics['valve_peak_v']:.2f} V (saturation 10 V)")
+        lines.append(f"peak valve command: {metrics['valve_peak_v']:.2f} V (saturation "
+                     f"{metrics['valve_saturation_v']:g} V)")
+    lines += warning_lines(metrics)
     if 'ps_accel_peak' in metrics:
         lines.append(f"peak PS acceleration: {metrics['ps_accel_peak']:.3f} m/s^2 "
                      f"({metrics['ps_accel_peak'] / g:.3f} g); imitated system (eq. 4.25): "
@@ -91,6 +105,28 @@ def summary_lines(result, metrics):
         lines.append(f"AMD force vs VS force from the measured w: NRMSE "
                      f"{100 * metrics['force_nrmse']:.2f} % (peaks "
                      f"{metrics['force_peak_amd_n']:.0f} N / {metrics['force_peak_vs_n']:.0f} N)")
+    return lines
+
+
+NEAR_LIMIT = 0.9       # a peak above this share of its interlock limit is warned of
+
+
+def warning_lines(metrics):
+    """What makes a test's figures untrustworthy or its margins thin: a saturated valve (the
+    AMD did not get the command asked for), stroke or force peaks near the interlock's limits."""
+    lines = []
+    saturated = metrics.get('valve_saturated', 0)
+    if saturated:
+        lines.append(f"WARNING: the valve command sat at its saturation "
+                     f"({metrics['valve_saturation_v']:g} V) for {saturated} samples "
+                     f"({100 * saturated / metrics['samples']:.2f} % of the test): the AMD did "
+                     'not get the command the controllers asked for, and the errors include it')
+    for name, unit, scale in (('stroke', 'mm', 1e3), ('force', 'kN', 1e-3)):
+        peak, limit = metrics.get(f'{name}_peak'), metrics.get(f'{name}_limit')
+        if peak is not None and peak > NEAR_LIMIT * limit:
+            lines.append(f'WARNING: peak {name} {peak * scale:.4g} {unit} is '
+                         f'{100 * peak / limit:.0f} % of its interlock limit '
+                         f'{limit * scale:.4g} {unit}')
     return lines
 
 

@@ -7,6 +7,7 @@ import yaml
 from ds_controller.design_tool import main as design_main
 from ds_testbed import build
 from ds_testbed.prediction import predict_peaks
+from ds_testbed.report import ds_metrics, summary_lines
 from ds_testbed.runner import resolve_scenario, run_scenario
 from ds_testbed.scenario import config_dir
 
@@ -54,7 +55,21 @@ def test_a_heavy_vs_is_warned_of_before_the_run_saturates_the_valve():
     warning, = prediction.warnings()
     assert 'valve_command' in warning and 'saturate the valve' in warning and '10 V' in warning
     result = run_scenario(scenario)
-    assert np.max(np.abs(result.channel('valve_command'))) == pytest.approx(10.0, abs=1e-9)
+    valve = np.abs(result.channel('valve_command'))
+    assert np.max(valve) == pytest.approx(10.0, abs=1e-9)
+    # and the run's summary says so (ds-report, ds_test.sh), with the count of samples
+    saturated, = [line for line in summary_lines(result, ds_metrics(result))
+                  if line.startswith('WARNING: the valve')]
+    assert f'for {np.sum(valve >= 10.0 - 1e-9)} samples' in saturated
+
+
+def test_a_test_within_its_limits_gets_no_warning():
+    result = run_scenario(_scenario('ds_default.yaml'))
+    assert not [line for line in summary_lines(result, ds_metrics(result)) if 'WARNING' in line]
+    near = run_scenario(_scenario('ds_default.yaml', ds_controller={'limit.force': 16000.0}))
+    assert near.status == 'finished'                    # peak A_p dP 15.1 kN
+    warning, = [line for line in summary_lines(near, ds_metrics(near)) if 'WARNING' in line]
+    assert 'peak force' in warning and 'of its interlock limit 16 kN' in warning
 
 
 def test_a_stroke_beyond_the_limit_is_warned_of_as_a_trip():
