@@ -1,7 +1,8 @@
 """The one-process runner: every node of a scenario in one process and one EventsExecutor.
 
-``ds-graph scenario.yaml [--bag DIR] [--analyze DIR]`` runs the same nodes as the shell
-script, with the same parameters file, but in one process (the fastest ROS path, and the one
+``ds-graph scenario.yaml [--bag DIR] [--analyze DIR]`` checks the whole scenario as ``ds-run
+--check`` does (exit 2 with the reason, before any node starts), then runs the same nodes as the
+shell script, with the same parameters file, but in one process (the fastest ROS path, and the one
 the graph tests use). ``--analyze DIR`` adds the frf_analyzer node, an observer writing its files
 into DIR (plant_sim waits for it to subscribe, ``with_analyzer``, as for the recorder); without
 it the graph is the loop (and the recorder) alone.
@@ -12,10 +13,13 @@ import sys
 from pathlib import Path
 
 import rclpy
+import yaml
 
+from ds_sim.params import ParameterError
 from .ros_common import NodeFailure, run_nodes, teardown
+from .runner import build_scenario
 
-__all__ = ['node_classes', 'run_graph', 'main']
+__all__ = ['node_classes', 'run_graph', 'check_scenario', 'main']
 
 
 def node_classes(with_recorder, with_analyzer=False):
@@ -74,6 +78,28 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def check_scenario(path, overrides=()):
+    """The whole check of ``ds-run --check`` (every node's parameters, fs agreement, the
+    design, the signals) on the scenario with the ``NAME:=VALUE`` / ``NODE:NAME:=VALUE``
+    overrides applied, before any node starts; raises ParameterError."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParameterError('scenario', str(path), f'a readable parameters file ({exc})')
+    if not isinstance(data, dict):
+        raise ParameterError('scenario', str(path), 'a mapping of node sections')
+    for item in overrides:
+        name, sep, value = item.partition(':=')
+        node, _, param = name.rpartition(':')
+        if not sep or not param:
+            raise ParameterError('-p', item, 'NAME:=VALUE or NODE:NAME:=VALUE')
+        section = data.setdefault(node or '/**', {'ros__parameters': {}})
+        section['ros__parameters'] = dict(section.get('ros__parameters') or {},
+                                          **{param: yaml.safe_load(value)})
+    build_scenario(data)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog='ds-graph', description=__doc__.split('\n\n')[0])
     p.add_argument('scenario', type=Path)
@@ -83,6 +109,11 @@ def main(argv=None):
     p.add_argument('-p', dest='overrides', action='append', default=[],
                    metavar='NAME:=VALUE', help='parameter for every node')
     args = p.parse_args(argv)
+    try:
+        check_scenario(args.scenario, args.overrides)
+    except ParameterError as exc:
+        print(f'ds-graph: error: {exc}', file=sys.stderr)
+        return 2
     # a private rclpy context installs no SIGTERM handler: make SIGTERM end the run like
     # Ctrl-C, so the nodes stop and the bag is closed
     signal.signal(signal.SIGTERM, _interrupt)

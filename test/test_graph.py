@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ds_testbed.graph import run_graph
+from ds_testbed.graph import main as graph_main, run_graph
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
 from ds_testbed.ros_common import NodeFailure
 from ds_testbed.runner import run_scenario
@@ -107,6 +107,21 @@ def test_sample_rates_that_disagree_are_refused_before_the_first_frame(tmp_path)
     assert code != 0
     result = read_bag_or_status(bag)
     assert "'fs' disagrees" in result
+
+
+@pytest.mark.parametrize('sections,named', [({'plant_sim': {'fs': 2048.0}}, "the same sample rate"),
+                                            ({'ds_controller': {'vs.zeta': -0.1}}, "'zeta'")])
+def test_ds_graph_checks_the_whole_scenario_before_any_node_starts(tmp_path, capsys, sections,
+                                                                   named, monkeypatch):
+    """ds-graph refuses as ds-run --check does: exit 2, the reason as the last line, and no
+    rclpy context is made (every node needs one)."""
+    monkeypatch.setattr('ds_testbed.graph.rclpy.init',
+                        lambda *a, **k: pytest.fail('rclpy was initialised'))
+    path = _scenario(tmp_path, **sections)
+    assert graph_main([str(path)]) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith('ds-graph: error: ') and named in last
+    assert graph_main([str(path), '-p', 'no_separator']) == 2
 
 
 def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
