@@ -67,7 +67,8 @@ def _parser():
                         'excitation, warning of any limit exceeded (the design options above '
                         'are then the scenario\'s, and refused)')
     p.add_argument('--out', type=Path, default=Path('runs/design'),
-                   help='output directory for the PNG (default runs/design)')
+                   help='output directory for the PNG (default runs/design; an earlier PNG of '
+                        'the same method is replaced, and the output says so)')
     return p
 
 
@@ -184,10 +185,16 @@ def _scenario_main(args, argv):
         print('\n'.join(prediction.lines()))
         for warning in prediction.warnings():
             print(f'ds-design: warning: {warning}', file=sys.stderr)
-    png = args.out / f'design_{design.method}.png'
-    bode_figure(design, png)
-    print(f'Bode plots: {png}')
+    _write_bode(design, args.out)
     return 0
+
+
+def _write_bode(design, out):
+    """The Bode PNG into `out`, saying so when it replaces an earlier one."""
+    png = out / f'design_{design.method}.png'
+    replaced = png.exists()
+    bode_figure(design, png)
+    print(f'Bode plots: {png}' + (' (replaced the earlier file)' if replaced else ''))
 
 
 def main(argv=None):
@@ -223,9 +230,7 @@ def main(argv=None):
             f'   (continuous loop {100 * matching_error(d):.2f} %)'
         print(f'  {m:9s} {100 * e_d:6.2f} %{e_c}' + ('   <- this design' if m == args.method
                                                     else ''))
-    png = args.out / f'design_{args.method}.png'
-    bode_figure(design, png)
-    print(f'Bode plots: {png}')
+    _write_bode(design, args.out)
     return 0
 
 

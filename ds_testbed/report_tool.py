@@ -1,7 +1,8 @@
 """``ds-report RUN_DIR|BAG``: summary and plot of a recorded DS test.
 
 Reads the bag (simulated or from the rig, the same way), rebuilds the test from its config
-topic, and writes ``summary.md``, ``plot.png`` and ``resolved.yaml`` next to it.
+topic, and writes ``summary.md``, ``plot.png`` and ``resolved.yaml`` into the run directory, or
+into a bare bag's own directory.
 """
 import argparse
 import sys
@@ -96,10 +97,12 @@ def recording_losses(result):
 
 
 def bag_and_out(path, out=None):
-    """A run directory (with bag/) or a bag directory -> (bag, output directory)."""
+    """A run directory (with bag/) or a bag directory -> (bag, output directory): the run
+    directory, or a bare bag's own directory (two bags in one folder do not overwrite each
+    other's summaries)."""
     path = Path(path)
     bag = path / 'bag' if (path / 'bag').is_dir() else path
-    return bag, Path(out) if out else (path if bag != path else bag.parent)
+    return bag, Path(out) if out else path
 
 
 def main(argv=None):
@@ -107,7 +110,8 @@ def main(argv=None):
     p.add_argument('path', type=Path, help='a run directory (with bag/) or a bag directory')
     p.add_argument('--wall-time', type=float, help='wall time of the run [s], for the '
                    'real-time factor')
-    p.add_argument('--out', type=Path, help='output directory (default: the run directory)')
+    p.add_argument('--out', type=Path, help='output directory (default: the run directory, or '
+                   "a bare bag's own directory)")
     args = p.parse_args(argv)
     bag, out = bag_and_out(args.path, args.out)
     try:

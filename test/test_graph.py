@@ -68,6 +68,19 @@ def test_graph_equals_in_process_runner(short_default, graph_bags):
                                atol=1e-12 * np.max(np.abs(ref.program_command)))
 
 
+def test_ds_report_on_a_bare_bag_writes_inside_it(graph_bags, tmp_path):
+    """Two bags in one folder: each one's summary goes into its own directory."""
+    import shutil
+    from ds_testbed.report_tool import main as report
+    for name in ('a', 'b'):
+        shutil.copytree(graph_bags[0], tmp_path / name)
+        assert report([str(tmp_path / name)]) == 0
+        for output in ('summary.md', 'plot.png', 'resolved.yaml'):
+            assert (tmp_path / name / output).is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['a', 'b']
+    assert read_bag(tmp_path / 'a').status == 'finished'        # still a readable bag
+
+
 def test_lockstep_is_deterministic(graph_bags):
     a, b = (read_bag(bag) for bag in graph_bags)
     assert np.array_equal(a.frames, b.frames)

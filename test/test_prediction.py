@@ -108,6 +108,8 @@ def test_ds_design_predicts_a_scenario_and_warns(tmp_path, capsys):
     out = capsys.readouterr()
     assert 'predicted peaks' in out.out and 'EXCEEDS THE LIMIT' in out.out
     assert 'ds-design: warning: predicted peak valve_command' in out.err
-    assert (tmp_path / 'design_tf.png').is_file()
+    assert (tmp_path / 'design_tf.png').is_file() and 'replaced' not in out.out
+    assert design_main(args) == 0
+    assert '(replaced the earlier file)' in capsys.readouterr().out
     assert design_main(args + ['--vs-f', '3']) == 2
     assert "'--vs-f'" in capsys.readouterr().err
