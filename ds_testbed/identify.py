@@ -111,6 +111,7 @@ SETTLED = 1e-3              # transient periods skipped: until the slowest mode 
 SMOOTHING = 0.25            # line variances averaged over +- this x the slowest half-bandwidth
 MAX_FIT_ERROR = 0.05        # a fit whose model misses an FRF by more is refused
 NOISE_CHI2 = 2.0            # a larger miss is refused only if chi^2/dof exceeds this
+NOISE_FREE_CHI2 = 1e-6      # below: the data had no noise, the fit is exact and says nothing
 MAX_PRESSURE = 0.07         # 'hydraulics' fit: peak |dP| / (P_S - P_R) above is refused
 _SYMBOLS = {'oil_column_frequency': 'omega_oil/2pi [Hz]', 'oil_column_damping': 'zeta_oil [-]',
             'flow_gain': 'd [Pa/s/V]', 'servovalve_cutoff': 'alpha_s/2pi [Hz]',
@@ -175,6 +176,11 @@ class Identification:
             out.append(f'  {name}: fit error {100 * e:.3f} % (max|H - model| / max|H|), '
                        f'median coherence {self.coherence[name]:.4f}, {kept}/{total} lines')
         out.extend(f'  note: {n}' for n in self.notes)
+        if self.chi2_per_dof < NOISE_FREE_CHI2:
+            out.append(f'  warning: reduced chi^2 {self.chi2_per_dof:.3g}: the data has no '
+                       'noise (a simulation without noise.*), so this exact fit and its near-'
+                       'zero intervals demonstrate nothing about a measurement; add noise.* to '
+                       'the scenario (the instruments of the rig) for intervals worth reading')
         return out
 
 

@@ -110,6 +110,10 @@ def test_noise_free_linear_plant_is_recovered_exactly_with_the_sampled_loop(iden
     assert max(ident.frf_errors.values()) < 1e-5
     for p in ident.parameters:                     # started from the paper's values
         assert p.initial == getattr(AMDParams.paper(), p.name)
+    # an exact fit is said to be one, not shown as a measurement
+    assert any('no noise' in line and 'demonstrate nothing' in line
+               for line in ident.summary_lines())
+    assert not any('no noise' in line for line in identified['noisy'][1].summary_lines())
 
 
 def test_the_continuous_model_fitted_to_a_simulated_bag_is_biased(identified):
