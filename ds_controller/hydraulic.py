@@ -14,19 +14,18 @@ import dataclasses
 import numpy as np
 
 from ds_sim.params import ParameterError, check_finite, check_nonnegative, check_positive
+from ds_sim.units import INCH, PSI
 
 __all__ = ['HydraulicGains', 'HydraulicController', 'ke_from_knob', 'kp_from_knob',
            'KE_TABLE', 'KP_TABLE', 'PAPER_SECTION_423_GAINS']
 
-_INCH = 0.0254
-_PSI = 6894.757293168361
-_LVDT_CAL = 0.4 * _INCH          # m/V   (Table 3.2)
-_DP_CAL = 498.8 * _PSI           # Pa/V  (Table 3.2)
+_LVDT_CAL = 0.4 * INCH          # m/V   (Table 3.2)
+_DP_CAL = 498.8 * PSI           # Pa/V  (Table 3.2)
 
 # Table 3.7, converted: knob -> K_e [V/m] (knobs 1..8) and K_p [V/Pa] (knobs 1..9).
-KE_TABLE = {k: v / _INCH for k, v in zip(range(1, 9), (12.24, 13.73, 14.99, 17.07, 20.45,
+KE_TABLE = {k: v / INCH for k, v in zip(range(1, 9), (12.24, 13.73, 14.99, 17.07, 20.45,
                                                         24.68, 31.67, 42.06))}
-KP_TABLE = {k: v / _PSI for k, v in zip(range(1, 10), (0.00049, 0.00055, 0.00064, 0.00074,
+KP_TABLE = {k: v / PSI for k, v in zip(range(1, 10), (0.00049, 0.00055, 0.00064, 0.00074,
                                                         0.00088, 0.00104, 0.00130, 0.00179,
                                                         0.00283))}
 

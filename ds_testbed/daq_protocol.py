@@ -25,6 +25,8 @@ import zlib
 
 import numpy as np
 
+from ds_sim.units import G, INCH, LB, PSI
+
 __all__ = ['VERSION', 'HELLO', 'DESCRIPTION', 'START', 'STOP', 'SENSORS', 'COMMAND', 'END',
            'CONFIGURE', 'ACK', 'REFUSED', 'Packet', 'LinkSetup', 'TargetFilter', 'ramp_in_gain',
            'ProtocolError',
@@ -44,9 +46,8 @@ TYPE_NAMES = {HELLO: 'hello', DESCRIPTION: 'description', START: 'start', STOP: 
               ACK: 'ack', REFUSED: 'refused'}
 
 # Table 3.2, in SI units per volt (the valve command is read back in volts)
-_INCH, _PSI, _G, _LB = 0.0254, 6894.757293168361, 9.80665, 4.4482216152605
-TABLE_3_2 = {'lvdt': 0.4 * _INCH, 'delta_p': 498.8 * _PSI, 'amd_accel': _G, 'ps_accel': _G,
-             'table_accel': _G, 'valve_command': 1.0, 'load_cell': 1000 * _LB}
+TABLE_3_2 = {'lvdt': 0.4 * INCH, 'delta_p': 498.8 * PSI, 'amd_accel': G, 'ps_accel': G,
+             'table_accel': G, 'valve_command': 1.0, 'load_cell': 1000 * LB}
 COMMAND_CALIBRATION = TABLE_3_2['lvdt']  # m/V: the MTS 458 program command is in LVDT volts
 RECORD_CHECK_SAMPLES = 16384             # samples of the table record in its fingerprint
 

@@ -22,6 +22,7 @@ import scipy.signal
 from ds_controller.safety import SafetyLimits
 from ds_sim.amd_ps import imitated_two_dof
 from ds_sim.params import ParameterError, from_mapping
+from ds_sim.units import G
 from .build import build_vs, testbed_models
 from .frf import butter_filtfilt
 from .metrics import estimate_delay, frequency_evaluation_index, nrmse_j2, peak_error_j3
@@ -87,7 +88,6 @@ def ds_metrics(result):
 
 def summary_lines(result, metrics):
     """Human-readable summary lines of a test and its metrics."""
-    g = 9.80665
     lines = [f"status: {result.status}" + (f" ({result.reason})" if result.reason else ''),
              f"samples: {metrics['samples']} at {result.fs:g} Hz = {metrics['duration_s']:.3f} s"
              ' of test time']
@@ -97,9 +97,9 @@ def summary_lines(result, metrics):
     lines += warning_lines(metrics)
     if 'ps_accel_peak' in metrics:
         lines.append(f"peak PS acceleration: {metrics['ps_accel_peak']:.3f} m/s^2 "
-                     f"({metrics['ps_accel_peak'] / g:.3f} g); imitated system (eq. 4.25): "
+                     f"({metrics['ps_accel_peak'] / G:.3f} g); imitated system (eq. 4.25): "
                      f"{metrics['ps_accel_peak_imitated']:.3f} m/s^2 "
-                     f"({metrics['ps_accel_peak_imitated'] / g:.3f} g); NRMSE "
+                     f"({metrics['ps_accel_peak_imitated'] / G:.3f} g); NRMSE "
                      f"{100 * metrics['ps_accel_nrmse']:.1f} %")
     if 'force_nrmse' in metrics:
         lines.append(f"AMD force vs VS force from the measured w: NRMSE "

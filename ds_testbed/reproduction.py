@@ -34,6 +34,7 @@ import yaml
 from ds_controller.design import matching_error
 from ds_sim.amd import amd_sampled
 from ds_sim.params import ParameterError
+from ds_sim.units import G
 from .analyze import _compare, frf_cases
 from .build import build_ds_controller, build_vs, hydraulic_gains, testbed_models
 from .frf import butter_filtfilt
@@ -45,7 +46,6 @@ from .sweep import _scenario_with, _write as write_sweep, load_sweep, run_sweep
 
 __all__ = ['Case', 'cases', 'run_case', 'reproduce', 'main']
 
-G = 9.80665
 SATURATED = 0.999        # |valve| >= 0.999 x the 10 V limit counts as saturated
 SWEEP_FILE = 'sweeps/amd_only_1dof.yaml'
 TAIL_S = 4.0            # family 6: the limit cycle is measured over the last 4 s

@@ -37,13 +37,13 @@ import numpy as np
 from scipy import signal as sps
 
 from ds_sim.params import ParameterError, check_finite, check_nonnegative, check_positive
+from ds_sim.units import G
 
 __all__ = ['G', 'DEFAULT_FS', 'Signal', 'MultisinePeriod', 'SignalStreamer', 'build_signal',
            'signal_types', 'multisine', 'multisine_period', 'schroeder_phases',
            'crest_factor', 'elcentro', 'load_elcentro', 'sine', 'harmonic', 'square',
            'sawtooth', 'triangle', 'chirp', 'sequence', 'pad_quiet', 'apply_fade']
 
-G = 9.80665
 """Standard gravity [m/s^2]; the El Centro record is stored in g."""
 
 DEFAULT_FS = 1024.0

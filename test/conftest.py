@@ -38,10 +38,8 @@ from ds_sim.amd import AMDParams  # noqa: E402
 from ds_sim.amd_ps import PSParams  # noqa: E402
 from ds_controller.hydraulic import HydraulicGains  # noqa: E402
 
-LB = 4.4482216152605
-INCH = 0.0254
-LB_PER_IN = LB / INCH          # N/m per lb/in; also kg per lb*s^2/in
-LBS_PER_IN = LB / INCH         # N*s/m per lb*s/in
+from ds_sim.units import LB_PER_IN  # noqa: E402
+LBS_PER_IN = LB_PER_IN         # N*s/m per lb*s/in
 
 
 def _suite_processes():
