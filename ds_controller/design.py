@@ -221,7 +221,12 @@ def integrator_part(zeros, poles, gain, integrator_w):
         taylor[j] = ((num_up[j] if j < len(num_up) else 0.0) - known) / den_up[0]
     residues = taylor[::-1]
     rest = np.polysub(num, np.polymul(residues, den))
-    rest_num = np.trim_zeros(rest[:-n], 'f') if len(rest) > n else np.zeros(1)
+    if not n:
+        rest_num = num
+    elif len(rest) > n:
+        rest_num = np.trim_zeros(rest[:-n], 'f')
+    else:
+        rest_num = np.zeros(1)
     return IntegratorPart(n, residues, rest_num, rest_poles)
 
 

@@ -29,7 +29,8 @@ __all__ = ['main', 'bode_figure']
 
 def _parser():
     p = argparse.ArgumentParser(prog='ds-design', description=__doc__.split('\n\n')[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                allow_abbrev=False)
     p.add_argument('--testbed', type=Path, default=None,
                    help='testbed YAML (default config/testbed.yaml)')
     p.add_argument('--vs', default='one_dof',
@@ -66,6 +67,11 @@ def _parser():
                         'command, valve command and force with the linear model over its '
                         'excitation, warning of any limit exceeded (the design options above '
                         'are then the scenario\'s, and refused)')
+    p.add_argument('--plant', choices=['sim', 'rig'], default='sim',
+                   help="with --scenario: predict plant_sim's loop ('sim', default) or the "
+                        "rig's, as scripts/ds_test.sh --plant (the DS controller's own testbed "
+                        "model, the analog MTS loop, the bridge's io_latency when the DS filter "
+                        'runs in the graph)')
     p.add_argument('--out', type=Path, default=Path('runs/design'),
                    help='output directory for the PNG (default runs/design; an earlier PNG of '
                         'the same method is replaced, and the output says so)')
@@ -160,32 +166,39 @@ def _scenario_main(args, argv):
     from ds_testbed.prediction import predict_peaks
     from ds_testbed.runner import resolve_scenario
     given = [a.split('=')[0] for a in argv if a.startswith('--') and a.split('=')[0]
-             not in ('--scenario', '--out')]
+             not in ('--scenario', '--out', '--plant')]
     try:
         if given:
             raise ParameterError(given[0], 'with --scenario', 'nothing: the scenario sets the '
                                  'design (edit its ds_controller section)')
         resolved = resolve_scenario(args.scenario)
+        latency = 0
+        if args.plant == 'rig':
+            bridge = resolved['hardware_bridge'][0]
+            latency = bridge['io_latency'] if bridge['controller_location'] == 'graph' else 0
+            resolved = {k: resolved[k] for k in ('ds_controller', 'signal_generator')}
         ds_p, ds_g = resolved['ds_controller']
-        design = build_ds_controller(ds_p, ds_g).design
-        prediction = None if design is None else predict_peaks(resolved, design)
+        design = build_ds_controller(ds_p, ds_g, delay_samples=latency).design
+        prediction = predict_peaks(resolved, design, latency)
     except (ParameterError, OSError, yaml.YAMLError) as exc:
         print(f'ds-design: error: {exc}', file=sys.stderr)
         return 2
     print(f'scenario: {args.scenario}')
     if design is None:
-        print("controller: none (the reference alone): no DS controller to design")
-        return 0
-    print(design.describe())
-    print(f'matching error e = {100 * matching_error(design, sampled=True):.2f} % (sampled-data '
-          'loop, ZOH)')
+        print('controller: none: no DS controller to design, the reference alone')
+    else:
+        print(design.describe())
+        print(f'matching error e = {100 * matching_error(design, sampled=True):.2f} % '
+              '(sampled-data loop, ZOH)')
     if prediction is None:
-        print(f"no peak prediction: no linear model of plant {resolved['plant_sim'][0]['plant']!r}")
+        print('no peak prediction: no linear model of this plant or of its measured '
+              f"acceleration ({ds_p['measured_channel']})")
     else:
         print('\n'.join(prediction.lines()))
         for warning in prediction.warnings():
             print(f'ds-design: warning: {warning}', file=sys.stderr)
-    _write_bode(design, args.out)
+    if design is not None:
+        _write_bode(design, args.out)
     return 0
 
 

@@ -32,6 +32,7 @@ from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 __all__ = ['DSControllerNode', 'main']
 
 PREDICTION_WAIT_S = 2.0        # for the excitation's and plant's configs after the design
+PREDICTION_MAX_S = 600.0       # of excitation predicted before ready (about 10 s of CPU here)
 
 
 class DSControllerNode(LoopController):
@@ -83,6 +84,8 @@ class DSControllerNode(LoopController):
         """Once designed: log the peaks the test will reach (`predict_peaks`, from the
         excitation's and the plant's configs), warn of each limit they exceed, then announce
         ready. Without the configs after PREDICTION_WAIT_S (or no DS filter), ready without."""
+        if self.done and self._wait_timer is not None:
+            self._wait_timer.cancel()
         if self.link is None or self._ready or self.done:
             return
         needed = {'signal_generator'} | ({'plant_sim', 'hydraulic_controller'}
@@ -132,9 +135,10 @@ class DSControllerNode(LoopController):
             return
         try:
             prediction = predict_peaks({'ds_controller': (self.params, self.groups), **peers},
-                                       self.block.design, self.link['latency_samples'])
-        except (ParameterError, KeyError, TypeError, ValueError) as exc:
-            log.warning(f'no peak prediction: {exc}')
+                                       self.block.design, self.link['latency_samples'],
+                                       max_seconds=PREDICTION_MAX_S)
+        except Exception as exc:       # advisory: whatever goes wrong, the test is not its
+            log.warning(f'no peak prediction: {type(exc).__name__}: {exc}')
             return
         if prediction is None:
             log.info('no peak prediction: no linear model of this plant')

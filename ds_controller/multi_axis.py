@@ -171,7 +171,8 @@ def design_multi_axis(amd, vs, fs=1024.0, highpass_hz=0.1, differentiator_hz=100
     Parameters
     ----------
     amd : control.StateSpace
-        `amd_multi_axis`: inputs ``u*`` and ``w*``, outputs ``force*``.
+        `amd_multi_axis` with one actuator per DOF (n_ACT = n_DOF; the model itself allows
+        more): inputs ``u*`` and ``w*``, outputs ``force*``.
     vs : control.StateSpace
         The VS from the same w to the same forces (e.g. `vs_axes`).
     Others as `design_controller`.
@@ -184,6 +185,11 @@ def design_multi_axis(amd, vs, fs=1024.0, highpass_hz=0.1, differentiator_hz=100
     iu = [k for k, name in enumerate(amd.input_labels) if name.startswith('u')]
     iw = [k for k, name in enumerate(amd.input_labels) if name.startswith('w')]
     iy = [k for k, name in enumerate(amd.output_labels) if name.startswith('force')]
+    n_act = sum(name.startswith('stroke') for name in amd.output_labels)
+    if n_act != len(iu):
+        raise ParameterError('amd', f'{n_act} actuators on {len(iu)} DOF', 'one actuator per '
+                             'DOF (redundant actuators put zeros of H_Fu off the origin, which '
+                             'this design does not treat)')
     if len(iu) != len(iy) or vs.ninputs != len(iw) or vs.noutputs != len(iy):
         raise ParameterError('vs', f'{vs.noutputs}x{vs.ninputs}', "a VS from the AMD's "
                              f'{len(iw)} w to its {len(iy)} forces')
@@ -241,8 +247,12 @@ def _fix_channel(siso, split, hp_den, highpass_hz, integrators):
     rest = control.ss(T22, b2.reshape(-1, 1), c2.reshape(1, -1), [[d]])
     # (sI - N)^-1 = sum N^k / s^(k+1): the residues of 1/s, 1/s^2, ... are c1 N^k b1
     r1, r2, *higher = [float(c1 @ np.linalg.matrix_power(N, k) @ b1) for k in range(m)]
-    bound = np.linalg.norm(c1) * np.linalg.norm(b1)        # of rounding in c1 N^k b1
-    if any(abs(r) > 1e-6 * bound * np.linalg.norm(N) ** k for k, r in enumerate(higher, 2)):
+    # beyond 1/s^2 a term must be rounding (of c1 N^k b1, whose N is a difference of large
+    # terms) or negligible at the high-pass frequency w0 against the rest of the channel
+    w0, rounding = 2 * math.pi * highpass_hz, np.linalg.norm(c1) * np.linalg.norm(b1)
+    size = max(abs(response(rest, [1j * w0])[0]), abs(r1) / w0, abs(r2) / w0 ** 2)
+    if any(abs(r) > 1e-6 * rounding * np.linalg.norm(N) ** (k - 1) and
+           abs(r) / w0 ** k > 1e-6 * size for k, r in enumerate(higher, 3)):
         raise ParameterError('amd', f'{m} eigenvalues at the origin',
                              'a controller with at most a double integrator per channel '
                              '(eq. 4.19 on an AMD whose force has the s^2 of each axis)')

@@ -65,8 +65,9 @@ class PeakPrediction:
         return out
 
 
-def predict_peaks(resolved, design=None, latency_samples=0):
-    """`PeakPrediction` of a scenario's DS test, or None with no linear model for its plant.
+def predict_peaks(resolved, design=None, latency_samples=0, max_seconds=None):
+    """`PeakPrediction` of a scenario's DS test, or None without a linear model of its plant
+    or of its measured acceleration.
 
     Parameters
     ----------
@@ -75,14 +76,18 @@ def predict_peaks(resolved, design=None, latency_samples=0):
         'ds_controller' and 'signal_generator'; 'plant_sim' and 'hydraulic_controller' when
         the test runs in the simulator (without 'plant_sim': the rig).
     design : ControllerDesign, optional
-        The DS controller's design (default: designed from its parameters).
+        The DS controller's design (default: designed from its parameters for the latency;
+        ``controller: none`` predicts the reference alone).
     latency_samples : int
         Samples from a frame to its command acting (a rig link's; 0 for plant_sim).
+    max_seconds : float, optional
+        Predict over the first `max_seconds` of the excitation only (the cost grows with its
+        length: about 1 s per minute of test here).
     """
     ds_p, ds_g = resolved['ds_controller']
     excitation = build_excitation(*resolved['signal_generator'])
     if design is None:
-        design = build_ds_controller(ds_p, ds_g).design
+        design = build_ds_controller(ds_p, ds_g, delay_samples=latency_samples).design
     # the hydraulic controller's gains and saturation (plant_sim's loop), else the DS
     # controller's model of the rig's MTS 458
     hyd_p, hyd_g = resolved.get('hydraulic_controller', (ds_p, ds_g))
@@ -110,25 +115,31 @@ def predict_peaks(resolved, design=None, latency_samples=0):
     loop = control.ss(loop, inputs=[('table' if n == table_input else n)
                                     for n in loop.input_labels], outputs=loop.output_labels)
     measured = ds_p['measured_channel']
-    filt = design.discrete
-    if latency_samples:
-        delay = control.ss(np.eye(latency_samples, k=-1), np.eye(latency_samples, 1),
-                           np.eye(1, latency_samples, latency_samples - 1), [[0.0]], T)
-        filt = control.series(filt, delay)
-    ctrl = control.ss(filt, inputs=['table' if measured == 'table_accel' else measured],
-                      outputs=['u_ds'])
-    add = control.summing_junction(['u_ds', 'reference'], 'u', dt=T)
+    w_name = 'table' if measured == 'table_accel' else measured
+    if w_name != 'table' and w_name not in loop.output_labels:
+        return None                       # e.g. the cap's acceleration: no model of it here
+    # the DS filter (none: the reference alone), then the command d samples late, as sent
+    filt = control.ss(control.tf([0.0], [1.0], T)) if design is None else design.discrete
+    ctrl = control.ss(filt, inputs=[w_name], outputs=['u_ds'])
+    blocks = [loop, ctrl, control.summing_junction(['u_ds', 'reference'], 'u_sent', dt=T)]
+    d = latency_samples
+    blocks.append(control.ss(np.eye(d, k=-1), np.eye(d, 1), np.eye(1, d, d - 1), [[0.0]], T,
+                             inputs=['u_sent'], outputs=['u']) if d else
+                  control.ss([], [], [], [[1.0]], T, inputs=['u_sent'], outputs=['u']))
     extra = [n for n in loop.input_labels if n not in ('u', 'table')]      # the table's tilt
-    closed = control.interconnect([loop, ctrl, add], inplist=['table', 'reference'] + extra,
+    closed = control.interconnect(blocks, inplist=['table', 'reference'] + extra,
                                   outlist=['lvdt', 'valve_command', 'force', 'u'], dt=T,
                                   check_unused=False)
-    reference = excitation.reference if ds_p['use_reference'] else 0 * excitation.reference
-    inputs = np.vstack([excitation.table, reference] + [0 * excitation.table] * len(extra))
+    n = len(excitation) if max_seconds is None else min(len(excitation),
+                                                           int(max_seconds * excitation.fs))
+    table = excitation.table[:n]
+    reference = excitation.reference[:n] if ds_p['use_reference'] else 0 * table
+    inputs = np.vstack([table, reference] + [0 * table] * len(extra))
     y = control.forced_response(closed, U=inputs).outputs
     limits = from_mapping(SafetyLimits, ds_g.get('limit', {}), 'limit')
     u = y[3]
     peaks = {'stroke': np.max(np.abs(y[0])), 'program_command': np.max(np.abs(u)),
-             'command_rate': np.max(np.abs(np.diff(u))) * excitation.fs,
+             'command_rate': np.max(np.abs(np.diff(u, prepend=0.0))) * excitation.fs,
              'valve_command': np.max(np.abs(y[1])), 'force': np.max(np.abs(y[2]))}
     return PeakPrediction(
         peaks={k: float(v) for k, v in peaks.items()},
@@ -136,4 +147,6 @@ def predict_peaks(resolved, design=None, latency_samples=0):
                 'command_rate': limits.rate, 'valve_command': valve_limit,
                 'force': limits.force},
         note=f'{where}, I/O latency {latency_samples} sample(s), '
-             f'{len(excitation) / excitation.fs:.1f} s of excitation')
+             + (f'{n / excitation.fs:.1f} s of excitation' if n == len(excitation) else
+                f'the first {n / excitation.fs:.1f} s of {len(excitation) / excitation.fs:.1f}'
+                ' s of excitation'))

@@ -106,6 +106,9 @@ def test_the_integrator_terms_are_exact_partial_fractions():
 
 def test_residue_fix_leaves_a_controller_without_integrators_alone():
     zeros, poles, gain = np.array([-3.0]), np.array([-7.0, -90.0]), 2.5
+    part = integrator_part(zeros, poles, gain, 1e-3)
+    assert part.n == 0 and len(part.residues) == 0
+    np.testing.assert_allclose(part.rest_num, [2.5, 7.5])          # 2.5 (s + 3), all of it
     for integrators in ('residue', 'paper'):
         z, p, k, notes = fix(zeros, poles, gain, integrators=integrators)
         np.testing.assert_allclose(z, zeros)

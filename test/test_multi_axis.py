@@ -64,6 +64,18 @@ def test_two_decoupled_axes_give_the_two_siso_designs(amd, integrators):
         assert np.max(np.abs(response(d.discrete[i, j], Z))) == 0.0
 
 
+@pytest.mark.parametrize('mass_ratio', [1.0, 0.8])
+def test_one_axis_without_servovalve_gives_the_siso_design(amd, knob_gains, mass_ratio):
+    """Eq. 3.13 (no servovalve): CB != 0, the controller of eq. 4.16, whose AMD block has a
+    triple eigenvalue at 0; with m = M_t no integrator remains."""
+    vs = VirtualSubsystem.one_dof(5, 0.05, mass_ratio * amd.proof_mass)
+    one = amd_multi_axis([amd], [knob_gains], [[1.0]], [[amd.proof_mass]], servovalve=False)
+    d = design_multi_axis(one, vs_axes(vs))
+    assert '4.16' in d.case
+    siso = design_controller(amd_linear(amd, knob_gains, servovalve=False), vs, method='ss')
+    assert _rel(response(d.discrete[0, 0], Z), response(siso.discrete, Z)) < 1e-5
+
+
 def test_actuators_at_45_degrees_on_an_isotropic_mass_give_the_siso_designs(amd, knob_gains):
     """Two identical actuators along (1, 1) and (1, -1), mass M_t in both directions: the AMD
     is isotropic, H_Fu = h I in x, y, so the controller is diagonal and each axis's channel
@@ -115,6 +127,10 @@ def test_bad_multi_axis_inputs_are_refused_by_name(amd, knob_gains):
         amd_multi_axis([amd], [knob_gains], np.eye(2), amd.proof_mass * np.eye(2))
     with pytest.raises(ParameterError, match='mass_matrix'):
         amd_multi_axis([amd, amd], [knob_gains] * 2, np.eye(2), -np.eye(2))
+    redundant = amd_multi_axis([amd, amd], [knob_gains] * 2, [[1.0], [1.0]],
+                               [[amd.proof_mass]])
+    with pytest.raises(ParameterError, match='2 actuators on 1 DOF.*one actuator per DOF'):
+        design_multi_axis(redundant, vs_axes(VirtualSubsystem.one_dof(5, 0.05, 688.0)))
     model = amd_multi_axis([amd, amd], [knob_gains] * 2, np.eye(2), amd.proof_mass * np.eye(2))
     one = control.ss(VirtualSubsystem.one_dof(5, 0.05, amd.proof_mass).ss())
     with pytest.raises(ParameterError, match='vs'):

@@ -8,6 +8,7 @@ from ds_controller.design_tool import main as design_main
 from ds_testbed import build
 from ds_testbed.prediction import predict_peaks
 from ds_testbed.report import ds_metrics, summary_lines
+from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.runner import resolve_scenario, run_scenario
 from ds_testbed.scenario import config_dir
 
@@ -25,7 +26,7 @@ def _run_peaks(result):
     area = build.testbed_models(*result.resolved['plant_sim'])[0].piston_area
     return {'stroke': np.max(np.abs(result.channel('lvdt'))),
             'program_command': np.max(np.abs(u)),
-            'command_rate': np.max(np.abs(np.diff(u))) * result.fs,
+            'command_rate': np.max(np.abs(np.diff(u, prepend=0.0))) * result.fs,
             'valve_command': np.max(np.abs(result.channel('valve_command'))),
             'force': area * np.max(np.abs(result.channel('delta_p')))}
 
@@ -80,19 +81,39 @@ def test_a_stroke_beyond_the_limit_is_warned_of_as_a_trip():
     assert run_scenario(scenario).status == 'tripped'
 
 
-def test_on_the_rig_it_predicts_with_the_controllers_own_model_and_the_latency():
+@pytest.mark.parametrize('latency', [0, 2])
+def test_on_the_rig_it_predicts_the_in_process_rig_run(latency):
     """Without plant_sim: the DS controller's own testbed (the PS of config/testbed.yaml, so
-    the scenario's softer bearings are left out here) with the analog MTS loop."""
+    the scenario's softer bearings are left out here) with the analog MTS loop and the link's
+    latency, against `run_rig_in_process` (the rig model, the MTS loop sub-stepped 8x, every
+    command acting `latency` samples after its frame). The valve command is the one peak
+    that is not within 5 %: it steps with each held command, and the rig samples it before
+    the step, the prediction just after (the larger, which the analog valve does reach)."""
     scenario = _scenario('ds_default.yaml')
     del scenario['plant_sim']['ros__parameters']['ps.horizontal_stiffness']
     resolved = resolve_scenario(scenario)
     rig = {k: resolved[k] for k in ('ds_controller', 'signal_generator')}
-    analog, late = predict_peaks(rig), predict_peaks(rig, latency_samples=2)
-    sim = predict_peaks(resolved)
-    assert 'rig' in analog.note and 'latency 2' in late.note
-    # the analog MTS loop against plant_sim's loop closed at fs: the same test, close
-    assert analog.peaks['stroke'] == pytest.approx(sim.peaks['stroke'], rel=0.1)
-    assert late.peaks != analog.peaks
+    prediction = predict_peaks(rig, latency_samples=latency)
+    assert 'rig' in prediction.note and f'latency {latency}' in prediction.note
+    run = _run_peaks(run_rig_in_process(scenario, latency=latency))
+    for channel in ('stroke', 'program_command', 'command_rate', 'force'):
+        assert prediction.peaks[channel] == pytest.approx(run[channel], rel=0.05), channel
+    assert run['valve_command'] <= prediction.peaks['valve_command'] <= 1.1 * run[
+        'valve_command']
+
+
+def test_the_reference_alone_is_predicted_for_a_test_without_a_ds_filter():
+    scenario = _scenario('rig_open_loop.yaml')
+    prediction = predict_peaks(resolve_scenario(scenario))
+    result = run_scenario(scenario)
+    for channel, peak in _run_peaks(result).items():
+        assert prediction.peaks[channel] == pytest.approx(peak, rel=0.05), channel
+
+
+def test_no_prediction_without_a_model_of_the_measured_acceleration():
+    resolved = resolve_scenario(_scenario('sfsi_ds_1dof.yaml'))      # w: the pile cap's
+    assert predict_peaks({k: resolved[k] for k in ('ds_controller', 'signal_generator')}) \
+        is None
 
 
 def test_no_prediction_for_a_plant_without_a_linear_model():
@@ -113,3 +134,5 @@ def test_ds_design_predicts_a_scenario_and_warns(tmp_path, capsys):
     assert '(replaced the earlier file)' in capsys.readouterr().out
     assert design_main(args + ['--vs-f', '3']) == 2
     assert "'--vs-f'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):                # no abbreviation slips past the check
+        design_main(['--scen', str(path)])
