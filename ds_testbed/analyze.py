@@ -33,13 +33,14 @@ from pathlib import Path
 
 import control
 import numpy as np
+import scipy.signal
 
 from ds_sim.amd import amd_linear
 from ds_sim.amd_ps import imitated_two_dof
 from ds_sim.params import ParameterError
 from .build import build_excitation, build_vs, hydraulic_gains, testbed_models
 from .frf import periodic_frf, welch_frf
-from .metrics import complex_error, magnitude_error_db, phase_error_deg
+from .metrics import BandError, complex_error, magnitude_error_db, phase_error_deg
 from .recorder import BagError, read_bag
 from .report import ds_metrics, time_history_metrics
 from .report_tool import bag_and_out
@@ -55,6 +56,8 @@ INPUTS = _NODE['input_channel'].choices[1:]
 OUTPUTS = _NODE['output_channel'].choices[1:]
 SKIP_PERIODS = 1            # multisine: transient periods discarded
 MAX_NPERSEG = 8192          # Welch: segment length min(8192, N/4) for a record of N samples
+ENERGY_FLOOR = 1e-3         # Welch: lines judged where the input's power is within 30 dB of
+MIN_COHERENCE = 0.9         # its peak, the coherence at least this, off sharp target modes
 _AMD_OUTPUTS = ('lvdt', 'delta_p', 'amd_accel')
 
 
@@ -185,10 +188,26 @@ def _compare(result, u, y, target, signal, n_total=None):
     # the samples (a continuous target would differ by the hold's half-sample delay)
     V = np.squeeze(control.c2d(target, 1.0 / result.fs, 'zoh')(
         np.exp(2j * math.pi * est.freq / result.fs)))
-    lo = 0.5 * (signal.description.get('f_min') or 1.0) + est.freq[0]
-    band = (max(est.freq[0], lo), est.freq[-1])
-    return (complex_error(H, V, est.freq, band), magnitude_error_db(H, V, est.freq, band),
-            phase_error_deg(H, V, est.freq, band), band, est, H, V)
+    judged = est.freq >= 0.5 * (signal.description.get('f_min') or 1.0) + est.freq[0]
+    if _periodic(signal) is None:
+        # a record (El Centro...): only where it has energy and the estimate is coherent
+        nperseg = _nperseg(n_total or len(u))
+        _, guu = scipy.signal.welch(u, result.fs, nperseg=nperseg, detrend=False)
+        judged &= np.squeeze(est.coherence) >= MIN_COHERENCE
+        judged &= guu >= ENERGY_FLOOR * np.max(guu[judged], initial=0.0)
+        # nor within the Hann window's main lobe (+-2 lines) of a target mode sharper than
+        # it (half-power bandwidth below 4 lines): there the estimate is leakage, not the FRF
+        df = est.freq[1] - est.freq[0]
+        for pole in np.linalg.eigvals(target.A):
+            if pole.imag > 0 and -2 * pole.real / (2 * math.pi) < 4 * df:
+                judged &= np.abs(est.freq - abs(pole) / (2 * math.pi)) > 2 * df
+    if not judged.any():
+        none = BandError(math.nan, math.nan, 0)
+        return math.nan, none, none, None, est, H, V
+    band = (est.freq[judged][0], est.freq[judged][-1])
+    H_j, V_j = H[judged], V[judged]
+    return (complex_error(H_j, V_j), magnitude_error_db(H_j, V_j), phase_error_deg(H_j, V_j),
+            band, est, H, V)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -206,10 +225,19 @@ class FRFComparison:
 
     def line(self):
         """The summary line ds-analyze prints and the frf_analyzer node logs."""
-        return (f'{self.name}: {len(self.estimate.freq)} lines, {self.band[0]:.2f}-'
-                f'{self.band[1]:.1f} Hz, {self.estimate.estimator}; e = {100 * self.error:.2f} '
-                f'%, |H| error max {self.magnitude.max:.2f} dB (rms {self.magnitude.rms:.2f}), '
-                f'phase error max {self.phase.max:.1f} deg')
+        where = '' if self.estimate.estimator.startswith('periodic') else (
+            f' (the input within {-10 * math.log10(ENERGY_FLOOR):.0f} dB of its peak, '
+            f'coherence >= {MIN_COHERENCE:g}, not on a mode sharper than the '
+            f'{self.estimate.freq[1] - self.estimate.freq[0]:.2g} Hz resolution)')
+        if self.band is None:
+            return (f'{self.name}: not judged: no line of the {len(self.estimate.freq)} '
+                    f'estimated ({self.estimate.estimator}) has the excitation and coherence '
+                    f'to judge it{where}')
+        return (f'{self.name}: {self.magnitude.n_lines} of {len(self.estimate.freq)} lines '
+                f'judged, {self.band[0]:.2f}-{self.band[1]:.1f} Hz{where}, '
+                f'{self.estimate.estimator}; e = {100 * self.error:.2f} %, |H| error max '
+                f'{self.magnitude.max:.2f} dB (rms {self.magnitude.rms:.2f}), phase error max '
+                f'{self.phase.max:.1f} deg')
 
     def values(self):
         """The metrics at full precision (repr of the floats), for /diagnostics."""

@@ -1,6 +1,7 @@
 """ds_testbed.analyze: the cases a test is judged by, and the channels and targets chosen."""
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -91,3 +92,24 @@ def test_report_nrmse_is_j2_as_a_fraction(ds_multisine):
     with pytest.raises(ParameterError, match='delay_window_s'):
         from ds_testbed.report import time_history_metrics
         time_history_metrics(ds_multisine, m, (1.0, 100.0), delay_window_s=0.0)
+
+
+def test_a_record_is_judged_only_where_it_excites_and_the_estimate_holds():
+    """El Centro (compressed 3x) has no energy above about 70 Hz, and the imitated system's
+    3.3 Hz mode is sharper than the Welch resolution: the FRF is judged on the lines with the
+    input within 30 dB of its peak, coherence >= 0.9, off that mode, and says so (before:
+    0.5-512 Hz, e = 54.5 %, |H| error 33.5 dB, phase 179 deg); the same test on a multisine,
+    judged on its excited lines, is as good."""
+    from ds_testbed.analyze import MIN_COHERENCE, compare_cases
+    result = run_scenario(CONFIG / 'ds_default.yaml')
+    comparison, = compare_cases(result, frf_cases(result))
+    est = comparison.estimate
+    judged = (est.freq >= comparison.band[0]) & (est.freq <= comparison.band[1])
+    assert comparison.band[1] < 80.0 and 0 < comparison.magnitude.n_lines < judged.sum()
+    assert 'lines judged' in comparison.line() and 'coherence >= 0.9' in comparison.line()
+    assert comparison.error < 0.15 and comparison.magnitude.max < 3.0
+    assert comparison.phase.max < 30.0
+    coherence = np.squeeze(est.coherence)
+    judged_lines = [f for f in est.freq[judged] if coherence[np.searchsorted(est.freq, f)]
+                    >= MIN_COHERENCE]
+    assert len(judged_lines) >= comparison.magnitude.n_lines       # none below the threshold
