@@ -38,8 +38,9 @@ import scipy.optimize
 from .params import ParameterError, TestbedSection, check_nonnegative, check_positive, check_range
 from .units import G
 
-__all__ = ['SoilParams', 'SoilColumn', 'profile', 'MasingSprings', 'check_substeps', 'cyclic_stress_ratio',
-           'cycles_to_liquefaction', 'ru_alpha_for', 'overburden', 'verlet_step', 'G']
+__all__ = ['SoilParams', 'SoilColumn', 'profile', 'MasingSprings', 'check_substeps',
+           'cyclic_stress_ratio', 'cycles_to_liquefaction', 'ru_alpha_for', 'overburden',
+           'verlet_step', 'G']
 
 PSF = 47.880259          # Pa per lb/ft^2
 ATMOSPHERE = 101325.0    # p_a [Pa]
