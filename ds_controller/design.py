@@ -21,13 +21,13 @@ import math
 
 import control
 import numpy as np
-import scipy.linalg
 import scipy.signal
 
 from ds_sim.params import ParameterError, check_positive
 
 __all__ = ['ControllerDesign', 'design_controller', 'fix', 'integrator_part', 'ss_to_zpk',
-           'ss_to_tf', 'zpk_to_tf', 'response', 'matching_error', 'matching_band',
+           'ss_to_tf', 'zpk_to_tf', 'response', 'state_response', 'parallel_channels',
+           'matching_error', 'matching_band',
            'state_space_controller']
 
 _CANCEL_TOL = 1e-9     # relative size of a polynomial coefficient that is rounding residue
@@ -53,19 +53,26 @@ def ss_to_zpk(sys):
     return _sorted(zeros), _sorted(poles), gain
 
 
+def state_response(A, B, C, points):
+    """C (pI - A)^-1 B at every complex point p (s, or z for a discrete model) in one batched
+    solve: shape (len(points), outputs, inputs). python-control's ``sys(x)`` solves point by
+    point, a hundred times slower on the grids of a design or a fit."""
+    points = np.asarray(points, dtype=complex)
+    X = np.linalg.solve(points[:, None, None] * np.eye(A.shape[0]) - A[None],
+                        np.broadcast_to(B, (len(points),) + B.shape))
+    return C[None] @ X
+
+
 def response(sys, points):
-    """Frequency response of a SISO model at complex points (s, or z for a discrete model),
-    as a 1-D array: C (pI - A)^-1 B + D in one batched solve (python-control's ``sys(x)``
-    solves point by point, a hundred times slower on the grids of a design), or num/den."""
+    """Frequency response of a SISO model at complex points, as a 1-D array: num/den of a
+    transfer function, `state_response` + D of a state space."""
     points = np.asarray(points, dtype=complex)
     if isinstance(sys, control.TransferFunction):
         return np.polyval(sys.num[0][0], points) / np.polyval(sys.den[0][0], points)
     D = complex(np.asarray(sys.D)[0, 0])
     if not sys.nstates:
         return np.full(points.shape, D)
-    shifted = points[:, None, None] * np.eye(sys.nstates) - sys.A
-    x = np.linalg.solve(shifted, np.broadcast_to(sys.B, (len(points),) + sys.B.shape))
-    return (sys.C @ x)[:, 0, 0] + D
+    return state_response(sys.A, sys.B, sys.C, points)[:, 0, 0] + D
 
 
 def zpk_to_tf(zeros, poles, gain, dt=None):
@@ -143,16 +150,14 @@ def fix(zeros, poles, gain, fast_pole_hz=1000.0, highpass_hz=0.1, cancel_tol=1e-
     zeros, poles, gain, fixes
         The fixed controller and a list of human-readable notes on what was done and why.
     """
-    if integrators not in INTEGRATOR_FIXES:
-        raise ParameterError('fix', integrators, ' or '.join(map(repr, INTEGRATOR_FIXES)))
+    check_integrators(integrators)
     fixes = []
     zeros, poles, removed = _cancel(zeros, poles, cancel_tol)
     if removed:
         fixes.append(f'minimal realisation: cancelled {len(removed)} pole/zero pair(s) at '
                      + ', '.join(_fmt_root(p) for _, p in removed) + ' rad/s '
                      f'(tolerance {cancel_tol:g} relative)')
-    w_int = integrator_w
-    origin = [p for p in poles if abs(p) < w_int]
+    origin = [p for p in poles if abs(p) < integrator_w]
     if origin:
         n = len(origin)
         hp = _highpass_poles(n, highpass_hz)
@@ -162,11 +167,11 @@ def fix(zeros, poles, gain, fast_pole_hz=1000.0, highpass_hz=0.1, cancel_tol=1e-
         where = f'{kind} (pole(s) at ' + ', '.join(_fmt_root(p) for p in origin) + ' rad/s)'
         if integrators == 'paper':
             # each integrator 1/s becomes 1/(s + w_h): a high-pass s/(s + w_h) times 1/s
-            poles = _sorted([p for p in poles if abs(p) >= w_int] + hp)
+            poles = _sorted([p for p in poles if abs(p) >= integrator_w] + hp)
             fixes.append(f'{where} would make the proof mass drift: the whole controller '
                          f'high-passed, {order} at {highpass_hz:g} Hz (fix: paper, eq. 4.21)')
         else:
-            part = integrator_part(zeros, poles, gain, w_int)
+            part = integrator_part(zeros, poles, gain, integrator_w)
             hp_den = np.real(np.poly(hp))
             num = np.polyadd(np.polymul(part.residues, np.real(np.poly(part.rest_poles))),
                              np.polymul(part.rest_num, hp_den))
@@ -189,6 +194,12 @@ def fix(zeros, poles, gain, fast_pole_hz=1000.0, highpass_hz=0.1, cancel_tol=1e-
 
 
 INTEGRATOR_FIXES = ('residue', 'paper')
+
+
+def check_integrators(integrators):
+    """Refuse, by the parameter's name, a fix other than `INTEGRATOR_FIXES`."""
+    if integrators not in INTEGRATOR_FIXES:
+        raise ParameterError('fix', integrators, ' or '.join(map(repr, INTEGRATOR_FIXES)))
 
 
 @dataclasses.dataclass
@@ -448,8 +459,7 @@ def design_controller(amd, vs, fs=1024.0, fast_pole_hz=1000.0, highpass_hz=0.1, 
         raise ParameterError('method', method, "'tf', 'ss' or 'discrete'")
     if w_hold not in ('zoh', 'foh'):
         raise ParameterError('w_hold', w_hold, "'zoh' or 'foh'")
-    if integrators not in INTEGRATOR_FIXES:
-        raise ParameterError('fix', integrators, ' or '.join(map(repr, INTEGRATOR_FIXES)))
+    check_integrators(integrators)
     for name, value, high in (('delay_samples', delay_samples, 8),
                               ('extra_order', extra_order, 16)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
@@ -651,7 +661,7 @@ def _partial_fraction_ss(groups, coefficients, dt):
     """The state space of `_partial_fraction_basis` with these coefficients: a parallel of
     one low-order section per distinct pole or pair."""
     D, rest = coefficients[0], list(coefficients[1:])
-    sections = []
+    sections = [(0, 0, control.ss([], [], [], [[D]], dt))]       # the constant term first
     for p, m in groups:
         num = np.zeros(1)
         for k in range(1, m + 1):
@@ -662,12 +672,24 @@ def _partial_fraction_ss(groups, coefficients, dt):
                 term = 2 * np.real(r * np.poly([p] * (m - k) + [np.conj(p)] * m))
             num = np.polyadd(num, term)
         den = np.real(np.poly([p.real] * m if p.imag == 0 else [p, np.conj(p)] * m))
-        sections.append(control.ss(control.tf(np.atleast_1d(num), den, dt)))
-    A = scipy.linalg.block_diag(*[x.A for x in sections])
-    B = np.vstack([x.B for x in sections])
-    C = np.hstack([x.C for x in sections])
-    D = D + sum(float(x.D[0, 0]) for x in sections)
-    return control.ss(A, B, C, [[D]], dt, inputs=['w'], outputs=['u'], name='ds_controller')
+        sections.append((0, 0, control.ss(control.tf(np.atleast_1d(num), den, dt))))
+    return parallel_channels(sections, 1, 1, dt, inputs=['w'], outputs=['u'],
+                             name='ds_controller')
+
+
+def parallel_channels(sections, n_out, n_in, dt, **labels):
+    """One model of SISO sections (i, j, system) in parallel: y_i = sum_j H_ij u_j (block
+    diagonal states). `labels`: inputs, outputs, name for `control.ss`."""
+    n = sum(sys.nstates for _, _, sys in sections)
+    A, B, C, D = np.zeros((n, n)), np.zeros((n, n_in)), np.zeros((n_out, n)), np.zeros(
+        (n_out, n_in))
+    k = 0
+    for i, j, sys in sections:
+        m = sys.nstates
+        A[k:k + m, k:k + m], B[k:k + m, j], C[i, k:k + m] = sys.A, sys.B[:, 0], sys.C[0]
+        D[i, j] += sys.D[0, 0]
+        k += m
+    return control.ss(A, B, C, D, dt, **labels)
 
 
 def _sos_ss(zd, pd, kd, fs):

@@ -16,8 +16,8 @@ import numpy as np
 import scipy.linalg
 
 from ds_sim.params import ParameterError, check_positive
-from .design import (INTEGRATOR_FIXES, _fmt_root, _highpass_poles, response,
-                     state_space_controller, ss_to_zpk)
+from .design import (_fmt_root, _highpass_poles, check_integrators, parallel_channels,
+                     response, state_space_controller, ss_to_zpk)
 
 __all__ = ['amd_multi_axis', 'vs_axes', 'MultiAxisDesign', 'design_multi_axis']
 
@@ -180,8 +180,7 @@ def design_multi_axis(amd, vs, fs=1024.0, highpass_hz=0.1, differentiator_hz=100
     fs = check_positive('fs', fs)
     check_positive('highpass_hz', highpass_hz)
     alpha = 2 * math.pi * check_positive('differentiator_hz', differentiator_hz)
-    if integrators not in INTEGRATOR_FIXES:
-        raise ParameterError('fix', integrators, ' or '.join(map(repr, INTEGRATOR_FIXES)))
+    check_integrators(integrators)
     iu = [k for k, name in enumerate(amd.input_labels) if name.startswith('u')]
     iw = [k for k, name in enumerate(amd.input_labels) if name.startswith('w')]
     iy = [k for k, name in enumerate(amd.output_labels) if name.startswith('force')]
@@ -216,7 +215,11 @@ def design_multi_axis(amd, vs, fs=1024.0, highpass_hz=0.1, differentiator_hz=100
                                      'is stable after fix in every channel')
     sections = [(i, j, control.c2d(c, 1.0 / fs, 'tustin')) for (i, j), c in channels.items()]
     return MultiAxisDesign(raw=raw, channels=channels,
-                           discrete=_assemble(sections, raw.noutputs, raw.ninputs, fs),
+                           discrete=parallel_channels(
+                               sections, raw.noutputs, raw.ninputs, 1.0 / fs,
+                               inputs=[f'w{j}' for j in range(raw.ninputs)],
+                               outputs=[f'u{i}' for i in range(raw.noutputs)],
+                               name='ds_controller_multi_axis'),
                            fixes=fixes, fs=fs, case=case)
 
 
@@ -272,18 +275,3 @@ def _over_highpass(c, hp_den, d=0.0):
     """(c_1 s + c_0)/(s^2 + a_1 s + a_0) + d, c = [c_0, c_1], in controllable canonical form."""
     _, a1, a0 = hp_den
     return control.ss([[0.0, 1.0], [-a0, -a1]], [[0.0], [1.0]], [c], [[d]])
-
-
-def _assemble(sections, n_out, n_in, fs):
-    """One MIMO model of SISO channels (i, j, system): u_i = sum_j H_ij w_j."""
-    n = sum(s.nstates for _, _, s in sections)
-    A, B, C, D = np.zeros((n, n)), np.zeros((n, n_in)), np.zeros((n_out, n)), np.zeros(
-        (n_out, n_in))
-    k = 0
-    for i, j, s in sections:
-        m = s.nstates
-        A[k:k + m, k:k + m], B[k:k + m, j], C[i, k:k + m] = s.A, s.B[:, 0], s.C[0]
-        D[i, j] += s.D[0, 0]
-        k += m
-    return control.ss(A, B, C, D, 1.0 / fs, inputs=[f'w{j}' for j in range(n_in)],
-                      outputs=[f'u{i}' for i in range(n_out)], name='ds_controller_multi_axis')

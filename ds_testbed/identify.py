@@ -76,6 +76,7 @@ import scipy.optimize
 import scipy.stats
 import yaml
 
+from ds_controller.design import state_response
 from ds_sim.amd import AMDParams, amd_open_loop, close_hydraulic_loop
 from ds_sim.amd_ps import PSParams, amd_ps_locked, amd_ps_open_loop
 from ds_sim.params import ParameterError, default_testbed_file, from_mapping
@@ -195,14 +196,6 @@ def _zoh(A, B, T):
     return E[:n, :n], E[:n, n:]
 
 
-def _response(A, B, C, z):
-    """C (z I - A)^-1 B at every point of `z`: shape (len(z), outputs, inputs)."""
-    n = A.shape[0]
-    X = np.linalg.solve(z[:, None, None] * np.eye(n) - A[None], np.broadcast_to(
-        B, (len(z),) + B.shape))
-    return C[None] @ X
-
-
 def _loop_response(open_loop, gains, inputs, outputs, fs, freq, loop, delay_samples):
     """FRF (lines, outputs, inputs) of a valve-driven plant with eq. 3.12 closed around it.
 
@@ -226,12 +219,12 @@ def _loop_response(open_loop, gains, inputs, outputs, fs, freq, loop, delay_samp
         columns = {name: Bd[:, [i]] for i, name in enumerate(labels)}
         columns['u'] = gains.ke * bv
         A, B = Ad + bv @ row, np.hstack([columns[name] for name in inputs])
-        return _response(A, B, C, z)
+        return state_response(A, B, C, z)
     closed = close_hydraulic_loop(open_loop, gains)
     cl_labels = list(closed.input_labels)
     Ad, Bd = _zoh(np.asarray(closed.A), np.asarray(closed.B)[:, [cl_labels.index(i)
                                                                    for i in inputs]], T)
-    H = _response(Ad, Bd, C, z)
+    H = state_response(Ad, Bd, C, z)
     if 'u' in inputs:
         H[:, :, inputs.index('u')] *= z[:, None] ** -delay_samples
     return H
@@ -268,7 +261,7 @@ def _ps_response(plant, amd, ps, gains, fs, freq, loop):
         locked = amd_ps_locked(ps, amd)
         Ad, Bd = _zoh(np.asarray(locked.A), np.asarray(locked.B)[:, [0]], 1.0 / fs)
         C = np.asarray(locked.C)[[list(locked.output_labels).index(o) for o in PS_OUTPUTS]]
-        return _response(Ad, Bd, C, np.exp(2j * math.pi * np.asarray(freq) / fs))
+        return state_response(Ad, Bd, C, np.exp(2j * math.pi * np.asarray(freq) / fs))
     return _loop_response(amd_ps_open_loop(amd, ps), gains, ['a_g'], PS_OUTPUTS, fs, freq,
                           loop, 0)
 
@@ -729,10 +722,10 @@ def _hydraulics_response(open_loop, gains, fs, freq, loop, delay_samples):
     C = np.eye(1, len(h))
     z = np.exp(2j * math.pi * np.asarray(freq) / fs)
     Ad, Bd = _zoh(A[np.ix_(h, h)], b, 1.0 / fs)
-    g_drive = _response(Ad, Bd, C, z)[:, 0, 0] * z ** (1 if loop == 'sampled' else
+    g_drive = state_response(Ad, Bd, C, z)[:, 0, 0] * z ** (1 if loop == 'sampled' else
                                                         -delay_samples)
     s = 2j * math.pi * np.asarray(freq)
-    g = _response(A[np.ix_(h, h)], A[np.ix_(h, m)], C, s)[:, 0]      # per x and per x'
+    g = state_response(A[np.ix_(h, h)], A[np.ix_(h, m)], C, s)[:, 0]   # per x and per x'
     return g_drive, g[:, 0] + s * g[:, 1]
 
 
