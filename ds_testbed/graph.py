@@ -18,6 +18,7 @@ import yaml
 from ds_sim.params import ParameterError
 from .ros_common import NodeFailure, run_nodes, teardown
 from .runner import build_scenario
+from .scenario import read_parameters_file
 
 __all__ = ['node_classes', 'run_graph', 'check_scenario', 'main']
 
@@ -82,13 +83,7 @@ def check_scenario(path, overrides=()):
     """The whole check of ``ds-run --check`` (every node's parameters, fs agreement, the
     design, the signals) on the scenario with the ``NAME:=VALUE`` / ``NODE:NAME:=VALUE``
     overrides applied, before any node starts; raises ParameterError."""
-    try:
-        with open(path, encoding='utf-8') as stream:
-            data = yaml.safe_load(stream) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ParameterError('scenario', str(path), f'a readable parameters file ({exc})')
-    if not isinstance(data, dict):
-        raise ParameterError('scenario', str(path), 'a mapping of node sections')
+    data = read_parameters_file(path)
     for item in overrides:
         name, sep, value = item.partition(':=')
         node, _, param = name.rpartition(':')

@@ -17,8 +17,8 @@ import yaml
 
 from ds_sim.params import ParameterError, check_finite
 
-__all__ = ['Param', 'NODE_PARAMS', 'NODE_GROUPS', 'SENSOR_CHANNELS', 'load_scenario',
-           'resolve', 'node_parameters', 'config_dir']
+__all__ = ['Param', 'NODE_PARAMS', 'NODE_GROUPS', 'SENSOR_CHANNELS', 'read_parameters_file',
+           'load_scenario', 'resolve', 'node_parameters', 'config_dir']
 
 SENSOR_CHANNELS = ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
                    'load_cell')
@@ -196,6 +196,18 @@ def config_dir():
     return default_testbed_file().parent
 
 
+def read_parameters_file(path):
+    """The mapping of node sections a ROS 2 parameters file holds, as read from YAML."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParameterError('scenario', str(path), f'a readable parameters file ({exc})')
+    if not isinstance(data, dict):
+        raise ParameterError('scenario', str(path), 'a mapping of node sections')
+    return data
+
+
 def load_scenario(source):
     """Read a ROS 2 parameters file (or take its content, a mapping, as read from YAML);
     returns {node_name: {param: value}} with ``/**`` merged in.
@@ -206,15 +218,7 @@ def load_scenario(source):
     if isinstance(source, dict):
         data, label = source, 'scenario'
     else:
-        path = Path(source)
-        label = path.name
-        try:
-            with open(path, encoding='utf-8') as stream:
-                data = yaml.safe_load(stream) or {}
-        except OSError as exc:
-            raise ParameterError('scenario', str(path), f'a readable parameters file ({exc})')
-        if not isinstance(data, dict):
-            raise ParameterError('scenario', str(path), 'a mapping of node sections')
+        data, label = read_parameters_file(source), Path(source).name
     shared, nodes = {}, {}
     for section, body in data.items():
         if not isinstance(body, dict) or 'ros__parameters' not in body:
