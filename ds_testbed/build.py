@@ -23,7 +23,7 @@ from ds_sim.testbed import TestbedPlant, plant_channels
 from .signals import build_signal
 
 __all__ = ['Excitation', 'testbed_models', 'soil_model', 'pile_model', 'hydraulic_gains',
-           'build_plant', 'build_hydraulic', 'build_vs', 'build_ds_controller',
+           'build_plant', 'build_hydraulic', 'build_vs', 'interlock_limits', 'build_ds_controller',
            'build_excitation']
 
 
@@ -125,12 +125,17 @@ def build_vs(params, groups):
 DESIGN_LOOP_W_HOLD = {'analog': None, 'sampled': 'zoh', 'sampled_continuous_w': 'foh'}
 
 
+def interlock_limits(groups):
+    """The `SafetyLimits` of a node's ``limit.*`` group (the DS controller's, the bridge's)."""
+    return from_mapping(SafetyLimits, groups.get('limit', {}), 'limit')
+
+
 def build_ds_controller(params, groups, delay_samples=0):
     """The DS controller block, designed from the node's own AMD model and VS for a loop whose
     command acts `delay_samples` after its frame (the link's latency: 0 in plant_sim's
     lockstep loop and for a filter on the rig's target)."""
     amd, _ = testbed_models(params, groups)
-    limits = from_mapping(SafetyLimits, groups.get('limit', {}), 'limit')
+    limits = interlock_limits(groups)
     if params['controller'] == 'none':
         if groups.get('vs'):
             raise ParameterError('vs', groups['vs'], "nothing when controller is 'none'")

@@ -41,9 +41,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from ds_controller.safety import Interlock, SafetyLimits
-from ds_sim.params import ParameterError, check_positive, from_mapping
-from .build import sensor_channels, testbed_models
+from ds_controller.safety import Interlock
+from ds_sim.params import ParameterError, check_positive
+from .build import interlock_limits, sensor_channels, testbed_models
 from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
                            RECORD_CHECK_SAMPLES, REFUSED as REFUSED_PACKET,
                            SENSORS as SENSOR_FRAME, START, STOP, TABLE_3_2, LinkSetup, Packet,
@@ -93,7 +93,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         try:
             self.channels = sensor_channels(plant_p, plant_g)
             self.area = testbed_models(plant_p, plant_g)[0].piston_area
-            self.limits = from_mapping(SafetyLimits, self.groups.get('limit', {}), 'limit')
+            self.limits = interlock_limits(self.groups)
         except ParameterError as exc:
             raise NodeFailure(str(exc)) from exc
         self.loop = Loop(self.channels)

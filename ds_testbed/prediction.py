@@ -15,11 +15,10 @@ import dataclasses
 import control
 import numpy as np
 
-from ds_controller.safety import SafetyLimits
 from ds_sim.amd import amd_open_loop, close_hydraulic_loop
 from ds_sim.amd_ps import amd_ps_open_loop
-from ds_sim.params import from_mapping
-from .build import build_ds_controller, build_excitation, hydraulic_gains, testbed_models
+from .build import (build_ds_controller, build_excitation, hydraulic_gains, interlock_limits,
+                    testbed_models)
 
 __all__ = ['PeakPrediction', 'predict_peaks']
 
@@ -136,7 +135,7 @@ def predict_peaks(resolved, design=None, latency_samples=0, max_seconds=None):
     reference = excitation.reference[:n] if ds_p['use_reference'] else 0 * table
     inputs = np.vstack([table, reference] + [0 * table] * len(extra))
     y = control.forced_response(closed, U=inputs).outputs
-    limits = from_mapping(SafetyLimits, ds_g.get('limit', {}), 'limit')
+    limits = interlock_limits(ds_g)
     u = y[3]
     peaks = {'stroke': np.max(np.abs(y[0])), 'program_command': np.max(np.abs(u)),
              'command_rate': np.max(np.abs(np.diff(u, prepend=0.0))) * excitation.fs,

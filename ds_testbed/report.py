@@ -19,11 +19,10 @@ import control
 import numpy as np
 import scipy.signal
 
-from ds_controller.safety import SafetyLimits
 from ds_sim.amd_ps import imitated_two_dof
-from ds_sim.params import ParameterError, from_mapping
+from ds_sim.params import ParameterError
 from ds_sim.units import G
-from .build import build_vs, testbed_models
+from .build import build_vs, interlock_limits, testbed_models
 from .frf import butter_filtfilt
 from .metrics import estimate_delay, frequency_evaluation_index, nrmse_j2, peak_error_j3
 
@@ -51,14 +50,14 @@ def ds_metrics(result):
     ds_p, ds_g = result.resolved['ds_controller']
     plant_p, plant_g = result.resolved['plant_sim']
     out = {'samples': len(result.frames), 'duration_s': len(result.frames) / result.fs}
-    amd, _ = testbed_models(plant_p, plant_g)
+    amd, ps = testbed_models(plant_p, plant_g)
     if 'valve_command' in result.channels:
         valve = np.abs(result.channel('valve_command'))
         hydraulic_p, _ = result.resolved.get('hydraulic_controller', ({}, {}))
         saturation = hydraulic_p.get('valve_saturation', amd.valve_saturation)
         out.update(valve_peak_v=float(np.max(valve)), valve_saturation_v=saturation,
                    valve_saturated=int(np.sum(valve >= saturation * (1 - 1e-9))))
-    limits = from_mapping(SafetyLimits, ds_g.get('limit', {}), 'limit')
+    limits = interlock_limits(ds_g)
     for name, column, scale, limit in (('stroke', 'lvdt', 1.0, limits.stroke),
                                        ('force', 'delta_p', amd.piston_area, limits.force)):
         if column in result.channels:
@@ -75,7 +74,6 @@ def ds_metrics(result):
                force_peak_amd_n=float(np.max(np.abs(force_amd))),
                force_peak_vs_n=float(np.max(np.abs(force_vs))))
     if plant_p['plant'] == 'amd_ps':
-        _, ps = testbed_models(plant_p, plant_g)
         imitated = _simulate(imitated_two_dof(vs, ps), result.channel('table_accel'),
                              result.fs)[:, 0]
         measured = result.channel('ps_accel')
