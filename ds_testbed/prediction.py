@@ -85,8 +85,6 @@ def predict_peaks(resolved, design=None, latency_samples=0, max_seconds=None):
     """
     ds_p, ds_g = resolved['ds_controller']
     excitation = build_excitation(*resolved['signal_generator'])
-    if design is None:
-        design = build_ds_controller(ds_p, ds_g, delay_samples=latency_samples).design
     # the hydraulic controller's gains and saturation (plant_sim's loop), else the DS
     # controller's model of the rig's MTS 458
     hyd_p, hyd_g = resolved.get('hydraulic_controller', (ds_p, ds_g))
@@ -117,6 +115,8 @@ def predict_peaks(resolved, design=None, latency_samples=0, max_seconds=None):
     w_name = 'table' if measured == 'table_accel' else measured
     if w_name != 'table' and w_name not in loop.output_labels:
         return None                       # e.g. the cap's acceleration: no model of it here
+    if design is None:                    # designed only for a loop that can be predicted
+        design = build_ds_controller(ds_p, ds_g, delay_samples=latency_samples).design
     # the DS filter (none: the reference alone), then the command d samples late, as sent
     filt = control.ss(control.tf([0.0], [1.0], T)) if design is None else design.discrete
     ctrl = control.ss(filt, inputs=[w_name], outputs=['u_ds'])
