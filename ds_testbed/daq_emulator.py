@@ -218,7 +218,8 @@ class DaqEmulator:
     command it applied; with a filter it applies u_k = H(z) w_k (+ the record's AMD reference)
     computed in the tick from frame k itself, through the ramp-in and its own interlock.
     `applied_index[k]`, `applied_volts[k]`: the command the rig applied from tick k on (the
-    sample of the frame it answers). `filter_scale` != 1 is a deliberately wrong target (its
+    sample of the frame it answers); `sent_at[k]`: when tick k's frame went to the link
+    (perf_counter [s]; on a loaded machine later than the tick's time). `filter_scale` != 1 is a deliberately wrong target (its
     filter output scaled), for the shadow check of the hardware bridge."""
 
     def __init__(self, scenario, transport, substeps=8, faults=None, calibration=None,
@@ -251,6 +252,7 @@ class DaqEmulator:
                                           crc, max_latency, filter_states, 0)
         self.applied_index = np.full(len(self.model), -1, dtype=np.int64)
         self.applied_volts = np.zeros(len(self.model))
+        self.sent_at = np.zeros(len(self.model))
         self.setup = None                # the LinkSetup accepted
         self._lock = threading.Lock()
         self._commands = {}              # sample answered -> volts, not yet applied
@@ -421,9 +423,10 @@ class DaqEmulator:
                     self._stopped.set()
             self.applied_index[k], self.applied_volts[k] = index, volts
             seq += 1
+            self.sent_at[k] = time.perf_counter()
             sender.send(k, encode(Packet(SENSORS, seq, k, sample_time_ns(k, fs), index,
                                          (*values, volts), version=self.version)),
-                        time.perf_counter())
+                        self.sent_at[k])
             self.ticks = k + 1
             if k + 1 < len(model):
                 frame = model.step(volts * cmd_cal)
@@ -437,6 +440,7 @@ class DaqEmulator:
     def save(self, path):
         np.savez(path, applied_index=self.applied_index[:self.ticks],
                  applied_volts=self.applied_volts[:self.ticks],
+                 sent_at=self.sent_at[:self.ticks],
                  ramp_from=-1 if self.ramp_from is None else self.ramp_from,
                  **{k: v for k, v in self.sender.counts.items()}, rejected=self.rejected)
 

@@ -54,7 +54,7 @@ from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, 
                          set_stamp)
 from .runner import Loop
 from .scenario import load_scenario, resolve
-from .timing import sample_index, sample_time_ns, stamp_to_ns
+from .timing import clock_drift_ppm, sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['HardwareBridgeNode', 'BridgeInterlock', 'main']
 
@@ -590,15 +590,6 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.transport.send(encode(Packet(COMMAND, k + 1, k, sample_time_ns(k, self.fs),
                                           values=(u / self.command_calibration,))))
 
-    def _clock_drift_ppm(self, k, t):
-        """The rig's clock against ours: how the earliest arrival (the least delayed frame)
-        of the last quarter of the frames is later than that of the first quarter, over the
-        rig time between them; robust to stalls of this process, which only delay frames."""
-        late = t - k / self.fs
-        q = len(k) // 4
-        i, j = np.argmin(late[:q]), len(k) - q + np.argmin(late[-q:])
-        return (late[j] - late[i]) / ((k[j] - k[i]) / self.fs) * 1e6
-
     def _end(self, state, reason, code):
         self._running = False
         self._ending = (state, reason, code)
@@ -723,7 +714,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         if self.on_target:
             stats['shadow_max_diff_v'] = f'{self.shadow_max_diff:.3g}'
         if len(t) > 2 * self.fs:
-            stats['rig_clock_ppm'] = f'{self._clock_drift_ppm(k, t):.0f}'
+            stats['rig_clock_ppm'] = f'{clock_drift_ppm(k, t, self.fs):.0f}'
         return stats
 
 

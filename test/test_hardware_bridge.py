@@ -18,6 +18,7 @@ from ds_testbed.daq_protocol import COMMAND_CALIBRATION
 from ds_testbed.hardware_bridge_node import run_rig_graph, start_emulator
 from ds_testbed.recorder import check_bag, read_bag, read_stamps
 from ds_testbed.report import ds_metrics
+from ds_testbed.timing import clock_drift_ppm
 
 from helpers import ds_test, exit_codes
 from test_graph import _scenario
@@ -467,14 +468,36 @@ def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine_on_target, tm
     assert 'target interlock tripped: program command is nan' in out   # it saw the NaN too
 
 
+def test_clock_drift_estimate_is_robust_to_receiver_stalls():
+    """Arrivals of a clock 2 % slow, each a little late, with stalls of the receiver of up to
+    0.3 s that delay a third of the samples (the frames of a stall arrive in a burst at its
+    end): the estimate is the drift to 10 ppm (the jitter's 20 us over the 3.4 s between the
+    quarters is 6 ppm)."""
+    fs, drift = 1024.0, 20000e-6
+    k = np.arange(4608)
+    rng = np.random.default_rng(3)
+    arrival = 7.0 + k * (1 + drift) / fs + rng.uniform(0, 20e-6, k.size)
+    for start in rng.choice(k.size - 400, 5, replace=False):
+        stall = slice(start, start + int(rng.integers(100, 300)))
+        arrival[stall] = arrival[stall].max() + 0.3 * rng.random()
+    assert abs(clock_drift_ppm(k, arrival, fs) - drift * 1e6) < 10
+
+
 def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tmp_path):
     """A rig clock 2 % slow: stamps are the rig's sample times (on the grid), the test takes
-    2 % longer, and the bridge estimates the drift from the arrival times."""
-    code, result, _, _, _, bag = rig_run(sine, tmp_path, '--drift-ppm', '20000')
+    2 % longer, and the bridge estimates the drift from the arrival times: that of the
+    frames the emulated rig sent, which is never less than the 2 % asked for (on a loaded
+    machine the emulator can fall behind its clock for a while, and then its frames do come
+    slower; its perf_counter is the same clock as the bridge's, so what the bridge measures
+    from arrivals is compared with the emulator's send times, to the 5 ms of delay on the
+    localhost link and of the bridge's receive thread over the 3.4 s between the quarters)."""
+    code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--drift-ppm', '20000')
     s = _stats(result)
     assert code == 0 and result.status == 'finished'
     assert_every_published_frame_once(result, bag)
-    assert 15000 <= s['rig_clock_ppm'] <= 25000
+    sent = clock_drift_ppm(np.arange(len(emulator['sent_at'])), emulator['sent_at'], FS)
+    assert sent >= 20000 - 300
+    assert abs(s['rig_clock_ppm'] - sent) <= 1500
 
 
 # -- the swap in the shell script --------------------------------------------------------------
