@@ -114,6 +114,8 @@ class DSControllerNode(LoopController):
             log.info(line)
         log.info(f'designed for an I/O latency of {delay} sample(s), the DS filter on the '
                  f'{location}')
+        if self.params['bench_mode']:
+            log.warning(f'bench mode: interlock limits {self.block.interlock.limits}')
         if design is not None and design.method != 'discrete' and delay > 1:
             e = matching_error(design, sampled=True, delay_samples=delay)
             log.warning(f"controller '{design.method}' on a loop of {delay} samples of I/O "

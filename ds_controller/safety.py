@@ -29,6 +29,23 @@ class SafetyLimits:
         for f in dataclasses.fields(self):
             check_positive(f.name, getattr(self, f.name))
 
+    @classmethod
+    def rating(cls, stroke, force):
+        """The most each limit may be: the actuator's `stroke` [m] and the `force` [N] its
+        supply can push, A_p (P_S - P_R); 2 m/s, the default (3x the servovalve's rated-flow
+        velocity: no command faster than that is one the hardware can follow); a ramp of 5 s
+        (longer than that, a trip holds the command for the rest of a test)."""
+        return cls(stroke=stroke, rate=2.0, force=force, ramp_time=5.0)
+
+    def beyond(self, rating):
+        """The limits above `rating` (`SafetyLimits.rating`): [(name, value, most, unit)]."""
+        return [(f.name, getattr(self, f.name), getattr(rating, f.name), UNITS[f.name])
+                for f in dataclasses.fields(self)
+                if getattr(self, f.name) > getattr(rating, f.name)]
+
+
+UNITS = {'stroke': 'm', 'rate': 'm/s', 'force': 'N', 'ramp_time': 's'}
+
 
 class Interlock:
     """Checks each command against `SafetyLimits` and ramps to zero, latched, on a trip.

@@ -115,8 +115,8 @@ def separate_processes(scenario, *options):
 RIG_HEADING = '## Hardware bridge + DAQ emulator (rig side, 1024 Hz)'
 # measured, not tripped: the bridge's limits on misses in a row and on the command rate are
 # lifted for the benchmark (after a stall of this process the next command jumps, and the
-# bridge would rightly trip: docs/daq_protocol.md section 5)
-RIG_MEASURE = {'max_missed': 100000000, 'limit.rate': 1000.0}
+# bridge would rightly trip: docs/daq_protocol.md section 5): bench mode
+RIG_MEASURE = {'max_missed': 100000000, 'limit.rate': 1000.0, 'bench_mode': True}
 
 
 def rig_one_process(scenario, bag):

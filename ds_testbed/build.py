@@ -23,8 +23,8 @@ from ds_sim.testbed import TestbedPlant, plant_channels
 from .signals import build_signal
 
 __all__ = ['Excitation', 'testbed_models', 'soil_model', 'pile_model', 'hydraulic_gains',
-           'build_plant', 'build_hydraulic', 'build_vs', 'interlock_limits', 'build_ds_controller',
-           'build_excitation']
+           'build_plant', 'build_hydraulic', 'build_vs', 'interlock_limits', 'interlock_rating',
+           'build_ds_controller', 'build_excitation']
 
 
 def _testbed_file(params):
@@ -125,9 +125,25 @@ def build_vs(params, groups):
 DESIGN_LOOP_W_HOLD = {'analog': None, 'sampled': 'zoh', 'sampled_continuous_w': 'foh'}
 
 
-def interlock_limits(groups):
-    """The `SafetyLimits` of a node's ``limit.*`` group (the DS controller's, the bridge's)."""
-    return from_mapping(SafetyLimits, groups.get('limit', {}), 'limit')
+def interlock_limits(groups, amd, bench_mode=False):
+    """The `SafetyLimits` of a node's ``limit.*`` group (the DS controller's, the bridge's),
+    each within the rating of the testbed with AMD `amd` (`SafetyLimits.rating`): a scenario
+    can tighten the interlock, never switch it off. `bench_mode` lifts the rating (a
+    measurement, named as such in the log, the bag and the summary; never on a rig)."""
+    limits = from_mapping(SafetyLimits, groups.get('limit', {}), 'limit')
+    beyond = limits.beyond(interlock_rating(amd))
+    if beyond and not bench_mode:
+        name, value, most, unit = beyond[0]
+        raise ParameterError(f'limit.{name}', value, f"in (0, {most:.6g}] {unit}, the "
+                             "testbed's rating (bench_mode: true lifts it, for a measurement "
+                             'off the rig)')
+    return limits
+
+
+def interlock_rating(amd):
+    """The most the interlock's limits may be on the testbed of AMD `amd`."""
+    return SafetyLimits.rating(amd.mid_stroke,
+                               amd.piston_area * (amd.supply_pressure - amd.return_pressure))
 
 
 def build_ds_controller(params, groups, delay_samples=0):
@@ -135,7 +151,7 @@ def build_ds_controller(params, groups, delay_samples=0):
     command acts `delay_samples` after its frame (the link's latency: 0 in plant_sim's
     lockstep loop and for a filter on the rig's target)."""
     amd, _ = testbed_models(params, groups)
-    limits = interlock_limits(groups)
+    limits = interlock_limits(groups, amd, params['bench_mode'])
     if params['controller'] == 'none':
         if groups.get('vs'):
             raise ParameterError('vs', groups['vs'], "nothing when controller is 'none'")

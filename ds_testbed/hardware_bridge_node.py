@@ -26,6 +26,7 @@ the command to zero over ``limit.ramp_time``, latches, is reported, STOPs the ri
 test. Exit status: 0 finished, 1 tripped or failed, 2 refused (parameters, protocol mismatch).
 """
 import dataclasses
+import ipaddress
 import math
 import sys
 import threading
@@ -92,10 +93,17 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         plant_p, plant_g = self.rig['plant_sim']
         try:
             self.channels = sensor_channels(plant_p, plant_g)
-            self.area = testbed_models(plant_p, plant_g)[0].piston_area
-            self.limits = interlock_limits(self.groups)
+            amd = testbed_models(plant_p, plant_g)[0]
+            self.area = amd.piston_area
+            self.limits = interlock_limits(self.groups, amd, p['bench_mode'])
         except ParameterError as exc:
             raise NodeFailure(str(exc)) from exc
+        if p['bench_mode']:
+            if not _on_this_machine(p['rig_host']):
+                raise NodeFailure(f"'bench_mode' = True is refused for the rig at "
+                                  f"{p['rig_host']}: allowed only for the DAQ emulator on this "
+                                  'machine (rig_host 127.0.0.0/8)')
+            self.get_logger().warning(f'bench mode: interlock limits {self.limits}')
         self.loop = Loop(self.channels)
         self.calibration, self.offset, self.command_calibration = self._calibrations()
         self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)
@@ -716,6 +724,13 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         if len(t) > 2 * self.fs:
             stats['rig_clock_ppm'] = f'{clock_drift_ppm(k, t, self.fs):.0f}'
         return stats
+
+
+def _on_this_machine(host):
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == 'localhost'
 
 
 def main(args=None):

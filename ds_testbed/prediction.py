@@ -135,7 +135,7 @@ def predict_peaks(resolved, design=None, latency_samples=0, max_seconds=None):
     reference = excitation.reference[:n] if ds_p['use_reference'] else 0 * table
     inputs = np.vstack([table, reference] + [0 * table] * len(extra))
     y = control.forced_response(closed, U=inputs).outputs
-    limits = interlock_limits(ds_g)
+    limits = interlock_limits(ds_g, testbed_models(ds_p, ds_g)[0], ds_p.get('bench_mode'))
     u = y[3]
     peaks = {'stroke': np.max(np.abs(y[0])), 'program_command': np.max(np.abs(u)),
              'command_rate': np.max(np.abs(np.diff(u, prepend=0.0))) * excitation.fs,

@@ -57,7 +57,9 @@ def ds_metrics(result):
         saturation = hydraulic_p.get('valve_saturation', amd.valve_saturation)
         out.update(valve_peak_v=float(np.max(valve)), valve_saturation_v=saturation,
                    valve_saturated=int(np.sum(valve >= saturation * (1 - 1e-9))))
-    limits = interlock_limits(ds_g)
+    limits = interlock_limits(ds_g, testbed_models(ds_p, ds_g)[0], ds_p.get('bench_mode'))
+    out['bench_mode'] = sorted(node for node, (p, _) in result.resolved.items()
+                               if p.get('bench_mode'))
     for name, column, scale, limit in (('stroke', 'lvdt', 1.0, limits.stroke),
                                        ('force', 'delta_p', amd.piston_area, limits.force)):
         if column in result.channels:
@@ -110,9 +112,12 @@ NEAR_LIMIT = 0.9       # a peak above this share of its interlock limit is warne
 
 
 def warning_lines(metrics):
-    """What makes a test's figures untrustworthy or its margins thin: a saturated valve (the
-    AMD did not get the command asked for), stroke or force peaks near the interlock's limits."""
-    lines = []
+    """What makes a test's figures untrustworthy or its margins thin: bench mode (limits
+    beyond the rating), a saturated valve (the AMD did not get the command asked for), stroke
+    or force peaks near the interlock's limits."""
+    lines = [f"WARNING: bench mode ({node}): its interlock's limits may be beyond the "
+             "testbed's rating; a measurement, not a rated test" for node in
+             metrics.get('bench_mode', ())]
     saturated = metrics.get('valve_saturated', 0)
     if saturated:
         lines.append(f"WARNING: the valve command sat at its saturation "

@@ -68,6 +68,9 @@ _WITH_RECORDER = Param('with_recorder', False, 'wait for the recorder to subscri
                        'first frame (set by the runners that record)')
 _WITH_ANALYZER = Param('with_analyzer', False, 'wait for the frf_analyzer to subscribe to the '
                        'sensor frames before the first frame (set by the runners that analyse)')
+_BENCH = Param('bench_mode', False, "a measurement with the interlock's limit.* beyond the "
+               "testbed's rating (SafetyLimits.rating): named in the log, the bag and the "
+               'summary; the hardware bridge refuses it for a rig not on this machine')
 _TIMEOUT = Param('timeout', 10.0, 'seconds without the expected message before the test is '
                  'stopped as failed', 0.1, 3600.0)
 
@@ -116,6 +119,7 @@ NODE_PARAMS = {
               "laminar box's cap acceleration)",
               choices=('analog', 'sampled', 'sampled_continuous_w')),
         Param('use_reference', False, "add the excitation's AMD reference to the command"),
+        _BENCH,
     ),
     'signal_generator': (
         _FS, _TIMEOUT,
@@ -157,6 +161,7 @@ NODE_PARAMS = {
         Param('start_timeout', 60.0, 'seconds for the other nodes to come up after activate',
               1.0, 3600.0),
         Param('autostart', True, 'configure and activate at start (no lifecycle manager)'),
+        _BENCH,
     ),
     'recorder': (
         Param('output', 'runs/bag', 'bag directory to create (must not exist)'),

@@ -1,5 +1,6 @@
 """The node graph in one process (EventsExecutor): same numbers as the in-process runner,
 deterministic, refusals, interlock."""
+import re
 from pathlib import Path
 
 import numpy as np
@@ -140,7 +141,6 @@ def test_ds_graph_checks_the_whole_scenario_before_any_node_starts(tmp_path, cap
 def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
     """A stroke limit below what the test needs: the command ramps to zero (no step), stays
     there, the trip is reported, and the test ends non-zero with a readable bag."""
-    import re
     path = _scenario(tmp_path, ds_controller={'limit.stroke': 0.01, 'limit.ramp_time': 0.25})
     bag = tmp_path / 'bag'
     code, _ = run_graph(path, bag=bag, timeout=300)
@@ -158,13 +158,35 @@ def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
     assert np.all(np.diff(np.abs(ramp)) <= 0.0)                          # towards zero
 
 
+def test_a_limit_beyond_the_rating_is_refused_unless_bench_mode(tmp_path):
+    """No scenario switches the interlock off: each limit.* beyond the testbed's rating (the
+    stroke x_m, A_p P_S, 2 m/s, a 5 s ramp) is refused by name with the rating, in process and
+    by ds-graph before a node starts (exit 2); bench_mode lifts it, and says so."""
+    from ds_sim.params import ParameterError
+    from ds_testbed.report import ds_metrics, warning_lines
+    rated = {'limit.stroke': 0.0762 + 1e-6, 'limit.force': 28023.9, 'limit.rate': 2.01,
+             'limit.ramp_time': 1.0e9}
+    for name, value in rated.items():
+        path = _scenario(tmp_path, ds_controller={name: value})
+        with pytest.raises(ParameterError, match=f"'{re.escape(name)}' = .* allowed in "
+                                                 r"\(0, [0-9.]+\]"):
+            run_scenario(path)
+        assert graph_main([str(path)]) == 2
+    path = _scenario(tmp_path, ds_controller={'limit.force': 1e9, 'bench_mode': True},
+                     signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
+    result = run_scenario(path)
+    assert result.status == 'finished'
+    assert warning_lines(ds_metrics(result))[0].startswith('WARNING: bench mode (ds_controller)')
+
+
 def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
-    """The force limit at 5 kN (the test needs about 15 kN) and a ramp of 100 s, longer than
-    the test: the record ends during the ramp. The run is not a pass: the graph exits non-zero,
-    the bag names the trip, ds-report exits 1 with it, and the in-process runner says
-    'tripped' (before: exit 0 and 'status: finished', the command held)."""
+    """The force limit at 5 kN (the test needs about 15 kN) and, in bench mode, a ramp of
+    100 s, longer than the test: the record ends during the ramp. The run is not a pass: the
+    graph exits non-zero, the bag names the trip, ds-report exits 1 with it, and the in-process
+    runner says 'tripped' (before: exit 0 and 'status: finished', the command held)."""
     from ds_testbed.report_tool import main as report
-    path = _scenario(tmp_path, ds_controller={'limit.force': 5000.0, 'limit.ramp_time': 100.0},
+    path = _scenario(tmp_path, ds_controller={'limit.force': 5000.0, 'limit.ramp_time': 100.0,
+                                              'bench_mode': True},
                      signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
     assert run_scenario(path).status == 'tripped'
     bag = tmp_path / 'bag'
@@ -182,12 +204,13 @@ def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     """clock: wall: the plant ticks on its own; every tick is a frame, late commands are held
     and counted, and the latency statistics reach the bag (values are not asserted). Misses
     and the force limit lifted: on a loaded machine held commands can push the DS loop past
-    24.5 kN (24.6 kN once in a clean-clone CI), which is not what this test is about. At 256 Hz:
+    24.5 kN (24.6 kN once in a clean-clone CI), which is not what this test is about (bench
+    mode). At 256 Hz:
     on a slow machine (2026-12-17: 1.05x real time for this graph in lockstep at 1024 Hz) the
     one-process graph missed 2272 of 2465 ticks at 1024 Hz and tripped the stroke limit; this
     test checks the wall-clock plumbing, the rate the machine sustains is the benchmark's."""
     path = _scenario(tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
-                     ds_controller={'limit.force': 1.0e9},
+                     ds_controller={'limit.force': 1.0e9, 'bench_mode': True},
                      signal_generator={'table.periods': 1, 'table.period_samples': 1024},
                      **{'/**': {'fs': 256.0}})
     bag = tmp_path / 'bag'

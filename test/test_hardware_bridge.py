@@ -25,9 +25,9 @@ from test_graph import _scenario
 
 FS = 1024
 # a loaded machine stalls this process for up to ~0.1 s: the rig holds the command, misses
-# pile up, and the next command jumps (a rate the interlock would rightly refuse)
+# pile up, and the next command jumps (a rate the interlock would rightly refuse): bench mode
 TOLERANT = ('hardware_bridge:max_missed:=100000000', 'hardware_bridge:limit.rate:=1000.0',
-            'hardware_bridge:frame_timeout:=2.0')
+            'hardware_bridge:bench_mode:=true', 'hardware_bridge:frame_timeout:=2.0')
 
 
 def _open_loop(directory, name='open_loop.yaml', **sections):
@@ -372,11 +372,15 @@ def test_a_rig_playing_another_record_is_refused_before_start(sine, tmp_path):
     ('hardware_bridge:calibration.lvdt:=-1.0', 'calibration.lvdt'),
     ('hardware_bridge:calibration.strain:=1.0', 'calibration.strain'),
     ('hardware_bridge:max_missed:=0', 'max_missed'),
+    ('hardware_bridge:limit.force:=1.0e9', "'limit.force' = 1000000000.0 is refused: allowed "
+                                           "in (0, 28023.8] N, the testbed's rating"),
+    ('hardware_bridge:bench_mode:=true,hardware_bridge:rig_host:=192.0.2.1',
+     "'bench_mode' = True is refused for the rig at 192.0.2.1"),
 ])
 def test_bad_bridge_parameters_are_refused_by_name(sine, override, name):
     from ds_testbed.ros_common import NodeFailure
     with pytest.raises(NodeFailure, match=re.escape(name)):
-        run_rig_graph(sine, 9, timeout=30, overrides=(override,))
+        run_rig_graph(sine, 9, timeout=30, overrides=override.split(','))
 
 
 # -- faults (acceptance 2) ---------------------------------------------------------------------
