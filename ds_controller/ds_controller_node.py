@@ -31,7 +31,10 @@ from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['DSControllerNode', 'main']
 
-PREDICTION_WAIT_S = 2.0        # for the excitation's and plant's configs after the design
+# for the excitation's and plant's configs after the design: the master cannot start before
+# those nodes are up, and they publish their configs as they come up, so the wait costs nothing
+# when they come (2 s was too short on a loaded machine, where a node takes 5-10 s to import)
+PREDICTION_WAIT_S = 30.0
 PREDICTION_MAX_S = 600.0       # of excitation predicted before ready (about 10 s of CPU here)
 
 

@@ -84,16 +84,24 @@ def _stop(proc):
             proc.wait()
 
 
+def _start_recorder(scenario, bag, run_id):
+    """The recorder in its own process (as in the lab), of the run `run_id` (``run_id:=ID``)."""
+    return subprocess.Popen([str(Path(sys.executable).parent / 'recorder'), '--ros-args',
+                             '--params-file', str(scenario), '-p', f'output:={bag}', '-p',
+                             run_id], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
 def wall_clock(scenario, bag):
     """Loop nodes in this process, the recorder in its own (as in the lab)."""
     from .graph import run_graph
     from .recorder import read_bag
-    recorder = subprocess.Popen([str(Path(sys.executable).parent / 'recorder'), '--ros-args',
-                                 '--params-file', str(scenario), '-p', f'output:={bag}'],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    from .ros_common import new_run_id
+    run_id = f'run_id:={new_run_id()}'
+    recorder = _start_recorder(scenario, bag, run_id)
     try:
         start = time.perf_counter()
-        code, _ = run_graph(scenario, timeout=600, external_recorder=True)
+        code, _ = run_graph(scenario, overrides=(run_id,), timeout=600,
+                            external_recorder=True)
         wall = time.perf_counter() - start
         recorder.wait(timeout=60)
     finally:
@@ -124,13 +132,13 @@ def rig_one_process(scenario, bag):
     their own."""
     from .hardware_bridge_node import run_rig_graph, start_emulator
     from .recorder import read_bag
+    from .ros_common import new_run_id
     emulator, port = start_emulator(scenario)
-    recorder = subprocess.Popen([str(Path(sys.executable).parent / 'recorder'), '--ros-args',
-                                 '--params-file', str(scenario), '-p', f'output:={bag}'],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    run_id = f'run_id:={new_run_id()}'
+    recorder = _start_recorder(scenario, bag, run_id)
     try:
         code = run_rig_graph(scenario, port, timeout=600, overrides=(
-            'with_recorder:=true', *(f'hardware_bridge:{k}:={v}'
+            run_id, 'with_recorder:=true', *(f'hardware_bridge:{k}:={v}'
                                      for k, v in RIG_MEASURE.items())))
         recorder.wait(timeout=60)
         emulator.wait(timeout=60)

@@ -219,8 +219,9 @@ class DaqEmulator:
     computed in the tick from frame k itself, through the ramp-in and its own interlock.
     `applied_index[k]`, `applied_volts[k]`: the command the rig applied from tick k on (the
     sample of the frame it answers); `sent_at[k]`: when tick k's frame went to the link
-    (perf_counter [s]; on a loaded machine later than the tick's time). `filter_scale` != 1 is a deliberately wrong target (its
-    filter output scaled), for the shadow check of the hardware bridge."""
+    (perf_counter [s]; on a loaded machine later than the tick's time). `filter_scale` != 1 is
+    a deliberately wrong target (its filter output scaled), for the shadow check of the
+    hardware bridge."""
 
     def __init__(self, scenario, transport, substeps=8, faults=None, calibration=None,
                  offset=None, version=VERSION, max_latency=8, filter_states=32,

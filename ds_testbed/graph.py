@@ -16,7 +16,7 @@ import rclpy
 import yaml
 
 from ds_sim.params import ParameterError
-from .ros_common import NodeFailure, run_nodes, teardown
+from .ros_common import NodeFailure, run_nodes, teardown, with_run_id
 from .runner import build_scenario
 from .scenario import read_parameters_file
 
@@ -56,7 +56,7 @@ def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=
         args += ['-p', f'recorder:output:={bag}']
     if analyzer:
         args += ['-p', f'frf_analyzer:output:={analyzer}', '-p', 'plant_sim:with_analyzer:=true']
-    for item in overrides:
+    for item in with_run_id(overrides):
         args += ['-p', item]
     context = rclpy.Context()
     rclpy.init(args=args, context=context)

@@ -52,7 +52,7 @@ from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, 
                            VersionMismatch, decode, encode, ramp_in_gain, record_fingerprint)
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for,
-                         set_stamp)
+                         set_stamp, with_run_id)
 from .runner import Loop
 from .scenario import load_scenario, resolve
 from .timing import clock_drift_ppm, sample_index, sample_time_ns, stamp_to_ns
@@ -766,7 +766,7 @@ def run_rig_graph(scenario, port, bag=None, overrides=(), timeout=None, nodes_ou
             '-p', f'hardware_bridge:rig_description:={scenario}']
     if bag:
         args += ['-p', f'recorder:output:={bag}']
-    for item in overrides:
+    for item in with_run_id(overrides):
         args += ['-p', item]
     context = rclpy.Context()
     rclpy.init(args=args, context=context)

@@ -727,7 +727,8 @@ def read_bag(path):
     `frames`: the /testbed/sensors frames sorted by header.stamp (duplicates kept, see
     `check_sample_stamps`), `program_command`: the command with the same stamp as each frame
     (NaN where none), `fs`: the plant's (master's) configured rate, else from the stamps,
-    `status`/`reason`: the master's last ``test_state`` ('unknown' if the bag has none),
+    `status`/`reason`: the master's last ``test_state`` ('unknown' if the bag has none), of
+    the run id of the bag's configs (a status of another run id is not this test's),
     `statistics`: the key/values of that status (loop real-time factor, latency, misses),
     `trips`: (node, reason) of every node that reported its interlock tripped,
     `resolved`: {spec: (params, groups)} from the config messages (last one per spec wins).
@@ -778,9 +779,12 @@ def read_bag(path):
         status, reason = 'unknown', 'no end-of-test status of the master in the bag'
         statistics = {}
         trips = {}
+        run_id = next((p['run_id'] for p, _ in resolved.values() if p.get('run_id')), '')
         for c, _t, raw in bag.messages(bag.connections({DIAGNOSTICS})):
             for st in bag.deserialize(raw, c).status:
                 values = {kv.key: kv.value for kv in st.values}
+                if values.get('run_id', '') != run_id:
+                    continue                  # another run's (the nodes failed on cross-talk)
                 if st.name in MASTERS and values.get('test_state') in ('finished', 'failed'):
                     status, reason, statistics = values['test_state'], st.message, values
                 if values.get('interlock') == 'tripped':

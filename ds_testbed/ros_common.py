@@ -16,8 +16,11 @@ Topics and QoS (documented in the README's interface table):
 - `CLOCK`: /clock (rosgraph_msgs/Clock), the sample time, best effort as rclpy subscribes it.
 
 End of a test: the master publishes a DiagnosticStatus named after itself with the key
-``test_state`` = ``finished`` or ``failed``. Every node stops when it sees it. A node that fails
-publishes its own status with ``test_state: failed`` and the reason; the master then ends the
+``test_state`` = ``finished`` or ``failed``. Every node stops when it sees it. Every status
+carries the run's ``run_id`` (a parameter of every node, random per run: `new_run_id`); a
+status of another run id is dropped and counted, and one that would end a test is cross-talk
+(another graph on the domain, or a foreign publisher): the node fails the test naming it. A
+node that fails publishes its own status with ``test_state: failed`` and the reason; the master then ends the
 test as failed. Exit codes: 0 finished, 1 the test failed (master) or this node failed, 2 bad
 parameters.
 """
@@ -25,6 +28,7 @@ import ctypes
 import faulthandler
 import gc
 import os
+import secrets
 import signal
 import sys
 import threading
@@ -49,9 +53,9 @@ from .topics import (CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS, PROGRAM_CO
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
            'RECORDER_PROGRESS',
            'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
-           'DIAGNOSTICS_QOS', 'MASTERS', 'TestbedNode', 'LoopController', 'NodeFailure',
-           'run_nodes', 'main_for', 'set_stamp', 'teardown', 'TeardownWatchdog',
-           'TEARDOWN_TIMEOUT', 'HANG_HOOK']
+           'DIAGNOSTICS_QOS', 'MASTERS', 'END_STATES', 'new_run_id', 'with_run_id',
+           'TestbedNode', 'LoopController', 'NodeFailure', 'run_nodes', 'main_for', 'set_stamp',
+           'teardown', 'TeardownWatchdog', 'TEARDOWN_TIMEOUT', 'HANG_HOOK']
 
 
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -83,6 +87,23 @@ HANG_HOOK = 'DS_TESTBED_HANG_IN_TEARDOWN'
 
 class NodeFailure(Exception):
     """A failure that ends the test: the node reports it and exits non-zero."""
+
+
+END_STATES = ('finished', 'failed', 'stopped')     # the test_state values of a test's end
+
+
+def new_run_id():
+    """A random run id: 64 bits, as 'ds-' and 16 hex digits (a string, whatever YAML makes of
+    the digits)."""
+    return f'ds-{secrets.token_hex(8)}'
+
+
+def with_run_id(overrides):
+    """The ``-p`` `overrides` of a run, with a new run id unless they give one."""
+    overrides = tuple(overrides)
+    if any(item.partition(':=')[0].rpartition(':')[2] == 'run_id' for item in overrides):
+        return overrides
+    return (f'run_id:={new_run_id()}',) + overrides
 
 
 def set_stamp(stamp, ns):
@@ -122,6 +143,7 @@ class TestbedNode(Node):
         self._finishing = False
         self._recorder_stopped = False
         self._last_fed = None
+        self.foreign_statuses = 0      # statuses of another run id, dropped
         self.config_pub = self.create_publisher(String, CONFIG, CONFIG_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
@@ -175,7 +197,10 @@ class TestbedNode(Node):
     def report(self, level, message, values=None):
         status = DiagnosticStatus(level=level, name=self.get_name(), message=message,
                                   hardware_id='ds_testbed')
-        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
+        values = {**(values or {}), 'run_id': self.params['run_id']}
+        if self.foreign_statuses:
+            values['foreign_statuses'] = self.foreign_statuses
+        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
@@ -259,11 +284,33 @@ class TestbedNode(Node):
     def on_peer_failed(self, name, reason):
         """Another node failed: wait for the master to end the test (the master overrides)."""
 
+    def of_this_run(self, status):
+        """The key/values of a status of this run, or None for one of another run id (dropped
+        and counted; one that would end a test is cross-talk, and fails this one)."""
+        values = {kv.key: kv.value for kv in status.values}
+        theirs, ours = values.get('run_id', ''), self.params['run_id']
+        if theirs == ours:
+            return values
+        self.foreign_statuses += 1
+        if values.get('test_state') in END_STATES and not self.done:
+            reason = (f"cross-talk: a '{values['test_state']}' status of another run on "
+                      f"{DIAGNOSTICS}, named '{status.name}', run id {theirs or '(none)'} (this "
+                      f"run's: {ours}): another graph on ROS_DOMAIN_ID "
+                      f"{os.environ.get('ROS_DOMAIN_ID', '0')}, or a foreign publisher")
+            if self.spec_name in MASTERS:
+                self.on_peer_failed('cross-talk', reason)
+            else:
+                self.fail(reason)
+        return None
+
     def _on_diagnostics(self, msg):
         for status in msg.status:
             if status.name == self.get_name() or self.done:
                 continue
-            state = next((kv.value for kv in status.values if kv.key == 'test_state'), None)
+            values = self.of_this_run(status)
+            if values is None:
+                continue
+            state = values.get('test_state')
             if status.name == 'recorder' and state in ('stopped', 'failed'):
                 self._recorder_stopped = True
             if status.name in MASTERS and state in ('finished', 'failed'):

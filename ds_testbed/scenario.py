@@ -71,11 +71,15 @@ _WITH_ANALYZER = Param('with_analyzer', False, 'wait for the frf_analyzer to sub
 _BENCH = Param('bench_mode', False, "a measurement with the interlock's limit.* beyond the "
                "testbed's rating (SafetyLimits.rating): named in the log, the bag and the "
                'summary; the hardware bridge refuses it for a rig not on this machine')
+_RUN_ID = Param('run_id', '', "the run's identity, the same for every node (the runners draw "
+                "a random one: ros_common.new_run_id); a status of another run id is "
+                "dropped, and one that ends a test fails this one as cross-talk")
 _TIMEOUT = Param('timeout', 10.0, 'seconds without the expected message before the test is '
                  'stopped as failed', 0.1, 3600.0)
 
 NODE_PARAMS = {
     'plant_sim': (
+        _RUN_ID,
         _FS, _TESTBED, _TIMEOUT,
         Param('plant', 'amd_ps', "testbed configuration ('laminar_box': chapter 5's soil and "
               'pile foundation, docs/sfsi.md)',
@@ -96,10 +100,12 @@ NODE_PARAMS = {
         _WITH_ANALYZER,
     ),
     'hydraulic_controller': (
+        _RUN_ID,
         _FS, _TESTBED, _TIMEOUT, _CLOCK, _WITH_RECORDER,
         Param('valve_saturation', 10.0, 'valve command limit [V]', 0.1, 100.0),
     ),
     'ds_controller': (
+        _RUN_ID,
         _FS, _TESTBED, _TIMEOUT, _CLOCK, _WITH_RECORDER,
         Param('controller', 'tf', "design method: 'tf', 'ss', 'discrete' (designed in z, "
               "docs/design.md) or 'none' (reference only)",
@@ -122,6 +128,7 @@ NODE_PARAMS = {
         _BENCH,
     ),
     'signal_generator': (
+        _RUN_ID,
         _FS, _TIMEOUT,
         Param('chunk_samples', 512, 'samples per excitation message', 1, 65536),
         Param('lead_samples', 65536, 'how far ahead of the plant the stream runs (default 64 s '
@@ -129,6 +136,7 @@ NODE_PARAMS = {
               'nothing during a wall-clock test)', 1, 10 ** 8),
     ),
     'hardware_bridge': (
+        _RUN_ID,
         _FS, _WITH_RECORDER, _WITH_ANALYZER,
         Param('rig_description', '', 'scenario file whose plant_sim and hydraulic_controller '
               'sections describe the rig (channels; published for the analysis of the bag)'),
@@ -164,10 +172,12 @@ NODE_PARAMS = {
         _BENCH,
     ),
     'recorder': (
+        _RUN_ID,
         Param('output', 'runs/bag', 'bag directory to create (must not exist)'),
         _TIMEOUT,
     ),
     'frf_analyzer': (
+        _RUN_ID,
         Param('output', 'runs/frf', 'directory for live_frf.csv, .png, .md (created if '
               'missing; the run directory in ds_test.sh)'),
         _TIMEOUT,

@@ -78,7 +78,11 @@ mkdir -p "$REPO/runs"
 RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME"
 for i in $(seq 2 1000); do mkdir "$RUN_DIR" 2>/dev/null && break; RUN_DIR="${RUN_DIR%_$((i - 1))}_$i"; done
 cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
-ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true)
+# the run's identity (64 random bits): every node drops a status of another run, and fails the
+# test as cross-talk on one that would end it
+RUN_ID="ds-$(od -An -N8 -tx1 /dev/urandom | tr -d ' \n')"
+ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true
+      -p "run_id:=$RUN_ID")
 [ "$PLANT" = rig ] && CLOCK=wall
 # the slowest real-time factor expected through the graph on a loaded 2-core machine (measured:
 # docs/benchmarks.md): wall clock 1, AMD plants in lockstep ~1 (0.25 here), laminar box 0.22
@@ -207,7 +211,7 @@ kill_left() {
 }
 trap kill_left EXIT
 
-echo "ds_test.sh: scenario $SCENARIO -> $RUN_DIR (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
+echo "ds_test.sh: scenario $SCENARIO -> $RUN_DIR (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, run id $RUN_ID)"
 if [ "$PLANT" = rig ] && [ -z "$RIG" ]; then
     # the rig's side first: the DAQ emulator on an ephemeral port of this machine
     "${RT[@]}" daq_emulator "$RUN_DIR/scenario.yaml" --port 0 --port-file "$RUN_DIR/daq_port" \

@@ -260,6 +260,7 @@ def test_two_runs_started_together_get_their_own_domain_and_run_directory(tmp_pa
     heads = [next(line for line in out.splitlines() if line.startswith('ds_test.sh: scenario'))
              for out in outs]
     run_dirs = {run_dir_of(h) for h in heads}
-    domains = {h.split('ROS_DOMAIN_ID=')[1].rstrip(')') for h in heads}
-    assert len(run_dirs) == 2 and len(domains) == 2, heads
+    domains = {h.split('ROS_DOMAIN_ID=')[1].split(',')[0] for h in heads}
+    run_ids = {h.split('run id ')[1].rstrip(')') for h in heads}
+    assert len(run_dirs) == 2 and len(domains) == 2 and len(run_ids) == 2, heads
     assert os.environ['ROS_DOMAIN_ID'] not in domains     # the suite's own is held too

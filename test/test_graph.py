@@ -253,3 +253,54 @@ def test_analyze_refuses_a_foreign_directory_with_a_message(tmp_path, capsys):
     (tmp_path / 'notes.txt').write_text('not a bag')
     assert main([str(tmp_path)]) == 2
     assert 'ds-analyze: error:' in capsys.readouterr().err
+
+
+def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default, tmp_path):
+    """A process on the domain publishes the master's 'finished' status without the run's id,
+    once the test streams (before: the test ended at that moment as 'finished', exit 0, and
+    the report said "one frame per sample, no gaps"). Now the test fails naming cross-talk,
+    and the bag keeps the forged status as it came but takes its end from this run's master."""
+    import threading
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from ds_testbed.recorder import typestore
+    from ds_testbed.ros_common import DIAGNOSTICS, DIAGNOSTICS_QOS, LOOP_QOS, SENSORS
+    from rosbags.rosbag2 import Reader
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    intruder = rclpy.create_node('intruder', context=context)
+    pub = intruder.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+    forged = DiagnosticArray(status=[DiagnosticStatus(
+        name='plant_sim', message='test finished',
+        values=[KeyValue(key='test_state', value='finished')])])
+    frames = []
+    intruder.create_subscription(JointState, SENSORS, frames.append, LOOP_QOS)
+
+    def forge():
+        if len(frames) > 500:
+            pub.publish(forged)
+    intruder.create_timer(0.05, forge)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(intruder)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    bag = tmp_path / 'bag'
+    try:
+        code, _ = run_graph(short_default, bag=bag, timeout=300)
+    finally:
+        executor.shutdown(timeout_sec=5)
+        intruder.destroy_node()
+        rclpy.shutdown(context=context)
+        spinner.join(timeout=10)
+    assert code == 1
+    result = read_bag(bag)
+    assert result.status == 'failed' and 'cross-talk' in result.reason, result.reason
+    assert "'finished' status of another run" in result.reason
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == DIAGNOSTICS]
+        names = [(s.name, {kv.key: kv.value for kv in s.values}) for _, _, raw in
+                 reader.messages(conns) for s in typestore().deserialize_cdr(
+                     raw, 'diagnostic_msgs/msg/DiagnosticArray').status]
+    assert ('plant_sim', {'test_state': 'finished'}) in names          # recorded as it came
