@@ -156,6 +156,9 @@ class RecorderNode(TestbedNode):
         # the master ends the test (that status must be in the bag): keep recording
         self.get_logger().warning(f'{name} failed: {reason}')
 
+    def on_cross_talk(self, reason):
+        self.get_logger().warning(reason)   # as a peer's failure: the loop nodes end the test
+
     def destroy_node(self):
         self._close_bag()
         super().destroy_node()

@@ -300,8 +300,13 @@ class TestbedNode(Node):
             if self.spec_name in MASTERS:
                 self.on_peer_failed('cross-talk', reason)
             else:
-                self.fail(reason)
+                self.on_cross_talk(reason)
         return None
+
+    def on_cross_talk(self, reason):
+        """A status of another run that would end a test: this node fails the test (the
+        recorder overrides: it keeps recording until the master's end)."""
+        self.fail(reason)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
