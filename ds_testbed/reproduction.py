@@ -39,6 +39,7 @@ from .analyze import _compare, frf_cases
 from .build import build_ds_controller, build_vs, hydraulic_gains, testbed_models
 from .frf import butter_filtfilt
 from .metrics import estimate_delay, nrmse_j2, peak_error_j3, peak_errors
+from .process import process_pool
 from .report import ds_metrics
 from .runner import run_scenario
 from .scenario import config_dir
@@ -593,7 +594,7 @@ def reproduce(out_dir, families=(1, 2, 3, 4, 5, 6), workers=None, progress=True)
         base, grid, keys = load_sweep(config_dir() / SWEEP_FILE)
         write_sweep(run_sweep(base, grid, workers=workers, progress=progress), keys, sweep_dir)
         sweep_rows = _read_csv(sweep_dir / 'results.csv')
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+    with process_pool(workers or os.cpu_count()) as pool:
         futures = {pool.submit(run_case, c): i for i, c in enumerate(todo)}
         for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
             results[futures[future]] = future.result()

@@ -33,6 +33,7 @@ from pathlib import Path
 import yaml
 
 from ds_sim.params import ParameterError
+from .process import process_pool
 
 __all__ = ['load_sweep', 'run_case', 'run_sweep', 'main']
 
@@ -180,7 +181,7 @@ def run_sweep(base, cases, workers=None, progress=True, graph=False):
             f' and <= {most} through the graph (one ROS domain each)' if most else ''))
     rows = [None] * len(cases)
     domains = _domain_ids(len(cases))
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+    with process_pool(workers) as pool:
         futures = {pool.submit(run_case, base, case, graph, domains[i]): i
                    for i, case in enumerate(cases)}
         for done, future in enumerate(concurrent.futures.as_completed(futures), 1):

@@ -43,7 +43,9 @@ LBS_PER_IN = LB_PER_IN         # N*s/m per lb*s/in
 
 
 def _suite_processes():
-    """(pid, command line) of the live processes carrying this suite's mark, but this one."""
+    """(pid, command line) of the live processes carrying this suite's mark, but this one and
+    its multiprocessing resource tracker (started by a spawned process pool, it exits when
+    this process does)."""
     mark = f"DS_TESTBED_TEST_SUITE={os.environ['DS_TESTBED_TEST_SUITE']}".encode()
     found = []
     for pid in filter(str.isdigit, os.listdir('/proc')):
@@ -53,12 +55,13 @@ def _suite_processes():
             with open(f'/proc/{pid}/environ', 'rb') as f:
                 environ = f.read().split(b'\0')
             with open(f'/proc/{pid}/stat') as f:
-                zombie = f.read().rsplit(')', 1)[1].split()[0] == 'Z'
+                state, ppid = f.read().rsplit(')', 1)[1].split()[:2]
             with open(f'/proc/{pid}/cmdline', 'rb') as f:
                 cmdline = f.read().replace(b'\0', b' ').decode(errors='replace').strip()
         except OSError:
             continue
-        if mark in environ and not zombie:
+        tracker = int(ppid) == os.getpid() and 'multiprocessing.resource_tracker' in cmdline
+        if mark in environ and state != 'Z' and not tracker:
             found.append((int(pid), cmdline))
     return found
 

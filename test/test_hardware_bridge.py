@@ -26,8 +26,10 @@ from test_graph import _scenario
 FS = 1024
 # a loaded machine stalls this process for up to ~0.1 s: the rig holds the command, misses
 # pile up, and the next command jumps (a rate the interlock would rightly refuse): bench mode
-TOLERANT = ('hardware_bridge:max_missed:=100000000', 'hardware_bridge:limit.rate:=1000.0',
-            'hardware_bridge:bench_mode:=true', 'hardware_bridge:frame_timeout:=2.0')
+LIFTED = ('hardware_bridge:max_missed:=100000000', 'hardware_bridge:limit.rate:=1000.0',
+          'hardware_bridge:bench_mode:=true')
+SLOW_LINK = ('hardware_bridge:frame_timeout:=2.0',)     # the link's watchdog at 2 s, not 0.5
+TOLERANT = LIFTED + SLOW_LINK
 
 
 def _open_loop(directory, name='open_loop.yaml', **sections):
@@ -118,7 +120,7 @@ def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
     path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.5,
                                                          'table.pre_roll': 0.25,
                                                          'table.amplitude': 4.903}))
-    code, rig, bridge, emulator, out, bag = rig_run(path, tmp_path, overrides=TOLERANT[2:])
+    code, rig, bridge, emulator, out, bag = rig_run(path, tmp_path, overrides=SLOW_LINK)
     assert code == 0 and rig.status == 'finished', rig.reason
     assert_every_published_frame_once(rig, bag)
     assert {'plant_sim', 'hydraulic_controller', 'hardware_bridge'} <= set(rig.resolved)
@@ -351,7 +353,7 @@ def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_p
     path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.25,
                                                          'table.pre_roll': 0.25}))
     code, result, bridge, emulator, out, bag = rig_run(path, tmp_path, '--filter-scale',
-                                                       '1.01', overrides=TOLERANT[2:])
+                                                       '1.01', overrides=SLOW_LINK)
     assert code == 1 and result.status == 'failed'
     assert "controller's shadow is" in result.reason and 'shadow_tolerance' in result.reason
     assert check_bag(bag, command_gaps=False, frame_gaps=False) == []
@@ -447,7 +449,7 @@ def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_targ
                                                                      tmp_path):
     code, result, bridge, emulator, _, bag = rig_run(
         sine_on_target, tmp_path, '--stop-at', '2.0', '--stop-for', '3.0',
-        overrides=TOLERANT[:2] + ('hardware_bridge:frame_timeout:=0.5',))
+        overrides=LIFTED + ('hardware_bridge:frame_timeout:=0.5',))
     assert code == 1 and result.status == 'failed'
     assert 'no sensor frame for 0.5 s' in result.reason and 'STOP sent' in result.reason
     assert len(result.frames) <= 2 * FS + 1       # nothing after the silence began
