@@ -10,8 +10,9 @@ from pathlib import Path
 
 import yaml
 
-__all__ = ['ParameterError', 'TestbedSection', 'check_finite', 'check_positive', 'check_nonnegative',
-           'check_range', 'load_section', 'from_mapping', 'default_testbed_file']
+__all__ = ['ParameterError', 'TestbedSection', 'check_finite', 'check_positive',
+           'check_nonnegative', 'check_range', 'load_section', 'from_mapping',
+           'default_testbed_file']
 
 
 class ParameterError(ValueError):

@@ -168,12 +168,12 @@ def rig_rows(scenario, tmp):
 def rig_section(scenario, rows, when=''):
     lines = [
         RIG_HEADING, '',
-        when + f'`{Path(scenario).relative_to(REPO)}` through `hardware_bridge` and the DAQ emulator '
-        '(its own process, UDP on 127.0.0.1, analog loop at 8 x fs); the recorder in its own '
-        'process. Latency: a sensor frame received by the bridge -> its program command sent '
+        when + f'`{Path(scenario).relative_to(REPO)}` through `hardware_bridge` and the DAQ '
+        'emulator (its own process, UDP on 127.0.0.1, analog loop at 8 x fs); the recorder in its '
+        'own process. Latency: a sensor frame received by the bridge -> its program command sent '
         'to the rig. Missed: ticks where the rig applied no fresh command (it holds the last; '
         'the bridge trips after `max_missed` in a row; that limit and the command-rate limit '
-        'are lifted here to measure). '
+        'are lifted here to measure, in bench mode). '
         'Analysis: `docs/daq_protocol.md`.', '',
         '| how | status | latency p50 / p99 / max | missed ticks | late commands | samples |',
         '|---|---|---|---|---|---|']

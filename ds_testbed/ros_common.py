@@ -20,9 +20,9 @@ End of a test: the master publishes a DiagnosticStatus named after itself with t
 carries the run's ``run_id`` (a parameter of every node, random per run: `new_run_id`); a
 status of another run id is dropped and counted, and one that would end a test is cross-talk
 (another graph on the domain, or a foreign publisher): the node fails the test naming it. A
-node that fails publishes its own status with ``test_state: failed`` and the reason; the master then ends the
-test as failed. Exit codes: 0 finished, 1 the test failed (master) or this node failed, 2 bad
-parameters.
+node that fails publishes its own status with ``test_state: failed`` and the reason; the master
+then ends the test as failed. Exit codes: 0 finished, 1 the test failed (master) or this node
+failed, 2 bad parameters.
 """
 import ctypes
 import faulthandler
