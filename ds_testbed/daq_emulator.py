@@ -34,13 +34,16 @@ from .build import (build_ds_controller, build_excitation, build_hydraulic, buil
                     testbed_models)
 from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, CONFIGURE, END, HELLO,
                            REFUSED, SENSORS, START, STOP, TABLE_3_2, VERSION, LinkSetup,
-                           Packet, ProtocolError, RigDescription, UdpTransport, decode, encode,
-                           ramp_in_gain, record_fingerprint)
+                           AuthenticatedTransport, LinkKey, Packet, ProtocolError,
+                           RigDescription, UdpTransport, decode, encode, new_nonce,
+                           ramp_in_gain, record_fingerprint, session_of)
 from .process import exit_when_orphaned
 from .runner import Loop, RunResult, resolve_scenario
 from .timing import sample_time_ns
 
 __all__ = ['FaultPlan', 'RigModel', 'DaqEmulator', 'run_rig_in_process', 'main']
+
+MAX_UNAUTHENTICATED = 10         # datagrams with a wrong tag during a test that stop it
 
 
 @dataclasses.dataclass
@@ -231,6 +234,7 @@ class DaqEmulator:
         self.fs = self.model.fs
         self.area = testbed_models(*resolved['plant_sim'])[0].piston_area
         self.transport = transport
+        self.nonce = new_nonce()         # the target's half of the session
         self.plan = faults or FaultPlan()
         self.version = version
         self.filter_scale = filter_scale
@@ -277,9 +281,13 @@ class DaqEmulator:
                 self.rejected += 1
                 continue
             if packet.type == HELLO:        # any version: the answer tells the bridge ours
+                if self._started.is_set():
+                    self.rejected += 1          # the test runs: its session stays
+                    continue
                 reply = self.description.packet()
-                reply.version = self.version
+                reply.version, reply.time_ns = self.version, self.nonce
                 self.transport.send(encode(reply))
+                self.transport.session = session_of(packet.aux, self.nonce)
             elif packet.version != self.version:
                 self.rejected += 1
             elif packet.type == CONFIGURE:
@@ -394,8 +402,14 @@ class DaqEmulator:
         gc.disable()
         sys.setswitchinterval(1e-4)
         seq, index, volts = 0, -1, 0.0
+        forged = self.transport.unauthenticated        # before START: the handshake's
         start = time.perf_counter()
         for k in range(len(model)):
+            if self.transport.unauthenticated - forged >= MAX_UNAUTHENTICATED and \
+                    not self._stopped.is_set():
+                self.end_text = (f'{self.transport.unauthenticated - forged} datagrams '
+                                 'failed authentication during the test: ramped to zero')
+                self._stopped.set()
             delay = start + k * period - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
@@ -443,7 +457,8 @@ class DaqEmulator:
                  applied_volts=self.applied_volts[:self.ticks],
                  sent_at=self.sent_at[:self.ticks],
                  ramp_from=-1 if self.ramp_from is None else self.ramp_from,
-                 **{k: v for k, v in self.sender.counts.items()}, rejected=self.rejected)
+                 **{k: v for k, v in self.sender.counts.items()}, rejected=self.rejected,
+                 unauthenticated=self.transport.unauthenticated)
 
 
 def _mapping(items, flag):
@@ -473,6 +488,8 @@ def main(argv=None):
     p.add_argument('--protocol-version', type=int, default=VERSION)
     p.add_argument('--start-timeout', type=float, default=120.0)
     p.add_argument('--record', help='save the applied commands and fault counts (.npz)')
+    p.add_argument('--key-file', help="the link's key (hex digits, mode 600): every datagram "
+                   'authenticated, as the bridge\'s link_key_file')
     p.add_argument('--max-latency', type=int, default=8,
                    help='the largest I/O latency the link supports [samples]')
     p.add_argument('--filter-states', type=int, default=32,
@@ -497,7 +514,16 @@ def main(argv=None):
                                  "machine)")
         faults = FaultPlan(**{f.name: getattr(args, f.name)
                               for f in dataclasses.fields(FaultPlan)})
+        key = None
+        if args.key_file:
+            try:
+                key = LinkKey.from_file(args.key_file)
+            except (OSError, ValueError) as exc:
+                raise ParameterError('key_file', args.key_file, f'a usable key file ({exc})') \
+                    from None
         transport = UdpTransport((args.host, args.port))
+        if key is not None:
+            transport = AuthenticatedTransport(transport, key)
         emulator = DaqEmulator(args.scenario, transport, args.substeps, faults,
                                _mapping(args.calibration, '--calibration'),
                                _mapping(args.offset, '--offset'), args.protocol_version,
@@ -528,7 +554,8 @@ def main(argv=None):
         where = f'DS filter {setup.filter.identifier!r} on the target' if setup.filter else \
             f'commands from the graph, latency {d}'
         print(f'daq_emulator: {how}: {n} ticks, {where}, {late} held (no command in time), '
-              f'faults {emulator.sender.counts}, rejected commands {emulator.rejected}'
+              f'faults {emulator.sender.counts}, rejected commands {emulator.rejected}, '
+              f'unauthenticated datagrams {transport.unauthenticated}'
               + (f'; {emulator.end_text}' if emulator.end_text else ''), flush=True)
         if args.record:
             emulator.save(args.record)

@@ -16,11 +16,20 @@ the table record's length and fingerprint). Before START the bridge sends the `L
 target`` the DS filter, which the target acknowledges (ACK, echoing the filter's checksum and
 identifier) or refuses (REFUSED, with the reason). `Transport` is the small interface a TCP,
 shared-memory or vendor link would implement; `UdpTransport` is the one we have.
+
+An authenticated link (`AuthenticatedTransport`, a `LinkKey` that the lab provisions in a file
+only its owner can read) appends to every datagram a 16-byte HMAC-SHA256 tag of the session's
+nonces and the datagram: the bridge's nonce in its HELLO (`aux`), the target's in its
+DESCRIPTION (`time_ns`); HELLO and DESCRIPTION themselves are tagged without a session.
 """
 import dataclasses
+import hmac
 import math
+import os
+import secrets
 import socket
 import struct
+import time
 import zlib
 
 import numpy as np
@@ -32,7 +41,8 @@ __all__ = ['VERSION', 'HELLO', 'DESCRIPTION', 'START', 'STOP', 'SENSORS', 'COMMA
            'ProtocolError',
            'VersionMismatch', 'encode', 'decode', 'RigDescription',
            'TABLE_3_2', 'COMMAND_CALIBRATION', 'RECORD_CHECK_SAMPLES', 'record_fingerprint',
-           'Transport', 'UdpTransport']
+           'Transport', 'UdpTransport', 'LinkKey', 'AuthenticatedTransport', 'new_nonce',
+           'session_of', 'TAG_SIZE']
 
 VERSION = 2
 MAGIC = b'DSTB'
@@ -250,8 +260,13 @@ class LinkSetup:
 class Transport:
     """A datagram link to one peer: `send(bytes)`, `receive(timeout) -> bytes or None`,
     `close()`, and `lock_peer()` (a target's: from now on only the peer of the session; a link
-    whose peer is fixed already keeps this no-op). Implementations must allow `send` and
-    `receive` from two threads."""
+    whose peer is fixed already keeps this no-op). `session`: the session's nonces
+    (`session_of`), which an authenticated link tags with; `unauthenticated`: the datagrams it
+    dropped for a wrong tag. Implementations must allow `send` and `receive` from two
+    threads."""
+
+    session = b''
+    unauthenticated = 0
 
     def lock_peer(self):
         pass
@@ -316,3 +331,93 @@ class UdpTransport(Transport):
     def close(self):
         self.sock.close()
 
+
+
+TAG_SIZE = 16                             # bytes of HMAC-SHA256 kept
+
+
+def new_nonce():
+    """A session nonce: 64 random bits, as the signed i64 of a packet field."""
+    return int.from_bytes(secrets.token_bytes(8), 'little', signed=True)
+
+
+def session_of(bridge_nonce, target_nonce):
+    """The session the tags of a link are computed with, from the two sides' nonces."""
+    return struct.pack('<qq', bridge_nonce, target_nonce)
+
+
+class LinkKey:
+    """The shared secret of an authenticated rig link: at least 16 bytes, written as hex
+    digits in a file that only its owner can read (``python3 -c "import secrets;
+    print(secrets.token_hex(32))" > rig.key; chmod 600 rig.key``)."""
+
+    def __init__(self, secret):
+        if len(secret) < 16:
+            raise ValueError(f'a link key of {len(secret)} bytes: at least 16')
+        self._secret = bytes(secret)
+
+    @classmethod
+    def from_file(cls, path):
+        """The key in `path`; ValueError says what is wrong (mode, format, length)."""
+        mode = os.stat(path).st_mode & 0o777
+        if mode & 0o077:
+            raise ValueError(f'link key file {path} has mode {mode:o}: others can read it '
+                             f'(chmod 600 {path})')
+        with open(path, encoding='ascii') as stream:
+            text = stream.read().strip()
+        try:
+            return cls(bytes.fromhex(text))
+        except ValueError:
+            raise ValueError(f'link key file {path}: not hex digits of at least 16 bytes') \
+                from None
+
+    def tag(self, session, data):
+        return hmac.new(self._secret, session + data, 'sha256').digest()[:TAG_SIZE]
+
+
+def _handshake(data):
+    """HELLO and DESCRIPTION: tagged without a session (they carry its nonces)."""
+    return len(data) > HEADER.size and data[6] in (HELLO, DESCRIPTION)
+
+
+class AuthenticatedTransport(Transport):
+    """`transport` with every datagram tagged under `key` (`LinkKey`) and the `session`; a
+    datagram with a wrong or missing tag is dropped and counted in `unauthenticated`."""
+
+    def __init__(self, transport, key):
+        self.transport, self.key = transport, key
+        self.session = b''
+        self.unauthenticated = 0
+
+    @property
+    def address(self):
+        return self.transport.address
+
+    @property
+    def foreign(self):
+        return self.transport.foreign
+
+    def _tag(self, data):
+        return self.key.tag(b'' if _handshake(data) else self.session, data)
+
+    def send(self, data):
+        self.transport.send(data + self._tag(data))
+
+    def receive(self, timeout):
+        deadline = time.monotonic() + timeout
+        while True:
+            data = self.transport.receive(max(0.0, deadline - time.monotonic()))
+            if data is None:
+                return None
+            body = data[:-TAG_SIZE]
+            if len(data) > TAG_SIZE and hmac.compare_digest(data[-TAG_SIZE:], self._tag(body)):
+                return body
+            self.unauthenticated += 1
+            if time.monotonic() >= deadline:
+                return None
+
+    def lock_peer(self):
+        self.transport.lock_peer()
+
+    def close(self):
+        self.transport.close()

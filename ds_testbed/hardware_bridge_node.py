@@ -48,8 +48,9 @@ from .build import interlock_limits, sensor_channels, testbed_models
 from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
                            RECORD_CHECK_SAMPLES, REFUSED as REFUSED_PACKET,
                            SENSORS as SENSOR_FRAME, START, STOP, TABLE_3_2, LinkSetup, Packet,
-                           ProtocolError, RigDescription, TargetFilter, UdpTransport,
-                           VersionMismatch, decode, encode, ramp_in_gain, record_fingerprint)
+                           AuthenticatedTransport, LinkKey, ProtocolError, RigDescription,
+                           TargetFilter, UdpTransport, VersionMismatch, decode, encode,
+                           new_nonce, ramp_in_gain, record_fingerprint, session_of)
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for,
                          set_stamp, with_run_id)
@@ -65,6 +66,7 @@ REFUSED_EXIT = 2                 # exit status of a refused configuration
 # reader has matched the writer (its first frames would be lost), as plant_sim waits 0.3 s
 START_SETTLE_S = 0.5
 SHADOW_WAIT_S = 5.0              # after the target's END, for the shadow of the last frames
+MAX_UNAUTHENTICATED = 10         # datagrams with a wrong tag that end a session: not a glitch
 
 
 class BridgeInterlock(Interlock):
@@ -104,6 +106,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                                   f"{p['rig_host']}: allowed only for the DAQ emulator on this "
                                   'machine (rig_host 127.0.0.0/8)')
             self.get_logger().warning(f'bench mode: interlock limits {self.limits}')
+        self.link_key = self._link_key(p['link_key_file'], p['rig_host'])
         self.loop = Loop(self.channels)
         self.calibration, self.offset, self.command_calibration = self._calibrations()
         self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)
@@ -135,6 +138,21 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self._autostart_timer = self.create_timer(0.05, self._autostart)
 
     # -- configuration -----------------------------------------------------------------------
+    @staticmethod
+    def _link_key(path, host):
+        """The `LinkKey` of the rig link, or None (refused for a rig not on this machine)."""
+        if not path:
+            if not _on_this_machine(host):
+                raise NodeFailure(f"'link_key_file' = '' is refused for the rig at {host}: a "
+                                  'rig not on this machine needs an authenticated link (the '
+                                  "lab's key file, mode 600; docs/daq_protocol.md)")
+            return None
+        try:
+            return LinkKey.from_file(path)
+        except (OSError, ValueError) as exc:
+            raise NodeFailure(f"parameter 'link_key_file' = {path!r} is refused: {exc}") \
+                from None
+
     def _rig_description(self, path):
         """The rig as the scenario describes it: its plant_sim and hydraulic_controller
         sections, resolved (published to the bag, so a rig test is analysed like a sim one)."""
@@ -198,6 +216,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
     def on_configure(self, state):
         p = self.params
         self.transport = UdpTransport(peer=(p['rig_host'], p['rig_port']))
+        if self.link_key is not None:
+            self.transport = AuthenticatedTransport(self.transport, self.link_key)
         where = f"{p['rig_host']}:{p['rig_port']}"
         try:
             self.description = self._hello(where)
@@ -230,8 +250,9 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
 
     def _hello(self, where):
         deadline = time.monotonic() + self.params['link_timeout']
+        nonce = new_nonce()                     # this session's, in every tag from now on
         while time.monotonic() < deadline:
-            self.transport.send(encode(Packet(HELLO)))
+            self.transport.send(encode(Packet(HELLO, aux=nonce)))
             data = self.transport.receive(0.2)
             if data is None:
                 continue
@@ -242,9 +263,14 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             except ProtocolError:
                 continue                        # damaged: ask again
             if packet.type == DESCRIPTION:
+                self.transport.session = session_of(nonce, packet.time_ns)
                 return RigDescription.from_packet(packet)
+        unauthenticated = (f'; {self.transport.unauthenticated} datagram(s) failed '
+                           'authentication: do the two sides have the same link key?'
+                           if self.transport.unauthenticated else '')
         raise ProtocolError(f"no description from the rig within {self.params['link_timeout']:g}"
-                            ' s (link_timeout): is the target running at this address?')
+                            ' s (link_timeout): is the target running at this address, with an '
+                            f'authenticated link on both sides or on neither?{unauthenticated}')
 
     def finish(self, state='finished', reason=''):
         self.end_reason = reason
@@ -292,6 +318,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self._receiver.join(timeout=1.0)
         self._receiver = None
         if self.transport is not None:
+            self.counts['unauthenticated'] = self.transport.unauthenticated
             self.transport.close()
             self.transport = None
 
@@ -441,7 +468,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.last_command_k = -1
         self.counts = dict.fromkeys(('skipped', 'duplicates', 'out_of_order', 'checksum_errors',
                                      'malformed', 'nan_frames', 'missed', 'late_commands',
-                                     'shadow_checked', 'shadow_unchecked'), 0)
+                                     'shadow_checked', 'shadow_unchecked',
+                                     'unauthenticated'), 0)
         self._missed_in_row = 0
         self.trip_sample = None             # the last frame before a trip of the link
         self.ramp_start = None              # the first sample answered by the ramp
@@ -463,6 +491,10 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         while self._running:
             data = self.transport.receive(min(timeout, 0.05))
             now = time.perf_counter()
+            if self.transport.unauthenticated >= MAX_UNAUTHENTICATED:
+                self._link_lost(f'{self.transport.unauthenticated} datagrams failed '
+                                'authentication (a wrong key, or a forger on the link)')
+                return
             if data is None:
                 if now - last > timeout:
                     self._link_lost(f'no sensor frame for {timeout:g} s (frame_timeout)')

@@ -142,6 +142,9 @@ NODE_PARAMS = {
               'sections describe the rig (channels; published for the analysis of the bag)'),
         Param('rig_host', '127.0.0.1', "the rig's real-time target (IPv4 address)"),
         Param('rig_port', 0, "the target's UDP port", 0, 65535),
+        Param('link_key_file', '', "the lab's key of the rig link (hex digits, a file of mode "
+              "600): every datagram authenticated (HMAC-SHA256, a nonce per session); '' = "
+              'none, refused for a rig not on this machine (docs/daq_protocol.md)'),
         Param('link_timeout', 2.0, 'seconds for the rig to describe itself at configure',
               0.1, 600.0),
         Param('frame_timeout', 0.5, 'seconds without a sensor frame, once streaming, that '

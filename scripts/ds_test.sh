@@ -213,9 +213,13 @@ trap kill_left EXIT
 
 echo "ds_test.sh: scenario $SCENARIO -> $RUN_DIR (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, run id $RUN_ID)"
 if [ "$PLANT" = rig ] && [ -z "$RIG" ]; then
-    # the rig's side first: the DAQ emulator on an ephemeral port of this machine
+    # the rig's side first: the DAQ emulator on an ephemeral port of this machine, over an
+    # authenticated link as a rig's (a key of this run, readable by its owner only)
+    (umask 077 && od -An -N32 -tx1 /dev/urandom | tr -d ' \n' > "$RUN_DIR/link.key")
+    ARGS+=(-p "hardware_bridge:link_key_file:=$RUN_DIR/link.key")
     "${RT[@]}" daq_emulator "$RUN_DIR/scenario.yaml" --port 0 --port-file "$RUN_DIR/daq_port" \
-        --record "$RUN_DIR/daq_emulator.npz" > "$RUN_DIR/daq_emulator.log" 2>&1 &
+        --record "$RUN_DIR/daq_emulator.npz" --key-file "$RUN_DIR/link.key" \
+        > "$RUN_DIR/daq_emulator.log" 2>&1 &
     PIDS[daq_emulator]=$!
     NODES+=(daq_emulator)
     for _ in $(seq 300); do

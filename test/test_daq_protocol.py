@@ -296,3 +296,49 @@ def test_after_the_setup_the_target_hears_its_bridge_only():
         receiver.join(timeout=2.0)
         for transport in (server, bridge, other):
             transport.close()
+
+
+def test_an_authenticated_link_drops_untagged_forged_and_replayed_datagrams():
+    """Tags of the session's nonces: a datagram of the session passes; one untagged, one under
+    another key, and one replayed from another session (its nonces) are dropped and counted;
+    HELLO and DESCRIPTION are tagged without a session, so a handshake can begin."""
+    from ds_testbed.daq_protocol import AuthenticatedTransport, LinkKey, session_of
+    key = LinkKey(bytes(range(32)))
+    inner = UdpTransport()
+    target = AuthenticatedTransport(inner, key)
+    raw = UdpTransport(peer=inner.address)
+    bridge = AuthenticatedTransport(raw, key)
+    try:
+        hello = encode(Packet(HELLO, aux=7))
+        bridge.send(hello)
+        assert target.receive(1.0) == hello                       # no session yet
+        target.session = bridge.session = session_of(7, 11)
+        command = encode(Packet(COMMAND, 1, 5, 0, 4, values=(0.5,)))
+        bridge.send(command)
+        assert target.receive(1.0) == command
+        forger = AuthenticatedTransport(raw, LinkKey(bytes(32)))
+        forger.session = target.session
+        replayer = AuthenticatedTransport(raw, key)
+        replayer.session = session_of(7, 12)                      # an earlier session's
+        for send in (raw.send, forger.send, replayer.send):
+            send(encode(Packet(COMMAND, 2, 6, 0, 5, values=(7.0,))))
+        assert target.receive(0.5) is None and target.unauthenticated == 3
+        bridge.send(hello)                                        # handshakes keep passing
+        assert target.receive(1.0) == hello
+    finally:
+        for t in (target, bridge):
+            t.close()
+
+
+@pytest.mark.parametrize('text,mode,match', [
+    ('00' * 32, 0o640, 'mode 640: others can read it'),
+    ('00' * 15, 0o600, 'not hex digits of at least 16 bytes'),
+    ('not hex', 0o600, 'not hex digits'),
+])
+def test_a_bad_link_key_file_is_refused_saying_why(tmp_path, text, mode, match):
+    from ds_testbed.daq_protocol import LinkKey
+    path = tmp_path / 'rig.key'
+    path.write_text(text)
+    path.chmod(mode)
+    with pytest.raises(ValueError, match=match):
+        LinkKey.from_file(path)

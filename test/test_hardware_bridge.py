@@ -378,11 +378,54 @@ def test_a_rig_playing_another_record_is_refused_before_start(sine, tmp_path):
                                            "in (0, 28023.8] N, the testbed's rating"),
     ('hardware_bridge:bench_mode:=true,hardware_bridge:rig_host:=192.0.2.1',
      "'bench_mode' = True is refused for the rig at 192.0.2.1"),
+    ('hardware_bridge:rig_host:=192.0.2.1', "'link_key_file' = '' is refused for the rig at "
+                                            '192.0.2.1: a rig not on this machine needs'),
+    ('hardware_bridge:link_key_file:=/nonexistent.key', "'link_key_file' = '/nonexistent.key'"),
 ])
 def test_bad_bridge_parameters_are_refused_by_name(sine, override, name):
     from ds_testbed.ros_common import NodeFailure
     with pytest.raises(NodeFailure, match=re.escape(name)):
         run_rig_graph(sine, 9, timeout=30, overrides=override.split(','))
+
+
+def _key_file(path, mode=0o600):
+    import secrets
+    path.write_text(secrets.token_hex(32) + '\n')
+    path.chmod(mode)
+    return path
+
+
+def test_an_authenticated_link_runs_and_a_key_mismatch_is_refused_at_configure(sine, tmp_path):
+    """Both sides with the lab's key: the test runs as without, every datagram tagged and
+    none refused. A target with a key and a bridge without, or with another key, or the other
+    way round: nothing passes, and configure is refused saying why it may be."""
+    key, other = _key_file(tmp_path / 'rig.key'), _key_file(tmp_path / 'other.key')
+    code, result, bridge, emulator, out, bag = rig_run(
+        sine, tmp_path, '--key-file', key,
+        overrides=TOLERANT + (f'hardware_bridge:link_key_file:={key}',))
+    assert code == 0 and result.status == 'finished'
+    assert_every_published_frame_once(result, bag)
+    assert int(emulator['unauthenticated']) == 0 == int(result.statistics['unauthenticated'])
+    assert 'unauthenticated datagrams 0' in out
+    for target, ours in (((), key), (('--key-file', other), key), (('--key-file', key), None)):
+        proc, port = start_emulator(sine, *target, '--start-timeout', '10')
+        nodes = []
+        try:
+            code = run_rig_graph(sine, port, timeout=60, nodes_out=nodes, overrides=(
+                (f'hardware_bridge:link_key_file:={ours}',) if ours else ()))
+        finally:
+            proc.kill()
+            proc.wait()
+        assert code == 2 and 'authenticated link on both sides or on neither' in \
+            nodes[-1].end_reason, nodes[-1].end_reason
+
+
+def test_a_key_file_others_can_read_is_refused_by_name(sine, tmp_path):
+    from ds_testbed.ros_common import NodeFailure
+    key = _key_file(tmp_path / 'rig.key', mode=0o644)
+    with pytest.raises(NodeFailure, match=r"'link_key_file' = .* mode 644: others can read "
+                                          r'it \(chmod 600'):
+        run_rig_graph(sine, 9, timeout=30, overrides=(f'hardware_bridge:link_key_file:={key}',))
 
 
 # -- faults (acceptance 2) ---------------------------------------------------------------------
@@ -518,6 +561,8 @@ def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'plant rig: hardware_bridge -> 127.0.0.1:' in out.stdout
     assert 'daq_emulator: record played: 4608 ticks' in out.stdout and ' 0 held' in out.stdout
+    assert 'unauthenticated datagrams 0' in out.stdout          # the script's link has a key
+    assert (run_dir / 'link.key').stat().st_mode & 0o077 == 0
     result = read_bag(run_dir / 'bag')
     assert result.status == 'finished' and len(result.frames) == int(
         result.statistics['published']) == 4608 - int(result.statistics['skipped'])
