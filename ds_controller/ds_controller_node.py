@@ -52,12 +52,11 @@ class DSControllerNode(LoopController):
         self.area = self.build(testbed_models)[0].piston_area
         self.pub = self.create_publisher(JointState, PROGRAM_COMMAND, LOOP_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
-        self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
+        self.create_loop_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
         if self.params['use_reference']:
-            self.create_subscription(JointTrajectory, EXCITATION, self._on_excitation,
-                                     EXCITATION_QOS)
-        self._msg = JointState()
-        self._msg.name = ['amd']
+            self.create_loop_subscription(JointTrajectory, EXCITATION, self._on_excitation,
+                                          EXCITATION_QOS)
+        self._msg = self.loop_message(JointState(name=['amd']))
         self.reference = array('d')
         self.reference_complete = False
         self.loop = None

@@ -22,10 +22,9 @@ class HydraulicControllerNode(LoopController):
         super().__init__(name, spec_name='hydraulic_controller', **kwargs)
         self.block = self.build(build_hydraulic)
         self.pub = self.create_publisher(JointState, VALVE_COMMAND, LOOP_QOS)
-        self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
-        self.create_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
-        self._msg = JointState()
-        self._msg.name = ['amd_servovalve']
+        self.create_loop_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
+        self.create_loop_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
+        self._msg = self.loop_message(JointState(name=['amd_servovalve']))
         self.loop = None
         self._frame = None          # (k, lvdt, dp)
         self._command = None        # (k, u)

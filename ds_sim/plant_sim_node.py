@@ -46,9 +46,9 @@ class PlantSimNode(TestbedNode):
         self.wall = self.params['clock'] == 'wall'
         self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)
         self.clock_pub = self.create_publisher(Clock, CLOCK, LOOP_QOS)
-        self.create_subscription(JointState, VALVE_COMMAND, self._on_valve, LOOP_QOS)
-        self.create_subscription(JointTrajectory, EXCITATION, self._on_excitation,
-                                 EXCITATION_QOS)
+        self.create_loop_subscription(JointState, VALVE_COMMAND, self._on_valve, LOOP_QOS)
+        self.create_loop_subscription(JointTrajectory, EXCITATION, self._on_excitation,
+                                      EXCITATION_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
         self.recorded = None           # lockstep with a recorder: its progress [samples]
         if self.params['with_recorder'] and not self.wall:
@@ -57,8 +57,7 @@ class PlantSimNode(TestbedNode):
         self.peer_params = {}          # spec name -> resolved params, from /testbed/config
         self.ready_peers = set()       # loop nodes whose publishers are matched
         self._backlog = []             # excitation held until every node's fs is known
-        self._frame_msg = JointState()
-        self._frame_msg.name = list(self.plant.channels)
+        self._frame_msg = self.loop_message(JointState(name=list(self.plant.channels)))
         self._clock_msg = Clock()
         self.table = array('d')
         self.n_total = None            # known when the end-of-stream marker arrives

@@ -146,11 +146,14 @@ class FRFAnalyzerNode(TestbedNode):
         self._first_stamp = None           # of the first frame received [ns]
         self._finalised = False
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
-        self.create_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS, raw=True)
+        self.create_loop_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS, raw=True)
         self.create_timer(0.1, self._check_end)
         self.publish_config()
 
     # -- the test ----------------------------------------------------------------------------
+    def on_cross_talk(self, reason):
+        self.get_logger().warning(reason)   # an observer: the loop nodes end the test
+
     def _on_config(self, msg):
         try:
             body = yaml.safe_load(msg.data)

@@ -111,11 +111,11 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.calibration, self.offset, self.command_calibration = self._calibrations()
         self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)
         self.clock_pub = self.create_publisher(Clock, CLOCK, LOOP_QOS)
-        self.create_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
-        self.create_subscription(JointTrajectory, EXCITATION, self._on_excitation,
-                                 EXCITATION_QOS)
+        self.create_loop_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
+        self.create_loop_subscription(JointTrajectory, EXCITATION, self._on_excitation,
+                                      EXCITATION_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
-        self._frame_msg = JointState(name=list(self.channels))
+        self._frame_msg = self.loop_message(JointState(name=list(self.channels)))
         self._clock_msg = Clock()
         self.peer_params, self.ready_peers = {}, set()
         self.controller = None              # the ds_controller's config (its filter)

@@ -33,7 +33,7 @@ from ds_sim.params import ParameterError
 from .runner import RunResult
 from .timing import sample_index, sample_time_ns
 from .topics import (CONFIG, DIAGNOSTICS, MASTERS, PROGRAM_COMMAND, SENSORS, TOPIC_TYPES,
-                     VALVE_COMMAND)
+                     VALVE_COMMAND, header_frame_id)
 
 __all__ = ['BagError', 'BagWriter', 'SalvageResult', 'salvage', 'read_bag', 'bag_summary',
            'read_stamps', 'check_sample_stamps', 'check_bag', 'TOPIC_TYPES', 'qos_from']
@@ -741,9 +741,19 @@ def read_bag(path):
             if c.msgtype != TOPIC_TYPES[SENSORS]:
                 raise BagError(path, f'{SENSORS} has type {c.msgtype}, not '
                                f'{TOPIC_TYPES[SENSORS]}')
+        resolved = {}
+        for body in _configs(bag, bag.connections({CONFIG})):
+            spec = body.get('spec') or body.get('node')
+            if spec:
+                resolved[str(spec)] = (body.get('params') or {}, body.get('groups') or {})
+        # the run's own messages: a loop message or a status of another run id is not this
+        # test's (the nodes failed the test as cross-talk on it); it stays in the bag as it came
+        run_id = next((p['run_id'] for p, _ in resolved.values() if p.get('run_id')), '')
         stamps, rows, channels = [], [], None
         decode = _JointStates()
         for c, _t, raw in bag.messages(sensors):
+            if header_frame_id(raw) != run_id:
+                continue
             stamp, names, values = _joint_state(decode, bag, c, raw)
             if channels is None:
                 channels = names
@@ -764,27 +774,22 @@ def read_bag(path):
         commands = {}
         decode = _JointStates()
         for c, _t, raw in bag.messages(bag.connections({PROGRAM_COMMAND})):
+            if header_frame_id(raw) != run_id:
+                continue
             stamp, names, values = _joint_state(decode, bag, c, raw)
             i = names.index('amd') if 'amd' in names else 0
             if i < len(values):
                 commands[stamp] = float(values[i])
         program_command = np.array([commands.get(int(s), math.nan) for s in stamps])
 
-        resolved = {}
-        for body in _configs(bag, bag.connections({CONFIG})):
-            spec = body.get('spec') or body.get('node')
-            if spec:
-                resolved[str(spec)] = (body.get('params') or {}, body.get('groups') or {})
-
         status, reason = 'unknown', 'no end-of-test status of the master in the bag'
         statistics = {}
         trips = {}
-        run_id = next((p['run_id'] for p, _ in resolved.values() if p.get('run_id')), '')
         for c, _t, raw in bag.messages(bag.connections({DIAGNOSTICS})):
             for st in bag.deserialize(raw, c).status:
                 values = {kv.key: kv.value for kv in st.values}
                 if values.get('run_id', '') != run_id:
-                    continue                  # another run's (the nodes failed on cross-talk)
+                    continue
                 if st.name in MASTERS and values.get('test_state') in ('finished', 'failed'):
                     status, reason, statistics = values['test_state'], st.message, values
                 if values.get('interlock') == 'tripped':

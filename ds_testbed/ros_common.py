@@ -16,10 +16,11 @@ Topics and QoS (documented in the README's interface table):
 - `CLOCK`: /clock (rosgraph_msgs/Clock), the sample time, best effort as rclpy subscribes it.
 
 End of a test: the master publishes a DiagnosticStatus named after itself with the key
-``test_state`` = ``finished`` or ``failed``. Every node stops when it sees it. Every status
-carries the run's ``run_id`` (a parameter of every node, random per run: `new_run_id`); a
-status of another run id is dropped and counted, and one that would end a test is cross-talk
-(another graph on the domain, or a foreign publisher): the node fails the test naming it. A
+``test_state`` = ``finished`` or ``failed``. Every node stops when it sees it. Every status,
+and every loop message as its header.frame_id, carries the run's ``run_id`` (a parameter of
+every node, random per run: `new_run_id`). A status of another run id is dropped and counted,
+and one that would end a test is cross-talk (another graph on the domain, or a foreign
+publisher), as is any loop message of another run: the node fails the test naming it. A
 node that fails publishes its own status with ``test_state: failed`` and the reason; the master
 then ends the test as failed. Exit codes: 0 finished, 1 the test failed (master) or this node
 failed, 2 bad parameters.
@@ -48,7 +49,7 @@ from .process import exit_when_orphaned
 from .scenario import NODE_PARAMS, resolve
 from .timing import sample_index, stamp_to_ns
 from .topics import (CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS, PROGRAM_COMMAND,
-                     RECORDER_PROGRESS, SENSORS, VALVE_COMMAND)
+                     RECORDER_PROGRESS, SENSORS, VALVE_COMMAND, header_frame_id)
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
            'RECORDER_PROGRESS',
@@ -144,6 +145,7 @@ class TestbedNode(Node):
         self._recorder_stopped = False
         self._last_fed = None
         self.foreign_statuses = 0      # statuses of another run id, dropped
+        self.foreign_messages = 0      # loop messages of another run id, dropped
         self.config_pub = self.create_publisher(String, CONFIG, CONFIG_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
@@ -198,8 +200,9 @@ class TestbedNode(Node):
         status = DiagnosticStatus(level=level, name=self.get_name(), message=message,
                                   hardware_id='ds_testbed')
         values = {**(values or {}), 'run_id': self.params['run_id']}
-        if self.foreign_statuses:
-            values['foreign_statuses'] = self.foreign_statuses
+        for name in ('foreign_statuses', 'foreign_messages'):
+            if getattr(self, name):
+                values[name] = getattr(self, name)
         status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
@@ -284,6 +287,42 @@ class TestbedNode(Node):
     def on_peer_failed(self, name, reason):
         """Another node failed: wait for the master to end the test (the master overrides)."""
 
+    # -- the run's identity on the loop topics -----------------------------------------------
+    def loop_message(self, msg):
+        """`msg` (a loop message with a header) marked as this run's: header.frame_id is
+        the run id."""
+        msg.header.frame_id = self.params['run_id']
+        return msg
+
+    def create_loop_subscription(self, msg_type, topic, callback, qos, raw=False):
+        """A subscription to a loop topic that hands `callback` only the messages of this
+        run (header.frame_id = the run id); one of another run is dropped, counted in
+        `foreign_messages`, and is cross-talk (`on_cross_talk`)."""
+        run_id = self.params['run_id']
+        frame_id = header_frame_id if raw else (lambda msg: msg.header.frame_id)
+
+        def checked(msg):
+            theirs = frame_id(msg)
+            if theirs == run_id:
+                callback(msg)
+            else:
+                self._foreign_message(topic, theirs)
+        return self.create_subscription(msg_type, topic, checked, qos, raw=raw)
+
+    def _foreign_message(self, topic, theirs):
+        self.foreign_messages += 1
+        if self.foreign_messages == 1 and not self.done:
+            self._cross_talk(f"cross-talk: a message of another run on {topic} (frame_id "
+                             f"{theirs!r}, this run's: {self.params['run_id']!r})")
+
+    def _cross_talk(self, what):
+        reason = (f"{what}: another graph on ROS_DOMAIN_ID "
+                  f"{os.environ.get('ROS_DOMAIN_ID', '0')}, or a foreign publisher")
+        if self.spec_name in MASTERS:
+            self.on_peer_failed('cross-talk', reason)
+        else:
+            self.on_cross_talk(reason)
+
     def of_this_run(self, status):
         """The key/values of a status of this run, or None for one of another run id (dropped
         and counted; one that would end a test is cross-talk, and fails this one)."""
@@ -293,14 +332,9 @@ class TestbedNode(Node):
             return values
         self.foreign_statuses += 1
         if values.get('test_state') in END_STATES and not self.done:
-            reason = (f"cross-talk: a '{values['test_state']}' status of another run on "
-                      f"{DIAGNOSTICS}, named '{status.name}', run id {theirs or '(none)'} (this "
-                      f"run's: {ours}): another graph on ROS_DOMAIN_ID "
-                      f"{os.environ.get('ROS_DOMAIN_ID', '0')}, or a foreign publisher")
-            if self.spec_name in MASTERS:
-                self.on_peer_failed('cross-talk', reason)
-            else:
-                self.on_cross_talk(reason)
+            self._cross_talk(f"cross-talk: a '{values['test_state']}' status of another run "
+                             f"on {DIAGNOSTICS}, named '{status.name}', run id "
+                             f"{theirs or '(none)'} (this run's: {ours})")
         return None
 
     def on_cross_talk(self, reason):

@@ -52,7 +52,7 @@ class SignalGeneratorNode(TestbedNode):
         table, ref = self.excitation.table, self.excitation.reference
         while self.next < min(stop, n):
             k0, k1 = self.next, min(self.next + chunk, n)
-            msg = JointTrajectory(joint_names=['shake_table', 'amd'])
+            msg = self.loop_message(JointTrajectory(joint_names=['shake_table', 'amd']))
             set_stamp(msg.header.stamp, sample_time_ns(k0, self.fs))
             msg.points = [JointTrajectoryPoint(
                 positions=[0.0, float(ref[k])], accelerations=[float(table[k]), 0.0],
@@ -63,7 +63,7 @@ class SignalGeneratorNode(TestbedNode):
             self.next = k1
         if self.next >= n and not self.ended:
             self.ended = True
-            end = JointTrajectory(joint_names=['shake_table', 'amd'])
+            end = self.loop_message(JointTrajectory(joint_names=['shake_table', 'amd']))
             set_stamp(end.header.stamp, sample_time_ns(n, self.fs))
             self.pub.publish(end)
 

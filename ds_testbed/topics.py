@@ -1,8 +1,9 @@
 """Topic names and message types of the graph (ROS-free, shared by the nodes and the bag tools).
 """
+import struct
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG', 'DIAGNOSTICS',
-           'CLOCK', 'RECORDER_PROGRESS', 'MASTERS', 'TOPIC_TYPES']
+           'CLOCK', 'RECORDER_PROGRESS', 'MASTERS', 'TOPIC_TYPES', 'header_frame_id']
 
 SENSORS = '/testbed/sensors'
 PROGRAM_COMMAND = '/testbed/program_command'
@@ -25,3 +26,10 @@ TOPIC_TYPES = {
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
     CLOCK: 'rosgraph_msgs/msg/Clock',
 }
+
+
+def header_frame_id(raw):
+    """header.frame_id of a message with a Header, from its little-endian CDR bytes: the run id
+    of a loop message (docs/ros_notes.md section 7)."""
+    (n,) = struct.unpack_from('<I', raw, 12)
+    return bytes(raw[16:15 + n]).decode(errors='replace') if n else ''

@@ -1,5 +1,6 @@
 """The node graph in one process (EventsExecutor): same numbers as the in-process runner,
 deterministic, refusals, interlock."""
+import contextlib
 import re
 from pathlib import Path
 
@@ -255,45 +256,57 @@ def test_analyze_refuses_a_foreign_directory_with_a_message(tmp_path, capsys):
     assert 'ds-analyze: error:' in capsys.readouterr().err
 
 
+@contextlib.contextmanager
+def _intruder(publish_when_streaming):
+    """A node of no run on the domain, spinning in a thread: once the test has streamed 500
+    frames it calls `publish_when_streaming(node)` every 50 ms (a second graph, a careless
+    script or a forger)."""
+    import threading
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from ds_testbed.ros_common import LOOP_QOS, SENSORS
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('intruder', context=context)
+    frames = []
+    node.create_subscription(JointState, SENSORS, frames.append, LOOP_QOS)
+    node.create_timer(0.05, lambda: len(frames) > 500 and publish_when_streaming(node))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        yield node
+    finally:
+        executor.shutdown(timeout_sec=5)
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        spinner.join(timeout=10)
+
+
 def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default, tmp_path):
     """A process on the domain publishes the master's 'finished' status without the run's id,
     once the test streams (before: the test ended at that moment as 'finished', exit 0, and
     the report said "one frame per sample, no gaps"). Now the test fails naming cross-talk,
     and the bag keeps the forged status as it came but takes its end from this run's master."""
-    import threading
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import JointState
-    from ds_testbed.recorder import typestore
-    from ds_testbed.ros_common import DIAGNOSTICS, DIAGNOSTICS_QOS, LOOP_QOS, SENSORS
     from rosbags.rosbag2 import Reader
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    intruder = rclpy.create_node('intruder', context=context)
-    pub = intruder.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+    from ds_testbed.recorder import typestore
+    from ds_testbed.ros_common import DIAGNOSTICS, DIAGNOSTICS_QOS
     forged = DiagnosticArray(status=[DiagnosticStatus(
         name='plant_sim', message='test finished',
         values=[KeyValue(key='test_state', value='finished')])])
-    frames = []
-    intruder.create_subscription(JointState, SENSORS, frames.append, LOOP_QOS)
+    publishers = {}
 
-    def forge():
-        if len(frames) > 500:
-            pub.publish(forged)
-    intruder.create_timer(0.05, forge)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(intruder)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    def forge(node):
+        if not publishers:
+            publishers['diag'] = node.create_publisher(DiagnosticArray, DIAGNOSTICS,
+                                                       DIAGNOSTICS_QOS)
+        publishers['diag'].publish(forged)
     bag = tmp_path / 'bag'
-    try:
+    with _intruder(forge):
         code, _ = run_graph(short_default, bag=bag, timeout=300)
-    finally:
-        executor.shutdown(timeout_sec=5)
-        intruder.destroy_node()
-        rclpy.shutdown(context=context)
-        spinner.join(timeout=10)
     assert code == 1
     result = read_bag(bag)
     assert result.status == 'failed' and 'cross-talk' in result.reason, result.reason
@@ -304,3 +317,28 @@ def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default
                  reader.messages(conns) for s in typestore().deserialize_cdr(
                      raw, 'diagnostic_msgs/msg/DiagnosticArray').status]
     assert ('plant_sim', {'test_state': 'finished'}) in names          # recorded as it came
+
+
+def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tmp_path):
+    """A process publishes program commands of 20 mm without the run's id (before: on the
+    wall clock such a command drove the AMD, the genuine ones dropped as stale). The
+    hydraulic controller drops it and fails the test naming cross-talk on the command topic;
+    the bag has the forged commands as they came, and its program command is the run's."""
+    from sensor_msgs.msg import JointState
+    from ds_testbed.ros_common import LOOP_QOS, PROGRAM_COMMAND
+    forged = JointState(name=['amd'], position=[0.02])
+    publishers = {}
+
+    def forge(node):
+        if not publishers:
+            publishers['u'] = node.create_publisher(JointState, PROGRAM_COMMAND, LOOP_QOS)
+        publishers['u'].publish(forged)
+    bag = tmp_path / 'bag'
+    with _intruder(forge):
+        code, _ = run_graph(short_default, bag=bag, timeout=300)
+    assert code == 1
+    result = read_bag(bag)
+    assert result.status == 'failed' and "cross-talk: a message of another run on " \
+        f"{PROGRAM_COMMAND} (frame_id '', this run's: 'ds-" in result.reason, result.reason
+    assert bag_summary(bag)[PROGRAM_COMMAND]['count'] > np.sum(~np.isnan(result.program_command))
+    assert not np.any(result.program_command == 0.02)
