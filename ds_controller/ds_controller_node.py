@@ -14,7 +14,6 @@ exits 1 after a trip even if the test ended before the ramp did.
 """
 from array import array
 
-import yaml
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -65,11 +64,11 @@ class DSControllerNode(LoopController):
         self.start_watchdog('sensor frame')
 
     def _on_config(self, msg):
+        body = self.read_config(msg)
         try:
-            body = yaml.safe_load(msg.data)
             spec, link = body['spec'], body['link'] if body['node'] in MASTERS else None
             self.peer_configs[spec] = (body['params'], body['groups'])
-        except (yaml.YAMLError, KeyError, TypeError):
+        except (KeyError, TypeError):
             return
         if self.done:
             return

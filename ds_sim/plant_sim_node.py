@@ -14,7 +14,6 @@ import time
 from array import array
 
 import numpy as np
-import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -83,11 +82,9 @@ class PlantSimNode(TestbedNode):
 
     # -- start -------------------------------------------------------------------------------
     def _on_config(self, msg):
-        try:
-            body = yaml.safe_load(msg.data)
+        body = self.read_config(msg)
+        if body is not None:
             self.peer_params[body['spec']] = body['params']
-        except (yaml.YAMLError, KeyError, TypeError):
-            self.get_logger().warning('ignored a /testbed/config message that is not ours')
 
     def _peers_agree(self):
         """Every loop node has published its config, and all run at this node's fs."""

@@ -38,7 +38,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -155,12 +154,10 @@ class FRFAnalyzerNode(TestbedNode):
         self.get_logger().warning(reason)   # an observer: the loop nodes end the test
 
     def _on_config(self, msg):
-        try:
-            body = yaml.safe_load(msg.data)
-            self.resolved[str(body['spec'])] = (body['params'] or {}, body['groups'] or {})
-        except (yaml.YAMLError, KeyError, TypeError, AttributeError):
-            self.get_logger().warning('ignored a /testbed/config message that is not ours')
+        body = self.read_config(msg)
+        if body is None:
             return
+        self.resolved[str(body['spec'])] = (body['params'] or {}, body.get('groups') or {})
         self._setup()
 
     def _partial(self):

@@ -195,14 +195,11 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self.config_pub.publish(String(data=yaml.safe_dump(body, sort_keys=False)))
 
     def _on_config(self, msg):
-        try:
-            body = yaml.safe_load(msg.data)
-            if body['node'] != self.get_name():
-                self.peer_params[body['spec']] = body['params']
-                if body['spec'] == 'ds_controller' and 'designed_for' in body:
-                    self.controller = body
-        except (yaml.YAMLError, KeyError, TypeError):
-            self.get_logger().warning('ignored a /testbed/config message that is not ours')
+        body = self.read_config(msg)
+        if body is not None and body.get('node') != self.get_name():
+            self.peer_params[body['spec']] = body['params']
+            if body['spec'] == 'ds_controller' and 'designed_for' in body:
+                self.controller = body
 
     def on_peer_ready(self, name):
         self.ready_peers.add(name)
@@ -723,11 +720,19 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                         {'test_state': 'running', **self.statistics()})
 
     def on_peer_failed(self, name, reason):
+        self._end_from_outside(f'{name} failed: {reason}', f'{name}: {reason}')
+
+    def on_cross_talk(self, reason):
+        self._end_from_outside(reason, reason)
+
+    def _end_from_outside(self, running, before):
+        """A running test trips with reason `running` (STOP: the target ramps to zero); one
+        not started yet ends as failed with `before`."""
         if self._running:
             with self._lock:
-                self._trip(f'{name} failed: {reason}')
+                self._trip(running)
         elif not self.done:
-            self.finish('failed', f'{name}: {reason}')
+            self.finish('failed', before)
 
     def on_stop(self):
         if self._running and self.transport is not None:

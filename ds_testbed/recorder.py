@@ -741,14 +741,19 @@ def read_bag(path):
             if c.msgtype != TOPIC_TYPES[SENSORS]:
                 raise BagError(path, f'{SENSORS} has type {c.msgtype}, not '
                                f'{TOPIC_TYPES[SENSORS]}')
+        # the run's own messages, of the recorder's run id: a config, a loop message or a
+        # status of another run id is not this test's (the nodes failed the test as
+        # cross-talk on it); it stays in the bag as it came
+        configs = [body for body in _configs(bag, bag.connections({CONFIG}))
+                   if isinstance(body.get('params'), dict)]
+        run_id = next((body['params'].get('run_id', '') for body in configs
+                       if body.get('spec') == 'recorder'),
+                      configs[0]['params'].get('run_id', '') if configs else '')
         resolved = {}
-        for body in _configs(bag, bag.connections({CONFIG})):
+        for body in configs:
             spec = body.get('spec') or body.get('node')
-            if spec:
-                resolved[str(spec)] = (body.get('params') or {}, body.get('groups') or {})
-        # the run's own messages: a loop message or a status of another run id is not this
-        # test's (the nodes failed the test as cross-talk on it); it stays in the bag as it came
-        run_id = next((p['run_id'] for p, _ in resolved.values() if p.get('run_id')), '')
+            if spec and body['params'].get('run_id', '') == run_id:
+                resolved[str(spec)] = (body['params'], body.get('groups') or {})
         stamps, rows, channels = [], [], None
         decode = _JointStates()
         for c, _t, raw in bag.messages(sensors):

@@ -146,6 +146,7 @@ class TestbedNode(Node):
         self._last_fed = None
         self.foreign_statuses = 0      # statuses of another run id, dropped
         self.foreign_messages = 0      # loop messages of another run id, dropped
+        self._master = self.spec_name if self.spec_name in MASTERS else None   # the first seen
         self.config_pub = self.create_publisher(String, CONFIG, CONFIG_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
@@ -287,6 +288,22 @@ class TestbedNode(Node):
     def on_peer_failed(self, name, reason):
         """Another node failed: wait for the master to end the test (the master overrides)."""
 
+    def read_config(self, msg):
+        """The body of a /testbed/config message (node, spec, params, groups, ...) of this
+        run, or None: one that is not a config is ignored with a warning, one of another run
+        is cross-talk (`create_loop_subscription`)."""
+        try:
+            body = yaml.safe_load(msg.data)
+            spec, params = body['spec'], body['params']
+            theirs = params.get('run_id', '')
+        except (yaml.YAMLError, KeyError, TypeError, AttributeError):
+            self.get_logger().warning(f'ignored a {CONFIG} message that is not ours')
+            return None
+        if theirs != self.params['run_id']:
+            self._foreign_message(CONFIG, theirs, f' from {spec}')
+            return None
+        return body
+
     # -- the run's identity on the loop topics -----------------------------------------------
     def loop_message(self, msg):
         """`msg` (a loop message with a header) marked as this run's: header.frame_id is
@@ -309,19 +326,15 @@ class TestbedNode(Node):
                 self._foreign_message(topic, theirs)
         return self.create_subscription(msg_type, topic, checked, qos, raw=raw)
 
-    def _foreign_message(self, topic, theirs):
+    def _foreign_message(self, topic, theirs, where=''):
         self.foreign_messages += 1
         if self.foreign_messages == 1 and not self.done:
-            self._cross_talk(f"cross-talk: a message of another run on {topic} (frame_id "
+            self._cross_talk(f"a message of another run on {topic}{where} (run id "
                              f"{theirs!r}, this run's: {self.params['run_id']!r})")
 
     def _cross_talk(self, what):
-        reason = (f"{what}: another graph on ROS_DOMAIN_ID "
-                  f"{os.environ.get('ROS_DOMAIN_ID', '0')}, or a foreign publisher")
-        if self.spec_name in MASTERS:
-            self.on_peer_failed('cross-talk', reason)
-        else:
-            self.on_cross_talk(reason)
+        self.on_cross_talk(f"cross-talk: {what}: another graph on ROS_DOMAIN_ID "
+                           f"{os.environ.get('ROS_DOMAIN_ID', '0')}, or a foreign publisher")
 
     def of_this_run(self, status):
         """The key/values of a status of this run, or None for one of another run id (dropped
@@ -332,14 +345,15 @@ class TestbedNode(Node):
             return values
         self.foreign_statuses += 1
         if values.get('test_state') in END_STATES and not self.done:
-            self._cross_talk(f"cross-talk: a '{values['test_state']}' status of another run "
-                             f"on {DIAGNOSTICS}, named '{status.name}', run id "
+            self._cross_talk(f"a '{values['test_state']}' status of another run on "
+                             f"{DIAGNOSTICS}, named '{status.name}', run id "
                              f"{theirs or '(none)'} (this run's: {ours})")
         return None
 
     def on_cross_talk(self, reason):
-        """A status of another run that would end a test: this node fails the test (the
-        recorder overrides: it keeps recording until the master's end)."""
+        """A message of another run, or a second master: this node fails the test (a
+        master's failure ends it; the bridge trips; the recorder and the analyser only warn,
+        and wait for the master's end)."""
         self.fail(reason)
 
     def _on_diagnostics(self, msg):
@@ -349,6 +363,12 @@ class TestbedNode(Node):
             values = self.of_this_run(status)
             if values is None:
                 continue
+            if status.name in MASTERS and self._master != status.name:
+                if self._master is None:
+                    self._master = status.name
+                elif not self.done:
+                    self._cross_talk(f"two masters in this run, '{self._master}' and "
+                                     f"'{status.name}' (one sample clock per test)")
             state = values.get('test_state')
             if status.name == 'recorder' and state in ('stopped', 'failed'):
                 self._recorder_stopped = True

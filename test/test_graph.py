@@ -339,6 +339,66 @@ def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tm
     assert code == 1
     result = read_bag(bag)
     assert result.status == 'failed' and "cross-talk: a message of another run on " \
-        f"{PROGRAM_COMMAND} (frame_id '', this run's: 'ds-" in result.reason, result.reason
+        f"{PROGRAM_COMMAND} (run id '', this run's: 'ds-" in result.reason, result.reason
     assert bag_summary(bag)[PROGRAM_COMMAND]['count'] > np.sum(~np.isnan(result.program_command))
     assert not np.any(result.program_command == 0.02)
+
+
+def test_a_second_master_in_the_run_fails_the_test_as_cross_talk(short_default, tmp_path):
+    """A status named after the other master ('hardware_bridge') with this run's own id: one
+    sample clock per test, so the test fails naming two masters."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from ds_testbed.ros_common import DIAGNOSTICS, DIAGNOSTICS_QOS, new_run_id
+    run_id = new_run_id()
+    second = DiagnosticArray(status=[DiagnosticStatus(
+        name='hardware_bridge', message='running',
+        values=[KeyValue(key='test_state', value='running'), KeyValue(key='run_id',
+                                                                        value=run_id)])])
+    publishers = {}
+
+    def forge(node):
+        if not publishers:
+            publishers['diag'] = node.create_publisher(DiagnosticArray, DIAGNOSTICS,
+                                                       DIAGNOSTICS_QOS)
+        publishers['diag'].publish(second)
+    bag = tmp_path / 'bag'
+    with _intruder(forge):
+        code, _ = run_graph(short_default, bag=bag, overrides=(f'run_id:={run_id}',),
+                            timeout=300)
+    assert code == 1
+    result = read_bag(bag)
+    assert result.status == 'failed' and "cross-talk: two masters in this run, 'plant_sim' " \
+        "and 'hardware_bridge'" in result.reason, result.reason
+
+
+def test_two_graphs_on_one_domain_fail_each_other_as_cross_talk(tmp_path):
+    """Two runs of a 30 s sine forced onto one ROS domain (a second user who set
+    ROS_DOMAIN_ID by hand): each sees the other's messages and fails naming cross-talk
+    (before: each broke the other with "sensor frame ... out of order" or "excitation stream
+    has a gap"); each bag reads back, with its own run's frames only."""
+    import subprocess
+    import sys
+    from helpers import start
+    from ds_testbed.recorder import BagError
+    from ds_testbed.topics import SENSORS
+    data = yaml.safe_load((CONFIG / 'ds_default.yaml').read_text())
+    data['signal_generator']['ros__parameters'] = {
+        'table.type': 'sine', 'table.frequency': 3.0, 'table.amplitude': 1.0,
+        'table.duration': 30.0, 'table.fade_in': 1.0}
+    path = tmp_path / 'sine.yaml'
+    path.write_text(yaml.safe_dump(data))
+    bags = [tmp_path / 'bag_a', tmp_path / 'bag_b']
+    graph = Path(sys.executable).parent / 'ds-graph'
+    with start([graph, path, '--bag', bags[1]], stdout=subprocess.PIPE,
+               stderr=subprocess.PIPE, text=True) as other:
+        code, _ = run_graph(path, bag=bags[0], timeout=300)
+        _, err = other.communicate(timeout=300)
+    assert code == 1 and other.returncode == 1, err
+    for bag in bags:          # the later run can stop before its first frame: no RunResult
+        try:
+            result = read_bag(bag)
+        except BagError:
+            assert 'cross-talk' in read_bag_or_status(bag)
+            continue
+        assert result.status == 'failed' and 'cross-talk' in result.reason, result.reason
+        assert len(result.frames) <= bag_summary(bag)[SENSORS]['count']
