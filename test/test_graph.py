@@ -257,10 +257,10 @@ def test_analyze_refuses_a_foreign_directory_with_a_message(tmp_path, capsys):
 
 
 @contextlib.contextmanager
-def _intruder(publish_when_streaming):
+def _intruder(msg_type, topic, qos, message):
     """A node of no run on the domain, spinning in a thread: once the test has streamed 500
-    frames it calls `publish_when_streaming(node)` every 50 ms (a second graph, a careless
-    script or a forger)."""
+    frames it publishes `message` on `topic` every 50 ms (a second graph, a careless script or
+    a forger)."""
     import threading
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -271,7 +271,8 @@ def _intruder(publish_when_streaming):
     node = rclpy.create_node('intruder', context=context)
     frames = []
     node.create_subscription(JointState, SENSORS, frames.append, LOOP_QOS)
-    node.create_timer(0.05, lambda: len(frames) > 500 and publish_when_streaming(node))
+    pub = node.create_publisher(msg_type, topic, qos)
+    node.create_timer(0.05, lambda: len(frames) > 500 and pub.publish(message))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
@@ -297,15 +298,8 @@ def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default
     forged = DiagnosticArray(status=[DiagnosticStatus(
         name='plant_sim', message='test finished',
         values=[KeyValue(key='test_state', value='finished')])])
-    publishers = {}
-
-    def forge(node):
-        if not publishers:
-            publishers['diag'] = node.create_publisher(DiagnosticArray, DIAGNOSTICS,
-                                                       DIAGNOSTICS_QOS)
-        publishers['diag'].publish(forged)
     bag = tmp_path / 'bag'
-    with _intruder(forge):
+    with _intruder(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS, forged):
         code, _ = run_graph(short_default, bag=bag, timeout=300)
     assert code == 1
     result = read_bag(bag)
@@ -327,14 +321,8 @@ def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tm
     from sensor_msgs.msg import JointState
     from ds_testbed.ros_common import LOOP_QOS, PROGRAM_COMMAND
     forged = JointState(name=['amd'], position=[0.02])
-    publishers = {}
-
-    def forge(node):
-        if not publishers:
-            publishers['u'] = node.create_publisher(JointState, PROGRAM_COMMAND, LOOP_QOS)
-        publishers['u'].publish(forged)
     bag = tmp_path / 'bag'
-    with _intruder(forge):
+    with _intruder(JointState, PROGRAM_COMMAND, LOOP_QOS, forged):
         code, _ = run_graph(short_default, bag=bag, timeout=300)
     assert code == 1
     result = read_bag(bag)
@@ -354,15 +342,8 @@ def test_a_second_master_in_the_run_fails_the_test_as_cross_talk(short_default, 
         name='hardware_bridge', message='running',
         values=[KeyValue(key='test_state', value='running'), KeyValue(key='run_id',
                                                                         value=run_id)])])
-    publishers = {}
-
-    def forge(node):
-        if not publishers:
-            publishers['diag'] = node.create_publisher(DiagnosticArray, DIAGNOSTICS,
-                                                       DIAGNOSTICS_QOS)
-        publishers['diag'].publish(second)
     bag = tmp_path / 'bag'
-    with _intruder(forge):
+    with _intruder(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS, second):
         code, _ = run_graph(short_default, bag=bag, overrides=(f'run_id:={run_id}',),
                             timeout=300)
     assert code == 1
