@@ -15,6 +15,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/config/sweeps', glob('config/sweeps/*.yaml')),
+        ('share/' + PACKAGE + '/config/sros2', glob('config/sros2/*.xml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -142,9 +142,12 @@ set -m
 declare -A PIDS
 export DS_TESTBED_SUPERVISED=1     # a node gets SIGTERM if this script dies (prctl PDEATHSIG)
 start() {   # start <node> [extra ros args...]
-    local node="$1" rt=(); shift
+    local node="$1" rt=() enclave=(); shift
     [[ "$LOOP_NODES" == *" $node "* ]] && rt=("${RT[@]}")
-    "${rt[@]}" "$node" "${ARGS[@]}" "$@" > "$RUN_DIR/$node.log" 2>&1 &
+    # DDS-Security (a ROS install whose Fast DDS has it): each node in its own enclave of
+    # config/sros2/policy.xml (docs/ros_notes.md section 8)
+    [ "${ROS_SECURITY_ENABLE:-}" = true ] && enclave=(--enclave "/ds_testbed/$node")
+    "${rt[@]}" "$node" "${ARGS[@]}" "${enclave[@]}" "$@" > "$RUN_DIR/$node.log" 2>&1 &
     PIDS[$node]=$!
 }
 wait_all() {   # wait_all <tenths of a second>: true once every node has exited
