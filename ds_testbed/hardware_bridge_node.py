@@ -190,7 +190,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
 
     def _publish_rig_configs(self):
         for spec, (params, groups) in self.rig.items():
-            body = {'node': self.get_name(), 'spec': spec, 'params': params, 'groups': groups,
+            body = {'node': self.get_name(), 'spec': spec, 'groups': groups,
+                    'params': {**params, 'run_id': self.params['run_id']},   # of this run
                     'described_by': f"rig_description {self.params['rig_description']}"}
             self.config_pub.publish(String(data=yaml.safe_dump(body, sort_keys=False)))
 
@@ -468,6 +469,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                                      'shadow_checked', 'shadow_unchecked',
                                      'unauthenticated'), 0)
         self._missed_in_row = 0
+        self.last_applied = 0.0             # the command the rig's last frame reports [V]
         self.trip_sample = None             # the last frame before a trip of the link
         self.ramp_start = None              # the first sample answered by the ramp
         self._stop_reason = None
@@ -561,6 +563,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                                         'command (max_missed)')
             else:
                 self._missed_in_row = 0
+            self.last_applied = applied          # what the rig says it applies [V]
             if finite and self.on_target:
                 self._check_applied(k, values, applied)
             if finite:
@@ -745,6 +748,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                  'controller_location': self.params['controller_location'],
                  'io_latency': self.latency,
                  'interlock': 'tripped' if self.interlock.tripped else 'ok',
+                 'applied_at_end_v': f'{self.last_applied + 0.0:.6g}',   # no -0
                  'reason': self.interlock.reason}
         if self.started_at is not None:
             elapsed = (self.finished_at or time.monotonic()) - self.started_at

@@ -14,7 +14,17 @@ from ds_sim.params import ParameterError
 from .recorder import BagError, check_bag, read_bag
 from .report import ds_metrics, plot_time_histories, summary_lines
 
-__all__ = ['main', 'report_run', 'bag_and_out', 'recording_losses']
+__all__ = ['main', 'report_run', 'bag_and_out', 'recording_losses', 'ramp_claim_problems']
+
+
+def ramp_claim_problems(result):
+    """An end that says the command ramped to zero, checked against the command the rig's
+    last frame reports applied (the bridge's ``applied_at_end_v``)."""
+    applied = float(result.statistics.get('applied_at_end_v', 0.0))
+    if 'ramped' in result.reason and applied != 0.0:
+        return [f"the end says the command ramped to zero, but the rig's last frame reports "
+                f'{applied:g} V applied']
+    return []
 
 
 def report_run(bag, out_dir, wall_time=None):
@@ -59,6 +69,7 @@ def report_run(bag, out_dir, wall_time=None):
         problems.insert(0, f"{lost} of {stats['published']} frames that {master} published "
                         'are not in the bag (the recorder lost them)')
     problems[:0] = [f'interlock of {node} tripped: {reason}' for node, reason in result.trips]
+    problems[:0] = ramp_claim_problems(result)
     lines = head + summary_lines(result, metrics)
     if link_losses:
         held = "the target's filter did not need them" if on_target else \

@@ -6,6 +6,7 @@ the bridge's rate limit relaxed, ``frame_timeout`` 2 s unless the watchdog is te
 loaded machine does not fail them; fault tests drive the AMD open loop (rig_open_loop.yaml: no
 feedback through the link to destabilise), inject faults large enough to be unambiguous and
 check the counters against what the emulator says it did."""
+import dataclasses
 import re
 import threading
 import time
@@ -18,6 +19,7 @@ from ds_testbed.daq_protocol import COMMAND_CALIBRATION
 from ds_testbed.hardware_bridge_node import run_rig_graph, start_emulator
 from ds_testbed.recorder import check_bag, read_bag, read_stamps
 from ds_testbed.report import ds_metrics
+from ds_testbed.report_tool import ramp_claim_problems
 from ds_testbed.timing import clock_drift_ppm
 
 from helpers import ds_test, exit_codes
@@ -361,6 +363,12 @@ def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_p
     assert 'stopped by the bridge at sample' in out
     volts = emulator['applied_volts']
     assert int(emulator['ramp_from']) > bridge.trip_sample and volts[-1] == 0.0
+    assert 'ramped the command to zero' in result.reason       # ... and the rig says so:
+    assert result.statistics['applied_at_end_v'] == '0' and ramp_claim_problems(result) == []
+    held = dataclasses.replace(result, statistics={**result.statistics,
+                                                   'applied_at_end_v': '0.25'})
+    assert ramp_claim_problems(held) == ["the end says the command ramped to zero, but the "
+                                         "rig's last frame reports 0.25 V applied"]
 
 
 def test_a_rig_playing_another_record_is_refused_before_start(sine, tmp_path):
