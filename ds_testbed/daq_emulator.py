@@ -31,7 +31,7 @@ from ds_controller.filter import DiscreteFilter
 from ds_controller.safety import Interlock, SafetyLimits
 from ds_sim.params import ParameterError, check_positive
 from .build import (build_ds_controller, build_excitation, build_hydraulic, build_plant,
-                    testbed_models)
+                    interlock_rating, testbed_models)
 from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, CONFIGURE, END, HELLO,
                            REFUSED, SENSORS, START, STOP, TABLE_3_2, VERSION, LinkSetup,
                            AuthenticatedTransport, LinkKey, Packet, ProtocolError,
@@ -232,7 +232,9 @@ class DaqEmulator:
         resolved = resolve_scenario(scenario)
         self.model = RigModel(resolved, substeps)
         self.fs = self.model.fs
-        self.area = testbed_models(*resolved['plant_sim'])[0].piston_area
+        amd = testbed_models(*resolved['plant_sim'])[0]
+        self.area = amd.piston_area
+        self.rating = interlock_rating(amd)      # what its interlock may be set to
         self.transport = transport
         self.nonce = new_nonce()         # the target's half of the session
         self.plan = faults or FaultPlan()
@@ -332,6 +334,11 @@ class DaqEmulator:
                 raise ProtocolError(f'filter input channel {f.input}: this target has '
                                     f'{len(d.channels)}')
             limits = SafetyLimits(*setup.limits)
+            beyond = limits.beyond(self.rating)
+            if beyond and not setup.bench:
+                name, value, most, unit = beyond[0]
+                raise ProtocolError(f'limit.{name} = {value:g} {unit}: beyond this target\'s '
+                                    f'rating {most:g} {unit} (not in bench mode)')
         except (ProtocolError, ParameterError) as exc:
             self._send(Packet(REFUSED, aux=packet.aux, text=str(exc)))
             return

@@ -211,14 +211,16 @@ class LinkSetup:
     k acts from tick k + d), the interlock's `SafetyLimits` (stroke, rate, force, ramp_time)
     that the target applies too (its ramp to zero on STOP takes ramp_time), the command's
     ramp-in [samples], the ticks without a fresh command after which the target ramps down on
-    its own (a link that died both ways), and the DS filter for ``controller_location:
-    target`` (None: the graph sends the commands)."""
+    its own (a link that died both ways), the DS filter for ``controller_location:
+    target`` (None: the graph sends the commands), and whether the bridge is in bench mode
+    (a target refuses limits beyond its rating otherwise)."""
 
     latency: int
     limits: tuple               # stroke [m], rate [m/s], force [N], ramp_time [s]
     ramp_in: float = 0.0        # samples
     max_held: int = 2 ** 31
     filter: TargetFilter = None
+    bench: bool = False         # limits beyond the target's rating asked for (flag bit 0)
 
     def values(self):
         f = self.filter
@@ -233,7 +235,7 @@ class LinkSetup:
 
     def packet(self):
         return Packet(CONFIGURE, aux=self.checksum(), values=self.values(),
-                      text=self.filter.identifier if self.filter else '')
+                      text=self.filter.identifier if self.filter else '', flags=int(self.bench))
 
     @classmethod
     def from_packet(cls, packet):
@@ -246,15 +248,16 @@ class LinkSetup:
             raise ProtocolError('filter checksum mismatch: the setup is not loaded')
         latency, limits, ramp_in, max_held, n = int(v[0]), tuple(v[1:5]), v[5], int(v[6]), \
             int(v[7])
+        bench = bool(packet.flags & 1)
         if n < 0:
-            return cls(latency, limits, ramp_in, max_held)
+            return cls(latency, limits, ramp_in, max_held, bench=bench)
         a, b, c = 10 + n * n, 10 + n * n + n, 10 + n * n + 2 * n
         if len(v) != c + 1:
             raise ProtocolError(f'configure of a {n}-state filter carries {len(v)} values, '
                                 f'expected {c + 1}')
         return cls(latency, limits, ramp_in, max_held,
                    TargetFilter(v[10:a], v[a:b], v[b:c], v[c], int(v[8]), bool(v[9]),
-                                packet.text))
+                                packet.text), bench)
 
 
 class Transport:

@@ -402,7 +402,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         max_held = self.params['max_missed'] + math.ceil(self.params['frame_timeout'] * self.fs)
         setup = LinkSetup(max(1, self.latency), (lim.stroke, lim.rate, lim.force,
                                                  lim.ramp_time),
-                          self.params['ramp_in_time'] * self.fs, max_held)
+                          self.params['ramp_in_time'] * self.fs, max_held,
+                          bench=self.params['bench_mode'])
         if not self.on_target:
             return setup
         f = self.controller.get('filter') or {'A': [], 'B': [], 'C': [], 'D': 0.0,

@@ -226,6 +226,11 @@ def test_the_emulator_acknowledges_a_setup_and_refuses_a_wrong_one_by_name():
     assert _refused(emulator, 'latency 5 samples: this target supports 1 to 4')
     emulator._configure(LinkSetup(1, LIMITS, 0.0, 10, target).packet())     # 3 states > 2
     assert _refused(emulator, 'a filter of 3 states: this target runs at most 2')
+    emulator._configure(LinkSetup(2, (0.0762, 2.0, 1e9, 0.5)).packet())     # force 1 GN
+    assert _refused(emulator, "limit.force = 1e+09 N: beyond this target's rating 28023.8 N")
+    emulator._configure(LinkSetup(2, (0.0762, 2.0, 1e9, 0.5), bench=True).packet())
+    assert emulator.transport.sent[-1].type == ACK and emulator.setup.bench
+    emulator.setup = None
     bad = LinkSetup(2, LIMITS).packet()
     bad.aux ^= 1
     emulator._configure(bad)
@@ -259,7 +264,8 @@ def test_the_target_filter_equals_the_graphs_bit_for_bit_on_a_recorded_w():
     gives on the w the bridge publishes from the same volts (El Centro's ps_accel-like w)."""
     graph, target = _default_filter()
     emulator = _emulator()
-    emulator._configure(LinkSetup(1, (1.0, 1e9, 1e12, 0.5), 0.0, 10, target).packet())
+    emulator._configure(LinkSetup(1, (1.0, 1e9, 1e12, 0.5), 0.0, 10, target,
+                                  bench=True).packet())
     cal, off = emulator.calibration, emulator.offset
     w = 2.0 * np.sin(np.arange(4096) * 0.07) * np.exp(-np.arange(4096) / 2000.0)
     mine, theirs = [], []
