@@ -26,10 +26,10 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'ds-design = ds_controller.design_tool:main',
-            'plant_sim = ds_sim.plant_sim_node:main',
-            'hydraulic_controller = ds_controller.hydraulic_controller_node:main',
-            'ds_controller = ds_controller.ds_controller_node:main',
+            'ds-design = ds_testbed.design_tool:main',
+            'plant_sim = ds_testbed.plant_sim_node:main',
+            'hydraulic_controller = ds_testbed.hydraulic_controller_node:main',
+            'ds_controller = ds_testbed.ds_controller_node:main',
             'signal_generator = ds_testbed.signal_generator_node:main',
             'recorder = ds_testbed.recorder_node:main',
             'hardware_bridge = ds_testbed.hardware_bridge_node:main',

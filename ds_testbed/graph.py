@@ -24,9 +24,9 @@ __all__ = ['node_classes', 'run_graph', 'check_scenario', 'main']
 
 
 def node_classes(with_recorder, with_analyzer=False):
-    from ds_controller.ds_controller_node import DSControllerNode
-    from ds_controller.hydraulic_controller_node import HydraulicControllerNode
-    from ds_sim.plant_sim_node import PlantSimNode
+    from ds_testbed.ds_controller_node import DSControllerNode
+    from ds_testbed.hydraulic_controller_node import HydraulicControllerNode
+    from ds_testbed.plant_sim_node import PlantSimNode
     from .signal_generator_node import SignalGeneratorNode
     classes = [HydraulicControllerNode, DSControllerNode, SignalGeneratorNode, PlantSimNode]
     if with_recorder:

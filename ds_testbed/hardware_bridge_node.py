@@ -798,7 +798,7 @@ def run_rig_graph(scenario, port, bag=None, overrides=(), timeout=None, nodes_ou
     `bag`) in this process, against a target at 127.0.0.1:`port`, every node on ``clock:
     wall``; returns the worst exit code. `nodes_out` (a list) receives the nodes."""
     import rclpy
-    from ds_controller.ds_controller_node import DSControllerNode
+    from ds_testbed.ds_controller_node import DSControllerNode
     from .recorder_node import RecorderNode
     from .ros_common import run_nodes, teardown
     from .signal_generator_node import SignalGeneratorNode

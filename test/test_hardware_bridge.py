@@ -202,7 +202,7 @@ def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(tmp_p
     from lifecycle_msgs.srv import ChangeState, GetState
     from rclpy.experimental import EventsExecutor
 
-    from ds_controller.ds_controller_node import DSControllerNode
+    from ds_testbed.ds_controller_node import DSControllerNode
     from ds_testbed.hardware_bridge_node import HardwareBridgeNode
     from ds_testbed.signal_generator_node import SignalGeneratorNode
     long = _open_loop(tmp_path, hardware_bridge={'controller_location': 'target'},

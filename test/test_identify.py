@@ -11,7 +11,7 @@ import yaml
 
 from ds_controller.design import design_controller, matching_error
 from ds_controller.hydraulic import HydraulicGains
-from ds_controller.design_tool import main as design_main
+from ds_testbed.design_tool import main as design_main
 from ds_controller.vs import VirtualSubsystem
 from ds_sim.amd import AMDParams, amd_linear
 from ds_sim.amd_ps import PSParams

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ds_controller.design_tool import main as design_main
+from ds_testbed.design_tool import main as design_main
 from ds_testbed import build
 from ds_testbed.prediction import predict_peaks
 from ds_testbed.report import ds_metrics, summary_lines

@@ -20,11 +20,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
-from ds_testbed.build import build_plant
-from ds_testbed.ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
-                                   LOOP_QOS, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
-                                   TestbedNode, main_for, set_stamp)
-from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
+from .build import build_plant
+from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
+                         LOOP_QOS, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
+                         TestbedNode, main_for, set_stamp)
+from .timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['PlantSimNode', 'main']
 

@@ -20,9 +20,9 @@ import yaml
 
 from ds_sim.amd import AMDParams, amd_linear
 from ds_sim.params import ParameterError, default_testbed_file
-from .design import design_controller, matching_band, matching_error
-from .hydraulic import HydraulicGains
-from .vs import vs_from_config
+from ds_controller.design import design_controller, matching_band, matching_error
+from ds_controller.hydraulic import HydraulicGains
+from ds_controller.vs import vs_from_config
 
 __all__ = ['main', 'bode_figure']
 
@@ -162,9 +162,9 @@ def bode_figure(design, path):
 
 def _scenario_main(args, argv):
     """--scenario: the scenario's design and its predicted peaks."""
-    from ds_testbed.build import build_ds_controller
-    from ds_testbed.prediction import predict_peaks
-    from ds_testbed.runner import resolve_scenario
+    from .build import build_ds_controller
+    from .prediction import predict_peaks
+    from .runner import resolve_scenario
     given = [a.split('=')[0] for a in argv if a.startswith('--') and a.split('=')[0]
              not in ('--scenario', '--out', '--plant')]
     try:

@@ -7,11 +7,11 @@ import math
 
 from sensor_msgs.msg import JointState
 
-from ds_testbed.build import build_hydraulic
-from ds_testbed.ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
-                                   LoopController, main_for, set_stamp)
-from ds_testbed.runner import Loop
-from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
+from .build import build_hydraulic
+from .ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
+                         LoopController, main_for, set_stamp)
+from .runner import Loop
+from .timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['HydraulicControllerNode', 'main']
 

@@ -18,15 +18,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
+from ds_controller.design import matching_error
 from ds_sim.params import ParameterError
-from ds_testbed.build import build_ds_controller, testbed_models
-from ds_testbed.prediction import predict_peaks
-from ds_testbed.ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
-                                   MASTERS, PROGRAM_COMMAND, SENSORS, LoopController,
-                                   NodeFailure, main_for, set_stamp)
-from .design import matching_error
-from ds_testbed.runner import Loop
-from ds_testbed.timing import sample_index, sample_time_ns, stamp_to_ns
+from .build import build_ds_controller, testbed_models
+from .prediction import predict_peaks
+from .ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
+                         MASTERS, PROGRAM_COMMAND, SENSORS, LoopController,
+                         NodeFailure, main_for, set_stamp)
+from .runner import Loop
+from .timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['DSControllerNode', 'main']
 
