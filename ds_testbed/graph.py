@@ -103,6 +103,9 @@ def main(argv=None):
                    'writing live_frf.csv/.png/.md into DIR')
     p.add_argument('-p', dest='overrides', action='append', default=[],
                    metavar='NAME:=VALUE', help='parameter for every node')
+    p.add_argument('--no-summary', dest='summary', action='store_false',
+                   help="with --bag: skip ds-report's summary (printed, and written into the "
+                   'bag directory, by default)')
     args = p.parse_args(argv)
     try:
         check_scenario(args.scenario, args.overrides)
@@ -118,7 +121,22 @@ def main(argv=None):
     except NodeFailure as exc:
         print(f'ds-graph: error: {exc}', file=sys.stderr)
         return 2
+    if args.bag and args.summary:
+        _print_summary(args.bag)
     return code
+
+
+def _print_summary(bag):
+    """ds-report's summary of the recorded test (its files in the bag directory)."""
+    from .recorder import BagError
+    from .report_tool import report_run
+    try:
+        lines, _, _ = report_run(bag, bag)
+    except BagError as exc:
+        print(f'ds-graph: no summary: {exc}', file=sys.stderr)
+        return
+    for line in lines:
+        print(line)
 
 
 if __name__ == '__main__':

@@ -129,8 +129,8 @@ def _run_graph(path, bag, domain_id, timeout):
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', MPLBACKEND='Agg')
     try:
         proc = subprocess.run([sys.executable, '-m', 'ds_testbed.graph', str(path), '--bag',
-                               str(bag)], env=env, capture_output=True, text=True,
-                              timeout=timeout)
+                               str(bag), '--no-summary'], env=env, capture_output=True,
+                              text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         raise ValueError(f'ds-graph did not end within {timeout:g} s') from None
     try:
