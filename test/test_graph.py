@@ -83,6 +83,22 @@ def test_ds_report_on_a_bare_bag_writes_inside_it(graph_bags, tmp_path):
     assert read_bag(tmp_path / 'a').status == 'finished'        # still a readable bag
 
 
+def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default, tmp_path):
+    """ds-graph --bag ends with ds-report's summary, on stdout and in the bag directory."""
+    import sys
+    from helpers import run
+    bag = tmp_path / 'bag'
+    out = run([Path(sys.executable).parent / 'ds-graph', short_default, '--bag', bag], 300)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert 'status: finished (test finished)' in lines
+    assert any(line.startswith('AMD force vs VS force from the measured w: NRMSE')
+               for line in lines)
+    assert lines[-1] == f"summary: {bag / 'summary.md'}"
+    assert 'AMD force vs VS force' in (bag / 'summary.md').read_text()
+    assert read_bag(bag).status == 'finished'
+
+
 def test_lockstep_is_deterministic(graph_bags):
     a, b = (read_bag(bag) for bag in graph_bags)
     assert np.array_equal(a.frames, b.frames)
