@@ -51,9 +51,9 @@ from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, 
                            AuthenticatedTransport, LinkKey, ProtocolError, RigDescription,
                            TargetFilter, UdpTransport, VersionMismatch, decode, encode,
                            new_nonce, ramp_in_gain, record_fingerprint, session_of)
-from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
-                         PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for,
-                         set_stamp, with_run_id)
+from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION,
+                         EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure,
+                         TestbedNode, main_for, set_stamp, with_run_id)
 from .runner import Loop
 from .scenario import load_scenario, resolve
 from .timing import clock_drift_ppm, sample_index, sample_time_ns, stamp_to_ns
@@ -110,12 +110,14 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.loop = Loop(self.channels)
         self.calibration, self.offset, self.command_calibration = self._calibrations()
         self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)
+        self.applied_pub = self.create_publisher(JointState, APPLIED_COMMAND, LOOP_QOS)
         self.clock_pub = self.create_publisher(Clock, CLOCK, LOOP_QOS)
         self.create_loop_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
         self.create_loop_subscription(JointTrajectory, EXCITATION, self._on_excitation,
                                       EXCITATION_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
         self._frame_msg = self.loop_message(JointState(name=list(self.channels)))
+        self._applied_msg = self.loop_message(JointState(name=['amd']))
         self._clock_msg = Clock()
         self.peer_params, self.ready_peers = {}, set()
         self.controller = None              # the ds_controller's config (its filter)
@@ -573,17 +575,21 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                 self.received_at.pop(k - 4 - self.latency, None)
                 self.arrivals.append(now)
                 self.arrival_k.append(k)
-                self._publish(k, values)
+                self._publish(k, values, applied)
             if self.interlock.tripped:
                 return self._ramp_down(k)
         return False
 
-    def _publish(self, k, values):
+    def _publish(self, k, values, applied):
+        """Frame k, and the command the rig reports it applies from tick k on [m]."""
         ns = sample_time_ns(k, self.fs)
         msg = self._frame_msg
         set_stamp(msg.header.stamp, ns)
         msg.position = values.tolist()
         self.sensors_pub.publish(msg)
+        set_stamp(self._applied_msg.header.stamp, ns)
+        self._applied_msg.position = [float(applied) * self.command_calibration]
+        self.applied_pub.publish(self._applied_msg)
         self.published += 1
         if k % self.params['clock_every'] == 0:
             set_stamp(self._clock_msg.clock, ns)

@@ -36,9 +36,10 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ds_sim.params import ParameterError
 from .recorder import BagWriter
-from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS, DIAGNOSTICS_QOS, EXCITATION,
-                         EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, RECORDER_PROGRESS,
-                         SENSORS, VALVE_COMMAND, NodeFailure, TestbedNode, main_for)
+from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS,
+                         DIAGNOSTICS_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
+                         PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
+                         NodeFailure, TestbedNode, main_for)
 
 __all__ = ['RecorderNode', 'RECORDED', 'qos_dict', 'main']
 
@@ -52,6 +53,7 @@ RECORDED = {
     SENSORS: (JointState, LOOP_QOS),
     PROGRAM_COMMAND: (JointState, LOOP_QOS),
     VALVE_COMMAND: (JointState, LOOP_QOS),
+    APPLIED_COMMAND: (JointState, LOOP_QOS),
     EXCITATION: (JointTrajectory, EXCITATION_QOS),
     CLOCK: (Clock, LOOP_QOS),
     CONFIG: (String, CONFIG_QOS),

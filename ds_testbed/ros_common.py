@@ -48,11 +48,12 @@ from ds_sim.params import ParameterError
 from .process import exit_when_orphaned
 from .scenario import NODE_PARAMS, resolve
 from .timing import sample_index, stamp_to_ns
-from .topics import (CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS, PROGRAM_COMMAND,
-                     RECORDER_PROGRESS, SENSORS, VALVE_COMMAND, header_frame_id)
+from .topics import (APPLIED_COMMAND, CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS,
+                     PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
+                     header_frame_id)
 
-__all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG',
-           'RECORDER_PROGRESS',
+__all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'APPLIED_COMMAND', 'EXCITATION',
+           'CONFIG', 'RECORDER_PROGRESS',
            'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
            'DIAGNOSTICS_QOS', 'MASTERS', 'END_STATES', 'new_run_id', 'with_run_id',
            'TestbedNode', 'LoopController', 'NodeFailure', 'run_nodes', 'main_for', 'set_stamp',

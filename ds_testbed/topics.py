@@ -2,12 +2,16 @@
 """
 import struct
 
-__all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'EXCITATION', 'CONFIG', 'DIAGNOSTICS',
-           'CLOCK', 'RECORDER_PROGRESS', 'MASTERS', 'TOPIC_TYPES', 'header_frame_id']
+__all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'APPLIED_COMMAND', 'EXCITATION',
+           'CONFIG', 'DIAGNOSTICS', 'CLOCK', 'RECORDER_PROGRESS', 'MASTERS', 'TOPIC_TYPES',
+           'header_frame_id']
 
 SENSORS = '/testbed/sensors'
 PROGRAM_COMMAND = '/testbed/program_command'
 VALVE_COMMAND = '/testbed/valve_command'
+# the rig's side: the program command the rig reports it applies from each frame's tick on
+# [m] (published by the hardware bridge with each frame: the bag's record of what the rig did)
+APPLIED_COMMAND = '/testbed/applied_command'
 EXCITATION = '/testbed/excitation'
 CONFIG = '/testbed/config'
 DIAGNOSTICS = '/diagnostics'
@@ -21,6 +25,7 @@ TOPIC_TYPES = {
     SENSORS: 'sensor_msgs/msg/JointState',
     PROGRAM_COMMAND: 'sensor_msgs/msg/JointState',
     VALVE_COMMAND: 'sensor_msgs/msg/JointState',
+    APPLIED_COMMAND: 'sensor_msgs/msg/JointState',
     EXCITATION: 'trajectory_msgs/msg/JointTrajectory',
     CONFIG: 'std_msgs/msg/String',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',

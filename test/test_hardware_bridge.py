@@ -21,6 +21,7 @@ from ds_testbed.recorder import check_bag, read_bag, read_stamps
 from ds_testbed.report import ds_metrics
 from ds_testbed.report_tool import ramp_claim_problems
 from ds_testbed.timing import clock_drift_ppm
+from ds_testbed.topics import APPLIED_COMMAND
 
 from helpers import ds_test, exit_codes
 from test_graph import _scenario
@@ -86,6 +87,16 @@ def assert_every_published_frame_once(result, bag):
     here, only in the tests of the faults that make them."""
     assert check_bag(bag, command_gaps=False, frame_gaps=False) == []   # as ds-report's rig
     assert len(result.frames) == int(result.statistics['published'])
+
+
+def _applied_commands(bag):
+    """The /testbed/applied_command values of a bag [m], in bag order."""
+    from rosbags.rosbag2 import Reader
+    from ds_testbed.recorder import typestore
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == APPLIED_COMMAND]
+        return np.array([typestore().deserialize_cdr(raw, c.msgtype).position[0]
+                         for c, _, raw in reader.messages(conns)])
 
 
 def _stats(result):
@@ -363,6 +374,10 @@ def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_p
     assert 'stopped by the bridge at sample' in out
     volts = emulator['applied_volts']
     assert int(emulator['ramp_from']) > bridge.trip_sample and volts[-1] == 0.0
+    applied = _applied_commands(bag)                     # the bag's record of what the rig did
+    ticks = np.rint(read_stamps(bag, APPLIED_COMMAND) * (FS / 1e9)).astype(int)
+    assert len(applied) == len(result.frames) and applied[-1] == 0.0
+    assert np.array_equal(applied, volts[ticks] * COMMAND_CALIBRATION)
     assert 'ramped the command to zero' in result.reason       # ... and the rig says so:
     assert result.statistics['applied_at_end_v'] == '0' and ramp_claim_problems(result) == []
     held = dataclasses.replace(result, statistics={**result.statistics,

@@ -129,6 +129,7 @@
           <topics subscribe="ALLOW">
             <topic>clock</topic>
             <topic>diagnostics</topic>
+            <topic>testbed/applied_command</topic>
             <topic>testbed/config</topic>
             <topic>testbed/excitation</topic>
             <topic>testbed/program_command</topic>
@@ -181,6 +182,7 @@
             <topic>diagnostics</topic>
             <topic>parameter_events</topic>
             <topic>rosout</topic>
+            <topic>testbed/applied_command</topic>
             <topic>testbed/config</topic>
             <topic>testbed/sensors</topic>
           </topics>
