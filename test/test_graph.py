@@ -329,17 +329,25 @@ def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default
     assert ('plant_sim', {'test_state': 'finished'}) in names          # recorded as it came
 
 
-def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tmp_path):
+@pytest.mark.parametrize('clock', ['lockstep', 'wall'])
+def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tmp_path, clock):
     """A process publishes program commands of 20 mm without the run's id (before: on the
     wall clock such a command drove the AMD, the genuine ones dropped as stale). The
     hydraulic controller drops it and fails the test naming cross-talk on the command topic;
-    the bag has the forged commands as they came, and its program command is the run's."""
+    the bag has the forged commands as they came, and its program command is the run's. (The
+    wall clock at 256 Hz with misses and the force limit lifted, as the wall-clock plumbing
+    test below, for this slow machine.)"""
     from sensor_msgs.msg import JointState
     from ds_testbed.ros_common import LOOP_QOS, PROGRAM_COMMAND
+    scenario = short_default if clock == 'lockstep' else _scenario(
+        tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
+        ds_controller={'limit.force': 1.0e9, 'bench_mode': True},
+        signal_generator={'table.periods': 4, 'table.period_samples': 1024},
+        **{'/**': {'fs': 256.0}})
     forged = JointState(name=['amd'], position=[0.02])
     bag = tmp_path / 'bag'
     with _intruder(JointState, PROGRAM_COMMAND, LOOP_QOS, forged):
-        code, _ = run_graph(short_default, bag=bag, timeout=300)
+        code, _ = run_graph(scenario, bag=bag, timeout=300)
     assert code == 1
     result = read_bag(bag)
     assert result.status == 'failed' and "cross-talk: a message of another run on " \
