@@ -33,17 +33,15 @@ from ds_sim.params import ParameterError, check_positive
 from .build import (build_ds_controller, build_excitation, build_hydraulic, build_plant,
                     interlock_rating, testbed_models)
 from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, CONFIGURE, END, HELLO,
-                           REFUSED, SENSORS, START, STOP, TABLE_3_2, VERSION, LinkSetup,
-                           AuthenticatedTransport, LinkKey, Packet, ProtocolError,
-                           RigDescription, UdpTransport, decode, encode, new_nonce,
-                           ramp_in_gain, record_fingerprint, session_of)
+                           MAX_UNAUTHENTICATED, REFUSED, SENSORS, START, STOP, TABLE_3_2,
+                           VERSION, AuthenticatedTransport, LinkKey, LinkSetup, Packet,
+                           ProtocolError, RigDescription, UdpTransport, decode, encode,
+                           new_nonce, ramp_in_gain, record_fingerprint, session_of)
 from .process import exit_when_orphaned
 from .runner import Loop, RunResult, resolve_scenario
 from .timing import sample_time_ns
 
 __all__ = ['FaultPlan', 'RigModel', 'DaqEmulator', 'run_rig_in_process', 'main']
-
-MAX_UNAUTHENTICATED = 10         # datagrams with a wrong tag during a test that stop it
 
 
 @dataclasses.dataclass

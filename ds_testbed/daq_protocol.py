@@ -42,7 +42,7 @@ __all__ = ['VERSION', 'HELLO', 'DESCRIPTION', 'START', 'STOP', 'SENSORS', 'COMMA
            'VersionMismatch', 'encode', 'decode', 'RigDescription',
            'TABLE_3_2', 'COMMAND_CALIBRATION', 'RECORD_CHECK_SAMPLES', 'record_fingerprint',
            'Transport', 'UdpTransport', 'LinkKey', 'AuthenticatedTransport', 'new_nonce',
-           'session_of', 'TAG_SIZE']
+           'session_of', 'TAG_SIZE', 'MAX_UNAUTHENTICATED']
 
 VERSION = 2
 MAGIC = b'DSTB'
@@ -337,6 +337,7 @@ class UdpTransport(Transport):
 
 
 TAG_SIZE = 16                             # bytes of HMAC-SHA256 kept
+MAX_UNAUTHENTICATED = 10   # datagrams with a wrong tag that end a session (either side): no glitch
 
 
 def new_nonce():

@@ -272,13 +272,11 @@ class FRFAnalyzerNode(TestbedNode):
     def _on_diagnostics(self, msg):
         # the base class stops at once on the master's end of test; an analyser first waits
         # for the frames still in flight (the master announces how many it sent)
-        # (an observer: a status of another run is dropped, the loop nodes fail on cross-talk)
+        # (a status of another run is dropped: `on_cross_talk` only warns)
         for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
-            if values.get('run_id', '') != self.params['run_id']:
-                self.foreign_statuses += 1
-            elif status.name in MASTERS and values.get('test_state') in ('finished', 'failed') \
-                    and self.master is None:
+            values = self.of_this_run(status)
+            if values is not None and status.name in MASTERS and \
+                    values.get('test_state') in ('finished', 'failed') and self.master is None:
                 self.master = (values['test_state'], status.message, values)
                 self._ended_at = time.monotonic()
                 self._check_end()

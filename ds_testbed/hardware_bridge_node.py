@@ -46,11 +46,11 @@ from ds_controller.safety import Interlock
 from ds_sim.params import ParameterError, check_positive
 from .build import interlock_limits, sensor_channels, testbed_models
 from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
-                           RECORD_CHECK_SAMPLES, REFUSED as REFUSED_PACKET,
-                           SENSORS as SENSOR_FRAME, START, STOP, TABLE_3_2, LinkSetup, Packet,
-                           AuthenticatedTransport, LinkKey, ProtocolError, RigDescription,
-                           TargetFilter, UdpTransport, VersionMismatch, decode, encode,
-                           new_nonce, ramp_in_gain, record_fingerprint, session_of)
+                           MAX_UNAUTHENTICATED, RECORD_CHECK_SAMPLES, REFUSED as REFUSED_PACKET,
+                           SENSORS as SENSOR_FRAME, START, STOP, TABLE_3_2,
+                           AuthenticatedTransport, LinkKey, LinkSetup, Packet, ProtocolError,
+                           RigDescription, TargetFilter, UdpTransport, VersionMismatch, decode,
+                           encode, new_nonce, ramp_in_gain, record_fingerprint, session_of)
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION,
                          EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure,
                          TestbedNode, main_for, set_stamp, with_run_id)
@@ -66,7 +66,6 @@ REFUSED_EXIT = 2                 # exit status of a refused configuration
 # reader has matched the writer (its first frames would be lost), as plant_sim waits 0.3 s
 START_SETTLE_S = 0.5
 SHADOW_WAIT_S = 5.0              # after the target's END, for the shadow of the last frames
-MAX_UNAUTHENTICATED = 10         # datagrams with a wrong tag that end a session: not a glitch
 
 
 class BridgeInterlock(Interlock):
