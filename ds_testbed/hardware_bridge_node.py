@@ -56,7 +56,8 @@ from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION,
                          TestbedNode, main_for, set_stamp, with_run_id)
 from .runner import Loop
 from .scenario import load_scenario, resolve
-from .timing import clock_drift_ppm, sample_index, sample_time_ns, stamp_to_ns
+from .timing import (clock_drift_ppm, latency_tail, sample_index, sample_time_ns,
+                     stamp_to_ns)
 
 __all__ = ['HardwareBridgeNode', 'BridgeInterlock', 'main']
 
@@ -760,12 +761,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             elapsed = (self.finished_at or time.monotonic()) - self.started_at
             stats['real_time_factor'] = f'{(self.k + 1) / self.fs / elapsed:.3f}'
         with self._lock:                    # the receive thread appends to these
-            lat = np.array(self.answer_time)
+            stats.update(latency_tail(self.answer_time))
             k, t = np.array(self.arrival_k), np.array(self.arrivals)
-        if len(lat):
-            p50, p99 = np.percentile(lat, [50, 99]) * 1e6
-            stats.update(latency_p50_us=f'{p50:.0f}', latency_p99_us=f'{p99:.0f}',
-                         latency_max_us=f'{lat.max() * 1e6:.0f}', answered=len(lat))
         if self.on_target:
             stats['shadow_max_diff_v'] = f'{self.shadow_max_diff:.3g}'
         if len(t) > 2 * self.fs:

@@ -24,7 +24,7 @@ from .build import build_plant
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
                          LOOP_QOS, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
                          TestbedNode, main_for, set_stamp)
-from .timing import sample_index, sample_time_ns, stamp_to_ns
+from .timing import latency_tail, sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['PlantSimNode', 'main']
 
@@ -265,12 +265,7 @@ class PlantSimNode(TestbedNode):
 
     def latency_statistics(self):
         with self._lock:
-            lat = np.array(self._latency)
-        if not len(lat):
-            return {}
-        p50, p99 = np.percentile(lat, [50, 99]) * 1e6
-        return {'latency_p50_us': f'{p50:.0f}', 'latency_p99_us': f'{p99:.0f}',
-                'latency_max_us': f'{lat.max() * 1e6:.0f}', 'answered': len(lat)}
+            return latency_tail(self._latency)
 
     def _report_loop(self):
         if self.k >= 0 and not self.done:

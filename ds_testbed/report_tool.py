@@ -60,7 +60,8 @@ def report_run(bag, out_dir, wall_time=None):
         what = 'shadow' if on_target else f'{answer} command'
         missed = '' if on_target else f"; missed ticks {stats.get('missed', '?')}"
         head.append(f"wall clock: frame -> {what} latency p50 "
-                    f"{stats['latency_p50_us']} us, p99 {stats['latency_p99_us']} us, max "
+                    f"{stats['latency_p50_us']} us, p99 {stats['latency_p99_us']} us, p99.9 "
+                    f"{stats.get('latency_p999_us', '?')} us, max "
                     f"{stats['latency_max_us']} us{missed}")
     wall = rig or result.resolved['plant_sim'][0].get('clock') == 'wall'
     lost, link_losses = recording_losses(result)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-__all__ = ['sample_time_ns', 'sample_index', 'stamp_to_ns', 'clock_drift_ppm']
+__all__ = ['sample_time_ns', 'sample_index', 'stamp_to_ns', 'clock_drift_ppm', 'latency_tail']
 
 _NS = 1_000_000_000
 
@@ -33,3 +33,15 @@ def clock_drift_ppm(k, arrival, fs):
     q = len(k) // 4
     i, j = np.argmin(late[:q]), len(k) - q + np.argmin(late[-q:])
     return (late[j] - late[i]) / ((k[j] - k[i]) / fs) * 1e6
+
+
+def latency_tail(seconds):
+    """The latency statistics of a wall-clock loop (`seconds`: one per answered frame), as the
+    statuses carry them [us]: p50, p99, p99.9 and max, and how many; {} for none."""
+    lat = np.asarray(seconds, dtype=float) * 1e6
+    if not len(lat):
+        return {}
+    p50, p99, p999 = np.percentile(lat, [50, 99, 99.9])
+    return {'latency_p50_us': f'{p50:.0f}', 'latency_p99_us': f'{p99:.0f}',
+            'latency_p999_us': f'{p999:.0f}', 'latency_max_us': f'{lat.max():.0f}',
+            'answered': len(lat)}

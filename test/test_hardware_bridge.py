@@ -20,7 +20,7 @@ from ds_testbed.hardware_bridge_node import run_rig_graph, start_emulator
 from ds_testbed.recorder import check_bag, read_bag, read_stamps
 from ds_testbed.report import ds_metrics
 from ds_testbed.report_tool import ramp_claim_problems
-from ds_testbed.timing import clock_drift_ppm
+from ds_testbed.timing import clock_drift_ppm, latency_tail
 from ds_testbed.topics import APPLIED_COMMAND
 
 from helpers import ds_test, exit_codes
@@ -553,6 +553,18 @@ def test_clock_drift_estimate_is_robust_to_receiver_stalls():
         stall = slice(start, start + int(rng.integers(100, 300)))
         arrival[stall] = arrival[stall].max() + 0.3 * rng.random()
     assert abs(clock_drift_ppm(k, arrival, fs) - drift * 1e6) < 10
+
+
+def test_latency_tail_is_in_microseconds_and_ordered():
+    """10 000 answers of 500 us with ten of 5 ms (0.1 %) and one of 20 ms: p50 and p99 are
+    the 500 us, p99.9 falls among the slow ones, max is the slowest; no answers: nothing."""
+    seconds = np.full(10_000, 500e-6)
+    seconds[:10], seconds[10] = 5e-3, 20e-3
+    tail = latency_tail(np.random.default_rng(1).permutation(seconds))
+    assert (tail['latency_p50_us'], tail['latency_p99_us']) == ('500', '500')
+    assert 500 < float(tail['latency_p999_us']) <= 5000
+    assert (tail['latency_max_us'], tail['answered']) == ('20000', 10_000)
+    assert latency_tail([]) == {}
 
 
 def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tmp_path):
