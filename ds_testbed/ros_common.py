@@ -390,9 +390,12 @@ class TestbedNode(Node):
         """Until the first frame arrives (`loop_started`), announce ``test_state: ready`` on
         /diagnostics every 0.2 s once `publisher` is matched with `subscribers` readers (its
         consumers, plus the recorder when ``with_recorder``). Discovery of a reader by the graph
-        is not enough: the match of this very publisher can take seconds longer."""
+        is not enough: the match of this very publisher can take seconds longer. On the wall
+        clock the node's set-up is over: the collector is held from now on (`hold_collector`)."""
         need = subscribers + (1 if self.params.get('with_recorder') else 0)
         self.loop_started = False
+        if self.params.get('clock') == 'wall':
+            self.hold_collector()
 
         def tick():
             if self.loop_started or self.done:
