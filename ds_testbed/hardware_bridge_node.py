@@ -56,7 +56,7 @@ from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION,
                          TestbedNode, main_for, set_stamp, with_run_id)
 from .runner import Loop
 from .scenario import load_scenario, resolve
-from .timing import (clock_drift_ppm, latency_tail, sample_index, sample_time_ns,
+from .timing import (LatencyLog, clock_drift_ppm, sample_index, sample_time_ns,
                      stamp_to_ns)
 
 __all__ = ['HardwareBridgeNode', 'BridgeInterlock', 'main']
@@ -462,7 +462,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.received_at = {}                # sample -> perf_counter at arrival
         self.arrivals = array('d')          # perf_counter at arrival of published frames
         self.arrival_k = array('q')         # ... and their sample indices
-        self.answer_time = array('d')
+        self.answer_time = LatencyLog()      # frame received -> its command sent [s]
         self.applied = {}                   # sample -> volts the target applied (target)
         self.shadow_until = math.inf        # the shadow follows the target up to this frame
         self.shadow_max_diff = 0.0
@@ -538,7 +538,9 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self._end('finished', '', 0)
 
     def _on_frame(self, packet, now):
-        """Publish one sensor frame; True once the test is over for the link."""
+        """Publish one sensor frame; True once the test is over for the link. The frame is
+        published after the lock is released: the executor thread's command for the previous
+        frame does not wait for two publishes."""
         k, counts = packet.sample, self.counts
         if k <= self.k:
             counts['duplicates' if k == self.k else 'out_of_order'] += 1
@@ -575,9 +577,10 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                 self.received_at.pop(k - 4 - self.latency, None)
                 self.arrivals.append(now)
                 self.arrival_k.append(k)
-                self._publish(k, values, applied)
             if self.interlock.tripped:
-                return self._ramp_down(k)
+                self._ramp_down(k)
+        if finite:
+            self._publish(k, values, applied)
         return False
 
     def _publish(self, k, values, applied):
@@ -727,7 +730,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
     def _report_running(self):
         if self._running and not self.done:
             self.report(DiagnosticStatus.OK, 'running',
-                        {'test_state': 'running', **self.statistics()})
+                        {'test_state': 'running', **self.statistics(whole=False)})
 
     def on_peer_failed(self, name, reason):
         self._end_from_outside(f'{name} failed: {reason}', f'{name}: {reason}')
@@ -750,7 +753,9 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                 self.transport.send(encode(Packet(STOP)))   # Ctrl-C: the rig stops too
         self._close_link()
 
-    def statistics(self):
+    def statistics(self, whole=True):
+        """The link's counts, and the latency tail of the whole test; a running status
+        (`whole` False) has the latency of the answers since the previous one only."""
         stats = {'samples': self.k + 1, 'published': self.published, **self.counts,
                  'controller_location': self.params['controller_location'],
                  'io_latency': self.latency,
@@ -760,8 +765,10 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         if self.started_at is not None:
             elapsed = (self.finished_at or time.monotonic()) - self.started_at
             stats['real_time_factor'] = f'{(self.k + 1) / self.fs / elapsed:.3f}'
+        stats.update(self.answer_time.whole() if whole else self.answer_time.recent())
+        if not whole:
+            return stats
         with self._lock:                    # the receive thread appends to these
-            stats.update(latency_tail(self.answer_time))
             k, t = np.array(self.arrival_k), np.array(self.arrivals)
         if self.on_target:
             stats['shadow_max_diff_v'] = f'{self.shadow_max_diff:.3g}'

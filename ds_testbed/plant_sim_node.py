@@ -24,7 +24,7 @@ from .build import build_plant
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
                          LOOP_QOS, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
                          TestbedNode, main_for, set_stamp)
-from .timing import latency_tail, sample_index, sample_time_ns, stamp_to_ns
+from .timing import LatencyLog, sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['PlantSimNode', 'main']
 
@@ -64,7 +64,7 @@ class PlantSimNode(TestbedNode):
         self._pending = None           # valve command answering frame k, not yet applied
         self._ready_since = None
         self._lock = threading.Lock()
-        self._latency = []             # wall clock: frame published -> its command received [s]
+        self._latency = LatencyLog()   # wall clock: frame published -> its command received [s]
         self._sent_at = {}
         self._last_uv = 0.0
         self._last_uv_k = -1
@@ -263,26 +263,25 @@ class PlantSimNode(TestbedNode):
             self.feed_watchdog()
             self._publish(k, self.plant.step(uv, self.table[k - 1], self.table[k]))
 
-    def latency_statistics(self):
-        with self._lock:
-            return latency_tail(self._latency)
-
     def _report_loop(self):
         if self.k >= 0 and not self.done:
             self.report(DiagnosticStatus.OK, 'running',
-                        {'test_state': 'running', **self.statistics()})
+                        {'test_state': 'running', **self.statistics(whole=False)})
 
     def on_stop(self):
         self.finished_at = time.monotonic()
 
-    def statistics(self):
+    def statistics(self, whole=True):
+        """Samples, real-time factor; on the wall clock the misses and the latency tail of the
+        whole test (`whole` False, a running status: of the answers since the previous one)."""
         stats = {'samples': self.k + 1, 'published': self.k + 1}
         if self.started_at is not None:
             elapsed = (self.finished_at or time.monotonic()) - self.started_at
             stats['real_time_factor'] = f'{(self.k + 1) / self.fs / elapsed:.3f}'
 
         if self.wall:
-            stats.update(missed=self.missed, **self.latency_statistics())
+            stats.update(missed=self.missed, **(self._latency.whole() if whole else
+                                                self._latency.recent()))
         return stats
 
     def on_peer_failed(self, name, reason):

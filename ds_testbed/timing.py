@@ -1,8 +1,11 @@
 """Sample clock: t_k = k / fs as integer nanoseconds computed from k (no float accumulation)."""
 
+from array import array
+
 import numpy as np
 
-__all__ = ['sample_time_ns', 'sample_index', 'stamp_to_ns', 'clock_drift_ppm', 'latency_tail']
+__all__ = ['sample_time_ns', 'sample_index', 'stamp_to_ns', 'clock_drift_ppm', 'latency_tail',
+           'LatencyLog']
 
 _NS = 1_000_000_000
 
@@ -45,3 +48,30 @@ def latency_tail(seconds):
     return {'latency_p50_us': f'{p50:.0f}', 'latency_p99_us': f'{p99:.0f}',
             'latency_p999_us': f'{p999:.0f}', 'latency_max_us': f'{lat.max():.0f}',
             'answered': len(lat)}
+
+
+class LatencyLog:
+    """The answer latencies of a wall-clock loop [s], appended by the loop's thread and read by
+    the status reports of another without a lock (an array's append and slice are each one
+    step under the GIL). A running status reads only the answers since the previous one
+    (`recent`: about a second's worth, some 50 us of work): the tail of the whole test is a
+    sort of every answer, some ms on the executor thread that also answers the commands, so
+    it is taken once, at the end (`whole`)."""
+
+    def __init__(self):
+        self._seconds = array('d')
+        self._reported = 0
+
+    def append(self, seconds):
+        self._seconds.append(seconds)
+
+    def __len__(self):
+        return len(self._seconds)
+
+    def whole(self):
+        return latency_tail(self._seconds[:])
+
+    def recent(self):
+        n = len(self._seconds)
+        window, self._reported = self._seconds[self._reported:n], n
+        return latency_tail(window)
