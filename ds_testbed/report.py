@@ -26,8 +26,8 @@ from .build import build_vs, interlock_limits, testbed_models
 from .frf import butter_filtfilt
 from .metrics import estimate_delay, frequency_evaluation_index, nrmse_j2, peak_error_j3
 
-__all__ = ['ds_metrics', 'summary_lines', 'warning_lines', 'plot_time_histories',
-           'TimeHistoryMetrics', 'time_history_metrics']
+__all__ = ['ds_metrics', 'summary_lines', 'warning_lines', 'verdict_line', 'IMITATED_NRMSE',
+           'plot_time_histories', 'TimeHistoryMetrics', 'time_history_metrics']
 
 
 def _nrmse(measured, target):
@@ -109,6 +109,9 @@ def summary_lines(result, metrics):
 
 
 NEAR_LIMIT = 0.9       # a peak above this share of its interlock limit is warned of
+# the AMD imitated the VS when its force is within this NRMSE (J2 / 100) of the VS force from
+# the measured w: the project's acceptance of a DS test (the default test reaches 1-3 %)
+IMITATED_NRMSE = 0.05
 
 
 def warning_lines(metrics):
@@ -219,3 +222,27 @@ def time_history_metrics(result, metrics, band, delay_window_s=0.05, cutoff_hz=2
                 estimate_delay(xt, xm, fs=result.fs, max_lag_s=delay_window_s),
                 frequency_evaluation_index(xm, xt, result.fs, band)))
     return out
+
+
+def verdict_line(result, metrics, problems=()):
+    """The one-line verdict on a DS test, the last line of its summary: not judged when the
+    record is not the whole test (`problems`: bag problems) or the test failed; otherwise did
+    the AMD imitate the VS (force NRMSE against `IMITATED_NRMSE`), the PS against the imitated
+    system, and how many warnings."""
+    if problems:
+        return ('verdict: not judged: the bag is not the whole test (bag problems above); '
+                'the errors above are over what it holds')
+    if result.status != 'finished':
+        return f'verdict: the test {result.status}' + (f': {result.reason}'
+                                                        if result.reason else '')
+    nrmse = metrics.get('force_nrmse')
+    if nrmse is None or not math.isfinite(nrmse):
+        return 'verdict: finished; no DS force to judge (no VS, or no load cell)'
+    ok = nrmse <= IMITATED_NRMSE
+    line = (f"verdict: the AMD {'imitated' if ok else 'did NOT imitate'} the VS: force NRMSE "
+            f"{100 * nrmse:.2f} % ({'within' if ok else 'beyond'} "
+            f'{100 * IMITATED_NRMSE:g} %)')
+    if 'ps_accel_nrmse' in metrics:
+        line += f"; PS vs imitated system NRMSE {100 * metrics['ps_accel_nrmse']:.1f} %"
+    warnings = len(warning_lines(metrics))
+    return line + (f'; {warnings} warning(s) above' if warnings else '; no warnings')

@@ -12,7 +12,7 @@ import yaml
 
 from ds_sim.params import ParameterError
 from .recorder import BagError, check_bag, read_bag
-from .report import ds_metrics, plot_time_histories, summary_lines
+from .report import ds_metrics, plot_time_histories, summary_lines, verdict_line
 
 __all__ = ['main', 'report_run', 'bag_and_out', 'recording_losses', 'ramp_claim_problems']
 
@@ -88,9 +88,11 @@ def report_run(bag, out_dir, wall_time=None):
     plot_time_histories(result, metrics, plot, title=str(out_dir.name))
     resolved = {spec: {'params': p, 'groups': g} for spec, (p, g) in result.resolved.items()}
     (out_dir / 'resolved.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))
+    verdict = verdict_line(result, metrics, problems)
     (out_dir / 'summary.md').write_text('# DS test summary\n\n' +
-                                        '\n'.join(f'- {line}' for line in lines) + '\n')
-    lines += [f'bag: {bag}', f'plot: {plot}', f'summary: {out_dir / "summary.md"}']
+                                        '\n'.join(f'- {line}' for line in lines + [verdict])
+                                        + '\n')
+    lines += [f'bag: {bag}', f'plot: {plot}', f'summary: {out_dir / "summary.md"}', verdict]
     return lines, result, problems
 
 

@@ -323,9 +323,10 @@ done
     grep -h '^daq_emulator: \(record played\|stopped\)' "$RUN_DIR/daq_emulator.log" || true
 WALL=$(python3 -c "print(f'{$T1 - $T0:.3f}')")
 if [ -z "$FAILED" ] || { [ "${CODES[$FAILED]}" != 2 ] && [ -f "$RUN_DIR/bag/metadata.yaml" ]; }; then
-    ds-report "$RUN_DIR" --wall-time "$WALL" || STATUS=1
+    # the live analysis first: ds-report's last line is the verdict on the test
     [ -f "$RUN_DIR/live_frf.md" ] && { echo "live analysis (frf_analyzer, $RUN_DIR/live_frf.md):";
         grep '^- ' "$RUN_DIR/live_frf.md" || true; }
+    ds-report "$RUN_DIR" --wall-time "$WALL" || STATUS=1
 fi
 if [ -n "$FAILED" ]; then
     # the one reason, last: the node that failed, in its own words

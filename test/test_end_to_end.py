@@ -47,7 +47,8 @@ def test_shell_script_runs_the_scenario_as_processes_and_records_a_bag(tmp_path)
                                     'signal_generator', 'recorder'}
     for name in ('summary.md', 'plot.png', 'resolved.yaml', 'scenario.yaml'):
         assert (run_dir / name).is_file(), name
-    assert 'NRMSE' in out.stdout
+    # the main job's last line is the verdict on the test
+    assert out.stdout.strip().splitlines()[-1].startswith('verdict: the AMD imitated the VS')
     log = (run_dir / 'ds_controller.log').read_text()       # predicted before the test
     assert "predicted peaks (plant_sim 'amd_ps'" in log and 'valve_command' in log
 

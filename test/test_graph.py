@@ -84,7 +84,8 @@ def test_ds_report_on_a_bare_bag_writes_inside_it(graph_bags, tmp_path):
 
 
 def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default, tmp_path):
-    """ds-graph --bag ends with ds-report's summary, on stdout and in the bag directory."""
+    """ds-graph --bag ends with ds-report's summary, on stdout and in the bag directory, and
+    its last line is the verdict."""
     import sys
     from helpers import run
     bag = tmp_path / 'bag'
@@ -94,7 +95,8 @@ def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default, t
     assert 'status: finished (test finished)' in lines
     assert any(line.startswith('AMD force vs VS force from the measured w: NRMSE')
                for line in lines)
-    assert lines[-1] == f"summary: {bag / 'summary.md'}"
+    assert lines[-2] == f"summary: {bag / 'summary.md'}"
+    assert lines[-1].startswith('verdict: the AMD imitated the VS: force NRMSE ')
     assert 'AMD force vs VS force' in (bag / 'summary.md').read_text()
     assert read_bag(bag).status == 'finished'
 

@@ -1,5 +1,7 @@
 """Know before running (issue 16): the linear prediction of a DS test's peaks against the
 in-process run of the same scenario, and its warnings."""
+import dataclasses
+
 import numpy as np
 import pytest
 import yaml
@@ -7,7 +9,7 @@ import yaml
 from ds_testbed.design_tool import main as design_main
 from ds_testbed import build
 from ds_testbed.prediction import predict_peaks
-from ds_testbed.report import ds_metrics, summary_lines
+from ds_testbed.report import IMITATED_NRMSE, ds_metrics, summary_lines, verdict_line
 from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.runner import resolve_scenario, run_scenario
 from ds_testbed.scenario import config_dir
@@ -136,3 +138,25 @@ def test_ds_design_predicts_a_scenario_and_warns(tmp_path, capsys):
     assert "'--vs-f'" in capsys.readouterr().err
     with pytest.raises(SystemExit):                # no abbreviation slips past the check
         design_main(['--scen', str(path)])
+
+
+def test_the_summary_ends_with_a_verdict_that_judges_only_a_whole_record():
+    """The default test imitates its VS (force NRMSE of 1-3 %: within 5 %); the VS of 1.2 M_t
+    saturates the valve and does not (its NRMSE is beyond 5 %, the line names the warning);
+    a failed test and a record with bag problems are not judged at all."""
+    good = run_scenario(_scenario('ds_default.yaml'))
+    line = verdict_line(good, ds_metrics(good))
+    assert line.startswith('verdict: the AMD imitated the VS: force NRMSE ')
+    assert line.endswith('(within 5 %); PS vs imitated system NRMSE '
+                         f"{100 * ds_metrics(good)['ps_accel_nrmse']:.1f} %; no warnings")
+    heavy = run_scenario(_scenario('ds_default.yaml',
+                                   ds_controller={'vs.mass': 1.2 * 688.24846252}))
+    metrics = ds_metrics(heavy)
+    assert metrics['force_nrmse'] > IMITATED_NRMSE
+    assert 'did NOT imitate' in (line := verdict_line(heavy, metrics))
+    assert 'beyond 5 %' in line and '1 warning(s) above' in line
+    failed = dataclasses.replace(good, status='failed', reason='interlock tripped: stroke')
+    assert verdict_line(failed, ds_metrics(failed)) == \
+        'verdict: the test failed: interlock tripped: stroke'
+    assert verdict_line(good, ds_metrics(good), ['samples 5..9 missing (5)']).startswith(
+        'verdict: not judged: the bag is not the whole test')
