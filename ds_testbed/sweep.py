@@ -37,8 +37,19 @@ from .process import process_pool
 
 __all__ = ['load_sweep', 'run_case', 'run_sweep', 'main']
 
-METRICS = ('frf_complex_error', 'frf_magnitude_error_db', 'frf_phase_error_deg', 'force_nrmse',
-           'ps_accel_nrmse', 'valve_peak_v')
+# a row's metric -> (its results.csv column, named with its unit; the factor from the row's
+# value to it; the axis label of summary.png). Rows hold the fractions of ds-analyze/ds-report;
+# the CSV and the plot use the units of every printout
+METRICS = {
+    'frf_complex_error': ('frf_complex_error_pct', 100.0, 'FRF complex error e [%]'),
+    'frf_magnitude_error_db': ('frf_magnitude_error_max_db', 1.0,
+                               'FRF magnitude error, max [dB]'),
+    'frf_phase_error_deg': ('frf_phase_error_max_deg', 1.0, 'FRF phase error, max [deg]'),
+    'force_nrmse': ('force_nrmse_pct', 100.0, 'AMD force vs VS force, NRMSE [%]'),
+    'ps_accel_nrmse': ('ps_accel_nrmse_pct', 100.0,
+                       'PS acceleration vs imitated system, NRMSE [%]'),
+    'valve_peak_v': ('valve_peak_v', 1.0, 'peak valve command [V]'),
+}
 
 
 def load_sweep(path):
@@ -199,16 +210,16 @@ def run_sweep(base, cases, workers=None, progress=True, graph=False):
 
 
 def _write(rows, keys, out):
+    metrics = [m for m in METRICS if any(m in r for r in rows)]
     columns = list(dict.fromkeys([k for row in rows for k in row if k not in METRICS
-                                  and k != 'status'] + ['status'] +
-                                 [m for m in METRICS if any(m in r for r in rows)]))
+                                  and k != 'status'] + ['status'])) + metrics
     with open(out / 'results.csv', 'w', encoding='utf-8') as stream:
-        stream.write(','.join(columns) + '\n')
+        stream.write(','.join(METRICS[c][0] if c in METRICS else c for c in columns) + '\n')
         for row in rows:
-            stream.write(','.join(_cell(row.get(c, '')) for c in columns) + '\n')
-    metric = next((m for m in METRICS if any(m in r for r in rows)), None)
-    if metric is None or not keys:
+            stream.write(','.join(_cell(_in_units(row, c)) for c in columns) + '\n')
+    if not metrics or not keys:
         return None
+    metric = metrics[0]
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -216,12 +227,12 @@ def _write(rows, keys, out):
     x_key = keys[0]
     groups = sorted({repr(r.get(keys[1])) for r in rows}) if len(keys) > 1 else ['all']
     for g in groups:
-        pts = sorted((r[x_key], r[metric]) for r in rows if metric in r and
+        pts = sorted((r[x_key], _in_units(r, metric)) for r in rows if metric in r and
                      (len(keys) < 2 or repr(r.get(keys[1])) == g))
         if pts:
             ax.plot(*zip(*pts), 'o-', label=f'{keys[1]} = {g}' if len(keys) > 1 else None)
     ax.set_xlabel(x_key)
-    ax.set_ylabel(metric)
+    ax.set_ylabel(METRICS[metric][2])
     ax.grid(alpha=0.3)
     if len(keys) > 1:
         ax.legend(fontsize=8)
@@ -229,6 +240,12 @@ def _write(rows, keys, out):
     fig.savefig(out / 'summary.png', dpi=100)
     plt.close(fig)
     return out / 'summary.png'
+
+
+def _in_units(row, column):
+    """The row's value of `column` in the unit of its results.csv header."""
+    value = row.get(column, '')
+    return value * METRICS[column][1] if column in METRICS and value != '' else value
 
 
 def _cell(value):

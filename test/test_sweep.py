@@ -28,7 +28,13 @@ def test_grid_and_cases_run_and_a_failed_case_is_a_row(tmp_path):
     assert rows[0]['frf_complex_error'] < rows[1]['frf_complex_error'] < 0.1
     assert main([str(path), '--out', str(tmp_path / 'out'), '--workers', '1']) == 0
     text = (tmp_path / 'out' / 'results.csv').read_text()
-    assert text.count('\n') == 4 and 'frf_complex_error' in text
+    assert text.count('\n') == 4
+    # the CSV in the units of its header, as every printout: the errors in %
+    header, first = [line.split(',') for line in text.splitlines()[:2]]
+    for column, name in (('frf_complex_error_pct', 'frf_complex_error'),
+                         ('force_nrmse_pct', 'force_nrmse')):
+        assert float(first[header.index(column)]) == pytest.approx(100 * rows[0][name],
+                                                                   rel=1e-5)
     assert (tmp_path / 'out' / 'summary.png').is_file()
 
 
