@@ -258,9 +258,9 @@ def checks(results, sweep_rows):
     if sweep_rows:
         linear = {_grid_key(dict(r['case'].overrides)): r.get('e', math.nan)
                   for r in _by(results, 1) if r['case'].label.endswith(', linear')}
-        mismatched = [key for key, e in ((_grid_key(row), row.get('frf_complex_error'))
-                                         for row in sweep_rows)
-                      if e is None or not math.isclose(e, linear.get(key, math.nan),
+        mismatched = [key for key, e in ((_grid_key(row), row.get('frf_complex_error_pct'))
+                                         for row in sweep_rows)      # results.csv's unit: %
+                      if e is None or not math.isclose(e / 100, linear.get(key, math.nan),
                                                        rel_tol=1e-5)]
         check(1, f'ds-sweep of the {len(sweep_rows)} runs: its table matches the per-run '
               'results (6 significant digits)', len(sweep_rows) == len(linear) and not mismatched,

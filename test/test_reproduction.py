@@ -82,12 +82,12 @@ def test_family1_prediction_and_sweep_table_checks():
         results[-1]['case'] = Case(1, results[-1]['case'].label, 'amd_only_1dof.yaml',
                                    (('ds_controller.vs.f_hz', f), ('/**.hydraulic.kp_knob', knob)))
         rows.append({'ds_controller.vs.f_hz': f, '/**.hydraulic.kp_knob': float(knob),
-                     'frf_complex_error': float(f'{e:.6g}')})
+                     'frf_complex_error_pct': float(f'{100 * e:.6g}')})   # as in results.csv
     assert all(ok for *_, ok, _ in checks(results, rows))
-    rows[1]['frf_complex_error'] = 0.16                       # the table disagrees with the run
+    rows[1]['frf_complex_error_pct'] = 16.0                   # the table disagrees with the run
     assert not all(ok for *_, ok, _ in checks(results, rows))
     assert not all(ok for *_, ok, _ in checks(results, rows[:1]))   # a row is missing
-    rows[1]['frf_complex_error'] = 0.15
+    rows[1]['frf_complex_error_pct'] = 15.0
     results[0]['e_predicted'] = 0.03                          # the run disagrees with the design
     assert sum(not ok for *_, ok, _ in checks(results, rows)) == 1
 
