@@ -27,8 +27,9 @@ def ramp_claim_problems(result):
     return []
 
 
-def report_run(bag, out_dir, wall_time=None):
-    """Write the summary files of the test in `bag` into `out_dir`; returns the summary lines."""
+def report_run(bag, out_dir, wall_time=None, interrupted=False):
+    """Write the summary files of the test in `bag` into `out_dir`; returns the summary lines
+    (the last one the verdict; not judged for a run that was `interrupted`)."""
     result = read_bag(bag)
     metrics = ds_metrics(result)
     plant_p, _ = result.resolved.get('plant_sim', ({}, {}))
@@ -88,7 +89,7 @@ def report_run(bag, out_dir, wall_time=None):
     plot_time_histories(result, metrics, plot, title=str(out_dir.name))
     resolved = {spec: {'params': p, 'groups': g} for spec, (p, g) in result.resolved.items()}
     (out_dir / 'resolved.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))
-    verdict = verdict_line(result, metrics, problems)
+    verdict = verdict_line(result, metrics, problems, interrupted)
     (out_dir / 'summary.md').write_text('# DS test summary\n\n' +
                                         '\n'.join(f'- {line}' for line in lines + [verdict])
                                         + '\n')
@@ -126,16 +127,18 @@ def main(argv=None):
                    'real-time factor')
     p.add_argument('--out', type=Path, help='output directory (default: the run directory, or '
                    "a bare bag's own directory)")
+    p.add_argument('--interrupted', action='store_true', help='the run was interrupted (Ctrl-C): '
+                   'the summary says so and judges nothing')
     args = p.parse_args(argv)
     bag, out = bag_and_out(args.path, args.out)
     try:
-        lines, result, problems = report_run(bag, out, args.wall_time)
+        lines, result, problems = report_run(bag, out, args.wall_time, args.interrupted)
     except (BagError, ParameterError, OSError) as exc:
         print(f'ds-report: error: {exc}', file=sys.stderr)
         return 2
     for line in lines:
         print(line)
-    return 0 if result.status == 'finished' and not problems else 1
+    return 0 if result.status == 'finished' and not problems and not args.interrupted else 1
 
 
 if __name__ == '__main__':

@@ -150,11 +150,18 @@ start() {   # start <node> [extra ros args...]
     "${rt[@]}" "$node" "${ARGS[@]}" "${enclave[@]}" "$@" > "$RUN_DIR/$node.log" 2>&1 &
     PIDS[$node]=$!
 }
+running() {   # running <pid>: the process exists and is not a zombie (exited, not yet reaped:
+    # kill -0 succeeds on one, and in a trap handler bash may not have reaped it yet)
+    local stat
+    kill -0 "$1" 2>/dev/null && read -r stat < "/proc/$1/stat" 2>/dev/null || return 1
+    stat=${stat##*) }
+    [ "${stat%% *}" != Z ]
+}
 wait_all() {   # wait_all <tenths of a second>: true once every node has exited
     local pid alive
     for _ in $(seq "$1"); do
         alive=0
-        for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+        for pid in "${PIDS[@]}"; do running "$pid" && alive=1; done
         [ "$alive" = 0 ] && return 0
         sleep 0.1
     done
@@ -166,19 +173,20 @@ stop_all() {   # SIGINT, then SIGTERM, then SIGKILL, 5 s apart, for whatever is 
     for sig in INT TERM KILL; do
         wait_all 1 && return
         for node in "${!PIDS[@]}"; do
-            if kill -0 "${PIDS[$node]}" 2>/dev/null; then
+            if running "${PIDS[$node]}"; then
                 STOPPED[$node]=$sig
                 kill -s "$sig" "${PIDS[$node]}" 2>/dev/null || true
             fi
         done
         wait_all 50 && return
     done
+    return 0   # what even SIGKILL left is named by write_codes; never an exit by set -e here
 }
 declare -A CODES
 reap() {   # reap <node>: true once it has exited, its status in CODES
     local node="$1" code=0
     [ -n "${CODES[$node]+set}" ] && return 0
-    kill -0 "${PIDS[$node]}" 2>/dev/null && return 1
+    running "${PIDS[$node]}" && return 1
     wait "${PIDS[$node]}" || code=$?
     CODES[$node]=$code
 }
@@ -199,9 +207,14 @@ write_codes() {   # exit_codes.txt: "<node> <status> [note]" for every node star
     done
 }
 interrupted() {
+    trap - INT TERM    # a second Ctrl-C ends the script at once
     echo "ds_test.sh: interrupted, stopping the nodes" >&2
     stop_all
     write_codes
+    # the summary of what was recorded, marked interrupted (its verdict: not judged)
+    if [ -f "$RUN_DIR/bag/metadata.yaml" ]; then
+        ds-report "$RUN_DIR" --interrupted 2>&1 | tail -n 1 || true
+    fi
     exit 130
 }
 trap interrupted INT TERM

@@ -79,6 +79,30 @@ def _first_frame(timeout, sample=0):
         rclpy.try_shutdown(context=context)
 
 
+def test_ctrl_c_on_the_script_leaves_exit_codes_and_a_summary_marked_interrupted(tmp_path):
+    """SIGINT to ds_test.sh alone mid-test (a terminal's Ctrl-C reaches the script; the nodes
+    are in process groups of their own): exit 130, every node in exit_codes.txt, and a
+    summary of the closed bag whose verdict judges nothing, printed last."""
+    scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
+                                         'table.amplitude': 1.0, 'table.duration': 30.0,
+                                         'table.fade_in': 1.0})
+    with start(['bash', REPO / 'scripts' / 'ds_test.sh', scenario], stdout=subprocess.PIPE,
+               stderr=subprocess.PIPE, text=True) as proc:
+        assert _first_frame(120.0), 'the graph did not start streaming'
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out + err
+    run_dir = run_dir_of(out)
+    assert set(exit_codes(run_dir)) == {*NODES, 'frf_analyzer'}
+    assert out.strip().splitlines()[-1].startswith(
+        'verdict: not judged: the run was interrupted (Ctrl-C or SIGTERM) after ')
+    summary = (run_dir / 'summary.md').read_text()
+    assert 'the run was interrupted' in summary and 'status: ' in summary
+    frames = read_bag(run_dir / 'bag').frames                    # what was recorded, readable
+    assert len(frames) > 0 and f'after {len(frames) / 1024:.2f} s of test' in summary
+
+
 def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_path):
     scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
                                          'table.amplitude': 1.0, 'table.duration': 30.0,
