@@ -54,8 +54,8 @@ class LatencyLog:
     """The answer latencies of a wall-clock loop [s], appended by the loop's thread and read by
     the status reports of another without a lock (an array's append and slice are each one
     step under the GIL). A running status reads only the answers since the previous one
-    (`recent`: about a second's worth, some 50 us of work): the tail of the whole test is a
-    sort of every answer, some ms on the executor thread that also answers the commands, so
+    (`recent`: about a second's worth, 0.1 ms of work here): the tail of the whole test is a
+    sort of every answer, 2-3 ms at 60 s on the executor thread that also answers the commands, so
     it is taken once, at the end (`whole`)."""
 
     def __init__(self):
