@@ -51,6 +51,8 @@ DEFAULT_FS = 1024.0
 
 _ELCENTRO_FILE = 'elcentro_1940_ns.txt'
 _CLIP_FACTOR = 0.95          # clip level of the crest-factor iteration, times the best peak
+PHASES = ('schroeder', 'random')
+AMPLITUDE_CONVENTIONS = ('peak', 'rms', 'line')
 _AA_ATTENUATION_DB = 80.0    # stop-band attenuation of the El Centro resampling filter
 _AA_PASS_FRACTION = 0.9      # pass band edge as a fraction of the lower Nyquist frequency
 _MAX_RATIO_DENOMINATOR = 1000
@@ -212,8 +214,8 @@ class MultisinePeriod:
         Cosine phases [rad] of the lines.
     crest_factor : float
         Peak over RMS of the samples.
-    schroeder_crest_factor : float
-        Crest factor with the plain Schroeder phases, for comparison.
+    initial_crest_factor : float
+        Crest factor with the starting phases (Schroeder or random), for comparison.
     line_amplitude : float
         Amplitude of each sine component for unit peak.
     """
@@ -222,7 +224,7 @@ class MultisinePeriod:
     bins: np.ndarray
     phases: np.ndarray
     crest_factor: float
-    schroeder_crest_factor: float
+    initial_crest_factor: float
     line_amplitude: float
 
 
@@ -392,14 +394,22 @@ def _synthesise(bins, phases, n):
     return np.fft.irfft(spectrum, n)
 
 
+def _start_phases(kind, n_lines, seed):
+    if kind == 'schroeder':
+        return schroeder_phases(n_lines)
+    return np.random.default_rng(seed).uniform(-np.pi, np.pi, n_lines)
+
+
 def multisine_period(period_samples=4096, fs=DEFAULT_FS, f_min=0.0, f_max=None, lines=None,
-                     crest_iterations=200):
+                     crest_iterations=200, phases='schroeder', seed=0):
     """One period of a low-crest-factor multisine with unit peak.
 
     The lines are the FFT bins k of an N-sample period with ``f_min <= k*fs/N <= f_max``
     (DC and the Nyquist bin are never excited), or `lines` consecutive bins from the first
     bin at or above `f_min`. All lines have the same amplitude. The phases start as Schroeder
-    phases and are then improved by a time/frequency-domain swapping iteration in the spirit
+    phases (`phases` 'schroeder': each line's energy comes at its own time of the period, as
+    in a sweep) or uniformly random ones ('random', from `seed`: no such order) and are then
+    improved by a time/frequency-domain swapping iteration in the spirit
     of Van der Ouderaa, Schoukens and Renneboog (1988): clip the time signal at 0.95 times the
     best peak found so far, take the phases of the clipped signal's spectrum on the excited
     bins, resynthesise with flat amplitudes, keep the best. The result is always a flat
@@ -416,7 +426,13 @@ def multisine_period(period_samples=4096, fs=DEFAULT_FS, f_min=0.0, f_max=None, 
     lines : int, optional
         Number of lines instead of `f_max`.
     crest_iterations : int
-        Iterations of the crest-factor minimisation (0: plain Schroeder phases).
+        Iterations of the crest-factor minimisation (0: the starting phases). From random
+        phases it needs about 2000 (1-100 Hz, 396 lines: crest factor 1.46-1.49 for seeds 0-2;
+        1.9-2.2 after 200).
+    phases : str
+        Starting phases, one of `PHASES`.
+    seed : int
+        Seed of the random starting phases (>= 0).
 
     Returns
     -------
@@ -425,11 +441,13 @@ def multisine_period(period_samples=4096, fs=DEFAULT_FS, f_min=0.0, f_max=None, 
     fs = _fs(fs)
     n = _integer('period_samples', period_samples, 2)
     iterations = _integer('crest_iterations', crest_iterations, 0)
+    kind = _choice('phases', phases, PHASES)
+    seed = _integer('seed', seed, 0)
     bins = _excited_bins(n, fs, f_min, f_max, lines)
 
-    phases = schroeder_phases(bins.size)
+    phases = _start_phases(kind, bins.size, seed)
     x = _synthesise(bins, phases, n)
-    schroeder_cf = best_cf = crest_factor(x)
+    initial_cf = best_cf = crest_factor(x)
     best_phases = phases
     for _ in range(iterations):
         level = _CLIP_FACTOR * best_cf * math.sqrt(float(np.mean(x * x)))
@@ -442,13 +460,13 @@ def multisine_period(period_samples=4096, fs=DEFAULT_FS, f_min=0.0, f_max=None, 
     peak = float(np.max(np.abs(x)))
     x = x / peak
     return MultisinePeriod(samples=x, bins=bins, phases=best_phases,
-                           crest_factor=crest_factor(x), schroeder_crest_factor=schroeder_cf,
+                           crest_factor=crest_factor(x), initial_crest_factor=initial_cf,
                            line_amplitude=2.0 / n / peak)
 
 
 def multisine(amplitude, period_samples=4096, f_min=0.0, f_max=None, lines=None, periods=1,
               crest_iterations=200, fs=DEFAULT_FS, pre_roll=0.0, post_roll=0.0, fade_in=0.0,
-              fade_out=0.0):
+              fade_out=0.0, amplitude_convention='peak', phases='schroeder', seed=0):
     """Periodic multisine: one period from `multisine_period`, scaled and tiled.
 
     Periods are bit-for-bit identical (one period is built and repeated).
@@ -456,7 +474,11 @@ def multisine(amplitude, period_samples=4096, f_min=0.0, f_max=None, lines=None,
     Parameters
     ----------
     amplitude : float
-        Peak of the signal, ``max|x|`` over the samples [signal unit: m, m/s^2, V, ...].
+        Size of the signal in the sense of `amplitude_convention` [signal unit: m, m/s^2, V].
+    amplitude_convention : str
+        'peak' (``max|x|`` over the samples), 'rms' (of a period) or 'line' (the amplitude of
+        each sine): the readings of the dissertation's "0.5 g multisine" (section 4.4;
+        docs/reproduction_notes.md, family 2, compares them).
     period_samples : int
         Period N [samples]; the line spacing is ``fs/N`` [Hz].
     f_min, f_max : float
@@ -466,7 +488,9 @@ def multisine(amplitude, period_samples=4096, f_min=0.0, f_max=None, lines=None,
     periods : int
         Number of periods (>= 1).
     crest_iterations : int
-        Iterations of the crest-factor minimisation (0: Schroeder phases).
+        Iterations of the crest-factor minimisation (0: the starting phases).
+    phases, seed
+        Starting phases; see `multisine_period`.
     fs : float
         Sample rate [Hz].
     pre_roll, post_roll : float
@@ -478,21 +502,26 @@ def multisine(amplitude, period_samples=4096, f_min=0.0, f_max=None, lines=None,
     Returns
     -------
     Signal
-        Metadata: ``crest_factor``, ``schroeder_crest_factor``, ``excited_bins`` (bins of one
-        period), ``frequencies`` [Hz], ``line_amplitude``, ``resolution`` [Hz],
+        Metadata: ``crest_factor``, ``initial_crest_factor``, ``excited_bins`` (bins of one
+        period), ``frequencies`` [Hz], ``peak``, ``rms``, ``line_amplitude``, ``resolution`` [Hz],
         ``period_samples``, ``periods``, ``first_period_start`` (sample index of the first
         period, = ``start_index``), ``steady_periods`` (range of period indices untouched by
         the fades).
     """
     amplitude = _amplitude(amplitude)
+    convention = _choice('amplitude_convention', amplitude_convention, AMPLITUDE_CONVENTIONS)
     fs = _fs(fs)
     periods = _integer('periods', periods, 1)
     crest_iterations = _integer('crest_iterations', crest_iterations, 0)
     pre_roll, post_roll, fade_in, fade_out = _check_rolls(pre_roll, post_roll, fade_in,
                                                           fade_out)
-    period = multisine_period(period_samples, fs, f_min, f_max, lines, crest_iterations)
+    period = multisine_period(period_samples, fs, f_min, f_max, lines, crest_iterations, phases,
+                              seed)
     n = period.samples.size
-    one = amplitude * period.samples
+    # the period has unit peak: its rms is 1 / crest factor, each line `line_amplitude`
+    unit = {'peak': 1.0, 'rms': 1.0 / period.crest_factor, 'line': period.line_amplitude}
+    peak = amplitude / unit[convention]
+    one = peak * period.samples
     active = np.tile(one, periods)
     n_in, n_out = _to_samples(fade_in, fs), _to_samples(fade_out, fs)
     description = {
@@ -501,15 +530,18 @@ def multisine(amplitude, period_samples=4096, f_min=0.0, f_max=None, lines=None,
         'lines': None if lines is None else int(period.bins.size), 'periods': periods,
         'crest_iterations': crest_iterations, 'fs': fs, 'pre_roll': pre_roll,
         'post_roll': post_roll, 'fade_in': fade_in, 'fade_out': fade_out,
+        'amplitude_convention': convention, 'phases': phases, 'seed': int(seed),
     }
     first_steady = -(-n_in // n)
     stop_steady = periods - (-(-n_out // n))
     metadata = {
         'crest_factor': period.crest_factor,
-        'schroeder_crest_factor': period.schroeder_crest_factor,
+        'initial_crest_factor': period.initial_crest_factor,
         'excited_bins': period.bins.copy(),
         'frequencies': period.bins * (fs / n),
-        'line_amplitude': amplitude * period.line_amplitude,
+        'peak': peak,
+        'rms': peak / period.crest_factor,
+        'line_amplitude': peak * period.line_amplitude,
         'resolution': fs / n,
         'period_samples': n,
         'periods': periods,

@@ -73,15 +73,44 @@ def test_multisine_crest_factor(fig334):
     assert 1.6 < schroeder.metadata['crest_factor'] < 1.7
     cf = fig334.metadata['crest_factor']
     assert cf < 1.5
-    assert cf < fig334.metadata['schroeder_crest_factor']
+    assert cf < fig334.metadata['initial_crest_factor']
     assert cf == pytest.approx(sg.crest_factor(fig334.active[:4096]), rel=1e-12)
-    assert fig334.metadata['schroeder_crest_factor'] == pytest.approx(
+    assert fig334.metadata['initial_crest_factor'] == pytest.approx(
         schroeder.metadata['crest_factor'], rel=1e-12)
 
 
 def test_multisine_peak_equals_amplitude(fig334, example):
     assert np.max(np.abs(fig334.samples)) == pytest.approx(0.2 * 0.0254, rel=1e-15)
     assert np.max(np.abs(example.samples)) == pytest.approx(4.903, rel=1e-15)
+
+
+@pytest.mark.parametrize('convention', ['peak', 'rms', 'line'])
+def test_multisine_amplitude_convention(convention):
+    sig = sg.multisine(2.0, 4096, f_min=1.0, f_max=100.0, amplitude_convention=convention)
+    period = sig.active
+    measured = {'peak': np.max(np.abs(period)), 'rms': np.sqrt(np.mean(period ** 2)),
+                'line': 2.0 * np.abs(np.fft.rfft(period))[sig.metadata['excited_bins']] / 4096}
+    np.testing.assert_allclose(measured[convention], 2.0, rtol=1e-12)
+    for name in ('peak', 'rms'):
+        assert sig.metadata[name] == pytest.approx(float(measured[name]), rel=1e-12)
+    # one waveform, three scales: peak / rms is the crest factor whatever the convention
+    assert sig.metadata['peak'] / sig.metadata['rms'] == pytest.approx(
+        sig.metadata['crest_factor'], rel=1e-12)
+
+
+def test_multisine_random_phases_reach_a_low_crest_factor_with_more_iterations():
+    # random starting phases are far from the minimum (crest ~3); 2000 iterations bring the
+    # 1-100 Hz multisine to about the Schroeder start's 1.48
+    sig = sg.multisine(1.0, 4096, f_min=1.0, f_max=100.0, phases='random', seed=0,
+                       crest_iterations=2000)
+    assert sig.metadata['initial_crest_factor'] > 2.5
+    assert sig.metadata['crest_factor'] < 1.5
+    _check_flat_spectrum(sig.active, sig.metadata['excited_bins'])
+    again = sg.build_signal(sig.description)
+    assert np.array_equal(again.samples, sig.samples)
+    other = sg.multisine(1.0, 4096, f_min=1.0, f_max=100.0, phases='random', seed=1,
+                         crest_iterations=2000)
+    assert not np.array_equal(other.samples, sig.samples)
 
 
 def test_multisine_layout_and_pre_post_roll(example):
@@ -351,6 +380,9 @@ REFUSALS = [
     (_with(f_max=None), 'f_max'),
     (_with(f_max=None, lines=5000), 'lines'),
     (_with(crest_iterations=-1), 'crest_iterations'),
+    (_with(amplitude_convention='rms_peak'), 'amplitude_convention'),
+    (_with(phases='newman'), 'phases'),
+    (_with(phases='random', seed=-1), 'seed'),
     (_with(fs=-1024.0), 'fs'),
     (_with(pre_roll=-0.5), 'pre_roll'),
     (_with(post_roll=float('nan')), 'post_roll'),
