@@ -11,7 +11,9 @@ table of metrics, each beside what the dissertation reports.
    (checked against the sampled-data prediction of the design, and run as a `ds-sweep`
    whose table must agree with the per-run results) and the nonlinear one.
 2. 5 Hz VS with 5, 2 and 1 % damping (Figs. 4.11-4.12) and the 2 Hz VS (Fig. 4.13), nonlinear
-   plant, 0.5 g: servovalve saturation and the reduced resonant peak.
+   plant, 0.5 g: servovalve saturation and the reduced resonant peak; with the 35 and 40 Hz VS
+   of Fig. 4.9, under each reading of the paper's "0.5 g multisine" (`READINGS`), judged
+   against the five statements of section 4.4 it must reproduce (`readings_table`).
 3. The controller designed without the servovalve model, eq. 3.13 (Fig. 4.14).
 4. Two-DOF VS, realistic (10, 20 Hz) and exaggerated (3, 5, 10 Hz) (Figs. 4.15-4.16).
 5. DS with the PS, 5/7/10 Hz VS: multisine (Fig. 4.19) and time-compressed El Centro
@@ -27,6 +29,7 @@ import os
 import sys
 from pathlib import Path
 
+import control
 import numpy as np
 import scipy.signal
 import yaml
@@ -36,7 +39,8 @@ from ds_sim.amd import amd_sampled
 from ds_sim.params import ParameterError
 from ds_sim.units import G
 from .analyze import _compare, frf_cases
-from .build import build_ds_controller, build_vs, hydraulic_gains, testbed_models
+from .build import (build_ds_controller, build_excitation, build_vs, hydraulic_gains,
+                    interlock_limits, interlock_rating, testbed_models)
 from .frf import butter_filtfilt
 from .metrics import estimate_delay, nrmse_j2, peak_error_j3, peak_errors
 from .process import process_pool
@@ -50,6 +54,21 @@ __all__ = ['Case', 'cases', 'run_case', 'reproduce', 'main']
 SATURATED = 0.999        # |valve| >= 0.999 x the 10 V limit counts as saturated
 SWEEP_FILE = 'sweeps/amd_only_1dof.yaml'
 TAIL_S = 4.0            # family 6: the limit cycle is measured over the last 4 s
+
+# family 2: readings of the paper's "0.5 g multisine" (label, amplitude [g], convention,
+# starting phases); the first is the scenarios' meaning. 0.3 g peak puts the 5 % VS's valve
+# near the paper's 50 %; random phases need 2000 crest iterations to reach crest factor 1.46.
+READINGS = (('0.5 g peak', 0.5, 'peak', 'schroeder'),
+            ('0.5 g rms', 0.5, 'rms', 'schroeder'),
+            ('0.5 g per line', 0.5, 'line', 'schroeder'),
+            ('0.3 g peak', 0.3, 'peak', 'schroeder'),
+            ('0.5 g peak, random phases', 0.5, 'peak', 'random'),
+            ('0.5 g rms, random phases', 0.5, 'rms', 'random'))
+DEFAULT_READING = READINGS[0][0]
+RANDOM_PHASE_ITERATIONS = 2000
+# (VS f [Hz], zeta, K_p knob): Figs. 4.11-4.12 (5 Hz), 4.13 (2 Hz: b and d) and 4.9 (35, 40 Hz)
+FAMILY2_RUNS = ((5.0, 0.05, 0), (5.0, 0.02, 0), (5.0, 0.01, 0), (5.0, 0.05, 9), (5.0, 0.02, 9),
+                (5.0, 0.01, 9), (2.0, 0.05, 0), (2.0, 0.02, 9), (35.0, 0.05, 0), (40.0, 0.05, 0))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +88,10 @@ def _kp(knob):
     return ('/**.hydraulic.kp_knob', knob)
 
 
+def saturation_label(f_hz, zeta_pct, knob, reading):
+    return f'{f_hz:g} Hz, {zeta_pct:g} %, K_p knob {knob}; {reading}'
+
+
 def cases():
     """Every case of the six families, in the order of the chapter."""
     out = []
@@ -78,15 +101,17 @@ def cases():
             f, knob = row['ds_controller.vs.f_hz'], row['/**.hydraulic.kp_knob']
             out.append(Case(1, f'{f:g} Hz, K_p knob {knob}, {fidelity}', 'amd_only_1dof.yaml',
                             tuple(row.items()) + (('plant_sim.fidelity', fidelity),)))
-    half_g = ('signal_generator.table.amplitude', 0.5 * G)
     nonlinear = ('plant_sim.fidelity', 'nonlinear')
-    for f, zetas in ((5.0, (0.05, 0.02, 0.01)), (2.0, (0.05,))):
-        for knob in (0, 9):
-            for zeta in zetas:
-                out.append(Case(2, f'{f:g} Hz, {100 * zeta:g} %, K_p knob {knob}',
-                                'amd_only_1dof.yaml',
-                                (('ds_controller.vs.f_hz', f), ('ds_controller.vs.zeta', zeta),
-                                 _kp(knob), half_g, nonlinear)))
+    for reading, amp, convention, phases in READINGS:
+        table = (('signal_generator.table.amplitude', amp * G),
+                 ('signal_generator.table.amplitude_convention', convention),
+                 ('signal_generator.table.phases', phases))
+        if phases == 'random':
+            table += (('signal_generator.table.crest_iterations', RANDOM_PHASE_ITERATIONS),)
+        for f, zeta, knob in FAMILY2_RUNS:
+            out.append(Case(2, saturation_label(f, 100 * zeta, knob, reading), 'amd_only_1dof.yaml',
+                            (('ds_controller.vs.f_hz', f), ('ds_controller.vs.zeta', zeta),
+                             _kp(knob)) + table + (nonlinear,)))
     for f in (5.0, 10.0, 15.0, 20.0):
         out.append(Case(3, f'{f:g} Hz, design without servovalve', 'amd_only_1dof.yaml',
                         (('ds_controller.vs.f_hz', f), ('ds_controller.servovalve', False),
@@ -163,8 +188,12 @@ def run_case(case):
         out['valve_peak_v'] = float(np.max(np.abs(valve)))
         limit = result.resolved['hydraulic_controller'][0]['valve_saturation']
         out['saturated_pct'] = 100.0 * float(np.mean(np.abs(valve) >= SATURATED * limit))
+        if case.family == 2:
+            out.update(_saturation_spells(result, valve, limit))
         if result.status != 'finished':
             return out
+        if case.family == 2:
+            out.update(_valve_split(result, valve))
         frfs = frf_cases(result)
         if frfs:
             _name, u, y, target, signal = frfs[0]
@@ -174,6 +203,10 @@ def run_case(case):
                        band=band)
             if 0.7 * vs_f >= est.freq[0]:          # the peak's neighbourhood was excited
                 out['peak'] = peak_errors(H, V, est.freq, vs_f, 0.3 * vs_f)
+            third = (est.freq >= 2.8 * vs_f) & (est.freq <= 3.2 * vs_f)
+            if case.family == 2 and third.any():
+                out['third_harmonic_db'] = float(np.max(20 * np.log10(np.abs(H[third]) /
+                                                                      np.abs(V[third]))))
             if case.family == 1 and result.resolved['plant_sim'][0]['fidelity'] == 'linear':
                 m = (est.freq >= band[0]) & (est.freq <= band[1])
                 design = build_ds_controller(*result.resolved['ds_controller']).design
@@ -187,6 +220,49 @@ def run_case(case):
     except (ParameterError, ValueError, KeyError) as exc:
         out['reason'] = f'{type(exc).__name__}: {exc}'
     return out
+
+
+def _saturation_spells(result, valve, limit):
+    """How the valve saturates over the test: the share of the VS's cycles (windows of
+    1/f_VS from the first table sample on) holding a saturated sample, the longest run of such
+    cycles [s], the peak force the VS would transmit under this table motion [N] (the target
+    the AMD must deliver), the interlock's force limit (the actuator's 24.5 kN rating) and the
+    force of the supply, A_p (P_S - P_R) [N]."""
+    vs = build_vs(*result.resolved['ds_controller'])
+    period = int(round(result.fs / float(vs.natural_frequencies()[0])))
+    excitation = build_excitation(*result.resolved['signal_generator'])
+    start = excitation.signals['table'].metadata['start_index']
+    sat = np.abs(valve[start:]) >= SATURATED * limit
+    cycles = sat[:sat.size // period * period].reshape(-1, period).any(axis=1)
+    longest = run = 0
+    for hit in cycles:
+        run = run + 1 if hit else 0
+        longest = max(longest, run)
+    vs_d = control.c2d(vs.ss(), 1.0 / result.fs, 'zoh')      # the simulator holds its inputs
+    force = control.forced_response(vs_d, U=excitation.table).outputs
+    params, groups = result.resolved['ds_controller']
+    amd, _ = testbed_models(*result.resolved['plant_sim'])
+    return {'saturated_cycles_pct': 100.0 * float(np.mean(cycles)) if cycles.size else 0.0,
+            'longest_saturation_s': longest * period / result.fs,
+            'vs_force_peak': float(np.max(np.abs(force))),
+            'force_rating': interlock_limits(groups, testbed_models(params, groups)[0],
+                                             params['bench_mode']).force,
+            'force_supply': interlock_rating(amd).force}
+
+
+def _valve_split(result, valve):
+    """Peaks [V] of the valve command's part within 0.8-1.2 f_VS (the VS resonance) and of
+    the rest, over the whole periods after the first (which holds the fade-in)."""
+    table = build_excitation(*result.resolved['signal_generator']).signals['table'].metadata
+    n, periods = table['period_samples'], table['periods'] - 1
+    start = table['start_index'] + n
+    x = valve[start:start + periods * n]
+    f_vs = float(build_vs(*result.resolved['ds_controller']).natural_frequencies()[0])
+    freq = np.fft.rfftfreq(x.size, 1.0 / result.fs)
+    spectrum = np.fft.rfft(x)
+    band = np.fft.irfft(np.where(np.abs(freq / f_vs - 1.0) <= 0.2, spectrum, 0.0), x.size)
+    return {'valve_band_peak_v': float(np.max(np.abs(band))),
+            'valve_rest_peak_v': float(np.max(np.abs(x - band)))}
 
 
 def _time_histories(result):
@@ -265,8 +341,9 @@ def checks(results, sweep_rows):
         check(1, f'ds-sweep of the {len(sweep_rows)} runs: its table matches the per-run '
               'results (6 significant digits)', len(sweep_rows) == len(linear) and not mismatched,
               f'{len(sweep_rows)} rows, mismatched (f_hz, kp_knob): {mismatched or "none"}')
-    for knob in (0, 9) if _by(results, 2) else ():
-        runs = [_find(results, 2, f'5 Hz, {z} %', f'knob {knob}') for z in (5, 2, 1)]
+    labelled = {r['case'].label: r for r in _by(results, 2)}
+    for knob in (0, 9) if labelled else ():
+        runs = [labelled[saturation_label(5, z, knob, DEFAULT_READING)] for z in (5, 2, 1)]
         sat = [r['saturated_pct'] for r in runs]
         check(2, f'K_p knob {knob}: the valve saturates at 2 % and 1 % VS damping, not at 5 %',
               sat[0] == 0.0 and sat[1] > 0.0 and sat[2] > 0.0,
@@ -292,6 +369,106 @@ def checks(results, sweep_rows):
             check(r['case'].family, f"{r['case'].label} runs", False,
                   f"{r['status']}: {r['reason']}")
     return out
+
+
+# --------------------------------------------------------------------------- readings
+# The five statements of section 4.4 a reading of the paper's "0.5 g" must reproduce together,
+# and the bounds of agreement (docs/reproduction_notes.md, family 2)
+STATEMENTS = (
+    '5 % VS: "the valve command is only at 50% of saturation" (4.4.1.1, Figs. 4.11b, 4.12b)',
+    '2 % VS: "the valve command just saturates" (4.4.1.1, Figs. 4.11d, 4.12d)',
+    '1 % VS: "saturates over significant periods of time", the peak "significantly less", '
+    '"a significant third harmonic" (4.4.1.1, Fig. 4.12e-f, K_p knob 9)',
+    '2 Hz VS: "The valve command saturates over significant durations" (4.4.1.1, Fig. 4.13b, d)',
+    '35, 40 Hz VS at 0.5 g match the target (4.4.1, Fig. 4.9): within the 5.5 kip actuator '
+    '(Table 3.1)')
+HALF_VALVE = (40.0, 60.0)    # valve peak [% of saturation] that is "50 %"
+JUST_SATURATES = 10.0        # at most this % of the VS cycles saturated
+LONG_SATURATION = 20.0       # at least this % of the VS cycles saturated
+MUCH_LOWER_PEAK = 0.8        # measured/target resonant peak at most this (-1.9 dB)
+AGREES, QUALITATIVELY, DISAGREES = 'agrees', 'agrees qualitatively', 'disagrees'
+
+
+def _spell(r):
+    if r['status'] != 'finished':
+        return f"{r['status']} ({r['reason']})"
+    return (f"{r['saturated_cycles_pct']:.1f} % of the cycles saturated, longest "
+            f"{r['longest_saturation_s']:.1f} s")
+
+
+def statement_verdicts(runs):
+    """[(measured, verdict)] for each of `STATEMENTS`, from one reading's family-2 results
+    `runs` = {(VS f [Hz], zeta [%], K_p knob): result}."""
+    def done(*keys):
+        return all(runs[k]['status'] == 'finished' for k in keys)
+
+    def cycles(key):
+        return runs[key]['saturated_cycles_pct']
+
+    def ratio(key):
+        p = runs[key].get('peak')
+        return p.peak_F / p.peak_V if p is not None else math.nan
+
+    out = []
+    five = [(5, 5, 0), (5, 5, 9)]
+    use = [100.0 * runs[k]['valve_peak_v'] / 10.0 for k in five]
+    unsaturated = done(*five) and all(runs[k]['saturated_pct'] == 0.0 for k in five)
+    out.append(('valve peak ' + ', '.join(f'{u:.0f} %' for u in use) + ' (knob 0, 9)'
+                + ('' if done(*five) else '; ' + _spell(runs[five[0]])),
+                AGREES if unsaturated and all(HALF_VALVE[0] <= u <= HALF_VALVE[1] for u in use)
+                else QUALITATIVELY if unsaturated else DISAGREES))
+    two = [(5, 2, 0), (5, 2, 9)]
+    saturating = done(*two) and all(cycles(k) > 0.0 for k in two)
+    growth = ', '.join(f"x{runs[b]['valve_peak_v'] / runs[a]['valve_peak_v']:.2f}"
+                       for a, b in zip(five, two))
+    out.append((f'valve peak {growth} the 5 %\'s; ' +
+                '; '.join(f'knob {k[2]}: ' + _spell(runs[k]) for k in two),
+                AGREES if saturating and unsaturated and
+                all(cycles(k) <= JUST_SATURATES for k in two)
+                else QUALITATIVELY if saturating else DISAGREES))
+    one, two9, five9 = (5, 1, 9), (5, 2, 9), (5, 5, 9)
+    if done(one, two9, five9):
+        h3 = [runs[k].get('third_harmonic_db', math.nan) for k in (five9, one)]
+        worse = cycles(one) > cycles(two9) and ratio(one) < ratio(two9) and h3[1] > h3[0]
+        out.append((_spell(runs[one]) + f'; peak {ratio(one):.2f} of the target; 3rd harmonic '
+                    f'{h3[1]:+.0f} dB over the target (5 %: {h3[0]:+.0f} dB)',
+                    AGREES if worse and cycles(one) >= LONG_SATURATION
+                    and ratio(one) <= MUCH_LOWER_PEAK else QUALITATIVELY if worse else DISAGREES))
+    else:
+        out.append((_spell(runs[one]), DISAGREES))
+    slow = [(2, 5, 0), (2, 2, 9)]
+    out.append(('; '.join(f'{k[1]} %, knob {k[2]}: ' + _spell(runs[k]) for k in slow),
+                AGREES if done(*slow) and all(cycles(k) >= LONG_SATURATION for k in slow)
+                else QUALITATIVELY if done(*slow) and any(cycles(k) > 0.0 for k in slow)
+                else DISAGREES))
+    fast = [runs[(f, 5, 0)] for f in (35, 40)]
+    force = [r['vs_force_peak'] for r in fast]
+    finished = all(r['status'] == 'finished' for r in fast)
+    out.append(('target force ' + ', '.join(f'{x / 1e3:.1f} kN' for x in force)
+                + f" (rating {fast[0]['force_rating'] / 1e3:.1f} kN, A_p P_S "
+                f"{fast[0]['force_supply'] / 1e3:.1f} kN); runs: " + ', '.join(
+                    r['status'] if r['status'] == 'finished' else
+                    f"{r['status']} ({r['reason'].split(' at sample')[0]})" for r in fast),
+                AGREES if finished and all(x <= r['force_rating'] for x, r in zip(force, fast))
+                else QUALITATIVELY if all(x <= r['force_supply'] for x, r in zip(force, fast))
+                else DISAGREES))
+    return out
+
+
+def readings_table(results):
+    """Markdown rows [statement, reading, measured, verdict] of every reading in `results`."""
+    by_reading = {}
+    for r in _by(results, 2):
+        o = dict(r['case'].overrides)
+        key = (o['ds_controller.vs.f_hz'], round(100 * o['ds_controller.vs.zeta']),
+               o['/**.hydraulic.kp_knob'])
+        by_reading.setdefault(r['case'].label.split('; ')[1], {})[key] = r
+    rows = []
+    verdicts = {reading: statement_verdicts(runs) for reading, runs in by_reading.items()}
+    for i, statement in enumerate(STATEMENTS):
+        for reading, found in verdicts.items():
+            rows.append([statement, reading, *found[i]])
+    return rows
 
 
 # --------------------------------------------------------------------------- figures
@@ -508,6 +685,9 @@ def _section(family, results, out_dir, sweep_rows):
         text += ['', f'The same 16 linear runs through `ds-sweep {SWEEP_FILE}` '
                  f'({len(sweep_rows)} rows, `reproduction/sweep_results.csv`).']
     elif family == 2:
+        readings = _table(['statement (section)', 'reading of "0.5 g"', 'simulation', 'verdict'],
+                          readings_table(results))
+        runs = [r for r in runs if r['case'].label.endswith('; ' + DEFAULT_READING)]
         for knob, fig in ((0, '4_11'), (9, '4_12')):
             name = f'fig{fig}_kp{knob}.png'
             valve_rows([r for r in runs if r['case'].label.startswith('5 Hz')
@@ -516,13 +696,28 @@ def _section(family, results, out_dir, sweep_rows):
         valve_rows([r for r in runs if r['case'].label.startswith('2 Hz')],
                    fig_dir / 'fig4_13.png')
         figures.append('fig4_13.png')
-        text.append(_table(['case', 'valve peak [V]', 'saturated samples',
-                            'measured/target peak', 'peak height err [dB]', 'e'],
+        text.append(_table(['case', 'valve peak [V]', '0.8-1.2 f_VS part: peak [V]',
+                            'the rest: peak [V]',
+                            'saturated samples', 'saturated cycles', 'measured/target peak',
+                            'peak height err [dB]', 'e'],
                            [[r['case'].label, f"{r.get('valve_peak_v', math.nan):.2f}",
+                             f"{r.get('valve_band_peak_v', math.nan):.2f}",
+                             f"{r.get('valve_rest_peak_v', math.nan):.2f}",
                              f"{r.get('saturated_pct', math.nan):.2f} %",
+                             f"{r.get('saturated_cycles_pct', math.nan):.1f} %",
                              f"{r['peak'].peak_F / r['peak'].peak_V:.3f}" if 'peak' in r
                              else r['status'], f"{r['peak'].height_error_db:+.2f}"
                              if 'peak' in r else '', _pct(r.get('e'))] for r in runs]))
+        text += ['', f'Readings of the paper\'s "0.5 g multisine" (the tables above: '
+                 f'{DEFAULT_READING}, the scenarios\' meaning). "Cycles" are windows of one VS '
+                 f'period from the first table sample on; "50 %" is {HALF_VALVE[0]:g}-'
+                 f'{HALF_VALVE[1]:g} % of saturation; "just saturates": in at most '
+                 f'{JUST_SATURATES:g} % of the cycles, with none at 5 %; "significant periods": '
+                 f'at least {LONG_SATURATION:g} % of the cycles; "significantly less": at most '
+                 f'{MUCH_LOWER_PEAK:g} of the target. Agrees qualitatively: 5 % unsaturated; 2 % '
+                 'saturating; 1 % saturating more than 2 % with a lower peak and a larger third '
+                 'harmonic than 5 %; the 2 Hz VS saturating; the force within A_p P_S.', '',
+                 readings]
     elif family in (3, 4):
         name = 'fig4_14.png' if family == 3 else 'fig4_15-4_16.png'
         frf_grid([[r] for r in runs], fig_dir / name, ncols=4, db=(family == 4))

@@ -5,17 +5,20 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from ds_sim.units import G
 from ds_testbed import reproduction
-from ds_testbed.reproduction import Case, cases, checks
-from ds_testbed.runner import run_scenario
+from ds_testbed.reproduction import (AGREES, DEFAULT_READING, DISAGREES, QUALITATIVELY, READINGS,
+                                     Case, cases, checks, statement_verdicts)
+from ds_testbed.runner import resolve_scenario, run_scenario
 
 
 def test_the_cases_are_the_papers_experiments():
     by_family = {}
     for case in cases():
         by_family.setdefault(case.family, []).append(case)
-    # 1: 8 VS x 2 knob settings x (linear, nonlinear); 2: 3 dampings x 2 knobs + the 2 Hz VS x 2
-    assert len(by_family[1]) == 32 and len(by_family[2]) == 8
+    # 1: 8 VS x 2 knob settings x (linear, nonlinear); 2: per reading of "0.5 g", 3 dampings x
+    # 2 knobs, the 2 Hz VS of Fig. 4.13b and d, the 35 and 40 Hz VS
+    assert len(by_family[1]) == 32 and len(by_family[2]) == 10 * len(READINGS)
     f1 = {(dict(c.overrides)['ds_controller.vs.f_hz'], dict(c.overrides)['/**.hydraulic.kp_knob'])
           for c in by_family[1]}
     assert f1 == {(f, k) for f in (5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0) for k in (0, 9)}
@@ -40,7 +43,8 @@ def _family2(saturated, ratios):
     out = []
     for knob in (0, 9):
         for zeta, sat, ratio in zip((5, 2, 1), saturated, ratios):
-            out.append(_result(2, f'5 Hz, {zeta} %, K_p knob {knob}', saturated_pct=sat,
+            out.append(_result(2, reproduction.saturation_label(5, zeta, knob, DEFAULT_READING),
+                               saturated_pct=sat,
                                valve_peak_v=10.0 if sat else 8.0,
                                peak=SimpleNamespace(peak_F=ratio, peak_V=1.0)))
     return out
@@ -55,6 +59,93 @@ def test_family2_checks_pass_and_fail_on_the_right_evidence():
     # saturation already at 5 % damping, or a peak that does not drop: the checks fail
     assert not all(_verdicts(_family2((0.1, 0.3, 2.0), (1.0, 0.95, 0.9))))
     assert not all(_verdicts(_family2((0.0, 0.3, 2.0), (1.0, 0.95, 0.97))))
+
+
+def _paper_like(changes=None):
+    """Family-2 results of one reading as the paper describes its rig (section 4.4.1.1)."""
+    def run(valve, cycles, ratio=1.0, h3=10.0, force=0.0):
+        return {'status': 'finished', 'reason': '', 'valve_peak_v': valve,
+                'saturated_pct': cycles / 10, 'saturated_cycles_pct': cycles,
+                'longest_saturation_s': cycles / 10, 'peak': SimpleNamespace(peak_F=ratio,
+                                                                            peak_V=1.0),
+                'third_harmonic_db': h3, 'vs_force_peak': force, 'force_rating': 24465.0,
+                'force_supply': 28021.0}
+    runs = {(5, 5, 0): run(5.0, 0.0), (5, 5, 9): run(5.0, 0.0),
+            (5, 2, 0): run(10.0, 3.0, 0.9), (5, 2, 9): run(10.0, 3.0, 0.9),
+            (5, 1, 0): run(10.0, 40.0, 0.7, 30.0), (5, 1, 9): run(10.0, 40.0, 0.7, 30.0),
+            (2, 5, 0): run(10.0, 30.0), (2, 2, 9): run(10.0, 50.0),
+            (35, 5, 0): run(3.0, 0.0, force=20e3), (40, 5, 0): run(3.0, 0.0, force=21e3)}
+    for key, values in (changes or {}).items():
+        runs[key] = {**runs[key], **values}
+    return [verdict for _measured, verdict in statement_verdicts(runs)]
+
+
+def test_statement_verdicts_follow_the_evidence():
+    assert _paper_like() == [AGREES] * 5
+    # the 5 % valve at 84 %: only qualitatively 50 %; saturating at 5 %: the first two fail
+    assert _paper_like({(5, 5, 0): {'valve_peak_v': 8.4}})[0] == QUALITATIVELY
+    saturated = _paper_like({(5, 5, 9): {'valve_peak_v': 10.0, 'saturated_pct': 1.0}})
+    assert saturated[:2] == [DISAGREES, QUALITATIVELY]
+    # 1 %: short saturation is qualitative; a peak no lower than at 2 % disagrees
+    assert _paper_like({(5, 1, 9): {'saturated_cycles_pct': 9.0}})[2] == QUALITATIVELY
+    assert _paper_like({(5, 1, 9): {'peak': SimpleNamespace(peak_F=0.95, peak_V=1.0)}})[2] \
+        == DISAGREES
+    # the 2 Hz VS saturating in one panel only; a trip there
+    assert _paper_like({(2, 5, 0): {'saturated_cycles_pct': 0.0}})[3] == QUALITATIVELY
+    assert _paper_like({(2, 2, 9): {'status': 'tripped', 'reason': 'stroke'}})[3] == DISAGREES
+    # the 40 Hz target beyond the rating, beyond A_p P_S; a trip within the rating
+    assert _paper_like({(40, 5, 0): {'vs_force_peak': 26e3}})[4] == QUALITATIVELY
+    assert _paper_like({(40, 5, 0): {'vs_force_peak': 29e3}})[4] == DISAGREES
+    assert _paper_like({(40, 5, 0): {'status': 'tripped', 'reason': 'rate'}})[4] == \
+        QUALITATIVELY
+
+
+def _run2(f, zeta, knob, amplitude_g, convention='peak'):
+    case = next(c for c in cases() if c.label == reproduction.saturation_label(
+        f, zeta, knob, DEFAULT_READING))
+    overrides = dict(case.overrides)
+    overrides['signal_generator.table.amplitude'] = amplitude_g * G
+    overrides['signal_generator.table.amplitude_convention'] = convention
+    out = reproduction.run_case(Case(2, case.label, case.base, tuple(overrides.items())))
+    assert out['status'] == 'finished', out['reason']
+    return out
+
+
+def test_saturation_pattern_of_the_paper_amplitude_as_a_peak():
+    """0.5 g as the peak (the scenarios' meaning), K_p knob 9 (Fig. 4.12): no saturation at
+    5 %, a little at 2 %, more and longer at 1 % with a lower peak and a larger third harmonic;
+    the 2 Hz VS at 2 % saturating for whole seconds."""
+    five, two, one = (_run2(5, z, 9, 0.5) for z in (5, 2, 1))
+    assert 0.6 * 10.0 < five['valve_peak_v'] < 0.95 * 10.0 and five['saturated_pct'] == 0.0
+    assert 0.0 < two['saturated_cycles_pct'] <= 10.0
+    assert one['saturated_cycles_pct'] > 1.5 * two['saturated_cycles_pct']
+    assert one['longest_saturation_s'] > two['longest_saturation_s']
+    ratio = [r['peak'].peak_F / r['peak'].peak_V for r in (five, two, one)]
+    assert ratio[2] < ratio[1] <= ratio[0] and ratio[2] < 0.95
+    assert one['third_harmonic_db'] > five['third_harmonic_db'] + 10.0
+    slow = _run2(2, 2, 9, 0.5)
+    assert slow['saturated_cycles_pct'] >= 20.0 and slow['longest_saturation_s'] >= 1.0
+
+
+def test_no_amplitude_convention_gives_the_papers_valve_growth_from_5_to_2_percent():
+    """A convention only scales the table motion: below saturation the 2 % VS's valve peak is
+    the same multiple of the 5 % VS's at any scale, and well below the paper's (50 % of
+    saturation at 5 %, saturating at 2 %: at least 1/0.6 with the report's bounds)."""
+    growth = []
+    for amplitude in (0.2, 0.3):
+        five, two = (_run2(5, z, 0, amplitude) for z in (5, 2))
+        assert two['saturated_pct'] == 0.0
+        growth.append(two['valve_peak_v'] / five['valve_peak_v'])
+    assert growth[1] == pytest.approx(growth[0], rel=0.05)
+    assert growth[0] < 1.0 / reproduction.HALF_VALVE[1] * 100.0
+
+
+def test_the_rms_reading_scales_the_target_force_by_the_crest_factor():
+    peak, rms = (_run2(35, 5, 0, 0.2, c) for c in ('peak', 'rms'))
+    scenario = Case(2, '', 'amd_only_1dof.yaml', ()).scenario()
+    crest = reproduction.build_excitation(*resolve_scenario(scenario)['signal_generator']) \
+        .signals['table'].metadata['crest_factor']
+    assert rms['vs_force_peak'] / peak['vs_force_peak'] == pytest.approx(crest, rel=1e-9)
 
 
 def _family6(knob0, knob9, off):
