@@ -456,7 +456,8 @@ def statement_verdicts(runs):
 
 
 def readings_table(results):
-    """Markdown rows [statement, reading, measured, verdict] of every reading in `results`."""
+    """Markdown rows [statement (in its first row), reading, measured, verdict] of every
+    reading in `results`."""
     by_reading = {}
     for r in _by(results, 2):
         o = dict(r['case'].overrides)
@@ -466,8 +467,8 @@ def readings_table(results):
     rows = []
     verdicts = {reading: statement_verdicts(runs) for reading, runs in by_reading.items()}
     for i, statement in enumerate(STATEMENTS):
-        for reading, found in verdicts.items():
-            rows.append([statement, reading, *found[i]])
+        for j, (reading, found) in enumerate(verdicts.items()):
+            rows.append([statement if j == 0 else '', reading, *found[i]])
     return rows
 
 
@@ -708,7 +709,7 @@ def _section(family, results, out_dir, sweep_rows):
                              f"{r['peak'].peak_F / r['peak'].peak_V:.3f}" if 'peak' in r
                              else r['status'], f"{r['peak'].height_error_db:+.2f}"
                              if 'peak' in r else '', _pct(r.get('e'))] for r in runs]))
-        text += ['', f'Readings of the paper\'s "0.5 g multisine" (the tables above: '
+        text += ['', f'Readings of the paper\'s "0.5 g multisine" (the table above: '
                  f'{DEFAULT_READING}, the scenarios\' meaning). "Cycles" are windows of one VS '
                  f'period from the first table sample on; "50 %" is {HALF_VALVE[0]:g}-'
                  f'{HALF_VALVE[1]:g} % of saturation; "just saturates": in at most '

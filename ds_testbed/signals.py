@@ -427,7 +427,7 @@ def multisine_period(period_samples=4096, fs=DEFAULT_FS, f_min=0.0, f_max=None, 
         Number of lines instead of `f_max`.
     crest_iterations : int
         Iterations of the crest-factor minimisation (0: the starting phases). From random
-        phases it needs about 2000 (1-100 Hz, 396 lines: crest factor 1.46-1.49 for seeds 0-2;
+        phases it needs about 2000 (1-100 Hz, 397 lines: crest factor 1.46-1.49 for seeds 0-2;
         1.9-2.2 after 200).
     phases : str
         Starting phases, one of `PHASES`.
