@@ -20,6 +20,8 @@ signal_generator:
   ros__parameters:
     table.type: multisine
     table.amplitude: 4.903      # m/s^2 = 0.5 g peak
+    table.amplitude_convention: peak  # the paper's "0.5 g" read as the peak
+    # (rms or per line: docs/reproduction_notes.md, family 2)
     table.period_samples: 4096
     table.f_min: 1.0
     table.f_max: 100.0
