@@ -714,10 +714,12 @@ def _section(family, results, out_dir, sweep_rows):
                  f'period from the first table sample on; "50 %" is {HALF_VALVE[0]:g}-'
                  f'{HALF_VALVE[1]:g} % of saturation; "just saturates": in at most '
                  f'{JUST_SATURATES:g} % of the cycles, with none at 5 %; "significant periods": '
-                 f'at least {LONG_SATURATION:g} % of the cycles; "significantly less": at most '
-                 f'{MUCH_LOWER_PEAK:g} of the target. Agrees qualitatively: 5 % unsaturated; 2 % '
-                 'saturating; 1 % saturating more than 2 % with a lower peak and a larger third '
-                 'harmonic than 5 %; the 2 Hz VS saturating; the force within A_p P_S.', '',
+                 f'at least {LONG_SATURATION:g} % of the cycles (both 2 Hz panels); '
+                 f'"significantly less": at most {MUCH_LOWER_PEAK:g} of the target; 35-40 Hz: '
+                 "the target force within the interlock's rating and both runs finishing. "
+                 'Agrees qualitatively: 5 % unsaturated; 2 % saturating; 1 % saturating more '
+                 'than 2 % with a lower peak and a larger third harmonic than 5 %; a 2 Hz panel '
+                 'saturating, both finishing; the target force within A_p P_S.', '',
                  readings]
     elif family in (3, 4):
         name = 'fig4_14.png' if family == 3 else 'fig4_15-4_16.png'
