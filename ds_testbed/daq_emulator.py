@@ -38,7 +38,8 @@ from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, CONFIGURE, END, HE
                            ProtocolError, RigDescription, UdpTransport, decode, encode,
                            new_nonce, ramp_in_gain, record_fingerprint, session_of)
 from .process import exit_when_orphaned
-from .runner import Loop, RunResult, resolve_scenario
+from .result import RunResult
+from .runner import Loop, resolve_scenario
 from .timing import sample_time_ns
 
 __all__ = ['FaultPlan', 'RigModel', 'DaqEmulator', 'run_rig_in_process', 'main']

@@ -48,7 +48,7 @@ from .build import build_excitation, sensor_channels
 from .recorder import _JointStates, check_sample_stamps
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, MASTERS, SENSORS, TestbedNode,
                          main_for)
-from .runner import RunResult
+from .result import RunResult
 from .timing import sample_index
 
 __all__ = ['FRFAnalyzerNode', 'main', 'TEST_SPECS', 'DRAIN_PERIOD']

@@ -30,7 +30,7 @@ import numpy as np
 import yaml
 
 from ds_sim.params import ParameterError
-from .runner import RunResult
+from .result import RunResult
 from .timing import sample_index, sample_time_ns
 from .topics import (CONFIG, DIAGNOSTICS, MASTERS, PROGRAM_COMMAND, SENSORS, TOPIC_TYPES,
                      VALVE_COMMAND, header_frame_id)

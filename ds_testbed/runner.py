@@ -8,38 +8,14 @@ sample), and the fast path for sweeps. Per sample k (DESIGN.md section 3, lockst
     u_v(k)            = hydraulic controller (u(k), frame(k))
     plant             integrates t_k -> t_k+1 with u_v(k) and a_g(k) held
 """
-import dataclasses
-
 import numpy as np
 
 from ds_sim.params import ParameterError
 from .build import build_ds_controller, build_excitation, build_hydraulic, build_plant
+from .result import RunResult
 from .scenario import NODE_PARAMS, load_scenario, resolve
 
-__all__ = ['build_scenario', 'RunResult', 'resolve_scenario', 'run_scenario', 'Loop']
-
-
-@dataclasses.dataclass
-class RunResult:
-    """Sample data of a test. `frames[k]` is the sensor frame k (columns `channels`),
-    `program_command[k]` the command answering it [m]."""
-
-    channels: tuple
-    frames: np.ndarray
-    program_command: np.ndarray
-    fs: float
-    status: str        # 'finished', 'tripped' (in process), 'failed' or 'unknown' (bags)
-    reason: str
-    resolved: dict
-    statistics: dict = dataclasses.field(default_factory=dict)   # the master's, from a bag
-    trips: tuple = ()  # (node, reason) of every interlock that tripped, whenever it was
-
-    def channel(self, name):
-        return self.frames[:, self.channels.index(name)]
-
-    @property
-    def time(self):
-        return np.arange(len(self.frames)) / self.fs
+__all__ = ['build_scenario', 'resolve_scenario', 'run_scenario', 'Loop']
 
 
 def resolve_scenario(source):

@@ -16,7 +16,8 @@ from ds_sim.params import ParameterError
 from ds_sim.soil import G, SoilParams
 from ds_testbed import analyze, sfsi, topics
 from ds_testbed.recorder import BagWriter
-from ds_testbed.runner import RunResult, run_scenario
+from ds_testbed.result import RunResult
+from ds_testbed.runner import run_scenario
 from ds_testbed.scenario import resolve
 from ds_testbed.timing import sample_time_ns
 from test_recorder import CONF, LOOP, config, diagnostics, joint_state, write_test_bag
