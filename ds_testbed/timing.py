@@ -55,8 +55,8 @@ class LatencyLog:
     the status reports of another without a lock (an array's append and slice are each one
     step under the GIL). A running status reads only the answers since the previous one
     (`recent`: about a second's worth, 0.1 ms of work here): the tail of the whole test is a
-    sort of every answer, 2-3 ms at 60 s on the executor thread that also answers the commands, so
-    it is taken once, at the end (`whole`)."""
+    sort of every answer, 2-3 ms at 60 s on the executor thread that also answers the commands,
+    so it is taken once, at the end (`whole`)."""
 
     def __init__(self):
         self._seconds = array('d')
@@ -64,9 +64,6 @@ class LatencyLog:
 
     def append(self, seconds):
         self._seconds.append(seconds)
-
-    def __len__(self):
-        return len(self._seconds)
 
     def whole(self):
         return latency_tail(self._seconds[:])
