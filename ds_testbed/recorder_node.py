@@ -1,6 +1,7 @@
 """The recorder node: every topic of the test graph into a rosbag2 (MCAP) bag.
 
-Raw subscriptions (the CDR bytes go to the bag untouched) with the QoS of the publishers; each
+Raw subscriptions (the CDR bytes go to the bag untouched) with the QoS of the publishers, and on
+the loop topics a reader history of 16 s (`READER_QOS`: this process may lag behind); each
 message is written with its receive time (``time.time_ns()``) as bag time, its ``header.stamp``
 is the sample time. The offered QoS stored in the bag is the project's own profile of the topic
 (the graph does not carry history/depth). A timer flushes the bag every `FLUSH_PERIOD` s, so a
@@ -29,6 +30,7 @@ import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.qos import HistoryPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt64
@@ -41,12 +43,19 @@ from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS
                          PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
                          NodeFailure, TestbedNode, main_for)
 
-__all__ = ['RecorderNode', 'RECORDED', 'qos_dict', 'main']
+__all__ = ['RecorderNode', 'RECORDED', 'READER_QOS', 'qos_dict', 'main']
 
 FLUSH_PERIOD = 0.5
 DRAIN_PERIOD = 0.5
 ACK_EVERY = 64        # samples between two messages on RECORDER_PROGRESS (lockstep backpressure)
 LOOP_TOPICS = (SENSORS, PROGRAM_COMMAND, VALVE_COMMAND)
+# the recorder's reader history on the loop topics: on the wall clock it may fall behind the
+# loop (a machine busy with other work) and catch up later. With the publishers' depth (1000,
+# 1 s at 1024 Hz) a reader that took 830 of 1024 frames a second lost a fifth of them; with
+# this one, 16 s of lag, none (test_recorder). The master waits for the caught-up recorder's
+# confirmation (END_ACK_TIMEOUT) before its writers go
+READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16384,
+                        reliability=LOOP_QOS.reliability, durability=LOOP_QOS.durability)
 
 # topic -> (message class, QoS of the publishers: the offered QoS written into the bag)
 RECORDED = {
@@ -106,7 +115,7 @@ class RecorderNode(TestbedNode):
             for topic, (cls, qos) in RECORDED.items():
                 self._bag.add_topic(topic, msgtype_of(cls), qos_dict(qos))
                 self.create_subscription(cls, topic, functools.partial(self._on_message, topic),
-                                         qos, raw=True)
+                                         READER_QOS if qos is LOOP_QOS else qos, raw=True)
             self.create_timer(FLUSH_PERIOD, self._flush)
             self.create_timer(min(0.5, self.params['timeout'] / 4), self._check_silence)
             self.publish_config({'bag': str(self.bag_path), 'topics': list(RECORDED)})

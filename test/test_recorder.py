@@ -524,3 +524,64 @@ def test_recorder_process_closes_the_bag_on_signals(tmp_path, sig):
     assert child.returncode == 130
     summary = bag_summary(path)                        # closed: metadata.yaml and summary
     assert summary[topics.CONFIG]['count'] == 1 and set(summary) == set(topics.TOPIC_TYPES)
+
+
+_LAGGING_READER = '''
+import sys, time
+import rclpy
+from sensor_msgs.msg import JointState
+from ds_testbed.recorder_node import READER_QOS
+from ds_testbed.ros_common import LOOP_QOS
+n_frames, qos = int(sys.argv[1]), READER_QOS if sys.argv[2] == 'recorder' else LOOP_QOS
+rclpy.init()
+node = rclpy.create_node('lagging_reader')
+taken = []
+def take(msg):
+    taken.append(msg)
+    time.sleep(0.002)          # a reader of ~500 frames/s: it falls behind a 1024 Hz stream
+node.create_subscription(JointState, '/lag_test', take, qos, raw=True)
+last = time.monotonic() + 60
+while len(taken) < n_frames and time.monotonic() - last < 5:
+    before = len(taken)
+    rclpy.spin_once(node, timeout_sec=0.05)
+    if len(taken) > before:
+        last = time.monotonic()
+print(len(taken))
+'''
+_STREAM = '''
+import sys, time
+import rclpy
+from sensor_msgs.msg import JointState
+from ds_testbed.ros_common import LOOP_QOS
+rclpy.init()
+node = rclpy.create_node('stream')
+pub = node.create_publisher(JointState, '/lag_test', LOOP_QOS)
+while pub.get_subscription_count() < 1:
+    time.sleep(0.05)
+time.sleep(0.5)
+msg = JointState(name=['a'], position=[0.0])
+start = time.perf_counter()
+for k in range(int(sys.argv[1])):
+    time.sleep(max(0.0, start + k / 1024 - time.perf_counter()))
+    pub.publish(msg)
+time.sleep(120)                # stays, as a master waits for the recorder (killed by the test)
+'''
+
+
+@pytest.mark.parametrize('reader', ['recorder', 'loop'])
+def test_a_lagging_reader_of_the_recorders_qos_loses_no_frame(reader):
+    """A 1024 Hz stream of 6 s (the publishers' LOOP_QOS) to a reader in another process that
+    takes about 500 frames a second: with the recorder's reader history (16 s) it gets every
+    frame once it has caught up; with the publishers' depth (1000, 1 s) it loses those it fell
+    more than 1 s behind on (docs/ros_notes.md, section 3)."""
+    from helpers import start
+    n_frames = 6144
+    with start([sys.executable, '-c', _LAGGING_READER, n_frames, reader],
+               stdout=subprocess.PIPE, text=True) as lagging, \
+            start([sys.executable, '-c', _STREAM, n_frames], stdout=subprocess.DEVNULL):
+        out, _ = lagging.communicate(timeout=120)
+    taken = int(out.strip().splitlines()[-1])
+    if reader == 'recorder':
+        assert taken == n_frames
+    else:
+        assert taken < n_frames - 500
