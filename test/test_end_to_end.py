@@ -1,4 +1,5 @@
 """End to end: the scenario as separate processes, started by the shell script or by hand."""
+import contextlib
 import os
 import signal
 import subprocess
@@ -79,17 +80,25 @@ def _first_frame(timeout, sample=0):
         rclpy.try_shutdown(context=context)
 
 
+@contextlib.contextmanager
+def _script_mid_test(tmp_path, duration, wait=1.0):
+    """scripts/ds_test.sh on a 3 Hz sine of `duration` s (its own session, killed on the way
+    out), yielded `wait` s after its first frame: the test is running."""
+    scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
+                                         'table.amplitude': 1.0, 'table.duration': duration,
+                                         'table.fade_in': 1.0})
+    with start(['bash', REPO / 'scripts' / 'ds_test.sh', scenario], stdout=subprocess.PIPE,
+               stderr=subprocess.PIPE, text=True) as proc:
+        assert _first_frame(240.0), 'the graph did not start streaming'
+        time.sleep(wait)
+        yield proc
+
+
 def test_ctrl_c_on_the_script_leaves_exit_codes_and_a_summary_marked_interrupted(tmp_path):
     """SIGINT to ds_test.sh alone mid-test (a terminal's Ctrl-C reaches the script; the nodes
     are in process groups of their own): exit 130, every node in exit_codes.txt, and a
     summary of the closed bag whose verdict judges nothing, printed last."""
-    scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
-                                         'table.amplitude': 1.0, 'table.duration': 30.0,
-                                         'table.fade_in': 1.0})
-    with start(['bash', REPO / 'scripts' / 'ds_test.sh', scenario], stdout=subprocess.PIPE,
-               stderr=subprocess.PIPE, text=True) as proc:
-        assert _first_frame(120.0), 'the graph did not start streaming'
-        time.sleep(1.0)
+    with _script_mid_test(tmp_path, 30.0) as proc:
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, out + err
@@ -217,14 +226,7 @@ def test_a_stalled_recorder_slows_the_lockstep_loop_and_loses_nothing(tmp_path):
     """The recorder stopped (SIGSTOP) for 3 s in the middle of a lockstep test through
     ds_test.sh: plant_sim waits for its progress (RECORDER_WINDOW), the run passes and the bag
     has every sample of every loop topic once (before: 551 frames lost on each topic)."""
-    from helpers import REPO as repo
-    scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
-                                         'table.amplitude': 1.0, 'table.duration': 20.0,
-                                         'table.fade_in': 1.0})
-    with start(['bash', repo / 'scripts' / 'ds_test.sh', scenario], stdout=subprocess.PIPE,
-               stderr=subprocess.PIPE, text=True) as proc:
-        assert _first_frame(240.0), 'the graph did not start streaming'
-        time.sleep(2.0)
+    with _script_mid_test(tmp_path, 20.0, wait=2.0) as proc:
         recorder = _process_of(proc.pid, 'recorder')
         assert recorder is not None and proc.poll() is None
         os.kill(recorder, signal.SIGSTOP)
@@ -235,7 +237,7 @@ def test_a_stalled_recorder_slows_the_lockstep_loop_and_loses_nothing(tmp_path):
     run_dir = run_dir_of(out)
     result = read_bag(run_dir / 'bag')
     assert result.status == 'finished' and check_bag(run_dir / 'bag') == []
-    n = len(build_excitation(*resolve_scenario(scenario)['signal_generator']))
+    n = len(build_excitation(*resolve_scenario(run_dir / 'scenario.yaml')['signal_generator']))
     assert len(result.frames) == n
     assert int(result.statistics['published']) == n
 
