@@ -202,3 +202,80 @@ def test_a_closed_loop_sfsi_test_through_the_node_graph(tmp_path):
     with open(run_dir / 'sfsi_csr.csv', newline='') as stream:
         rows = list(csv.reader(stream))
     assert len(rows) > SoilParams().layers and 'SFSI analysis' in out.stdout
+
+
+# -- the numbers of the box: every channel of three SFSI scenarios against a recorded run ----
+
+REFERENCE = REPO / 'test' / 'data' / 'laminar_box_reference.npz'
+REFERENCE_STRIDE = 16         # every 16th sample kept (64 Hz): the state carries any change
+
+
+def _reference_scenarios():
+    """Short SFSI scenarios, 3-3.5 s each: the open loop (config/sfsi_superstructure1.yaml:
+    3 Hz, 0.1 g under the box, the AMD driven at 0.8 in), free vibration
+    (config/sfsi_free_vibration.yaml: a kick at 0.3 s, 1.5 s of 3 Hz at 0.2 g, a kick at
+    2.8 s) and the closed-loop DS (config/sfsi_ds_2dof.yaml)."""
+    def config(name, generator):
+        data = yaml.safe_load((REPO / 'config' / name).read_text())
+        data['signal_generator']['ros__parameters'] = generator
+        return data
+    short = {'duration': 2.0, 'fade_in': 0.5, 'fade_out': 0.5, 'pre_roll': 0.5,
+             'post_roll': 0.5}
+    open_loop = yaml.safe_load((REPO / 'config' / 'sfsi_superstructure1.yaml').read_text())
+    generator = open_loop['signal_generator']['ros__parameters']
+    for signal in ('table', 'reference'):
+        generator.update({f'{signal}.{k}': v for k, v in short.items()})
+    shaking = {'type': 'harmonic', 'frequency': 3.0, 'amplitude': 0.2 * G, 'duration': 1.5,
+               'fade_in': 0.25, 'fade_out': 0.25, 'pre_roll': 1.0, 'post_roll': 1.0}
+    free = {'table.type': 'sequence', 'reference.type': 'sequence',
+            **{f'table.segment1.{k}': v for k, v in shaking.items()}}
+    for i, (pre, post) in enumerate(((0.3, 2.375), (0.0, 0.575)), 1):
+        kick = {'type': 'sine', 'frequency': 8.0, 'amplitude': 3e-4, 'cycles': 1,
+                'pre_roll': pre, 'post_roll': post}
+        free.update({f'reference.segment{i}.{k}': v for k, v in kick.items()})
+    closed = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
+    closed['signal_generator']['ros__parameters'].update(
+        {f'table.{k}': v for k, v in short.items()})
+    return {'open_loop': open_loop, 'free_vibration': config('sfsi_free_vibration.yaml', free),
+            'closed_loop_ds': closed}
+
+
+def _reference_run(scenario):
+    result = run_scenario(scenario)
+    assert result.status == 'finished', result.reason
+    return result
+
+
+@pytest.mark.parametrize('name', list(_reference_scenarios()))
+def test_every_channel_equals_the_recorded_reference(name):
+    """Each scenario of `_reference_scenarios` in process: every channel of the sensor frame
+    and the program command equal, to 1e-9 of the channel's range, the run recorded at commit
+    99e0b10 (test/data/README.md), before the box was compiled (issue 19)."""
+    result = _reference_run(_reference_scenarios()[name])
+    with np.load(REFERENCE) as data:
+        channels, expected = list(data[f'{name}_channels']), data[f'{name}_frames']
+        command = data[f'{name}_command']
+    assert list(result.channels) == channels
+    frames = result.frames[::REFERENCE_STRIDE]
+    assert frames.shape == expected.shape
+    for values, want, channel in zip(np.column_stack([frames, result.program_command[
+            ::REFERENCE_STRIDE]]).T, np.column_stack([expected, command]).T,
+                                     channels + ['program_command']):
+        span = np.ptp(want)
+        assert np.max(np.abs(values - want)) <= 1e-9 * span, channel
+
+
+def _record_reference():
+    """Write `REFERENCE` from this checkout's box (once, at 99e0b10)."""
+    arrays = {}
+    for name, scenario in _reference_scenarios().items():
+        result = _reference_run(scenario)
+        arrays[f'{name}_channels'] = np.array(result.channels)
+        arrays[f'{name}_frames'] = result.frames[::REFERENCE_STRIDE]
+        arrays[f'{name}_command'] = result.program_command[::REFERENCE_STRIDE]
+    REFERENCE.parent.mkdir(exist_ok=True)
+    np.savez_compressed(REFERENCE, **arrays)
+
+
+if __name__ == '__main__':
+    _record_reference()
