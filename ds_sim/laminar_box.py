@@ -41,7 +41,8 @@ from .amd import amd_open_loop
 from .amd_nonlinear import AMDNonlinear
 from .blocks import LinearPlant
 from .params import ParameterError, TestbedSection, check_positive, check_range
-from .soil import G, MasingSprings, SoilColumn, check_substeps, profile, verlet_step
+from .soil import (G, MasingSprings, SoilColumn, check_substeps, elastic_forces, kernel_actuator,
+                   kernel_piles, profile, verlet_substeps)
 
 __all__ = ['PileParams', 'LaminarBox', 'api_sand_coefficients', 'channel_names']
 
@@ -215,7 +216,8 @@ class LaminarBox:
         scale = pile.count * pile.group_factor * trib
         self._py_k = scale * pile.subgrade_modulus * z                     # [N/m]
         self._py_ref = pile.cyclic_factor * p_u / (pile.subgrade_modulus * z)   # [m]
-        self._soil_at_py = _interpolation(z, np.append(self.column.depth, soil.depth))[:, :-1]
+        self._soil_at_py = np.ascontiguousarray(
+            _interpolation(z, np.append(self.column.depth, soil.depth))[:, :-1])
         self._springs_at_py = _interpolation(z, self.column.spring_depth)
         if amd_fidelity == 'linear':
             self.amd = LinearPlant(amd_open_loop(amd, servovalve), fs * self.substeps)
@@ -267,61 +269,38 @@ class LaminarBox:
         self.q, self.v = np.zeros(n), np.zeros(n)     # relative to the box base [m], [m/s]
         self.column.reset()
         self.py_springs = MasingSprings(len(self._py_nodes), 'tanh')
-        self.energy_input = 0.0      # work of -m a_g and of the AMD on the cap [J]
-        self.energy_viscous = 0.0    # dissipated by the soil's and the p-y dashpots [J]
-        self.energy_py = 0.0         # work done on the p-y springs [J]
-        self._elastic = self._elastic_forces(self.q)
+        # [J]: the work of -m a_g and of the AMD on the cap, the dissipation of the soil's and
+        # the p-y dashpots, the work done on the soil and on the p-y springs
+        self.energies = np.zeros(4)
+        self._elastic = np.zeros(n)
         self._accel = np.zeros(n)                     # absolute accelerations [m/s^2]
+        piles = kernel_piles(self._pile_k, self._soil_at_py, self._springs_at_py,
+                             self._py_nodes, self._py_k, self._py_ref, self._py_c,
+                             self.py_springs)
         self._amd_y = self.amd.reset()
+        actuator = kernel_actuator(self.cap, self.amd_params.proof_mass, self.amd if isinstance(
+            self.amd, LinearPlant) else None, self._amd_accel)
+        self._state = (self.q, self.v, self._elastic, self._accel, self.mass, self.dt,
+                       self.column.kernel_column, piles, actuator, MasingSprings.MEMORY,
+                       self.nonlinear, self.energies)
+        elastic_forces(self.q, self._elastic, self.column.kernel_column, piles,
+                       MasingSprings.MEMORY, self.nonlinear, self.energies)
+        verlet_substeps(0, 0.0, 0.0, 0.0, *self._state)     # compiled (or cached) now
         return self._outputs()
-
-    def _py_deformation(self, x):
-        """Pile minus soil at the p-y nodes, for displacements (or velocities) x."""
-        return x[self._py_nodes] - self._soil_at_py @ x[self._soil]
-
-    def _distribute(self, p):
-        """Forces on the DOFs of p-y spring forces p (pulling the pile back, the soil along)."""
-        force = np.zeros(len(self.mass))
-        force[self._py_nodes] -= p
-        force[self._soil] += self._soil_at_py.T @ p
-        return force
-
-    def _elastic_forces(self, q):
-        """Soil springs, pile bending and p-y springs on the DOFs at displacements q; the
-        hysteretic states are advanced to q."""
-        force = np.zeros(len(self.mass))
-        force[self._soil] = self.column._restoring(q[self._soil])
-        force[self._piles] -= self._pile_k @ q[self._piles]
-        y = self._py_deformation(q)
-        before_y, before_p = self.py_springs.x, self.py_springs.f
-        if self.nonlinear:
-            effective = 1.0 - self._springs_at_py @ self.column.ru
-            p = self.py_springs.advance(y, self._py_k * effective, self._py_ref)
-        else:
-            p = self.py_springs.set_linear(y, self._py_k)
-        self.energy_py += float(0.5 * (p + before_p) @ (y - before_y))
-        return force + self._distribute(p)
-
-    def _viscous(self, v):
-        force = self._distribute(self._py_c * self._py_deformation(v))
-        force[self._soil] += self.column._viscous(v[self._soil])
-        return force
 
     def step(self, u):
         """Advance one sample with the valve command [V] and the box base acceleration a_g
         [m/s^2] held; returns the outputs at the next sample."""
         valve_command, a_g = u
-        m, cap = self.mass, self.cap
+        a_g = float(a_g)
+        if isinstance(self.amd, LinearPlant):        # stepped in the kernel, every sub-step
+            verlet_substeps(self.substeps, a_g, float(valve_command), 0.0, *self._state)
+            self._amd_y = self.amd.C @ self.amd.x
+            return self._outputs()
         for _ in range(self.substeps):
-            self._amd_y = self.amd.step((valve_command, self._accel[cap]))
-            load = -m * a_g
-            load[cap] -= self.amd_params.proof_mass * self._amd_y[self._amd_accel]
-            self.q, self.v, self._elastic, total, supplied, dissipated = verlet_step(
-                self.q, self.v, self._elastic, load, m, self.dt, self._elastic_forces,
-                self._viscous)
-            self.energy_input += supplied
-            self.energy_viscous += dissipated
-            self._accel = total / m + a_g
+            self._amd_y = self.amd.step((valve_command, self._accel[self.cap]))
+            verlet_substeps(1, a_g, 0.0, self.amd_params.proof_mass *
+                            self._amd_y[self._amd_accel], *self._state)
         return self._outputs()
 
     def _outputs(self):
@@ -335,8 +314,7 @@ class LaminarBox:
         """(input, kinetic, spring work, viscous) [J] since `reset`: the work of -m a_g and of
         the AMD on the cap equals the kinetic energy plus the work done on the soil springs,
         the pile and the p-y springs (stored and hysteretic) plus the viscous dissipation."""
-        kinetic = 0.5 * float(self.mass @ self.v ** 2)
+        supplied, viscous, soil, py = self.energies
         pile = self.q[self._piles]
-        spring = self.column.energy_spring + self.energy_py + 0.5 * float(
-            pile @ self._pile_k @ pile)
-        return self.energy_input, kinetic, spring, self.energy_viscous
+        spring = soil + py + 0.5 * float(pile @ self._pile_k @ pile)
+        return supplied, 0.5 * float(self.mass @ self.v ** 2), spring, viscous

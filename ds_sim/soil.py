@@ -27,11 +27,13 @@ gamma = (u_above - u_below) / h, stress tau, force F = tau A:
   interface (tanh-regularised over `friction_velocity`).
 
 Integration: explicit central differences (velocity Verlet) at `substeps` per sample; the step
-is checked against every mode at the start (`check_substeps`).
+is checked against every mode at the start (`check_substeps`). The sub-steps and the Masing
+rules are compiled (numba): see "the compiled kernels" below.
 """
 import dataclasses
 import math
 
+import numba
 import numpy as np
 import scipy.optimize
 
@@ -40,7 +42,7 @@ from .units import G
 
 __all__ = ['SoilParams', 'SoilColumn', 'profile', 'MasingSprings', 'check_substeps',
            'cyclic_stress_ratio', 'cycles_to_liquefaction', 'ru_alpha_for', 'overburden',
-           'verlet_step', 'G']
+           'kernel_piles', 'kernel_actuator', 'elastic_forces', 'verlet_substeps', 'G']
 
 PSF = 47.880259          # Pa per lb/ft^2
 ATMOSPHERE = 101325.0    # p_a [Pa]
@@ -189,21 +191,6 @@ def cyclic_stress_ratio(a_max, depth, params, weight_laminate=None):
     return 0.65 * a_max / G * sigma_v / sigma_ve * (w_l + w_s) / w_s
 
 
-def verlet_step(x, v, elastic, load, mass, dt, restoring, viscous):
-    """One explicit central-difference (velocity Verlet) step of m x'' = F(x) + F_v(v) + load
-    with `load` held: `elastic` is F at x, `restoring(x)` F at a new x (advancing any
-    hysteresis), `viscous(v)` F_v. Returns the new x, v and F, the total force on the masses at
-    the new x, the work of the load and the viscous dissipation over the step [J]."""
-    v_half = v + 0.5 * dt * (elastic + viscous(v) + load) / mass
-    x_new = x + dt * v_half
-    dx = x_new - x
-    elastic = restoring(x_new)
-    damping = viscous(v_half)
-    total = elastic + damping + load
-    return (x_new, v_half + 0.5 * dt * total / mass, elastic, total, float(load @ dx),
-            -float(damping @ dx))
-
-
 def check_substeps(mass, stiffness, damping, fs, substeps):
     """Refuse a step too long for explicit central differences: for each mode of the linear
     system (lumped `mass` [kg], `stiffness` [N/m] and `damping` [N s/m] matrices), with
@@ -222,9 +209,294 @@ def check_substeps(mass, stiffness, damping, fs, substeps):
                              f'{w[worst] / 2 / math.pi:.4g} Hz (explicit integration)')
 
 
+# ---------------------------------------------------------------- the compiled kernels
+# The sub-step loop of the column, and of the pile group tied to it (`ds_sim.laminar_box`),
+# is small arithmetic on a few dozen springs: numba compiles it (issue 19). These functions
+# are its only implementation; with NUMBA_DISABLE_JIT=1 they run as plain Python, slowly, for
+# debugging. They are all in this file because numba's cache notices a change of the file of
+# the function it compiled, not of the functions that one calls. The cache is __pycache__
+# beside this file, or the user's cache directory where that is read-only (NUMBA_CACHE_DIR
+# chooses another); `SoilColumn.reset` and `LaminarBox.reset` call every kernel, so a compile
+# happens at construction, never in the loop.
+_X, _F, _DIRECTION, _DISSIPATED, _HYSTERESIS, _K, _X_REF = range(7)   # MasingSprings.state
+_LENGTH, _G_MAX, _GAMMA_REF, _SIGMA, _DAMPING = range(5)     # per spring of the column
+_AREA, _N_EXP, _ALPHA, _BETA, _RU_MAX, _FRICTION, _V_EPS = range(7)   # the column's scalars
+_PY_K, _PY_REF, _PY_C = range(3)                             # per p-y spring
+_INPUT, _VISCOUS, _SOIL, _PY = range(4)                      # energies [J]
+_jit = numba.njit(cache=True)
+
+
+@_jit
+def _backbone(x, k, x_ref, shape):
+    """f = k x_r b(x / x_r), b(s) = s / (1 + |s|) (shape 0, hyperbolic) or tanh s (1)."""
+    s = x / x_ref
+    return k * x_ref * (s / (1.0 + abs(s)) if shape == 0 else math.tanh(s))
+
+
+@_jit
+def _inverse(y, shape):
+    """b^-1(y); NaN beyond the strength (|y| >= 1)."""
+    if not abs(y) < 1.0:
+        return math.nan
+    return y / (1.0 - abs(y)) if shape == 0 else math.atanh(y)
+
+
+@_jit
+def _reverse(i, new, by_force, state, count, memory, limit):
+    """Spring i's memory of reversals, in place, as it moves from its state to `new` (a
+    deformation, or a force if `by_force`): a reversal is pushed (ignored when `limit` are
+    held: the spring retraces its curve), then the loops the move closes are unwound."""
+    move = np.sign(new - state[_F if by_force else _X, i])
+    c, direction = count[i], state[_DIRECTION, i]
+    if move != 0.0:
+        if direction != 0.0 and move != direction:
+            if c == limit:
+                move = direction
+            else:
+                memory[0, i, c], memory[1, i, c] = state[_X, i], state[_F, i]
+                c += 1
+        direction = move
+    values = memory[1 if by_force else 0, i]
+    while c >= 1:            # past the reversal before (the only one: past its mirror image)
+        before = values[c - 2] if c >= 2 else -values[0]
+        if not direction * (new - before) > 0.0:
+            break
+        c = max(c - 2, 0)
+    count[i], state[_DIRECTION, i] = c, direction
+
+
+@_jit
+def _curve(x, k, x_ref, c, x_rev, f_rev, shape):
+    """The force at x on the branch after c reversals: the backbone, or from the last reversal
+    the backbone scaled by 2."""
+    if c == 0:
+        return _backbone(x, k, x_ref, shape)
+    return f_rev[c - 1] + 2.0 * _backbone(0.5 * (x - x_rev[c - 1]), k, x_ref, shape)
+
+
+@_jit
+def _advance(i, x, k, x_ref, state, count, memory, limit, shape):
+    """`MasingSprings.advance` of spring i; returns its force."""
+    _reverse(i, x, False, state, count, memory, limit)
+    c, x_rev, f_rev = count[i], memory[0, i], memory[1, i]
+    k_was, x_ref_was = state[_K, i], state[_X_REF, i]
+    first = math.isnan(k_was)
+    if first:
+        k_was, x_ref_was = k, x_ref
+    f_was = _curve(x, k_was, x_ref_was, c, x_rev, f_rev, shape)
+    if not first:              # the remembered reversals follow the degradation
+        scale_x, scale_f = x_ref / x_ref_was, k * x_ref / (k_was * x_ref_was)
+        for j in range(c):
+            x_rev[j] *= scale_x
+            f_rev[j] *= scale_f
+    f = _curve(x, k, x_ref, c, x_rev, f_rev, shape)
+    x_before, f_before = state[_X, i], state[_F, i]
+    work = 0.5 * (f_was + f_before) * (x - x_before)
+    stored = 0.5 * (f_was * f_was - f_before * f_before) / k_was
+    state[_HYSTERESIS, i] += work - stored
+    state[_DISSIPATED, i] = max(state[_DISSIPATED, i], state[_HYSTERESIS, i])
+    state[_X, i], state[_F, i], state[_K, i], state[_X_REF, i] = x, f, k, x_ref
+    return f
+
+
+@_jit
+def _advances(x, k, x_ref, state, count, memory, limit, shape):
+    f = np.empty(x.size)
+    for i in range(x.size):
+        f[i] = _advance(i, x[i], k[i], x_ref[i], state, count, memory, limit, shape)
+    return f
+
+
+@_jit
+def _deformations(f, k, x_ref, state, count, memory, limit, shape):
+    """`MasingSprings.deformation`; changes the state passed (a copy)."""
+    x = np.empty(f.size)
+    for i in range(f.size):
+        _reverse(i, f[i], True, state, count, memory, limit)
+        c, strength = count[i], k[i] * x_ref[i]
+        if c == 0:
+            x[i] = x_ref[i] * _inverse(f[i] / strength, shape)
+        else:
+            x[i] = memory[0, i, c - 1] + 2.0 * (x_ref[i] * _inverse(
+                0.5 * (f[i] - memory[1, i, c - 1]) / strength, shape))
+    return x
+
+
+@_jit
+def _at(matrix, i, x):
+    """Row i of a sparse `matrix` (`_sparse`) times x."""
+    columns, weights = matrix
+    total = 0.0
+    for k in range(columns.shape[1]):
+        total += weights[i, k] * x[columns[i, k]]
+    return total
+
+
+@_jit
+def _spread(force, p, nodes, soil_at, n):
+    """Adds to `force` the p-y springs' forces p: -p on their pile nodes, p on the n soil
+    layers, interpolated (`soil_at` @ x: the soil's x at the springs)."""
+    columns, weights = soil_at
+    on_layer = np.zeros(n)
+    for i in range(nodes.size):
+        force[nodes[i]] -= p[i]
+        for k in range(columns.shape[1]):
+            on_layer[columns[i, k]] += weights[i, k] * p[i]
+    for j in range(n):
+        force[j] += on_layer[j]
+
+
+@_jit
+def elastic_forces(q, force, column, piles, limit, nonlinear, energy):
+    """Forces on the DOFs (the soil layers top first, then the pile nodes) of the soil
+    springs, the pile beam and the p-y springs at displacements q, the hysteretic states and
+    r_u advanced to q (`SoilColumn`, `ds_sim.laminar_box.LaminarBox`)."""
+    soil, props, ru, springs, count, memory = column
+    pile_k, soil_at, springs_at, nodes, ties, py, py_count, py_memory = piles
+    n, area, work = ru.size, props[_AREA], 0.0
+    for j in range(n):                   # gamma = (u_above - u_below) / h, the base 0
+        gamma = (q[j] - (q[j + 1] if j + 1 < n else 0.0)) / soil[_LENGTH, j]
+        gamma_before, tau_before = springs[_X, j], springs[_F, j]
+        if nonlinear:                    # degraded by r_u: G sqrt(1 - r_u), (1 - r_u)^n
+            effective = 1.0 - ru[j]
+            tau = _advance(j, gamma, soil[_G_MAX, j] * math.sqrt(effective),
+                           soil[_GAMMA_REF, j] * effective ** props[_N_EXP],
+                           springs, count, memory, limit, 0)
+            ru[j] = min(props[_ALPHA] * (springs[_DISSIPATED, j] / soil[_SIGMA, j])
+                        ** props[_BETA], props[_RU_MAX])
+        else:
+            tau = soil[_G_MAX, j] * gamma
+            springs[_X, j], springs[_F, j] = gamma, tau
+        work += 0.5 * (tau + tau_before) * (gamma - gamma_before) * area * soil[_LENGTH, j]
+    energy[_SOIL] += work
+    for j in range(n):                   # spring j pulls mass j back and mass j + 1 along
+        force[j] = -(springs[_F, j] * area)
+        if j > 0:
+            force[j] += springs[_F, j - 1] * area
+    for i in range(pile_k.shape[0]):          # the beam: - K q
+        bending = 0.0
+        for j in range(pile_k.shape[0]):
+            bending += pile_k[i, j] * q[n + j]
+        force[n + i] = -bending
+    work = 0.0
+    for i in range(nodes.size):          # y = pile - soil at the node
+        y = q[nodes[i]] - _at(soil_at, i, q)
+        y_before, p_before = py[_X, i], py[_F, i]
+        if nonlinear:                    # k degraded by the local (1 - r_u)
+            effective = 1.0 - _at(springs_at, i, ru)
+            p = _advance(i, y, ties[_PY_K, i] * effective, ties[_PY_REF, i], py, py_count,
+                         py_memory, limit, 1)
+        else:
+            p = ties[_PY_K, i] * y
+            py[_X, i], py[_F, i] = y, p
+        work += 0.5 * (p + p_before) * (y - y_before)
+    energy[_PY] += work
+    _spread(force, py[_F], nodes, soil_at, n)
+
+
+@_jit
+def _viscous(v, force, column, piles):
+    """Damping forces on the DOFs at velocities v, into `force`: the p-y dashpots, and in the
+    soil -beta K_0 dv (stiffness-proportional on the small-strain stiffness) and the
+    laminates' friction F tanh(dv / v_eps) per interface."""
+    soil, props = column[0], column[1]
+    soil_at, nodes, ties = piles[1], piles[3], piles[4]
+    force[:] = 0.0
+    dashpot = np.empty(nodes.size)
+    for i in range(nodes.size):
+        dashpot[i] = ties[_PY_C, i] * (v[nodes[i]] - _at(soil_at, i, v))
+    _spread(force, dashpot, nodes, soil_at, soil.shape[1])
+    pulled = 0.0                         # the interface above's force on this layer
+    for j in range(soil.shape[1]):
+        dv = v[j] - (v[j + 1] if j + 1 < soil.shape[1] else 0.0)
+        interface = soil[_DAMPING, j] * dv
+        if props[_FRICTION] != 0.0:
+            interface += props[_FRICTION] * math.tanh(dv / props[_V_EPS])
+        force[j] += -interface + pulled if j > 0 else -interface
+        pulled = interface
+
+
+@_jit
+def verlet_substeps(steps, a_g, command, cap_load, q, v, elastic, accel, mass, dt, column,
+                    piles, actuator, limit, nonlinear, energy):
+    """`steps` explicit central-difference (velocity Verlet) steps of
+    m q'' = F(q) + F_v(q') + load, load = -m a_g held, and on the DOF `cap` of the `actuator`
+    (`kernel_actuator`) the reaction of its proof mass, -M_t a_proof: of its linear model,
+    stepped first with `command` and the cap's acceleration of the step before, or without
+    one -`cap_load`, held. q, v, `elastic` (F at q) and `accel` (the absolute accelerations)
+    change in place; the work of the load and the viscous dissipation add to `energy`."""
+    ab, output, x, cap, proof_mass = actuator
+    n, states = q.size, x.size
+    load, damping, v_half, dq = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    xu = np.empty(states + 2)
+    for i in range(n):
+        load[i] = -mass[i] * a_g
+    for _ in range(steps):
+        if cap >= 0:
+            if states > 0:               # x <- [A_d B_d] [x; command, a_cap]
+                xu[:states], xu[states], xu[states + 1] = x, command, accel[cap]
+                for i in range(states):
+                    x[i] = 0.0
+                    for j in range(states + 2):
+                        x[i] += ab[i, j] * xu[j]
+                cap_load = proof_mass * _at((np.arange(states).reshape(1, -1),
+                                             output.reshape(1, -1)), 0, x)
+            load[cap] = -mass[cap] * a_g - cap_load
+        _viscous(v, damping, column, piles)
+        for i in range(n):
+            v_half[i] = v[i] + 0.5 * dt * (elastic[i] + damping[i] + load[i]) / mass[i]
+            moved = q[i] + dt * v_half[i]
+            dq[i], q[i] = moved - q[i], moved
+        elastic_forces(q, elastic, column, piles, limit, nonlinear, energy)
+        _viscous(v_half, damping, column, piles)
+        supplied, dissipated = 0.0, 0.0
+        for i in range(n):
+            total = elastic[i] + damping[i] + load[i]
+            v[i] = v_half[i] + 0.5 * dt * total / mass[i]
+            accel[i] = total / mass[i] + a_g
+            supplied += load[i] * dq[i]
+            dissipated -= damping[i] * dq[i]
+        energy[_INPUT] += supplied
+        energy[_VISCOUS] += dissipated
+
+
+def kernel_actuator(cap=-1, proof_mass=0.0, plant=None, output=0):
+    """The kernels' `actuator`: on the DOF `cap` (none if < 0), of `proof_mass` [kg], its
+    accelerations the `output` of a `ds_sim.blocks.LinearPlant` of inputs (command, the cap's
+    absolute acceleration) at the sub-step rate, whose state the kernel then advances (in
+    place); or no `plant`: the caller steps the actuator and passes its load."""
+    if plant is None:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0), cap, proof_mass
+    plant.x = np.array(plant.x, dtype=float)
+    return (np.hstack([plant.Ad, plant.Bd]), np.ascontiguousarray(plant.C[output]), plant.x,
+            cap, proof_mass)
+
+
+def kernel_piles(stiffness, soil_at, springs_at, nodes, k, x_ref, c, springs):
+    """The kernels' `piles`: a beam of `stiffness` [N/m] on the DOFs after the column's, tied
+    at the DOFs `nodes` to the soil by p-y `springs` (`MasingSprings`) of initial stiffness k
+    [N/m], reference deformation x_ref [m] and dashpots c [N s/m]; `soil_at` @ x gives the
+    soil's x at the springs, `springs_at` @ r_u the column's r_u there."""
+    return (np.ascontiguousarray(stiffness), _sparse(soil_at), _sparse(springs_at),
+            np.asarray(nodes, dtype=np.int64), np.array([k, x_ref, c], dtype=float),
+            springs.state, springs.reversals, springs.memory)
+
+
+def _sparse(matrix):
+    """The kernels' sparse matrix: the columns and the values of each row's non-zeros (padded
+    with zeros to the same number per row)."""
+    width = max(1, int(np.max(np.count_nonzero(matrix, axis=1), initial=0)))
+    columns, weights = np.zeros((len(matrix), width), dtype=np.int64), np.zeros((len(matrix),
+                                                                                 width))
+    for i, row in enumerate(matrix):
+        nonzero = np.flatnonzero(row)
+        columns[i, :len(nonzero)], weights[i, :len(nonzero)] = nonzero, row[nonzero]
+    return columns, weights
+
+
 class MasingSprings:
-    """n hysteretic springs, vectorised: backbone f = k x_r b(x / x_r) of initial stiffness k
-    and reference deformation x_r (b(s) = s / (1 + |s|), the hyperbola of Hardin and Drnevich
+    """n hysteretic springs: backbone f = k x_r b(x / x_r) of initial stiffness k and
+    reference deformation x_r (b(s) = s / (1 + |s|), the hyperbola of Hardin and Drnevich
     1972, or tanh, the API p-y curve) and the extended Masing rules (Pyke 1979): from a
     reversal the curve is the backbone scaled by 2; when it passes the reversal before (the
     point its loop closes on) it continues on the curve it had left, and on the backbone once
@@ -234,98 +506,50 @@ class MasingSprings:
     remembered reversals scale with them (x by the change of x_r, f by that of k x_r), so the
     curves stay similar and every loop still closes where it began: the force never jumps.
     `dissipated` is per spring the largest so far of the work done on it less its elastic
-    energy f^2 / 2k: the area of every closed loop (in units of f x), never decreasing."""
+    energy f^2 / 2k: the area of every closed loop (in units of f x), never decreasing.
 
-    SHAPES = {'hyperbolic': (lambda s: s / (1.0 + np.abs(s)), lambda y: y / (1.0 - np.abs(y))),
-              'tanh': (np.tanh, np.arctanh)}
+    The state is in arrays the compiled kernels change in place: `state` (rows x, f,
+    direction, dissipated, work less elastic energy, and the k and x_r of the last step, NaN
+    before the first), `reversals` (how many are remembered) and `memory` (their x and f)."""
+
+    SHAPES = ('hyperbolic', 'tanh')
     MEMORY = 32
 
     def __init__(self, n, backbone='hyperbolic'):
         if backbone not in self.SHAPES:
-            raise ParameterError('backbone', backbone, f'one of {sorted(self.SHAPES)}')
-        self._shape, self._inverse = self.SHAPES[backbone]
-        self.x, self.f = np.zeros(n), np.zeros(n)
-        self.direction = np.zeros(n)
-        self.reversals = np.zeros(n, dtype=int)        # how many are remembered
-        self._x_rev = np.zeros((n, self.MEMORY))
-        self._f_rev = np.zeros((n, self.MEMORY))
-        self._rows = np.arange(n)
-        self.dissipated = np.zeros(n)
-        self._hysteresis = np.zeros(n)                 # work less the elastic energy f^2/2k
-        self._params = None                            # k, x_ref of the last step
+            raise ParameterError('backbone', backbone, f'one of {list(self.SHAPES)}')
+        self.shape = self.SHAPES.index(backbone)
+        self.state = np.zeros((7, n))
+        self.state[[_K, _X_REF]] = math.nan
+        self.reversals = np.zeros(n, dtype=np.int64)
+        self.memory = np.zeros((2, n, self.MEMORY))
+
+    x = property(lambda self: self.state[_X].copy(), doc='deformations')
+    f = property(lambda self: self.state[_F].copy(), doc='forces')
+    direction = property(lambda self: self.state[_DIRECTION].copy(), doc='of the last move')
+    dissipated = property(lambda self: self.state[_DISSIPATED].copy())
 
     def backbone(self, x, k, x_ref):
-        return k * x_ref * self._shape(x / x_ref)
+        """The backbone's force at a deformation x (scalars)."""
+        return _backbone(x, k, x_ref, self.shape)
 
-    def set_linear(self, x, k):
-        """Linear springs of stiffness k (no history): f = k x."""
-        self.x, self.f = x, k * x
-        return self.f
-
-    def _memory(self, new, current, by_force):
-        """The reversal memory after moving from `current` to `new` (deformations, or forces
-        if `by_force`): (count, direction, x_rev, f_rev), the state left untouched."""
-        count, rows = self.reversals.copy(), self._rows
-        move = np.sign(new - current)
-        reversing = (move != 0.0) & (self.direction != 0.0) & (move != self.direction)
-        ignored = reversing & (count == self.MEMORY)   # retrace the curve, same direction
-        reversing &= ~ignored
-        x_rev, f_rev = self._x_rev, self._f_rev
-        if reversing.any():
-            x_rev, f_rev = x_rev.copy(), f_rev.copy()
-            at = rows[reversing], count[reversing]
-            x_rev[at], f_rev[at] = self.x[reversing], self.f[reversing]
-            count[reversing] += 1
-        direction = np.where((move != 0.0) & ~ignored, move, self.direction)
-        values = f_rev if by_force else x_rev
-        for _ in range(self.MEMORY // 2 + 1):          # unwind the loops the move closes
-            before = np.where(count >= 2, values[rows, np.maximum(count - 2, 0)],
-                              -values[rows, 0])        # one reversal: its mirror image
-            passed = (count >= 1) & (direction * (new - before) > 0.0)
-            if not passed.any():
-                break
-            count = np.where(passed, np.maximum(count - 2, 0), count)
-        return count, direction, x_rev, f_rev
-
-    def _branch(self, x, k, x_ref, count, x_rev, f_rev):
-        last = np.maximum(count - 1, 0)
-        x0, f0 = x_rev[self._rows, last], f_rev[self._rows, last]
-        masing = f0 + 2.0 * self.backbone(0.5 * (x - x0), k, x_ref)
-        return np.where(count == 0, self.backbone(x, k, x_ref), masing)
+    def _per_spring(self, *values):
+        return (np.array(np.broadcast_to(v, self.reversals.shape), dtype=float) for v in values)
 
     def deformation(self, f, k, x_ref):
         """The deformations at which the springs, moving from their present state, carry the
         forces f; NaN where f is beyond the strength k x_ref of the curve (the state is not
         changed: `advance` to the result)."""
-        count, _, x_rev, f_rev = self._memory(f, self.f, by_force=True)
-        last = np.maximum(count - 1, 0)
-        x0, f0 = x_rev[self._rows, last], f_rev[self._rows, last]
-        inverse = lambda y: x_ref * self._inverse(np.where(np.abs(y) < 1.0, y, np.nan))
-        with np.errstate(invalid='ignore'):
-            return np.where(count == 0, inverse(f / (k * x_ref)),
-                            x0 + 2.0 * inverse(0.5 * (f - f0) / (k * x_ref)))
+        return _deformations(*self._per_spring(f, k, x_ref), self.state.copy(),
+                             self.reversals.copy(), self.memory.copy(), self.MEMORY, self.shape)
 
     def advance(self, x, k, x_ref):
         """Forces at deformations x, with the current k and x_ref (degraded by the caller).
         The step's dissipation is measured on the curve of the previous k and x_ref: the drop
         of force when the caller degrades the spring releases stored energy, which is not
         hysteresis (counting it would feed pore pressure with its own softening)."""
-        count, self.direction, x_rev, f_rev = self._memory(x, self.x, by_force=False)
-        self.reversals = count
-        k_was, x_ref_was = (k, x_ref) if self._params is None else self._params
-        f_was = self._branch(x, k_was, x_ref_was, count, x_rev, f_rev)
-        if self._params is not None:       # the memory follows the degradation (similar curves)
-            scale_x = np.broadcast_to(x_ref / x_ref_was, count.shape)[:, None]
-            scale_f = np.broadcast_to(k * x_ref / (k_was * x_ref_was), count.shape)[:, None]
-            x_rev, f_rev = x_rev * scale_x, f_rev * scale_f
-        self._x_rev, self._f_rev = x_rev, f_rev
-        f = self._branch(x, k, x_ref, count, x_rev, f_rev)
-        work = 0.5 * (f_was + self.f) * (x - self.x)
-        stored = 0.5 * (f_was ** 2 - self.f ** 2) / k_was
-        self._hysteresis += work - stored
-        self.dissipated = np.maximum(self.dissipated, self._hysteresis)
-        self.x, self.f, self._params = x, f, (k, x_ref)
-        return f
+        return _advances(*self._per_spring(x, k, x_ref), self.state, self.reversals,
+                         self.memory, self.MEMORY, self.shape)
 
 
 class SoilColumn:
@@ -362,6 +586,14 @@ class SoilColumn:
         w1 = 2.0 * math.pi * self.natural_frequencies()[0]
         self.beta_rayleigh = 2.0 * p.viscous_damping / w1
         check_substeps(self.mass, self.stiffness_matrix(), self.damping_matrix(), fs, substeps)
+        # the kernels' constants: per spring (rows _LENGTH ...) and the scalars (_AREA ...)
+        self._springs = np.array([self.length, self.g_max, self.gamma_ref, self.sigma_ve0,
+                                  self.beta_rayleigh * self._k0])
+        self._scalars = np.array([area, p.reference_strain_exponent, p.ru_alpha, p.ru_beta,
+                                  p.ru_max, p.laminate_friction, p.friction_velocity])
+        empty = np.zeros((0, n))
+        self._piles = kernel_piles(np.zeros((0, 0)), empty, empty, [], [], [], [],
+                                   MasingSprings(0, 'tanh'))
         self.reset()
 
     # ------------------------------------------------------------------ linear model
@@ -397,72 +629,35 @@ class SoilColumn:
         self.v = np.zeros(n)
         self.ru = np.zeros(n)
         self.springs = MasingSprings(n)      # strain and stress; dissipated energy [J/m^3]
-        self.energy_input = 0.0              # work of the inertial load -m a_g [J]
-        self.energy_viscous = 0.0            # dissipated by the viscous damping [J]
-        self.energy_spring = 0.0             # work done on the springs [J]
-        self._force = self._restoring(self.u)
-
-    @staticmethod
-    def _across(x):
-        """Per spring: x of the mass above it minus x of the mass below (the base: 0)."""
-        return x - np.append(x[1:], 0.0)
-
-    @staticmethod
-    def _on_masses(spring_force):
-        """Forces on the masses [N] of the springs' forces: spring j pulls mass j back and
-        mass j+1 forward."""
-        force = -spring_force
-        force[1:] += spring_force[:-1]
-        return force
-
-    def _restoring(self, u):
-        """Spring forces on the masses for displacements u; the springs' states (reversals,
-        dissipated energy, r_u, work) are advanced to this strain."""
-        gamma = self._across(u) / self.length
-        springs = self.springs
-        gamma_before, tau_before = springs.x, springs.f
-        if not self.nonlinear:
-            tau = springs.set_linear(gamma, self.g_max)
-        else:
-            p = self.params
-            effective = 1.0 - self.ru
-            tau = springs.advance(gamma, self.g_max * np.sqrt(effective),
-                                  self.gamma_ref * effective ** p.reference_strain_exponent)
-            self.ru = np.minimum(p.ru_alpha * (springs.dissipated / self.sigma_ve0)
-                                 ** p.ru_beta, p.ru_max)
-        self.energy_spring += float(np.sum(0.5 * (tau + tau_before) * (gamma - gamma_before)
-                                           * self.area * self.length))
-        return self._on_masses(tau * self.area)
+        # [J]: the work of -m a_g, the viscous dissipation, the work on the springs (and 0)
+        self.energies = np.zeros(4)
+        self.kernel_column = (self._springs, self._scalars, self.ru, self.springs.state,
+                              self.springs.reversals, self.springs.memory)
+        self._force = np.zeros(n)
+        self._state = (self.u, self.v, self._force, np.zeros(n), self.mass, self.dt,
+                       self.kernel_column, self._piles, kernel_actuator(), MasingSprings.MEMORY,
+                       self.nonlinear, self.energies)
+        elastic_forces(self.u, self._force, self.kernel_column, self._piles,
+                       MasingSprings.MEMORY, self.nonlinear, self.energies)
+        verlet_substeps(0, 0.0, 0.0, 0.0, *self._state)       # compiled (or cached) now
 
     def step(self, a_g):
         """Advance one sample with base acceleration a_g [m/s^2]; returns `frame()`."""
-        m, dt = self.mass, self.dt
-        load = -m * a_g
-        for _ in range(self.substeps):
-            self.u, self.v, self._force, _, supplied, dissipated = verlet_step(
-                self.u, self.v, self._force, load, m, dt, self._restoring, self._viscous)
-            self.energy_input += supplied
-            self.energy_viscous += dissipated
+        verlet_substeps(self.substeps, float(a_g), 0.0, 0.0, *self._state)
         return self.frame(a_g)
-
-    def _viscous(self, v):
-        """Damping forces on the masses: -beta K_0 v (stiffness-proportional on the
-        small-strain stiffness) and the laminates' friction, F tanh(dv / v_eps) per interface."""
-        dv = self._across(v)
-        p = self.params
-        return self._on_masses(self.beta_rayleigh * self._k0 * dv +
-                               p.laminate_friction * np.tanh(dv / p.friction_velocity))
 
     def frame(self, a_g):
         """Per layer (top first): relative displacement [m], absolute acceleration [m/s^2],
         shear stress at the interface below [Pa], r_u [-]."""
-        accel = (self._force + self._viscous(self.v)) / self.mass
-        return {'displacement': self.u.copy(), 'acceleration': accel.copy(),
-                'shear_stress': self.springs.f.copy(), 'ru': self.ru.copy()}
+        damping = np.empty(len(self.mass))
+        _viscous(self.v, damping, self.kernel_column, self._piles)
+        return {'displacement': self.u.copy(),
+                'acceleration': (self._force + damping) / self.mass,
+                'shear_stress': self.springs.f, 'ru': self.ru.copy()}
 
     def energy(self):
         """(input, kinetic, spring work, viscous) [J] since `reset`: the work of -m a_g on the
         relative motion equals the kinetic energy plus the work done on the springs (stored
         and hysteretic) plus the viscous dissipation."""
-        kinetic = 0.5 * float(self.mass @ self.v ** 2)
-        return self.energy_input, kinetic, self.energy_spring, self.energy_viscous
+        supplied, viscous, spring, _ = self.energies
+        return supplied, 0.5 * float(self.mass @ self.v ** 2), spring, viscous
