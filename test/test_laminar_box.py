@@ -3,6 +3,8 @@ energy balance with the AMD on the cap, the system's softening after shaking, an
 as plant_sim runs it."""
 import csv
 import math
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +21,8 @@ from ds_testbed.build import build_plant, sensor_channels
 from ds_testbed.recorder import check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import run_scenario
-from helpers import ds_test
+from helpers import ds_test, run
+from test_sfsi import short_free_vibration
 
 FS = 1024.0
 REPO = Path(__file__).resolve().parent.parent
@@ -120,6 +123,32 @@ def test_system_frequency_drops_after_strong_shaking():
     assert 0.5 * box.natural_frequencies()[0] < before < 1.5 * box.natural_frequencies()[0]
 
 
+UNCOMPILED = """
+import sys
+import numpy as np
+from ds_sim.amd import AMDParams
+from ds_sim.laminar_box import LaminarBox, PileParams
+from ds_sim.soil import SoilParams
+box = LaminarBox(SoilParams(), PileParams(), AMDParams(), 1024.0, 12)
+np.save(sys.argv[2], np.array([box.step(u) for u in np.load(sys.argv[1])]))
+"""
+
+
+def test_the_kernels_uncompiled_compute_the_same_numbers(tmp_path):
+    """The compiled kernels are their Python source: run uncompiled (NUMBA_DISABLE_JIT=1, in
+    a process of its own), 48 samples of 1 g at 50 Hz under the box and the AMD driven at
+    40 Hz (reversals in every spring) give the compiled kernels' outputs."""
+    t = np.arange(48) / FS
+    inputs = np.column_stack([2.0 * np.sin(2 * math.pi * 40.0 * t),
+                              G * np.sin(2 * math.pi * 50.0 * t)])
+    np.save(tmp_path / 'inputs.npy', inputs)
+    out = run([sys.executable, '-c', UNCOMPILED, tmp_path / 'inputs.npy',
+               tmp_path / 'outputs.npy'], 600, env={**os.environ, 'NUMBA_DISABLE_JIT': '1'})
+    assert out.returncode == 0, out.stderr
+    compiled = _run(_box(), *inputs.T)
+    np.testing.assert_array_equal(np.load(tmp_path / 'outputs.npy'), compiled)
+
+
 def test_plant_sim_frame_names_every_channel_by_depth():
     plant = build_plant({'plant': 'laminar_box', 'fidelity': 'linear', 'fs': FS,
                          'servovalve': True, 'substeps': 12, 'seed': 0}, {})
@@ -215,29 +244,17 @@ def _reference_scenarios():
     3 Hz, 0.1 g under the box, the AMD driven at 0.8 in), free vibration
     (config/sfsi_free_vibration.yaml: a kick at 0.3 s, 1.5 s of 3 Hz at 0.2 g, a kick at
     2.8 s) and the closed-loop DS (config/sfsi_ds_2dof.yaml)."""
-    def config(name, generator):
-        data = yaml.safe_load((REPO / 'config' / name).read_text())
-        data['signal_generator']['ros__parameters'] = generator
-        return data
     short = {'duration': 2.0, 'fade_in': 0.5, 'fade_out': 0.5, 'pre_roll': 0.5,
              'post_roll': 0.5}
     open_loop = yaml.safe_load((REPO / 'config' / 'sfsi_superstructure1.yaml').read_text())
     generator = open_loop['signal_generator']['ros__parameters']
     for signal in ('table', 'reference'):
         generator.update({f'{signal}.{k}': v for k, v in short.items()})
-    shaking = {'type': 'harmonic', 'frequency': 3.0, 'amplitude': 0.2 * G, 'duration': 1.5,
-               'fade_in': 0.25, 'fade_out': 0.25, 'pre_roll': 1.0, 'post_roll': 1.0}
-    free = {'table.type': 'sequence', 'reference.type': 'sequence',
-            **{f'table.segment1.{k}': v for k, v in shaking.items()}}
-    for i, (pre, post) in enumerate(((0.3, 2.375), (0.0, 0.575)), 1):
-        kick = {'type': 'sine', 'frequency': 8.0, 'amplitude': 3e-4, 'cycles': 1,
-                'pre_roll': pre, 'post_roll': post}
-        free.update({f'reference.segment{i}.{k}': v for k, v in kick.items()})
     closed = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
     closed['signal_generator']['ros__parameters'].update(
         {f'table.{k}': v for k, v in short.items()})
-    return {'open_loop': open_loop, 'free_vibration': config('sfsi_free_vibration.yaml', free),
-            'closed_loop_ds': closed}
+    return {'open_loop': open_loop, 'free_vibration': short_free_vibration(
+        1.5, 1.0, 1.0, ((0.3, 2.375), (0.0, 0.575)), 3e-4), 'closed_loop_ds': closed}
 
 
 def _reference_run(scenario):

@@ -350,21 +350,28 @@ def test_ds_analyze_frequencies_asked_without_quiet_windows_exits_non_zero(run_d
 KICK_ENDS = (0.425, 3.925)      # [s]: one 8 Hz cycle of the AMD from 0.3 s and from 3.8 s
 
 
-@pytest.fixture(scope='module')
-def laminar_box_run():
-    """config/sfsi_free_vibration.yaml shortened to 5.5 s: 1.5 s quiet with a kick at 0.3 s,
-    2 s of 3 Hz at 0.2 g (fades of 0.25 s), 2 s quiet with a kick at 3.8 s."""
+def short_free_vibration(duration, pre_roll, post_roll, kicks, kick_amplitude):
+    """config/sfsi_free_vibration.yaml shortened: one shaking of 3 Hz at 0.2 g (`duration`
+    [s], fades of 0.25 s, `pre_roll` and `post_roll` of quiet) and one 8 Hz cycle of the AMD
+    of `kick_amplitude` [m] per (pre_roll, post_roll) of `kicks`, one after the other."""
     data = yaml.safe_load((CONFIG / 'sfsi_free_vibration.yaml').read_text())
-    table = {'type': 'harmonic', 'frequency': 3.0, 'amplitude': 0.2 * G, 'duration': 2.0,
-             'fade_in': 0.25, 'fade_out': 0.25, 'pre_roll': 1.5, 'post_roll': 2.0}
+    table = {'type': 'harmonic', 'frequency': 3.0, 'amplitude': 0.2 * G, 'duration': duration,
+             'fade_in': 0.25, 'fade_out': 0.25, 'pre_roll': pre_roll, 'post_roll': post_roll}
     excitation = {'table.type': 'sequence', 'reference.type': 'sequence',
                   **{f'table.segment1.{k}': v for k, v in table.items()}}
-    for i, (pre, post) in enumerate(((0.3, 3.375), (0.0, 1.575)), 1):
-        kick = {'type': 'sine', 'frequency': 8.0, 'amplitude': 1e-3, 'cycles': 1,
+    for i, (pre, post) in enumerate(kicks, 1):
+        kick = {'type': 'sine', 'frequency': 8.0, 'amplitude': kick_amplitude, 'cycles': 1,
                 'pre_roll': pre, 'post_roll': post}
         excitation.update({f'reference.segment{i}.{k}': v for k, v in kick.items()})
     data['signal_generator']['ros__parameters'] = excitation
-    return run_scenario(data)
+    return data
+
+
+@pytest.fixture(scope='module')
+def laminar_box_run():
+    """5.5 s: 1.5 s quiet with a kick at 0.3 s, 2 s of 3 Hz at 0.2 g, 2 s quiet with a kick
+    at 3.8 s."""
+    return run_scenario(short_free_vibration(2.0, 1.5, 2.0, ((0.3, 3.375), (0.0, 1.575)), 1e-3))
 
 
 def test_a_laminar_box_run_analysed_in_process_and_from_its_bag(laminar_box_run, tmp_path):
