@@ -13,7 +13,10 @@ machine:
    process), with the DS controller in the bridge's process and in a process of its own: latency
    from a frame's arrival to its command leaving the bridge, and the ticks where the rig had no
    fresh command (``--rig-only`` runs this one alone and rewrites only its section),
-6. ``config/sfsi_rigid.yaml`` (the laminar box of chapter 5) with the in-process runner,
+6. the laminar box of chapter 5: ``config/sfsi_rigid.yaml`` in process and through the
+   one-process graph, ``scripts/sfsi.sh``, 60 s on the wall clock beside the AMD on the PS of
+   4., and its cost per sample as the soil's layers and the piles grow (``--box-only`` runs
+   this one alone and rewrites only its section),
 
 and writes the results, with the date and the machine, to ``docs/benchmarks.md``. The
 real-time factor is test time over the wall time of the loop (first frame to the end of the
@@ -199,12 +202,12 @@ def rig_section(scenario, rows, when=''):
         'and isolated cores on the lab PC.', '']
 
 
-def _with_rig_section(text, section):
-    """`text` (docs/benchmarks.md) with its rig section replaced by `section`, or inserted
-    before the notes."""
+def _with_section(text, heading, section):
+    """`text` (docs/benchmarks.md) with its section under `heading` (the line it starts)
+    replaced by `section`, or inserted before the notes."""
     lines = text.split('\n')
-    if RIG_HEADING in lines:
-        i = lines.index(RIG_HEADING)
+    i = next((n for n, x in enumerate(lines) if x.startswith(heading)), None)
+    if i is not None:
         j = next((n for n in range(i + 1, len(lines)) if lines[n].startswith('## ')),
                  len(lines))
         return '\n'.join(lines[:i] + section + lines[j:])
@@ -213,21 +216,136 @@ def _with_rig_section(text, section):
     return '\n'.join(lines[:j] + section + lines[j:])
 
 
+BOX_HEADING = '## The laminar box (chapter 5)'
+BOX = REPO / 'config' / 'sfsi_rigid.yaml'
+LAYERS = (16, 31, 62)
+PILES = (1, 6, 12)
+
+
+def _box_on_the_wall_clock(tmp):
+    """config/sfsi_ds_2dof.yaml (the closed-loop DS on the laminar box) on the wall clock for
+    61 s, as long as config/ds_realtime.yaml."""
+    import yaml
+    data = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
+    data['/**']['ros__parameters']['clock'] = 'wall'
+    data['signal_generator']['ros__parameters']['table.duration'] = 58.5
+    path = Path(tmp) / 'sfsi_ds_2dof_wall.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def box_cost(layers=LAYERS, piles=PILES, seconds=2.0):
+    """Rows (layers, piles, pile nodes, DOFs, p-y springs, sub-steps, us per sample): the
+    laminar box alone (`LaminarBox.step`, the fastest of three runs of `seconds` of a 3 Hz,
+    0.1 g base harmonic, the AMD held) as the model grows: the soil in more or fewer layers
+    of the same depth, more or fewer piles, at the fewest sub-steps (>= 12) that are stable."""
+    import numpy as np
+    from ds_sim.amd import AMDParams
+    from ds_sim.laminar_box import LaminarBox, PileParams
+    from ds_sim.params import ParameterError
+    from ds_sim.soil import G, SoilParams
+    a_g = 0.1 * G * np.sin(2 * np.pi * 3.0 * np.arange(int(seconds * 1024)) / 1024.0)
+    rows = []
+    for n, count in [(n, 6) for n in layers] + [(31, c) for c in piles if c != 6]:
+        soil, pile = SoilParams(layer_thickness=SoilParams().depth / n), PileParams(count=count)
+        for substeps in range(12, 200):
+            try:
+                box = LaminarBox(soil, pile, AMDParams(), 1024.0, substeps)
+                break
+            except ParameterError as error:
+                if error.name != 'substeps':
+                    raise
+        walls = []
+        for _ in range(3):
+            box.reset()
+            start = time.perf_counter()
+            for a in a_g:
+                box.step((0.0, a))
+            walls.append(time.perf_counter() - start)
+        rows.append((n, count, len(box.pile_depth), len(box.mass), len(box._py_nodes),
+                     substeps, min(walls) / len(a_g) * 1e6))
+    return rows
+
+
+def box_section(tmp, when='', amd_wall=None):
+    """The laminar box: in process, through the one-process graph, scripts/sfsi.sh, on the
+    wall clock beside the AMD on the PS (`config/ds_realtime.yaml`: `amd_wall`, the
+    `wall_clock` result of this same run, or run now), and its cost as the model grows."""
+    print('laminar box 1/5 in process ...', flush=True)
+    rtf, wall = in_process(BOX)
+    test_s = rtf * wall
+    print('laminar box 2/5 one-process ROS graph with the recorder ...', flush=True)
+    code, result, graph_wall = one_process(BOX, Path(tmp) / 'box_graph')
+    graph = f"{float(result.statistics['real_time_factor']):.2f}x"
+    print('laminar box 3/5 scripts/sfsi.sh ...', flush=True)
+    start = time.perf_counter()
+    sfsi = subprocess.run(['bash', str(REPO / 'scripts' / 'sfsi.sh'), '--out',
+                           str(Path(tmp) / 'sfsi')], capture_output=True, text=True,
+                          timeout=1800)
+    sfsi_wall = time.perf_counter() - start
+    print('laminar box 4/5 the wall clock: the AMD on the PS, then the laminar box ...',
+          flush=True)
+    realtime = REPO / 'config' / 'ds_realtime.yaml'
+    amd_wall = amd_wall or wall_clock(realtime, Path(tmp) / 'wall_amd_ps')
+    box_wall = _box_on_the_wall_clock(tmp)
+    clocked = [('AMD on the PS', realtime, *amd_wall),
+               ('laminar box', box_wall, *wall_clock(box_wall, Path(tmp) / 'wall_box'))]
+    print('laminar box 5/5 cost as the model grows ...', flush=True)
+    cost = box_cost()
+    lines = [
+        BOX_HEADING, '',
+        when + f'`config/{BOX.name}`: {test_s:.1f} s of test, soil (31 layers), six piles and '
+        'the cap at 12 sub-steps per sample, the AMD, the MTS loop and the DS controller (off); '
+        'the sub-steps in compiled kernels (numba, `ds_sim/soil.py`).', '',
+        '| how | real-time factor | wall time | per sample | target |', '|---|---|---|---|---|',
+        f'| in-process runner (no ROS), fastest of 3 | {rtf:.2f}x | {wall:.2f} s | '
+        f'{wall / (test_s * 1024) * 1e6:.0f} us | >= 4x |',
+        f"| one-process ROS graph + recorder, lockstep | {graph} | {graph_wall:.2f} s with "
+        f"start-up{'' if code == 0 else f' (exit {code})'} | – | >= 1x |",
+        f"| `scripts/sfsi.sh`: six tests (ds_test.sh) and ds-analyze | – | {sfsi_wall:.0f} s"
+        f"{'' if sfsi.returncode == 0 else f' (exit {sfsi.returncode})'} | – | <= 180 s |", '',
+        'On the wall clock at 1024 Hz, one after the other in this run: plant_sim, DS '
+        'controller, hydraulic controller and generator in one process, the recorder in its '
+        'own (as above); the laminar box under `config/sfsi_ds_2dof.yaml` (the DS of a 2-DOF '
+        'superstructure on the cap) with `clock: wall` and 58.5 s of shaking.', '',
+        '| plant | status | frame -> valve command latency p50 / p99 / max | missed ticks | '
+        'samples |', '|---|---|---|---|---|']
+    for plant, scenario, code, result, _ in clocked:
+        st = result.statistics
+        lines.append(
+            f"| {plant} (`{Path(scenario).name}`) | {result.status}"
+            f"{'' if code == 0 else f' (exit {code})'} | {st.get('latency_p50_us', '?')} / "
+            f"{st.get('latency_p99_us', '?')} / {st.get('latency_max_us', '?')} us | "
+            f"{st.get('missed', '?')} | {len(result.frames)} |")
+    lines += [
+        '', 'The box alone (`LaminarBox.step`, fastest of 3 runs of 2 s of 3 Hz, 0.1 g) as the '
+        'model grows: the same 4.72 m of soil in more or fewer layers, more or fewer piles (the '
+        'group is one beam of their stiffness: the same DOFs), at the fewest sub-steps (>= 12) '
+        'the explicit integration allows.', '',
+        '| soil layers | piles | pile nodes | DOFs | p-y springs | sub-steps | per sample | '
+        'per sub-step | real-time factor |', '|---|---|---|---|---|---|---|---|---|']
+    lines += [f'| {n} | {c} | {nodes} | {dofs} | {py} | {sub} | {us:.0f} us | '
+              f'{us / sub:.1f} us | {1e6 / 1024 / us:.1f}x |'
+              for n, c, nodes, dofs, py, sub, us in cost]
+    return lines + ['']
+
+
 def main(argv=None):
     argv = argv or []
     default = REPO / 'config' / 'ds_default.yaml'
     realtime = REPO / 'config' / 'ds_realtime.yaml'
     out = REPO / 'docs' / 'benchmarks.md'
-    if '--rig-only' in argv:
-        with tempfile.TemporaryDirectory() as tmp:
-            section = rig_section(realtime, rig_rows(realtime, tmp),
-                                  f'Measured {datetime.date.today()}, same machine. ')
-        text = _with_rig_section(out.read_text(), section)
-        if '--no-write' not in argv:
-            out.write_text(text)
-            print(f'written: {out}')
-        print('\n'.join(section))
-        return 0
+    for flag, heading, section in (('--rig-only', RIG_HEADING, lambda tmp, when: rig_section(
+            realtime, rig_rows(realtime, tmp), when)), ('--box-only', BOX_HEADING, box_section)):
+        if flag in argv:
+            with tempfile.TemporaryDirectory() as tmp:
+                lines = section(tmp, f'Measured {datetime.date.today()}, same machine. ')
+            text = _with_section(out.read_text(), heading, lines)
+            if '--no-write' not in argv:
+                out.write_text(text)
+                print(f'written: {out}')
+            print('\n'.join(lines))
+            return 0
     rows = []
     print('1/6 in-process runner ...', flush=True)
     rtf, wall = in_process(default)
@@ -248,9 +366,8 @@ def main(argv=None):
         stats = result.statistics
         print('5/6 the rig side ...', flush=True)
         rig = rig_section(realtime, rig_rows(realtime, tmp))
-    print('6/6 the laminar box, in process ...', flush=True)
-    box = REPO / 'config' / 'sfsi_rigid.yaml'
-    box_rtf, box_wall = in_process(box, repeats=1)
+        print('6/6 the laminar box ...', flush=True)
+        box = box_section(tmp, amd_wall=(code, result, wall))
     test_s = len(result.frames) / result.fs
     today = datetime.date.today().isoformat()
     machine = _machine()
@@ -275,14 +392,7 @@ def main(argv=None):
         f"| {result.status}{'' if code == 0 else f' (exit {code})'} | "
         f"{stats.get('latency_p50_us', '?')} / {stats.get('latency_p99_us', '?')} / "
         f"{stats.get('latency_max_us', '?')} us | {stats.get('missed', '?')} | "
-        f"{len(result.frames)} |", ''] + rig + [
-        '', '## The laminar box (chapter 5), in process', '',
-        f'`config/{box.name}`: {box_rtf * box_wall:.1f} s of test, soil (31 layers), piles and '
-        'cap at 12 sub-steps per sample, the AMD, the MTS loop and the DS controller (off) in '
-        'one Python loop.', '',
-        '| real-time factor | wall time | per sample |', '|---|---|---|',
-        f'| {box_rtf:.2f}x | {box_wall:.2f} s | '
-        f'{box_wall / (box_rtf * box_wall * 1024) * 1e6:.0f} us |', '']
+        f"{len(result.frames)} |", ''] + rig + [''] + box
     text = '\n'.join(lines)
     if '--no-write' not in argv:
         out.write_text(text + _notes())
