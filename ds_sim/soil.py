@@ -280,16 +280,16 @@ def _advance(i, x, k, x_ref, state, count, memory, limit, shape):
     _reverse(i, x, False, state, count, memory, limit)
     c, x_rev, f_rev = count[i], memory[0, i], memory[1, i]
     k_was, x_ref_was = state[_K, i], state[_X_REF, i]
-    first = math.isnan(k_was)
-    if first:
+    if math.isnan(k_was) or (k == k_was and x_ref == x_ref_was):       # first, or the same
         k_was, x_ref_was = k, x_ref
-    f_was = _curve(x, k_was, x_ref_was, c, x_rev, f_rev, shape)
-    if not first:              # the remembered reversals follow the degradation
+        f = f_was = _curve(x, k, x_ref, c, x_rev, f_rev, shape)
+    else:                      # the remembered reversals follow the degradation
+        f_was = _curve(x, k_was, x_ref_was, c, x_rev, f_rev, shape)
         scale_x, scale_f = x_ref / x_ref_was, k * x_ref / (k_was * x_ref_was)
         for j in range(c):
             x_rev[j] *= scale_x
             f_rev[j] *= scale_f
-    f = _curve(x, k, x_ref, c, x_rev, f_rev, shape)
+        f = _curve(x, k, x_ref, c, x_rev, f_rev, shape)
     x_before, f_before = state[_X, i], state[_F, i]
     work = 0.5 * (f_was + f_before) * (x - x_before)
     stored = 0.5 * (f_was * f_was - f_before * f_before) / k_was
@@ -362,8 +362,9 @@ def elastic_forces(q, force, column, piles, limit, nonlinear, energy):
             tau = _advance(j, gamma, soil[_G_MAX, j] * math.sqrt(effective),
                            soil[_GAMMA_REF, j] * effective ** props[_N_EXP],
                            springs, count, memory, limit, 0)
-            ru[j] = min(props[_ALPHA] * (springs[_DISSIPATED, j] / soil[_SIGMA, j])
-                        ** props[_BETA], props[_RU_MAX])
+            energy_ratio = springs[_DISSIPATED, j] / soil[_SIGMA, j]  # as numpy: 0.5 by sqrt
+            ru[j] = min(props[_ALPHA] * (math.sqrt(energy_ratio) if props[_BETA] == 0.5 else
+                                         energy_ratio ** props[_BETA]), props[_RU_MAX])
         else:
             tau = soil[_G_MAX, j] * gamma
             springs[_X, j], springs[_F, j] = gamma, tau
