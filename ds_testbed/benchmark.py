@@ -94,8 +94,9 @@ def _start_recorder(scenario, bag, run_id):
                              run_id], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def wall_clock(scenario, bag):
-    """Loop nodes in this process, the recorder in its own (as in the lab)."""
+def wall_clock(scenario, bag, overrides=()):
+    """Loop nodes in this process, the recorder in its own (as in the lab); `overrides`:
+    ``name:=value`` for every node."""
     from .graph import run_graph
     from .recorder import read_bag
     from .ros_common import new_run_id
@@ -103,7 +104,7 @@ def wall_clock(scenario, bag):
     recorder = _start_recorder(scenario, bag, run_id)
     try:
         start = time.perf_counter()
-        code, _ = run_graph(scenario, overrides=(run_id,), timeout=600,
+        code, _ = run_graph(scenario, overrides=(run_id, *overrides), timeout=600,
                             external_recorder=True)
         wall = time.perf_counter() - start
         recorder.wait(timeout=60)
@@ -218,6 +219,9 @@ def _with_section(text, heading, section):
 
 BOX_HEADING = '## The laminar box (chapter 5)'
 BOX = REPO / 'config' / 'sfsi_rigid.yaml'
+# measured, not tripped: plant_sim's limit on misses in a row lifted (a stall of 100 ms on
+# this shared machine ends a run before its misses are counted)
+BOX_MEASURE = ('plant_sim:max_missed:=100000',)
 LAYERS = (16, 31, 62)
 PILES = (1, 6, 12)
 
@@ -267,10 +271,20 @@ def box_cost(layers=LAYERS, piles=PILES, seconds=2.0):
     return rows
 
 
-def box_section(tmp, when='', amd_wall=None):
+def _python_speed():
+    """How fast this machine runs Python now: the seconds of a loop of 10^7 additions, and the
+    load average over the last minute."""
+    start, total = time.perf_counter(), 0
+    for i in range(10 ** 7):
+        total += i
+    return time.perf_counter() - start, os.getloadavg()[0]
+
+
+def box_section(tmp, when=''):
     """The laminar box: in process, through the one-process graph, scripts/sfsi.sh, on the
-    wall clock beside the AMD on the PS (`config/ds_realtime.yaml`: `amd_wall`, the
-    `wall_clock` result of this same run, or run now), and its cost as the model grows."""
+    wall clock beside the AMD on the PS (`config/ds_realtime.yaml`), and its cost as the
+    model grows."""
+    speed = [_python_speed()]
     print('laminar box 1/5 in process ...', flush=True)
     rtf, wall = in_process(BOX)
     test_s = rtf * wall
@@ -285,16 +299,17 @@ def box_section(tmp, when='', amd_wall=None):
     sfsi_wall = time.perf_counter() - start
     print('laminar box 4/5 the wall clock: the AMD on the PS, then the laminar box ...',
           flush=True)
-    realtime = REPO / 'config' / 'ds_realtime.yaml'
-    amd_wall = amd_wall or wall_clock(realtime, Path(tmp) / 'wall_amd_ps')
-    box_wall = _box_on_the_wall_clock(tmp)
-    clocked = [('AMD on the PS', realtime, *amd_wall),
-               ('laminar box', box_wall, *wall_clock(box_wall, Path(tmp) / 'wall_box'))]
+    clocked = [(plant, scenario, *wall_clock(scenario, Path(tmp) / plant, BOX_MEASURE))
+               for plant, scenario in (('AMD on the PS', REPO / 'config' / 'ds_realtime.yaml'),
+                                       ('laminar box', _box_on_the_wall_clock(tmp)))]
     print('laminar box 5/5 cost as the model grows ...', flush=True)
     cost = box_cost()
+    speed.append(_python_speed())
     lines = [
         BOX_HEADING, '',
-        when + f'`config/{BOX.name}`: {test_s:.1f} s of test, soil (31 layers), six piles and '
+        when + 'A pure-Python loop of 10^7 additions took {:.2f} s before and {:.2f} s after, '
+        'the load average {:.1f} and {:.1f}. '.format(*(x for pair in zip(*speed) for x in pair)) +
+        f'`config/{BOX.name}`: {test_s:.1f} s of test, soil (31 layers), six piles and '
         'the cap at 12 sub-steps per sample, the AMD, the MTS loop and the DS controller (off); '
         'the sub-steps in compiled kernels (numba, `ds_sim/soil.py`).', '',
         '| how | real-time factor | wall time | per sample | target |', '|---|---|---|---|---|',
@@ -306,8 +321,9 @@ def box_section(tmp, when='', amd_wall=None):
         f"{'' if sfsi.returncode == 0 else f' (exit {sfsi.returncode})'} | – | <= 180 s |", '',
         'On the wall clock at 1024 Hz, one after the other in this run: plant_sim, DS '
         'controller, hydraulic controller and generator in one process, the recorder in its '
-        'own (as above); the laminar box under `config/sfsi_ds_2dof.yaml` (the DS of a 2-DOF '
-        'superstructure on the cap) with `clock: wall` and 58.5 s of shaking.', '',
+        'own (as above), `max_missed` lifted to count every miss; the laminar box under '
+        '`config/sfsi_ds_2dof.yaml` (the DS of a 2-DOF superstructure on the cap) with '
+        '`clock: wall` and 58.5 s of shaking.', '',
         '| plant | status | frame -> valve command latency p50 / p99 / max | missed ticks | '
         'samples |', '|---|---|---|---|---|']
     for plant, scenario, code, result, _ in clocked:
@@ -367,7 +383,7 @@ def main(argv=None):
         print('5/6 the rig side ...', flush=True)
         rig = rig_section(realtime, rig_rows(realtime, tmp))
         print('6/6 the laminar box ...', flush=True)
-        box = box_section(tmp, amd_wall=(code, result, wall))
+        box = box_section(tmp)
     test_s = len(result.frames) / result.fs
     today = datetime.date.today().isoformat()
     machine = _machine()
