@@ -30,7 +30,9 @@ Pile group (a documented reduced model):
 Integration: one explicit central-difference (velocity Verlet) step of the soil, pile and cap
 per sub-step, `substeps` per sample, checked against every mode (`ds_sim.soil.check_substeps`);
 the AMD advances one sub-step with the cap acceleration of the previous sub-step, and its
-force is held over the sub-step (a staggered coupling, one sub-step of lag).
+force is held over the sub-step (a staggered coupling, one sub-step of lag). The sub-steps run
+in the compiled kernels of `ds_sim.soil`, the linear AMD's state-space step with them; the
+nonlinear AMD is Python, stepped between them.
 """
 import dataclasses
 import math
@@ -216,8 +218,7 @@ class LaminarBox:
         scale = pile.count * pile.group_factor * trib
         self._py_k = scale * pile.subgrade_modulus * z                     # [N/m]
         self._py_ref = pile.cyclic_factor * p_u / (pile.subgrade_modulus * z)   # [m]
-        self._soil_at_py = np.ascontiguousarray(
-            _interpolation(z, np.append(self.column.depth, soil.depth))[:, :-1])
+        self._soil_at_py = _interpolation(z, np.append(self.column.depth, soil.depth))[:, :-1]
         self._springs_at_py = _interpolation(z, self.column.spring_depth)
         if amd_fidelity == 'linear':
             self.amd = LinearPlant(amd_open_loop(amd, servovalve), fs * self.substeps)
@@ -314,7 +315,7 @@ class LaminarBox:
         """(input, kinetic, spring work, viscous) [J] since `reset`: the work of -m a_g and of
         the AMD on the cap equals the kinetic energy plus the work done on the soil springs,
         the pile and the p-y springs (stored and hysteretic) plus the viscous dissipation."""
-        supplied, viscous, soil, py = self.energies
+        supplied, viscous, soil, py = map(float, self.energies)
         pile = self.q[self._piles]
         spring = soil + py + 0.5 * float(pile @ self._pile_k @ pile)
         return supplied, 0.5 * float(self.mass @ self.v ** 2), spring, viscous

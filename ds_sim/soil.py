@@ -216,8 +216,8 @@ def check_substeps(mass, stiffness, damping, fs, substeps):
 # debugging. They are all in this file because numba's cache notices a change of the file of
 # the function it compiled, not of the functions that one calls. The cache is __pycache__
 # beside this file, or the user's cache directory where that is read-only (NUMBA_CACHE_DIR
-# chooses another); `SoilColumn.reset` and `LaminarBox.reset` call every kernel, so a compile
-# happens at construction, never in the loop.
+# chooses another). `SoilColumn.reset` and `LaminarBox.reset` run the sub-step kernel (for no
+# sub-step), so a compile happens when a column or a box is built, never in its loop.
 _X, _F, _DIRECTION, _DISSIPATED, _HYSTERESIS, _K, _X_REF = range(7)   # MasingSprings.state
 _LENGTH, _G_MAX, _GAMMA_REF, _SIGMA, _DAMPING = range(5)     # per spring of the column
 _AREA, _N_EXP, _ALPHA, _BETA, _RU_MAX, _FRICTION, _V_EPS = range(7)   # the column's scalars
@@ -487,8 +487,8 @@ def _sparse(matrix):
     """The kernels' sparse matrix: the columns and the values of each row's non-zeros (padded
     with zeros to the same number per row)."""
     width = max(1, int(np.max(np.count_nonzero(matrix, axis=1), initial=0)))
-    columns, weights = np.zeros((len(matrix), width), dtype=np.int64), np.zeros((len(matrix),
-                                                                                 width))
+    rows = len(matrix)
+    columns, weights = np.zeros((rows, width), dtype=np.int64), np.zeros((rows, width))
     for i, row in enumerate(matrix):
         nonzero = np.flatnonzero(row)
         columns[i, :len(nonzero)], weights[i, :len(nonzero)] = nonzero, row[nonzero]
@@ -660,5 +660,5 @@ class SoilColumn:
         """(input, kinetic, spring work, viscous) [J] since `reset`: the work of -m a_g on the
         relative motion equals the kinetic energy plus the work done on the springs (stored
         and hysteretic) plus the viscous dissipation."""
-        supplied, viscous, spring, _ = self.energies
+        supplied, viscous, spring, _ = map(float, self.energies)
         return supplied, 0.5 * float(self.mass @ self.v ** 2), spring, viscous
