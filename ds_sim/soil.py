@@ -217,13 +217,14 @@ def check_substeps(mass, stiffness, damping, fs, substeps):
 # the function it compiled, not of the functions that one calls. The cache is __pycache__
 # beside this file, or the user's cache directory where that is read-only (NUMBA_CACHE_DIR
 # chooses another). `SoilColumn.reset` and `LaminarBox.reset` run the sub-step kernel (for no
-# sub-step), so a compile happens when a column or a box is built, never in its loop.
+# sub-step), so a compile happens when a column or a box is built, never in its loop. They
+# release the GIL (nogil): plant_sim's tick thread steps the box while its executor runs.
 _X, _F, _DIRECTION, _DISSIPATED, _HYSTERESIS, _K, _X_REF = range(7)   # MasingSprings.state
 _LENGTH, _G_MAX, _GAMMA_REF, _SIGMA, _DAMPING = range(5)     # per spring of the column
 _AREA, _N_EXP, _ALPHA, _BETA, _RU_MAX, _FRICTION, _V_EPS = range(7)   # the column's scalars
 _PY_K, _PY_REF, _PY_C = range(3)                             # per p-y spring
 _INPUT, _VISCOUS, _SOIL, _PY = range(4)                      # energies [J]
-_jit = numba.njit(cache=True)
+_jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit

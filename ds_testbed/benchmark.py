@@ -219,9 +219,11 @@ def _with_section(text, heading, section):
 
 BOX_HEADING = '## The laminar box (chapter 5)'
 BOX = REPO / 'config' / 'sfsi_rigid.yaml'
-# measured, not tripped: plant_sim's limit on misses in a row lifted (a stall of 100 ms on
-# this shared machine ends a run before its misses are counted)
-BOX_MEASURE = ('plant_sim:max_missed:=100000',)
+# measured, not tripped: plant_sim's limit on misses in a row and the DS controller's on the
+# command's rate and force lifted, in bench mode (on this shared machine a stall of 100 ms, or
+# the jump of the command after it, ended both plants' runs before their misses were counted)
+BOX_MEASURE = ('plant_sim:max_missed:=100000', 'ds_controller:bench_mode:=true',
+               'ds_controller:limit.rate:=1000.0', 'ds_controller:limit.force:=1000000.0')
 LAYERS = (16, 31, 62)
 PILES = (1, 6, 12)
 
@@ -321,7 +323,8 @@ def box_section(tmp, when=''):
         f"{'' if sfsi.returncode == 0 else f' (exit {sfsi.returncode})'} | – | <= 180 s |", '',
         'On the wall clock at 1024 Hz, one after the other in this run: plant_sim, DS '
         'controller, hydraulic controller and generator in one process, the recorder in its '
-        'own (as above), `max_missed` lifted to count every miss; the laminar box under '
+        'own (as above), `max_missed` and the DS interlock\'s rate and force limits lifted to '
+        'count every miss (bench mode); the laminar box under '
         '`config/sfsi_ds_2dof.yaml` (the DS of a 2-DOF superstructure on the cap) with '
         '`clock: wall` and 58.5 s of shaking.', '',
         '| plant | status | frame -> valve command latency p50 / p99 / max | missed ticks | '
