@@ -3,6 +3,8 @@ energy balance with the AMD on the cap, the system's softening after shaking, an
 as plant_sim runs it."""
 import csv
 import math
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +21,8 @@ from ds_testbed.build import build_plant, sensor_channels
 from ds_testbed.recorder import check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import run_scenario
-from helpers import ds_test
+from helpers import ds_test, run
+from test_sfsi import short_free_vibration
 
 FS = 1024.0
 REPO = Path(__file__).resolve().parent.parent
@@ -120,6 +123,32 @@ def test_system_frequency_drops_after_strong_shaking():
     assert 0.5 * box.natural_frequencies()[0] < before < 1.5 * box.natural_frequencies()[0]
 
 
+UNCOMPILED = """
+import sys
+import numpy as np
+from ds_sim.amd import AMDParams
+from ds_sim.laminar_box import LaminarBox, PileParams
+from ds_sim.soil import SoilParams
+box = LaminarBox(SoilParams(), PileParams(), AMDParams(), 1024.0, 12)
+np.save(sys.argv[2], np.array([box.step(u) for u in np.load(sys.argv[1])]))
+"""
+
+
+def test_the_kernels_uncompiled_compute_the_same_numbers(tmp_path):
+    """The compiled kernels are their Python source: run uncompiled (NUMBA_DISABLE_JIT=1, in
+    a process of its own), 48 samples of 1 g at 50 Hz under the box and the AMD driven at
+    40 Hz (reversals in every spring) give the compiled kernels' outputs."""
+    t = np.arange(48) / FS
+    inputs = np.column_stack([2.0 * np.sin(2 * math.pi * 40.0 * t),
+                              G * np.sin(2 * math.pi * 50.0 * t)])
+    np.save(tmp_path / 'inputs.npy', inputs)
+    out = run([sys.executable, '-c', UNCOMPILED, tmp_path / 'inputs.npy',
+               tmp_path / 'outputs.npy'], 600, env={**os.environ, 'NUMBA_DISABLE_JIT': '1'})
+    assert out.returncode == 0, out.stderr
+    compiled = _run(_box(), *inputs.T)
+    np.testing.assert_array_equal(np.load(tmp_path / 'outputs.npy'), compiled)
+
+
 def test_plant_sim_frame_names_every_channel_by_depth():
     plant = build_plant({'plant': 'laminar_box', 'fidelity': 'linear', 'fs': FS,
                          'servovalve': True, 'substeps': 12, 'seed': 0}, {})
@@ -202,3 +231,68 @@ def test_a_closed_loop_sfsi_test_through_the_node_graph(tmp_path):
     with open(run_dir / 'sfsi_csr.csv', newline='') as stream:
         rows = list(csv.reader(stream))
     assert len(rows) > SoilParams().layers and 'SFSI analysis' in out.stdout
+
+
+# -- the numbers of the box: every channel of three SFSI scenarios against a recorded run ----
+
+REFERENCE = REPO / 'test' / 'data' / 'laminar_box_reference.npz'
+REFERENCE_STRIDE = 16         # every 16th sample kept (64 Hz): the state carries any change
+
+
+def _reference_scenarios():
+    """Short SFSI scenarios, 3-3.5 s each: the open loop (config/sfsi_superstructure1.yaml:
+    3 Hz, 0.1 g under the box, the AMD driven at 0.8 in), free vibration
+    (config/sfsi_free_vibration.yaml: a kick at 0.3 s, 1.5 s of 3 Hz at 0.2 g, a kick at
+    2.8 s) and the closed-loop DS (config/sfsi_ds_2dof.yaml)."""
+    short = {'duration': 2.0, 'fade_in': 0.5, 'fade_out': 0.5, 'pre_roll': 0.5,
+             'post_roll': 0.5}
+    open_loop = yaml.safe_load((REPO / 'config' / 'sfsi_superstructure1.yaml').read_text())
+    generator = open_loop['signal_generator']['ros__parameters']
+    for signal in ('table', 'reference'):
+        generator.update({f'{signal}.{k}': v for k, v in short.items()})
+    closed = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
+    closed['signal_generator']['ros__parameters'].update(
+        {f'table.{k}': v for k, v in short.items()})
+    return {'open_loop': open_loop, 'free_vibration': short_free_vibration(
+        1.5, 1.0, 1.0, ((0.3, 2.375), (0.0, 0.575)), 3e-4), 'closed_loop_ds': closed}
+
+
+def _reference_run(scenario):
+    result = run_scenario(scenario)
+    assert result.status == 'finished', result.reason
+    return result
+
+
+@pytest.mark.parametrize('name', list(_reference_scenarios()))
+def test_every_channel_equals_the_recorded_reference(name):
+    """Each scenario of `_reference_scenarios` in process: every channel of the sensor frame
+    and the program command equal, to 1e-9 of the channel's range, the run recorded at commit
+    99e0b10 (test/data/README.md), before the box was compiled (issue 19)."""
+    result = _reference_run(_reference_scenarios()[name])
+    with np.load(REFERENCE) as data:
+        channels, expected = list(data[f'{name}_channels']), data[f'{name}_frames']
+        command = data[f'{name}_command']
+    assert list(result.channels) == channels
+    frames = result.frames[::REFERENCE_STRIDE]
+    assert frames.shape == expected.shape
+    for values, want, channel in zip(np.column_stack([frames, result.program_command[
+            ::REFERENCE_STRIDE]]).T, np.column_stack([expected, command]).T,
+                                     channels + ['program_command']):
+        span = np.ptp(want)
+        assert np.max(np.abs(values - want)) <= 1e-9 * span, channel
+
+
+def _record_reference():
+    """Write `REFERENCE` from this checkout's box (once, at 99e0b10)."""
+    arrays = {}
+    for name, scenario in _reference_scenarios().items():
+        result = _reference_run(scenario)
+        arrays[f'{name}_channels'] = np.array(result.channels)
+        arrays[f'{name}_frames'] = result.frames[::REFERENCE_STRIDE]
+        arrays[f'{name}_command'] = result.program_command[::REFERENCE_STRIDE]
+    REFERENCE.parent.mkdir(exist_ok=True)
+    np.savez_compressed(REFERENCE, **arrays)
+
+
+if __name__ == '__main__':
+    _record_reference()
