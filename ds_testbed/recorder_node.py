@@ -1,7 +1,7 @@
 """The recorder node: every topic of the test graph into a rosbag2 (MCAP) bag.
 
 Raw subscriptions (the CDR bytes go to the bag untouched) with the QoS of the publishers, and on
-the loop topics a reader history of 16 s (`READER_QOS`: this process may lag behind); each
+the loop topics a deeper reader history (`READER_QOS`: this process may lag behind); each
 message is written with its receive time (``time.time_ns()``) as bag time, its ``header.stamp``
 is the sample time. The offered QoS stored in the bag is the project's own profile of the topic
 (the graph does not carry history/depth). A timer flushes the bag every `FLUSH_PERIOD` s, so a
@@ -50,10 +50,12 @@ DRAIN_PERIOD = 0.5
 ACK_EVERY = 64        # samples between two messages on RECORDER_PROGRESS (lockstep backpressure)
 LOOP_TOPICS = (SENSORS, PROGRAM_COMMAND, VALVE_COMMAND)
 # the recorder's reader history on the loop topics: on the wall clock it may fall behind the
-# loop (a machine busy with other work) and catch up later. With the publishers' depth (1000,
-# 1 s at 1024 Hz) a reader that took 830 of 1024 frames a second lost a fifth of them; with
-# this one, 16 s of lag, none (test_recorder). The master waits for the caught-up recorder's
-# confirmation (END_ACK_TIMEOUT) before its writers go
+# loop (a machine busy with other work) and catch up later. Measured against a 1024 Hz stream
+# of the publishers' LOOP_QOS: a reader that fell ~1900 samples behind lost 1986 of 10 240 at
+# the publishers' depth (1000) and none at this one, one ~3000 behind none (test_recorder),
+# one ~7000 behind 3783 (so this depth is not what bounds it there; docs/ros_notes.md). The
+# master waits for the caught-up recorder's confirmation (END_ACK_TIMEOUT) before its writers
+# go
 READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16384,
                         reliability=LOOP_QOS.reliability, durability=LOOP_QOS.durability)
 

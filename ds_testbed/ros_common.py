@@ -76,9 +76,9 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 
 _ROS_BUILTIN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
-# s a master waits for the recorder to confirm the end of the test: a recorder may lag up to
-# its 16 s of history behind (recorder_node.READER_QOS), and the samples it has not taken
-# yet go with the writers; within ds_test.sh's 30 s for every node to exit
+# s a master waits for the recorder to confirm the end of the test: a recorder that lags
+# behind (recorder_node.READER_QOS) needs seconds to catch up, and the samples it has not
+# taken yet go with the writers; within ds_test.sh's 30 s for every node to exit
 END_ACK_TIMEOUT = 20.0
 TEARDOWN_TIMEOUT = 3.0     # s for a process's teardown once its test is over (then os._exit)
 TEARDOWN_BACKSTOP = 2.0    # s more, for a hang that holds the GIL (faulthandler, exit 1)
