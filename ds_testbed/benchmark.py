@@ -184,10 +184,8 @@ def rig_section(scenario, rows, when=''):
     for how, code, result in rows:
         st = result.statistics
         lines.append(
-            f"| {how} | {result.status}{'' if code == 0 else f' (exit {code})'} | "
-            f"{st.get('latency_p50_us', '?')} / {st.get('latency_p99_us', '?')} / "
-            f"{st.get('latency_max_us', '?')} us | {st.get('missed', '?')} | "
-            f"{st.get('late_commands', '?')} | {len(result.frames)} |")
+            f"| {how} | {_status_cell(result, code)} | {_tail_cell(st)} | "
+            f"{st.get('missed', '?')} | {st.get('late_commands', '?')} | {len(result.frames)} |")
     missed = [int(r.statistics.get('missed', 0)) / max(1, len(r.frames)) for _, _, r in rows]
     p50 = [r.statistics.get('latency_p50_us', '?') for _, _, r in rows]
     return lines + [
@@ -201,6 +199,16 @@ def rig_section(scenario, rows, when=''):
         'doubles the budget; the bridge and the DS controller in C++ (rclcpp), or the '
         'controller\'s filter in the bridge\'s process without a DDS hop; real-time priority '
         'and isolated cores on the lab PC.', '']
+
+
+def _status_cell(result, code):
+    """A table's status cell: the run's status, and its exit code when not 0."""
+    return f"{result.status}{'' if code == 0 else f' (exit {code})'}"
+
+
+def _tail_cell(stats):
+    """A table's latency cell from a master's final statistics: p50 / p99 / max [us]."""
+    return ' / '.join(stats.get(f'latency_{q}_us', '?') for q in ('p50', 'p99', 'max')) + ' us'
 
 
 def _with_section(text, heading, section):
@@ -332,10 +340,8 @@ def box_section(tmp, when=''):
     for plant, scenario, code, result, _ in clocked:
         st = result.statistics
         lines.append(
-            f"| {plant} (`{Path(scenario).name}`) | {result.status}"
-            f"{'' if code == 0 else f' (exit {code})'} | {st.get('latency_p50_us', '?')} / "
-            f"{st.get('latency_p99_us', '?')} / {st.get('latency_max_us', '?')} us | "
-            f"{st.get('missed', '?')} | {len(result.frames)} |")
+            f"| {plant} (`{Path(scenario).name}`) | {_status_cell(result, code)} | "
+            f"{_tail_cell(st)} | {st.get('missed', '?')} | {len(result.frames)} |")
     lines += [
         '', 'The box alone (`LaminarBox.step`, fastest of 3 runs of 2 s of 3 Hz, 0.1 g) as the '
         'model grows: the same 4.72 m of soil in more or fewer layers, more or fewer piles (the '
@@ -408,9 +414,7 @@ def main(argv=None):
         '(EventsExecutor), the recorder in its own process.', '',
         '| status | frame -> valve command latency p50 / p99 / max | missed ticks | samples |',
         '|---|---|---|---|',
-        f"| {result.status}{'' if code == 0 else f' (exit {code})'} | "
-        f"{stats.get('latency_p50_us', '?')} / {stats.get('latency_p99_us', '?')} / "
-        f"{stats.get('latency_max_us', '?')} us | {stats.get('missed', '?')} | "
+        f"| {_status_cell(result, code)} | {_tail_cell(stats)} | {stats.get('missed', '?')} | "
         f"{len(result.frames)} |", ''] + rig + [''] + box
     text = '\n'.join(lines)
     if '--no-write' not in argv:

@@ -239,7 +239,7 @@ if [ "$PLANT" = rig ] && [ -z "$RIG" ]; then
     PIDS[daq_emulator]=$!
     NODES+=(daq_emulator)
     for _ in $(seq 300); do
-        [ -s "$RUN_DIR/daq_port" ] || ! kill -0 "${PIDS[daq_emulator]}" 2>/dev/null && break
+        [ -s "$RUN_DIR/daq_port" ] || ! running "${PIDS[daq_emulator]}" && break
         sleep 0.1
     done
     if [ ! -s "$RUN_DIR/daq_port" ]; then
