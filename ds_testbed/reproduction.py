@@ -188,12 +188,13 @@ def run_case(case):
         out['valve_peak_v'] = float(np.max(np.abs(valve)))
         limit = result.resolved['hydraulic_controller'][0]['valve_saturation']
         out['saturated_pct'] = 100.0 * float(np.mean(np.abs(valve) >= SATURATED * limit))
-        if case.family == 2:
-            out.update(_saturation_spells(result, valve, limit))
+        if case.family == 2:     # the table, built once for both (its crest iterations cost)
+            excitation = build_excitation(*result.resolved['signal_generator'])
+            out.update(_saturation_spells(result, valve, limit, excitation))
         if result.status != 'finished':
             return out
         if case.family == 2:
-            out.update(_valve_split(result, valve))
+            out.update(_valve_split(result, valve, excitation))
         frfs = frf_cases(result)
         if frfs:
             _name, u, y, target, signal = frfs[0]
@@ -222,15 +223,14 @@ def run_case(case):
     return out
 
 
-def _saturation_spells(result, valve, limit):
+def _saturation_spells(result, valve, limit, excitation):
     """How the valve saturates over the test: the share of the VS's cycles (windows of
     1/f_VS from the first table sample on) holding a saturated sample, the longest run of such
     cycles [s], the peak force the VS would transmit under this table motion [N] (the target
     the AMD must deliver), the interlock's force limit (the actuator's 24.5 kN rating) and the
-    force of the supply, A_p (P_S - P_R) [N]."""
+    force of the supply, A_p (P_S - P_R) [N]; `excitation`: the test's."""
     vs = build_vs(*result.resolved['ds_controller'])
     period = int(round(result.fs / float(vs.natural_frequencies()[0])))
-    excitation = build_excitation(*result.resolved['signal_generator'])
     start = excitation.signals['table'].metadata['start_index']
     sat = np.abs(valve[start:]) >= SATURATED * limit
     cycles = sat[:sat.size // period * period].reshape(-1, period).any(axis=1)
@@ -250,10 +250,11 @@ def _saturation_spells(result, valve, limit):
             'force_supply': interlock_rating(amd).force}
 
 
-def _valve_split(result, valve):
+def _valve_split(result, valve, excitation):
     """Peaks [V] of the valve command's part within 0.8-1.2 f_VS (the VS resonance) and of
-    the rest, over the whole periods after the first (which holds the fade-in)."""
-    table = build_excitation(*result.resolved['signal_generator']).signals['table'].metadata
+    the rest, over the whole periods after the first (which holds the fade-in); `excitation`:
+    the test's."""
+    table = excitation.signals['table'].metadata
     n, periods = table['period_samples'], table['periods'] - 1
     start = table['start_index'] + n
     x = valve[start:start + periods * n]
