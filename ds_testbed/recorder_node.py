@@ -142,10 +142,14 @@ class RecorderNode(TestbedNode):
         if not self._stopping:
             self._stopping = True
             if self.context.ok():
-                self.get_logger().info(f'test over: recording {DRAIN_PERIOD:g} s more, '
-                                       'then closing the bag')
-                self._drain_timer = self.create_timer(DRAIN_PERIOD, self._end_drain)
-                return
+                try:
+                    self._drain_timer = self.create_timer(DRAIN_PERIOD, self._end_drain)
+                except RuntimeError:      # rclpy's RCLError: Ctrl-C shut the context just now
+                    pass
+                else:
+                    self.get_logger().info(f'test over: recording {DRAIN_PERIOD:g} s more, '
+                                           'then closing the bag')
+                    return
         if not self.context.ok():                 # Ctrl-C, SIGTERM: nothing more will come
             self._close_bag()
             self._finished = True
