@@ -27,13 +27,18 @@ __all__ = ['Excitation', 'testbed_models', 'soil_model', 'pile_model', 'hydrauli
            'build_ds_controller', 'build_excitation']
 
 
-def _testbed_file(params):
-    return params.get('testbed_file') or default_testbed_file()
-
-
-def _read_section(path, section):
-    path = Path(path)
-    return dict(_read_yaml(path, path.stat().st_mtime_ns).get(section) or {})
+def _testbed_section(params, section):
+    """One section of the testbed file (``testbed_file``, or the package's), as a dict."""
+    path = Path(params.get('testbed_file') or default_testbed_file())
+    try:
+        data = _read_yaml(path, path.stat().st_mtime_ns)
+    except (OSError, yaml.YAMLError) as exc:
+        reason = getattr(exc, 'strerror', None) or str(exc).splitlines()[0]
+        raise ParameterError('testbed_file', str(path),
+                             f'a readable testbed YAML file ({reason})') from None
+    if not isinstance(data, dict):
+        raise ParameterError('testbed_file', str(path), 'a YAML file of sections (amd:, ps:, ...)')
+    return dict(data.get(section) or {})
 
 
 @functools.lru_cache(maxsize=8)
@@ -46,7 +51,7 @@ def _section_model(cls, params, groups):
     """A `TestbedSection` dataclass from its section of the testbed file with the scenario's
     group of the same name (``amd.*``, ``soil.*``, ...) over it."""
     name = cls.section
-    return from_mapping(cls, {**_read_section(_testbed_file(params), name),
+    return from_mapping(cls, {**_testbed_section(params, name),
                               **groups.get(name, {})}, name)
 
 
@@ -67,7 +72,7 @@ def hydraulic_gains(params, groups):
     vice versa). K_d must be 0: the testbed has no velocity sensor, so neither the hydraulic
     controller nor the in-process runner can apply it, and a design model with it would not be
     the loop that runs."""
-    file_section = _read_section(_testbed_file(params), 'hydraulic')
+    file_section = _testbed_section(params, 'hydraulic')
     scenario = groups.get('hydraulic', {})
     for given, replaced in ((('ke', 'kp'), ('ke_knob', 'kp_knob')),
                             (('ke_knob', 'kp_knob'), ('ke', 'kp'))):

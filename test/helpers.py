@@ -11,6 +11,8 @@ import subprocess
 import time
 from pathlib import Path
 
+import yaml
+
 REPO = Path(__file__).resolve().parent.parent
 # set in every process the suite starts (inherited): how the session fixture finds leftovers
 SUITE_MARK = 'DS_TESTBED_TEST_SUITE'
@@ -99,3 +101,30 @@ def exit_codes(run_dir):
         node, code, *note = line.split(maxsplit=2)
         codes[node] = (code, note[0] if note else '')
     return codes
+
+
+# the five mistakes of a first hour (issue 17): a typo, a negative mass, an fs mismatch, an
+# unstable VS, a missing file; each as (node, parameter, value, the last line of stderr)
+MISTAKES = {
+    'typo': ('ds_controller', 'vs.f_hzz', 5.0,
+             "error: parameter 'vs.f_hzz' = 5.0 is refused: allowed a key of a 'one_dof' VS: "
+             "['f_hz', 'zeta', 'mass']"),
+    'negative mass': ('ds_controller', 'vs.mass', -1.0,
+                      "error: parameter 'mass' = -1.0 is refused: allowed > 0"),
+    'fs mismatch': ('plant_sim', 'fs', 2048.0, "error: parameter 'fs' = {'plant_sim': 2048.0"),
+    'unstable VS': ('ds_controller', 'vs.zeta', -0.1,
+                    "error: parameter 'zeta' = -0.1 is refused: allowed >= 0"),
+    'missing file': ('plant_sim', 'testbed_file', '/nonexistent/testbed.yaml',
+                     "error: parameter 'testbed_file' = '/nonexistent/testbed.yaml' is refused: "
+                     "allowed a readable testbed YAML file (No such file or directory)"),
+}
+
+
+def mistaken_scenario(tmp_path, mistake):
+    """The default scenario with one of `MISTAKES`."""
+    node, name, value, _ = MISTAKES[mistake]
+    data = yaml.safe_load((REPO / 'config' / 'ds_default.yaml').read_text())
+    data[node]['ros__parameters'][name] = value
+    scenario = tmp_path / 'bad.yaml'
+    scenario.write_text(yaml.safe_dump(data))
+    return scenario

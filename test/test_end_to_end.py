@@ -15,7 +15,7 @@ from ds_testbed.build import build_excitation
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
 from ds_testbed.runner import resolve_scenario
 from ds_testbed.timing import sample_index, stamp_to_ns
-from helpers import ds_test, exit_codes, run_dir_of, start
+from helpers import MISTAKES, ds_test, exit_codes, mistaken_scenario, run_dir_of, start
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -141,18 +141,16 @@ def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_
                                        for p in check_bag(bag))
 
 
-def test_shell_script_refuses_a_bad_scenario_before_any_node_starts(tmp_path):
+@pytest.mark.parametrize('mistake', MISTAKES)
+def test_shell_script_refuses_a_bad_scenario_before_any_node_starts(tmp_path, mistake):
     """The whole scenario is checked first (`ds-run --check`): exit 2, no run directory and no
     node, the parameter, its value and the allowed range as the last line of stderr."""
-    data = yaml.safe_load((REPO / 'config' / 'ds_default.yaml').read_text())
-    data['ds_controller']['ros__parameters']['vs.f_hz'] = -5.0
-    scenario = tmp_path / 'bad.yaml'
-    scenario.write_text(yaml.safe_dump(data))
+    scenario = mistaken_scenario(tmp_path, mistake)
     runs = set((REPO / 'runs').glob('*_bad')) if (REPO / 'runs').is_dir() else set()
     out, run_dir = ds_test(scenario, timeout=120)
     assert out.returncode == 2 and run_dir is None, out.stdout + out.stderr
-    assert out.stderr.strip().splitlines()[-1] == \
-        "error: parameter 'f_hz' = -5.0 is refused: allowed > 0"
+    assert out.stderr.strip().splitlines()[-1].startswith(MISTAKES[mistake][3]), out.stderr
+    assert 'Traceback' not in out.stderr
     assert set((REPO / 'runs').glob('*_bad')) == runs
 
 

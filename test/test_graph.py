@@ -12,6 +12,7 @@ from ds_testbed.graph import main as graph_main, run_graph
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
 from ds_testbed.ros_common import NodeFailure
 from ds_testbed.runner import run_scenario
+from helpers import MISTAKES, mistaken_scenario
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'
 
@@ -142,18 +143,18 @@ def test_sample_rates_that_disagree_are_refused_before_the_first_frame(tmp_path)
     assert "'fs' disagrees" in result
 
 
-@pytest.mark.parametrize('sections,named', [({'plant_sim': {'fs': 2048.0}}, "the same sample rate"),
-                                            ({'ds_controller': {'vs.zeta': -0.1}}, "'zeta'")])
-def test_ds_graph_checks_the_whole_scenario_before_any_node_starts(tmp_path, capsys, sections,
-                                                                   named, monkeypatch):
+@pytest.mark.parametrize('mistake', MISTAKES)
+def test_ds_graph_checks_the_whole_scenario_before_any_node_starts(tmp_path, capsys, mistake,
+                                                                   monkeypatch):
     """ds-graph refuses as ds-run --check does: exit 2, the reason as the last line, and no
     rclpy context is made (every node needs one)."""
     monkeypatch.setattr('ds_testbed.graph.rclpy.init',
                         lambda *a, **k: pytest.fail('rclpy was initialised'))
-    path = _scenario(tmp_path, **sections)
+    path = mistaken_scenario(tmp_path, mistake)
     assert graph_main([str(path)]) == 2
-    last = capsys.readouterr().err.strip().splitlines()[-1]
-    assert last.startswith('ds-graph: error: ') and named in last
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1].startswith('ds-graph: ' + MISTAKES[mistake][3]), err
+    assert 'Traceback' not in err
     assert graph_main([str(path), '-p', 'no_separator']) == 2
 
 
