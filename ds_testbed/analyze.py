@@ -29,6 +29,7 @@ import argparse
 import dataclasses
 import math
 import sys
+import typing
 from pathlib import Path
 
 import control
@@ -44,10 +45,11 @@ from .metrics import BandError, complex_error, magnitude_error_db, phase_error_d
 from .recorder import BagError, read_bag
 from .report import ds_metrics, time_history_metrics
 from .report_tool import bag_and_out
-from .scenario import node_parameters
+from .scenario import CHANNEL_UNITS, node_parameters
 from .sfsi import MIN_QUIET_S, QUIET_ACCEL, is_sfsi, sfsi_run, write_sfsi
 
-__all__ = ['TARGETS', 'INPUTS', 'OUTPUTS', 'FRFComparison', 'frf_cases', 'compare_cases',
+__all__ = ['TARGETS', 'INPUTS', 'OUTPUTS', 'FRFCase', 'FRFComparison', 'frf_cases',
+           'compare_frf', 'compare_cases', 'frf_unit',
            'estimation_blocks', 'write_frf', 'fei_band', 'analyze', 'main']
 
 _NODE = node_parameters('frf_analyzer')
@@ -59,6 +61,25 @@ MAX_NPERSEG = 8192          # Welch: segment length min(8192, N/4) for a record 
 ENERGY_FLOOR = 1e-3         # Welch: lines judged where the input's power is within 30 dB of
 MIN_COHERENCE = 0.9         # its peak, the coherence at least this, off sharp target modes
 _AMD_OUTPUTS = ('lvdt', 'delta_p', 'amd_accel')
+
+
+class FRFCase(typing.NamedTuple):
+    """One FRF of a test to estimate and compare with its target (`frf_cases`)."""
+
+    name: str
+    u: np.ndarray           # input history
+    y: np.ndarray           # output history
+    target: object          # SISO StateSpace
+    signal: object          # the excitation's Signal (its metadata picks the estimator)
+    unit: str               # of |H|: output unit per input unit (`frf_unit`)
+
+
+def frf_unit(input_channel, output_channel):
+    """The unit of an FRF from `input_channel` to `output_channel`: '-' for like units, else
+    output/input, a compound unit in parentheses (``N/(m/s^2)``, ``(m/s^2)/m``)."""
+    out, inp = (CHANNEL_UNITS[c] if '/' not in CHANNEL_UNITS[c] else f'({CHANNEL_UNITS[c]})'
+                for c in (output_channel, input_channel))
+    return '-' if out == inp else f'{out}/{inp}'
 
 
 def _auto_target(plant_p, ds_p, excitation):
@@ -82,7 +103,7 @@ def _series(result, name, which):
 
 
 def frf_cases(result, target='auto', input_channel='', output_channel=''):
-    """[(name, input signal, output signal, target model (SISO StateSpace), signal)] for a test.
+    """The `FRFCase` list of a test.
 
     `target` 'auto' chooses from the scenario: AMD alone on the table with a VS -> 'vs'
     (w = table acceleration -> force -A_p dP, against H_Fw^VS); AMD on the PS with a VS ->
@@ -139,8 +160,9 @@ def frf_cases(result, target='auto', input_channel='', output_channel=''):
     for inp, out, model, label, short in pairs:
         inp, out = input_channel or inp, output_channel or out
         name = f'{short} ({label})' if chosen else f'{inp} -> {out} ({label})'
-        cases.append((name, _series(result, inp, 'input_channel'),
-                      _series(result, out, 'output_channel'), model, signal))
+        cases.append(FRFCase(name, _series(result, inp, 'input_channel'),
+                             _series(result, out, 'output_channel'), model, signal,
+                             frf_unit(inp, out)))
     return cases
 
 
@@ -176,12 +198,13 @@ def estimation_blocks(signal, n, n_total):
     return blocks, nperseg + blocks * hop
 
 
-def _compare(result, u, y, target, signal, n_total=None):
-    """Estimate one FRF and compare it with its target over the excited band.
+def compare_frf(result, case, n_total=None):
+    """Estimate one `FRFCase` and compare it with its target over the excited band.
 
     Returns (complex error, magnitude error, phase error, band, estimate, H, V). `n_total`:
-    the length of the whole test when `u`, `y` are its first samples (a live estimate uses the
-    Welch segments of the whole record); None = `u` is the whole record."""
+    the length of the whole test when the case's `u`, `y` are its first samples (a live
+    estimate uses the Welch segments of the whole record); None = `u` is the whole record."""
+    u, y, target, signal = case.u, case.y, case.target, case.signal
     est = _estimate(u, y, result.fs, signal, n_total)
     H = np.squeeze(est.H)
     # the simulator holds its inputs over each sample: compare with the ZOH model, exact at
@@ -222,6 +245,7 @@ class FRFComparison:
     estimate: object        # frf.FRFEstimate
     H: np.ndarray
     V: np.ndarray
+    unit: str               # of |H| and |V| (`frf_unit`)
 
     def line(self):
         """The summary line ds-analyze prints and the frf_analyzer node logs."""
@@ -250,11 +274,11 @@ class FRFComparison:
 
 
 def compare_cases(result, cases, n_total=None):
-    """`FRFComparison` of each case of `frf_cases` (see `_compare` for `n_total`)."""
+    """`FRFComparison` of each case of `frf_cases` (see `compare_frf` for `n_total`)."""
     out = []
-    for name, u, y, target, signal in cases:
-        e, mag, ph, band, est, H, V = _compare(result, u, y, target, signal, n_total)
-        out.append(FRFComparison(name, e, mag, ph, band, est, H, V))
+    for case in cases:
+        e, mag, ph, band, est, H, V = compare_frf(result, case, n_total)
+        out.append(FRFComparison(case.name, e, mag, ph, band, est, H, V, case.unit))
     return out
 
 
@@ -265,15 +289,16 @@ def write_frf(comparisons, out_dir, stem='frf'):
     csv = out_dir / f'{stem}.csv'
     with open(csv, 'w', encoding='utf-8') as stream:
         stream.write('case,frequency_hz,measured_mag,measured_phase_deg,target_mag,'
-                     'target_phase_deg,coherence\n')
+                     'target_phase_deg,coherence,mag_unit\n')
         for c in comparisons:
             for f, h, v, coh in zip(c.estimate.freq, c.H, c.V,
                                     np.squeeze(c.estimate.coherence)):
                 row = (f, abs(h), math.degrees(np.angle(h)), abs(v), math.degrees(np.angle(v)),
                        coh)
-                stream.write(f'"{c.name}",' + ','.join(f'{x:.8g}' for x in row) + '\n')
+                stream.write(f'"{c.name}",' + ','.join(f'{x:.8g}' for x in row) +
+                             f',{c.unit}\n')
     png = out_dir / f'{stem}.png'
-    _plot([(c.name, c.estimate.freq, c.H, c.V) for c in comparisons], png)
+    _plot([(c.name, c.estimate.freq, c.H, c.V, c.unit) for c in comparisons], png)
     return csv, png
 
 
@@ -342,18 +367,18 @@ def _plot(panels, path):
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(2, len(panels), figsize=(5.5 * len(panels), 6), squeeze=False,
                              sharex='col')
-    for col, (name, f, H, V) in enumerate(panels):
+    for col, (name, f, H, V, unit) in enumerate(panels):
         axes[0, col].loglog(f, np.abs(H), lw=0.9, label='measured')
         axes[0, col].loglog(f, np.abs(V), '--', lw=0.9, label='target')
         axes[1, col].semilogx(f, np.degrees(np.angle(H)), lw=0.9)
         axes[1, col].semilogx(f, np.degrees(np.angle(V)), '--', lw=0.9)
         axes[0, col].set_title(name, fontsize=9)
         axes[0, col].legend(fontsize=8)
+        axes[0, col].set_ylabel(f'|H| [{unit}]')
+        axes[1, col].set_ylabel('phase [deg]')
         axes[1, col].set_xlabel('frequency [Hz]')
         for ax in axes[:, col]:
             ax.grid(True, which='both', alpha=0.3)
-    axes[0, 0].set_ylabel('magnitude')
-    axes[1, 0].set_ylabel('phase [deg]')
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -38,7 +38,7 @@ from ds_controller.design import matching_error
 from ds_sim.amd import amd_sampled
 from ds_sim.params import ParameterError
 from ds_sim.units import G
-from .analyze import _compare, frf_cases
+from .analyze import compare_frf, frf_cases
 from .build import (build_ds_controller, build_excitation, build_vs, hydraulic_gains,
                     interlock_limits, interlock_rating, testbed_models)
 from .frf import butter_filtfilt
@@ -197,8 +197,7 @@ def run_case(case):
             out.update(_valve_split(result, valve, excitation))
         frfs = frf_cases(result)
         if frfs:
-            _name, u, y, target, signal = frfs[0]
-            e, mag, ph, band, est, H, V = _compare(result, u, y, target, signal)
+            e, mag, ph, band, est, H, V = compare_frf(result, frfs[0])
             vs_f = float(build_vs(*result.resolved['ds_controller']).natural_frequencies()[0])
             out.update(freq=est.freq, H=H, V=V, e=e, mag_db=mag.max, phase_deg=ph.max,
                        band=band)

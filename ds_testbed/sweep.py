@@ -113,7 +113,7 @@ def _scenario_with(base, case):
 
 def _row(case, result):
     """The row of a case from its sample data (in process or from the bag of a graph run)."""
-    from .analyze import _compare, frf_cases
+    from .analyze import compare_frf, frf_cases
     from .report import ds_metrics
     row = dict(case)
     row['status'] = result.status if result.status == 'finished' else \
@@ -124,8 +124,7 @@ def _row(case, result):
             row[name] = metrics[name]
     frfs = frf_cases(result)
     if frfs and result.status == 'finished':
-        name, u, y, target, signal = frfs[0]
-        e, mag, ph, _band, _est, _H, _V = _compare(result, u, y, target, signal)
+        e, mag, ph, _band, _est, _H, _V = compare_frf(result, frfs[0])
         row.update(frf_complex_error=e, frf_magnitude_error_db=mag.max,
                    frf_phase_error_deg=ph.max)
     return row

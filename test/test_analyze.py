@@ -29,16 +29,18 @@ def ds_multisine(tmp_path_factory):
 
 def test_default_target_of_a_ds_test_is_the_imitated_system(ds_multisine):
     (case,) = frf_cases(ds_multisine)
-    assert case[0] == 'a_g -> PS acceleration (DS vs imitated system, eq. 4.25)'
+    assert case.name == 'a_g -> PS acceleration (DS vs imitated system, eq. 4.25)'
+    assert case.unit == '-'
 
 
 def test_vs_target_on_the_ps_compares_the_measured_w_with_the_amd_force(ds_multisine):
     """target 'vs' with the PS: w is the DS controller's measured channel (ps_accel), the output
     the AMD force, -load_cell."""
     (case,) = frf_cases(ds_multisine, target='vs')
-    assert case[0] == 'ps_accel -> amd_force (AMD + controller vs H_Fw^VS)'
-    assert (case[1] == ds_multisine.channel('ps_accel')).all()
-    assert (case[2] == -ds_multisine.channel('load_cell')).all()
+    assert case.name == 'ps_accel -> amd_force (AMD + controller vs H_Fw^VS)'
+    assert case.unit == 'N/(m/s^2)'
+    assert (case.u == ds_multisine.channel('ps_accel')).all()
+    assert (case.y == -ds_multisine.channel('load_cell')).all()
 
 
 @pytest.mark.parametrize('kw,name', [({'target': 'eq_3_14'}, 'target'),

@@ -13,7 +13,7 @@ from ds_controller.hydraulic import HydraulicGains
 from ds_controller.vs import VirtualSubsystem
 from ds_sim.amd import amd_linear, amd_sampled
 from ds_sim.params import ParameterError
-from ds_testbed.analyze import _compare, frf_cases
+from ds_testbed.analyze import compare_frf, frf_cases
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import run_scenario
 from ds_testbed.scenario import config_dir
@@ -110,8 +110,8 @@ def test_designed_for_the_simulated_loop_it_matches_in_the_simulator(f_hz):
     result = _run('amd_only_1dof.yaml', {'table.amplitude': 0.2 * 9.80665},
                   controller='discrete', design_loop='sampled', **{'vs.f_hz': f_hz})
     assert result.status == 'finished', result.reason
-    (name, u, y, target, signal), = frf_cases(result)
-    assert _compare(result, u, y, target, signal)[0] <= 0.005
+    case, = frf_cases(result)
+    assert compare_frf(result, case)[0] <= 0.005
 
 
 def test_designed_for_the_simulated_loop_the_default_ds_test_improves():

@@ -265,6 +265,9 @@ def test_analyze_characterisation_bag_matches_eq_3_14(tmp_path):
         assert abs(20 * np.log10(ratio)) < 0.5
         dphi = (float(row['measured_phase_deg']) - float(row['target_phase_deg']) + 180) % 360
         assert abs(dphi - 180) < 2.0
+    # |H| in the outputs' unit per metre of program command
+    assert {row['case'].split(' (')[0]: row['mag_unit'] for row in rows} == {
+        'u -> lvdt': '-', 'u -> delta_p': 'Pa/m', 'u -> amd_accel': '(m/s^2)/m'}
     assert (tmp_path / 'frf.png').is_file() and (tmp_path / 'analysis.md').is_file()
 
 

@@ -15,7 +15,7 @@ from ds_testbed.design_tool import main as design_main
 from ds_controller.vs import VirtualSubsystem
 from ds_sim.amd import AMDParams, amd_linear
 from ds_sim.amd_ps import PSParams
-from ds_testbed.analyze import _compare, frf_cases
+from ds_testbed.analyze import compare_frf, frf_cases
 from ds_testbed.build import hydraulic_gains
 from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.graph import run_graph
@@ -237,8 +237,8 @@ def _error_on_the_nonlinear_plant(tmp_path, amd, f_vs):
                        **design},
         signal_generator={'table.amplitude': 0.2 * 9.80665}))
     assert result.status == 'finished', result.reason
-    (_, u, y, target, signal), = frf_cases(result)
-    return _compare(result, u, y, target, signal)[0]
+    case, = frf_cases(result)
+    return compare_frf(result, case)[0]
 
 
 @pytest.mark.parametrize('f_vs', [5.0, 20.0, 40.0])
