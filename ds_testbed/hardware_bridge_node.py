@@ -690,7 +690,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         if last < self.shadow_until:
             self.shadow_until = last
             self.get_logger().warning(f'{why}: the DS controller\'s shadow stops following the '
-                                      "target's filter after sample {last}; the interlock "
+                                      f"target's filter after sample {last}; the interlock "
                                       'still checks every applied command')
 
     def _compare_shadow(self, k, u, previous):
