@@ -39,7 +39,8 @@ import scipy.signal
 from ds_sim.amd import amd_linear
 from ds_sim.amd_ps import imitated_two_dof
 from ds_sim.params import ParameterError
-from .build import build_excitation, build_vs, hydraulic_gains, testbed_models
+from .build import build_vs, testbed_models
+from .excitation import build_excitation
 from .frf import periodic_frf, welch_frf
 from .metrics import BandError, complex_error, magnitude_error_db, phase_error_deg
 from .recorder import BagError, read_bag
@@ -47,6 +48,7 @@ from .report import ds_metrics, time_history_metrics
 from .report_tool import bag_and_out
 from .scenario import CHANNEL_UNITS, node_parameters
 from .sfsi import MIN_QUIET_S, QUIET_ACCEL, is_sfsi, sfsi_run, write_sfsi
+from .testbed_file import hydraulic_gains
 
 __all__ = ['TARGETS', 'INPUTS', 'OUTPUTS', 'FRFCase', 'FRFComparison', 'frf_cases',
            'compare_frf', 'compare_cases', 'frf_unit',

@@ -1,57 +1,31 @@
 """Build each node's core block from its resolved parameters (`ds_testbed.scenario.resolve`).
 
 The ROS nodes and the in-process runner both call these functions, so the same scenario gives
-the same blocks, and the same numbers, whichever way it runs.
+the same blocks, and the same numbers, whichever way it runs. The hydraulic controller
+(`ds_testbed.testbed_file`) and the excitation (`ds_testbed.excitation`) are built in modules of
+their own, which import no plant model and no python-control: their nodes start in a fraction
+of the time.
 """
-import dataclasses
-import functools
-from pathlib import Path
-
-import numpy as np
-import yaml
-
 from ds_controller.ds_block import DSControllerBlock
-from ds_controller.hydraulic import HydraulicController, HydraulicGains
 from ds_controller.safety import SafetyLimits
 from ds_controller.vs import vs_from_config
 from ds_sim.amd import AMDParams, amd_linear, amd_sampled
 from ds_sim.amd_ps import PSParams
-from ds_sim.params import ParameterError, default_testbed_file, from_mapping
+from ds_sim.params import ParameterError, from_mapping
 from ds_sim.laminar_box import PileParams
 from ds_sim.soil import SoilParams
 from ds_sim.testbed import TestbedPlant, plant_channels
-from .signals import build_signal
+from .testbed_file import hydraulic_gains, testbed_section
 
-__all__ = ['Excitation', 'testbed_models', 'soil_model', 'pile_model', 'hydraulic_gains',
-           'build_plant', 'build_hydraulic', 'build_vs', 'interlock_limits', 'interlock_rating',
-           'build_ds_controller', 'build_excitation']
-
-
-def _testbed_section(params, section):
-    """One section of the testbed file (``testbed_file``, or the package's), as a dict."""
-    path = Path(params.get('testbed_file') or default_testbed_file())
-    try:
-        data = _read_yaml(path, path.stat().st_mtime_ns)
-    except (OSError, yaml.YAMLError) as exc:
-        reason = getattr(exc, 'strerror', None) or str(exc).splitlines()[0]
-        raise ParameterError('testbed_file', str(path),
-                             f'a readable testbed YAML file ({reason})') from None
-    if not isinstance(data, dict):
-        raise ParameterError('testbed_file', str(path), 'a YAML file of sections (amd:, ps:, ...)')
-    return dict(data.get(section) or {})
-
-
-@functools.lru_cache(maxsize=8)
-def _read_yaml(path, mtime_ns):
-    with open(path, encoding='utf-8') as stream:
-        return yaml.safe_load(stream) or {}
+__all__ = ['testbed_models', 'soil_model', 'pile_model', 'build_plant', 'build_vs',
+           'interlock_limits', 'interlock_rating', 'build_ds_controller']
 
 
 def _section_model(cls, params, groups):
     """A `TestbedSection` dataclass from its section of the testbed file with the scenario's
     group of the same name (``amd.*``, ``soil.*``, ...) over it."""
     name = cls.section
-    return from_mapping(cls, {**_testbed_section(params, name),
+    return from_mapping(cls, {**testbed_section(params, name),
                               **groups.get(name, {})}, name)
 
 
@@ -63,32 +37,6 @@ def testbed_models(params, groups):
 def soil_model(params, groups):
     """SoilParams of the laminar box from the testbed file with the scenario's ``soil.*``."""
     return _section_model(SoilParams, params, groups)
-
-
-def hydraulic_gains(params, groups):
-    """Gains from the testbed file's ``hydraulic:`` section with the scenario's overrides.
-
-    Gains given in engineering units in the scenario replace the file's knob settings (and
-    vice versa). K_d must be 0: the testbed has no velocity sensor, so neither the hydraulic
-    controller nor the in-process runner can apply it, and a design model with it would not be
-    the loop that runs."""
-    file_section = _testbed_section(params, 'hydraulic')
-    scenario = groups.get('hydraulic', {})
-    for given, replaced in ((('ke', 'kp'), ('ke_knob', 'kp_knob')),
-                            (('ke_knob', 'kp_knob'), ('ke', 'kp'))):
-        if any(k in scenario for k in given):
-            for k in replaced:
-                file_section.pop(k, None)
-    mapping = {**file_section, **scenario}
-    known = {'ke', 'kp', 'kd', 'ke_knob', 'kp_knob', 'calibration'}
-    unknown = sorted(set(mapping) - known)
-    if unknown:
-        raise ParameterError(f'hydraulic.{unknown[0]}', mapping[unknown[0]],
-                             f'one of {sorted(known)}')
-    gains = HydraulicGains.from_config(mapping)
-    if gains.kd != 0.0:
-        raise ParameterError('hydraulic.kd', gains.kd, '0 (the testbed has no velocity sensor)')
-    return gains
 
 
 def pile_model(params, groups):
@@ -114,10 +62,6 @@ def sensor_channels(params, groups):
     channels from its ``soil.*``)."""
     box = params['plant'] == 'laminar_box'
     return plant_channels(params['plant'], soil_model(params, groups) if box else None)
-
-
-def build_hydraulic(params, groups):
-    return HydraulicController(hydraulic_gains(params, groups), params['valve_saturation'])
 
 
 def build_vs(params, groups):
@@ -177,38 +121,3 @@ def build_ds_controller(params, groups, delay_samples=0):
                                          w_hold=w_hold or 'zoh')
 
 
-@dataclasses.dataclass
-class Excitation:
-    """The open-loop streams of a test, sample-aligned: shake-table acceleration [m/s^2] and
-    AMD reference displacement [m]; the shorter is padded with zeros."""
-
-    table: np.ndarray
-    reference: np.ndarray
-    fs: float
-    signals: dict
-
-    def __len__(self):
-        return len(self.table)
-
-
-def build_excitation(params, groups):
-    """Excitation from the ``table.*`` and ``reference.*`` signal descriptions."""
-    fs = params['fs']
-    signals = {}
-    for name in ('table', 'reference'):
-        desc = dict(groups.get(name, {}))
-        if desc and desc.get('type', 'none') != 'none':
-            desc.setdefault('fs', fs)
-            if desc['fs'] != fs:
-                raise ParameterError(f'{name}.fs', desc['fs'], f'equal to fs = {fs}')
-            signals[name] = build_signal(desc, prefix=name)
-    if not signals:
-        raise ParameterError('table.type', None, "an excitation: 'table.type' and/or "
-                             "'reference.type' set to a signal type")
-    n = max(len(s.samples) for s in signals.values())
-    arrays = {}
-    for name in ('table', 'reference'):
-        arrays[name] = np.zeros(n)
-        if name in signals:
-            arrays[name][:len(signals[name].samples)] = signals[name].samples
-    return Excitation(arrays['table'], arrays['reference'], fs, signals)

@@ -30,16 +30,18 @@ import numpy as np
 from ds_controller.filter import DiscreteFilter
 from ds_controller.safety import Interlock, SafetyLimits
 from ds_sim.params import ParameterError, check_positive
-from .build import (build_ds_controller, build_excitation, build_hydraulic, build_plant,
-                    interlock_rating, testbed_models)
+from .build import build_ds_controller, build_plant, interlock_rating, testbed_models
 from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, CONFIGURE, END, HELLO,
                            MAX_UNAUTHENTICATED, REFUSED, SENSORS, START, STOP, TABLE_3_2,
                            VERSION, AuthenticatedTransport, LinkKey, LinkSetup, Packet,
                            ProtocolError, RigDescription, UdpTransport, decode, encode,
                            new_nonce, ramp_in_gain, record_fingerprint, session_of)
+from .excitation import build_excitation
+from .frame import Loop
 from .process import exit_when_orphaned
 from .result import RunResult
-from .runner import Loop, resolve_scenario
+from .runner import resolve_scenario
+from .testbed_file import build_hydraulic
 from .timing import sample_time_ns
 
 __all__ = ['FaultPlan', 'RigModel', 'DaqEmulator', 'run_rig_in_process', 'main']

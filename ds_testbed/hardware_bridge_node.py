@@ -51,10 +51,10 @@ from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, 
                            AuthenticatedTransport, LinkKey, LinkSetup, Packet, ProtocolError,
                            RigDescription, TargetFilter, UdpTransport, VersionMismatch, decode,
                            encode, new_nonce, ramp_in_gain, record_fingerprint, session_of)
+from .frame import Loop
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION,
                          EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure,
                          TestbedNode, main_for, set_stamp, with_run_id)
-from .runner import Loop
 from .scenario import load_scenario, resolve
 from .timing import (LatencyLog, clock_drift_ppm, sample_index, sample_time_ns,
                      stamp_to_ns)

@@ -7,10 +7,10 @@ import math
 
 from sensor_msgs.msg import JointState
 
-from .build import build_hydraulic
+from .frame import Loop
 from .ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
                          LoopController, main_for, set_stamp)
-from .runner import Loop
+from .testbed_file import build_hydraulic
 from .timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['HydraulicControllerNode', 'main']

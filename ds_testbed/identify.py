@@ -80,11 +80,12 @@ from ds_controller.design import state_response
 from ds_sim.amd import AMDParams, amd_open_loop, close_hydraulic_loop
 from ds_sim.amd_ps import PSParams, amd_ps_locked, amd_ps_open_loop
 from ds_sim.params import ParameterError, default_testbed_file, from_mapping
-from .build import build_excitation, hydraulic_gains
+from .excitation import build_excitation
 from .frf import periodic_frf
 from .metrics import complex_error
 from .recorder import BagError, read_bag
 from .report_tool import bag_and_out
+from .testbed_file import hydraulic_gains
 
 __all__ = ['IdentificationError', 'FittedParameter', 'Identification', 'LOOP_MODELS',
            'AMD_FITTED', 'PS_FITTED', 'loop_model_of', 'amd_frfs', 'ps_frfs',

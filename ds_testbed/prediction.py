@@ -17,8 +17,9 @@ import numpy as np
 
 from ds_sim.amd import amd_open_loop, close_hydraulic_loop
 from ds_sim.amd_ps import amd_ps_open_loop
-from .build import (build_ds_controller, build_excitation, hydraulic_gains, interlock_limits,
-                    testbed_models)
+from .build import build_ds_controller, interlock_limits, testbed_models
+from .excitation import build_excitation
+from .testbed_file import hydraulic_gains
 
 __all__ = ['PeakPrediction', 'predict_peaks']
 

@@ -39,8 +39,8 @@ from ds_sim.amd import amd_sampled
 from ds_sim.params import ParameterError
 from ds_sim.units import G
 from .analyze import compare_frf, frf_cases
-from .build import (build_ds_controller, build_excitation, build_vs, hydraulic_gains,
-                    interlock_limits, interlock_rating, testbed_models)
+from .build import build_ds_controller, build_vs, interlock_limits, interlock_rating, testbed_models
+from .excitation import build_excitation
 from .frf import butter_filtfilt
 from .metrics import estimate_delay, nrmse_j2, peak_error_j3, peak_errors
 from .process import process_pool
@@ -48,6 +48,7 @@ from .report import ds_metrics
 from .runner import run_scenario
 from .scenario import config_dir
 from .sweep import _scenario_with, _write as write_sweep, load_sweep, run_sweep
+from .testbed_file import hydraulic_gains
 
 __all__ = ['Case', 'cases', 'run_case', 'reproduce', 'main']
 

@@ -11,11 +11,14 @@ sample), and the fast path for sweeps. Per sample k (DESIGN.md section 3, lockst
 import numpy as np
 
 from ds_sim.params import ParameterError
-from .build import build_ds_controller, build_excitation, build_hydraulic, build_plant
+from .build import build_ds_controller, build_plant
+from .excitation import build_excitation
+from .frame import Loop
 from .result import RunResult
 from .scenario import NODE_PARAMS, load_scenario, resolve
+from .testbed_file import build_hydraulic
 
-__all__ = ['build_scenario', 'resolve_scenario', 'run_scenario', 'Loop']
+__all__ = ['build_scenario', 'resolve_scenario', 'run_scenario']
 
 
 def resolve_scenario(source):
@@ -27,27 +30,6 @@ def resolve_scenario(source):
     if len(set(rates.values())) > 1:
         raise ParameterError('fs', rates, 'the same sample rate in every node (set it in /**)')
     return resolved
-
-
-class Loop:
-    """Where the controllers find their inputs in a sensor frame: the measured acceleration w
-    (if `measured_channel` is given), the LVDT and dP (0 for a plant without them). Used by
-    the runner and by the ds_controller and hydraulic_controller nodes."""
-
-    def __init__(self, channels, measured_channel=None):
-        channels = list(channels)
-        if measured_channel is not None and measured_channel not in channels:
-            raise ParameterError('measured_channel', measured_channel,
-                                 f'a channel of this plant: {channels}')
-        self.iw = None if measured_channel is None else channels.index(measured_channel)
-        self.ilvdt = channels.index('lvdt') if 'lvdt' in channels else None
-        self.idp = channels.index('delta_p') if 'delta_p' in channels else None
-
-    def lvdt(self, frame):
-        return 0.0 if self.ilvdt is None else frame[self.ilvdt]
-
-    def delta_p(self, frame):
-        return 0.0 if self.idp is None else frame[self.idp]
 
 
 def build_scenario(source, resolved=None):

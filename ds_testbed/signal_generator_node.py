@@ -10,7 +10,7 @@ from builtin_interfaces.msg import Duration
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .build import build_excitation
+from .excitation import build_excitation
 from .ros_common import (CLOCK, EXCITATION, EXCITATION_QOS, LOOP_QOS, TestbedNode, main_for,
                          set_stamp)
 from .timing import sample_index, sample_time_ns, stamp_to_ns

@@ -103,8 +103,11 @@ for i in $(seq "$N"); do
     held="$(sed -n 's/^daq_emulator: .*: \([0-9]*\) ticks, .*, \([0-9]*\) held .*/\2 of \1 held/p' "$log")"
     nrmse="$(sed -n 's/.*AMD force vs VS force from the measured w: NRMSE \([0-9.]* %\).*/force NRMSE \1/p' "$log")"
     if [ "$kind" != finished ]; then
-        why="$(grep -m1 'error\|failed\|hung\|tripped\|bag problems' "$log" | cut -c1-200)"
-        NOT_FINISHED+=("$kind (exit $code): $run_dir: $why")
+        # the first error line, else the run's last line (a run that names nothing we look for
+        # must not end the soak: grep finds nothing and pipefail fails the assignment)
+        why="$(grep -m1 -i 'error\|failed\|hung\|tripped\|bag problems' "$log" || tail -n1 "$log")"
+        why="${why:0:200}"
+        NOT_FINISHED+=("$kind (exit $code): ${run_dir:-no run directory}: $why")
     fi
     echo "soak.sh: run $i/$N: $kind (exit $code, $((SECONDS - T0)) s so far)${held:+, $held}${nrmse:+, $nrmse}${why:+: $why}"
 done

@@ -11,11 +11,11 @@ import pytest
 import yaml
 
 from ds_testbed.plant_sim_node import RECORDER_WINDOW
-from ds_testbed.build import build_excitation
+from ds_testbed.excitation import build_excitation
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
 from ds_testbed.runner import resolve_scenario
 from ds_testbed.timing import sample_index, stamp_to_ns
-from helpers import MISTAKES, ds_test, exit_codes, mistaken_scenario, run_dir_of, start
+from helpers import MISTAKES, ds_test, exit_codes, mistaken_scenario, run, run_dir_of, start
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -289,3 +289,19 @@ def test_two_runs_started_together_get_their_own_domain_and_run_directory(tmp_pa
     run_ids = {h.split('run id ')[1].rstrip(')') for h in heads}
     assert len(run_dirs) == 2 and len(domains) == 2 and len(run_ids) == 2, heads
     assert os.environ['ROS_DOMAIN_ID'] not in domains     # the suite's own is held too
+
+
+def test_soak_counts_refused_runs_as_failed_with_their_reason(tmp_path):
+    """A run that fails before it has a run directory still counts: the soak goes on to its
+    summary (counts, the reason of each failure) and exits 1."""
+    before = set((REPO / 'runs').glob('soak_*')) if (REPO / 'runs').is_dir() else set()
+    out = run(['bash', REPO / 'scripts' / 'soak.sh', '2', '--set', 'ds_controller:vs.f_hz=-5'],
+              240)
+    for report in set((REPO / 'runs').glob('soak_*')) - before:
+        report.unlink()
+    assert out.returncode == 1, out.stdout + out.stderr
+    lines = out.stdout.splitlines()
+    assert 'finished 0 / failed 2 / hung 0' in lines, out.stdout
+    refused = [line for line in lines if line.strip().startswith('failed (exit 2): no run '
+                                                                 'directory: ')]
+    assert len(refused) == 2 and all("'f_hz' = -5.0 is refused" in line for line in refused)

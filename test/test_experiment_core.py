@@ -137,7 +137,7 @@ def test_in_process_runner_is_deterministic():
 
 def test_characterisation_scenario_drives_the_reference_with_the_controller_off():
     """controller: none: the program command is the open-loop reference, sample for sample."""
-    from ds_testbed.build import build_excitation
+    from ds_testbed.excitation import build_excitation
     result = run_scenario(CONFIG / 'amd_characterisation.yaml')
     assert result.status == 'finished'
     excitation = build_excitation(*result.resolved['signal_generator'])
@@ -161,13 +161,13 @@ def test_every_scenario_runs_in_process_within_the_limits(name):
 def test_gains_are_given_whole_or_refused(hydraulic, name):
     """No gain is left to a default: SI gains come in pairs, and K_d (no velocity sensor on
     the testbed) is refused for the runner and the nodes alike."""
-    from ds_testbed.build import hydraulic_gains
+    from ds_testbed.testbed_file import hydraulic_gains
     with pytest.raises(ParameterError, match=name):
         hydraulic_gains({}, {'hydraulic': hydraulic})
 
 
 def test_gains_in_si_replace_the_files_knobs():
-    from ds_testbed.build import hydraulic_gains
+    from ds_testbed.testbed_file import hydraulic_gains
     g = hydraulic_gains({}, {'hydraulic': {'ke': 500.0, 'kp': 1e-8}})
     assert (g.ke, g.kp) == (500.0, 1e-8)
     g = hydraulic_gains({}, {'hydraulic': {'kp_knob': 9}})

@@ -16,7 +16,7 @@ from ds_controller.vs import VirtualSubsystem
 from ds_sim.amd import AMDParams, amd_linear
 from ds_sim.amd_ps import PSParams
 from ds_testbed.analyze import compare_frf, frf_cases
-from ds_testbed.build import hydraulic_gains
+from ds_testbed.testbed_file import hydraulic_gains
 from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.graph import run_graph
 from ds_testbed.identify import (AMD_FITTED, IdentificationError, identify_amd, identify_ps,
