@@ -18,7 +18,7 @@ import yaml
 from ds_sim.params import ParameterError, check_finite
 
 __all__ = ['Param', 'NODE_PARAMS', 'NODE_GROUPS', 'SENSOR_CHANNELS', 'CHANNEL_UNITS',
-           'read_parameters_file',
+           'parameter_unit',           'read_parameters_file',
            'load_scenario', 'resolve', 'node_parameters', 'config_dir']
 
 SENSOR_CHANNELS = ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
@@ -27,6 +27,22 @@ CHANNEL_UNITS = {'lvdt': 'm', 'delta_p': 'Pa', 'amd_accel': 'm/s^2', 'ps_accel':
                  'table_accel': 'm/s^2', 'valve_command': 'V', 'load_cell': 'N',
                  'program_command': 'm', 'amd_force': 'N'}
 """The SI unit of each sensor channel, of the program command and of the AMD force."""
+
+# units of the scenario keys a sweep varies (a key's last parts; any name ending in _hz is Hz)
+_KEY_UNITS = {'fs': 'Hz', 'f_min': 'Hz', 'f_max': 'Hz', 'mass': 'kg', 'total_mass': 'kg',
+              'zeta': '-', 'ke_knob': '-', 'kp_knob': '-', 'compression': '-',
+              'table.amplitude': 'm/s^2', 'reference.amplitude': 'm', 'pre_roll': 's',
+              'post_roll': 's', 'fade_in': 's', 'duration': 's', 'io_latency': 'samples'}
+
+
+def parameter_unit(key):
+    """The SI unit of a scenario key such as ``ds_controller.vs.f_hz`` ('Hz'), or None when
+    it is not known."""
+    parts = key.split('.')
+    for n in (2, 1):
+        if len(parts) >= n and '.'.join(parts[-n:]) in _KEY_UNITS:
+            return _KEY_UNITS['.'.join(parts[-n:])]
+    return 'Hz' if parts[-1].endswith('_hz') else None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -34,6 +34,7 @@ import yaml
 
 from ds_sim.params import ParameterError
 from .process import process_pool
+from .scenario import parameter_unit
 
 __all__ = ['load_sweep', 'run_case', 'run_sweep', 'main']
 
@@ -230,7 +231,8 @@ def _write(rows, keys, out):
                      (len(keys) < 2 or repr(r.get(keys[1])) == g))
         if pts:
             ax.plot(*zip(*pts), 'o-', label=f'{keys[1]} = {g}' if len(keys) > 1 else None)
-    ax.set_xlabel(x_key)
+    unit = parameter_unit(x_key)
+    ax.set_xlabel(f'{x_key} [{unit}]' if unit else x_key)
     ax.set_ylabel(METRICS[metric][2])
     ax.grid(alpha=0.3)
     if len(keys) > 1:

@@ -75,3 +75,17 @@ def test_too_many_graph_workers_are_refused_by_name(tmp_path):
     with pytest.raises(ParameterError, match="'workers' = 19"):
         run_sweep(base, cases, workers=19, progress=False, graph=True)
     assert main([str(tmp_path / 'sweep.yaml'), '--workers', '0']) == 2
+
+
+@pytest.mark.parametrize('key,unit', [('ds_controller.vs.f_hz', 'Hz'),
+                                      ('ds_controller.fast_pole_hz', 'Hz'),
+                                      ('signal_generator.table.amplitude', 'm/s^2'),
+                                      ('signal_generator.reference.amplitude', 'm'),
+                                      ('/**.hydraulic.kp_knob', '-'),
+                                      ('ds_controller.vs.mass', 'kg'),
+                                      ('plant_sim.seed', None)])
+def test_the_summary_axis_names_the_swept_key_in_its_unit(key, unit):
+    """The sweep's summary.png labels its x axis '<key> [<unit>]'; a key of unknown unit gets
+    no unit rather than a guessed one."""
+    from ds_testbed.scenario import parameter_unit
+    assert parameter_unit(key) == unit
