@@ -226,18 +226,18 @@ def time_history_metrics(result, metrics, band, delay_window_s=0.05, cutoff_hz=2
 
 def verdict_line(result, metrics, problems=(), interrupted=False):
     """The one-line verdict on a DS test, the last line of its summary: not judged when the
-    run was `interrupted` (Ctrl-C), the record is not the whole test (`problems`: bag
-    problems) or the test failed; otherwise did the AMD imitate the VS (force NRMSE against
-    `IMITATED_NRMSE`), the PS against the imitated system, and how many warnings."""
+    run was `interrupted` (Ctrl-C), the test failed (its reason), or the record is not the
+    whole test (`problems`: bag problems); otherwise did the AMD imitate the VS (force NRMSE
+    against `IMITATED_NRMSE`), the PS against the imitated system, and how many warnings."""
     if interrupted:
         return (f'verdict: not judged: the run was interrupted (Ctrl-C or SIGTERM) after '
                 f"{metrics['duration_s']:.2f} s of test; the record ends there")
+    if result.status != 'finished':      # its trip is among the bag problems: the cause first
+        reason = result.reason.removeprefix(f'test {result.status}: ')   # the status message
+        return f'verdict: the test {result.status}' + (f': {reason}' if reason else '')
     if problems:
         return ('verdict: not judged: the bag is not the whole test (bag problems above); '
                 'the errors above are over what it holds')
-    if result.status != 'finished':
-        return f'verdict: the test {result.status}' + (f': {result.reason}'
-                                                        if result.reason else '')
     nrmse = metrics.get('force_nrmse')
     if nrmse is None or not math.isfinite(nrmse):
         return 'verdict: finished; no DS force to judge (no VS, or no load cell)'

@@ -299,6 +299,12 @@ if [ -z "$FAILED" ]; then   # a refusal the loop did not see before the others h
         [ "${CODES[$node]:-}" = 2 ] && FAILED=$node && break
     done
 fi
+# a test that the master ended as failed: its reason, in the master's words, is the run's one
+# reason (the master and the node it names exit 1 with the test; that is not a second reason)
+TEST_FAILED=
+[ -z "$FAILED" ] && TEST_FAILED="$(sed -n 's/^.*\]: end of test: failed: //p' \
+    "$RUN_DIR/$MASTER.log" 2>/dev/null | head -n1)"
+FAILED_WITH_TEST=()
 reason() {   # the last lines of a node's log that are not INFO
     { grep -v '\[INFO\]\|^Failed to publish log message to rosout' "$RUN_DIR/$1.log" || true; } \
         | tail -n "${2:-5}" | sed 's/^/    /' >&2
@@ -317,6 +323,11 @@ for node in "${NODES[@]}"; do
     elif [ -n "$FAILED" ] && [ "$node" = "$FAILED" ]; then
         STATUS=1
         continue                        # its reason comes last, below
+    elif [ -n "$TEST_FAILED" ] && [ "$code" = 1 ] && { [ "$node" = "$MASTER" ] || \
+            [ "$node" = "${TEST_FAILED%%:*}" ]; }; then
+        STATUS=1
+        FAILED_WITH_TEST+=("$node")
+        continue                        # the test's reason comes last, below
     elif [ "$code" = 0 ]; then
         grep -q "teardown hung for" "$RUN_DIR/$node.log" && echo "ds_test.sh: warning:" \
             "$node's teardown hung after the test; its watchdog ended it (log:" \
@@ -348,6 +359,14 @@ if [ -n "$FAILED" ]; then
          "(log: $RUN_DIR/$FAILED.log):" >&2
     reason "$FAILED" 3
     [ "${CODES[$FAILED]}" = 2 ] && exit 2
+    exit 1
+fi
+if [ -n "$TEST_FAILED" ]; then
+    names="$(printf '%s, ' "${FAILED_WITH_TEST[@]}")"
+    names="${names%, }"
+    echo "ds_test.sh: the test failed (${names:+$names exited with status 1; }logs in" \
+         "$RUN_DIR):" >&2
+    echo "    $TEST_FAILED" >&2
     exit 1
 fi
 if [ "$MODEL" = laminar_box ] && [ "$STATUS" = 0 ]; then

@@ -305,3 +305,25 @@ def test_soak_counts_refused_runs_as_failed_with_their_reason(tmp_path):
     refused = [line for line in lines if line.strip().startswith('failed (exit 2): no run '
                                                                  'directory: ')]
     assert len(refused) == 2 and all("'f_hz' = -5.0 is refused" in line for line in refused)
+
+
+def test_a_failed_test_ends_the_script_with_its_reason_last_and_once(tmp_path):
+    """An interlock trip fails the test: the master and the tripped node exit 1 with it, and
+    the script says so once, the master's reason as the last line of stderr; the verdict
+    (stdout's last line) is that reason, not a complaint about the bag."""
+    data = yaml.safe_load(_short_default(tmp_path).read_text())
+    data['ds_controller']['ros__parameters'].update({'limit.stroke': 0.01,
+                                                     'limit.ramp_time': 0.25})
+    scenario = tmp_path / 'trip.yaml'
+    scenario.write_text(yaml.safe_dump(data))
+    out, run_dir = ds_test(scenario, timeout=300)
+    assert out.returncode == 1, out.stdout + out.stderr
+    err = out.stderr.strip().splitlines()
+    assert err[-2].startswith('ds_test.sh: the test failed (ds_controller, plant_sim exited '
+                              'with status 1; logs in ')
+    assert err[-1].startswith('    ds_controller: interlock tripped: program command ')
+    assert sum('interlock tripped' in line for line in err) == 1, out.stderr
+    assert 'exited with status 1 (log' not in out.stderr
+    reason = err[-1].strip()
+    assert out.stdout.strip().splitlines()[-1] == f'verdict: the test failed: {reason}'
+    assert exit_codes(run_dir)['ds_controller'][0] == '1'

@@ -158,5 +158,10 @@ def test_the_summary_ends_with_a_verdict_that_judges_only_a_whole_record():
     failed = dataclasses.replace(good, status='failed', reason='interlock tripped: stroke')
     assert verdict_line(failed, ds_metrics(failed)) == \
         'verdict: the test failed: interlock tripped: stroke'
+    assert verdict_line(failed, ds_metrics(failed), ['interlock of ds_controller tripped']) == \
+        'verdict: the test failed: interlock tripped: stroke'      # the cause, not the bag
+    as_in_a_bag = dataclasses.replace(failed, reason='test failed: interlock tripped: stroke')
+    assert verdict_line(as_in_a_bag, ds_metrics(failed)) == \
+        'verdict: the test failed: interlock tripped: stroke'
     assert verdict_line(good, ds_metrics(good), ['samples 5..9 missing (5)']).startswith(
         'verdict: not judged: the bag is not the whole test')
