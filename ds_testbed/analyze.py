@@ -44,7 +44,7 @@ from .excitation import build_excitation
 from .frf import periodic_frf, welch_frf
 from .metrics import BandError, complex_error, magnitude_error_db, phase_error_deg
 from .recorder import BagError, read_bag
-from .report import ds_metrics, time_history_metrics
+from .report import ds_metrics, time_history_metrics, warning_lines
 from .report_tool import bag_and_out
 from .scenario import CHANNEL_UNITS, node_parameters
 from .sfsi import MIN_QUIET_S, QUIET_ACCEL, is_sfsi, sfsi_run, write_sfsi
@@ -339,9 +339,13 @@ def analyze(bag, out_dir, delay_window_s=0.05, band=None, cutoff_hz=25.0, label=
         md = '# Frequency responses\n\n' + '\n'.join(f'- {line}' for line in lines) + \
             f'\n\n![frf]({png.name})\n'
         written = [f'csv: {csv}', f'plot: {png}']
-    histories = time_history_metrics(result, ds_metrics(result), band or
-                                     fei_band(result, cutoff_hz), delay_window_s, cutoff_hz)
+    metrics = ds_metrics(result)
+    histories = time_history_metrics(result, metrics, band or fei_band(result, cutoff_hz),
+                                     delay_window_s, cutoff_hz)
     th_lines = [h.line() for h in histories]
+    warnings = warning_lines(metrics)            # a saturated valve, peaks near their limits
+    if warnings:
+        md += '\n# Warnings\n\n' + '\n'.join(f'- {line}' for line in warnings) + '\n'
     if histories:
         th_csv = out_dir / 'time_history.csv'
         with open(th_csv, 'w', encoding='utf-8') as stream:
@@ -360,7 +364,7 @@ def analyze(bag, out_dir, delay_window_s=0.05, band=None, cutoff_hz=25.0, label=
                '\n'.join(f'- {line}' for line in th_lines) + '\n')
         written.append(f'time histories: {th_csv}')
     (out_dir / 'analysis.md').write_text(md)
-    return lines + th_lines + written + [f'summary: {out_dir / "analysis.md"}']
+    return lines + warnings + th_lines + written + [f'summary: {out_dir / "analysis.md"}']
 
 
 def _plot(panels, path):

@@ -47,6 +47,7 @@ from .analyze import compare_cases, estimation_blocks, frf_cases, write_frf
 from .build import sensor_channels
 from .excitation import build_excitation
 from .recorder import _JointStates, check_sample_stamps
+from .report import ds_metrics, warning_lines
 from .result import RunResult
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, MASTERS, SENSORS, TestbedNode,
                          main_for)
@@ -346,7 +347,8 @@ class FRFAnalyzerNode(TestbedNode):
             self._refuse(f'final estimate failed: {exc}')
             return
         self.analysis_time += time.perf_counter() - start
-        self.lines = [c.line() for c in self.comparisons]
+        # with the warnings of the summary: a saturated valve, peaks near their limits
+        self.lines = [c.line() for c in self.comparisons] + warning_lines(ds_metrics(result))
         for line in self.lines:
             self.get_logger().info(line)
         try:

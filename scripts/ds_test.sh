@@ -349,7 +349,7 @@ WALL=$(python3 -c "print(f'{$T1 - $T0:.3f}')")
 if [ -z "$FAILED" ] || { [ "${CODES[$FAILED]}" != 2 ] && [ -f "$RUN_DIR/bag/metadata.yaml" ]; }; then
     # the live analysis first: ds-report's last line is the verdict on the test
     [ -f "$RUN_DIR/live_frf.md" ] && { echo "live analysis (frf_analyzer, $RUN_DIR/live_frf.md):";
-        grep '^- ' "$RUN_DIR/live_frf.md" || true; }
+        grep '^- ' "$RUN_DIR/live_frf.md" | grep -v '^- WARNING' || true; }  # ds-report warns
     ds-report "$RUN_DIR" --wall-time "$WALL" || STATUS=1
 fi
 if [ -n "$FAILED" ]; then

@@ -104,6 +104,26 @@ def test_multisine_estimate_is_updated_as_periods_complete(tmp_path):
     assert len(rows) == len(node.comparisons[0].estimate.freq)
 
 
+def test_the_live_analysis_and_ds_analyze_warn_of_a_saturated_valve(tmp_path):
+    """A VS of 1.2 M_t saturates the valve (test_prediction): the live analyser's lines and
+    ds-analyze's both carry the summary's warning, with the count of saturated samples."""
+    path = _scenario(tmp_path, 'ds_default.yaml',
+                     ds_controller={'vs.mass': 1.2 * 688.24846252},
+                     signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
+    bag, live = tmp_path / 'bag', tmp_path / 'live'
+    code, nodes = run_graph(path, bag=bag, analyzer=live, timeout=300)
+    assert code == 0
+    valve = read_bag(bag).channel('valve_command')
+    saturated = int((abs(valve) >= 10.0 * (1 - 1e-9)).sum())
+    assert saturated > 0
+    said = f'WARNING: the valve command sat at its saturation (10 V) for {saturated} samples'
+    assert any(line.startswith(said) for line in _analyzer(nodes).lines)
+    assert said in (live / 'live_frf.md').read_text()
+    (tmp_path / 'offline').mkdir()
+    assert any(line.startswith(said) for line in analyze(bag, tmp_path / 'offline'))
+    assert said in (tmp_path / 'offline' / 'analysis.md').read_text()
+
+
 def test_a_target_that_does_not_fit_is_reported_and_the_test_still_finishes(tmp_path):
     """eq. 3.14 asked of a DS test: the analyser says why (naming the parameter), exits 1, and
     the test itself finishes (the master's status in the bag)."""
