@@ -1,7 +1,8 @@
-"""Where the controllers find their inputs in a sensor frame (its channel names)."""
+"""Where the controllers find their inputs: in a sensor frame (its channel names), and, over a
+link with latency, the program command that drives a frame."""
 from ds_sim.params import ParameterError
 
-__all__ = ['Loop']
+__all__ = ['Loop', 'CommandDelay']
 
 
 class Loop:
@@ -23,3 +24,36 @@ class Loop:
 
     def delta_p(self, frame):
         return 0.0 if self.idp is None else frame[self.idp]
+
+
+class CommandDelay:
+    """The program command that drives the hydraulic loop at frame k over a link of `latency`
+    d samples (plant_sim's ``io_latency``): the one answering frame k - d, 0 before the first.
+    `hold` (the wall clock with d >= 1): a command not yet here is replaced by the last one
+    received, as the rig's analog loop holds it, and counted in `held`; otherwise the frame
+    waits for it (`for_frame` returns None)."""
+
+    def __init__(self, latency, hold=False):
+        self.latency, self.hold = latency, hold and latency > 0
+        self._commands = {}          # sample j -> the command answering frame j, unused
+        self._last = 0.0
+        self.held = 0
+
+    def add(self, j, u):
+        """The command answering frame j."""
+        self._commands[j] = self._last = u
+
+    def for_frame(self, k):
+        """The command for frame k, or None to wait for it; forgets the older ones (their
+        frames were skipped)."""
+        j = k - self.latency
+        if j < 0:
+            return 0.0
+        for old in [i for i in self._commands if i < j]:
+            del self._commands[old]
+        if j in self._commands:
+            return self._commands.pop(j)
+        if self.hold:
+            self.held += 1
+            return self._last
+        return None

@@ -73,8 +73,10 @@ class PlantSimNode(TestbedNode):
         self._tick_thread = None
         self.started_at = self.finished_at = None
         self._created = time.monotonic()
-        # its loop is synchronous: the valve command for frame k acts from sample k on
-        self.publish_config({'link': {'controller_location': 'graph', 'latency_samples': 0}})
+        # the valve command for frame k acts from sample k on; the program command answering
+        # frame k drives the hydraulic controller from frame k + io_latency
+        self.publish_config({'link': {'controller_location': 'graph',
+                                      'latency_samples': self.params['io_latency']}})
         self._start_timer = self.create_timer(0.05, self._try_start)
         self.start_watchdog('valve command' if not self.wall else 'tick')
         if self.wall:

@@ -731,6 +731,7 @@ def read_bag(path):
     the run id of the bag's configs (a status of another run id is not this test's),
     `statistics`: the key/values of that status (loop real-time factor, latency, misses),
     `trips`: (node, reason) of every node that reported its interlock tripped,
+    `node_statistics`: {node: key/values of its last end-of-test status},
     `resolved`: {spec: (params, groups)} from the config messages (last one per spec wins).
     """
     with _Bag(path) as bag:
@@ -790,11 +791,14 @@ def read_bag(path):
         status, reason = 'unknown', 'no end-of-test status of the master in the bag'
         statistics = {}
         trips = {}
+        finals = {}
         for c, _t, raw in bag.messages(bag.connections({DIAGNOSTICS})):
             for st in bag.deserialize(raw, c).status:
                 values = {kv.key: kv.value for kv in st.values}
                 if values.get('run_id', '') != run_id:
                     continue
+                if values.get('test_state') in ('finished', 'failed', 'stopped'):
+                    finals[st.name] = values
                 if st.name in MASTERS and values.get('test_state') in ('finished', 'failed'):
                     status, reason, statistics = values['test_state'], st.message, values
                 if values.get('interlock') == 'tripped':
@@ -809,7 +813,7 @@ def read_bag(path):
     if fs is None:
         fs = _fs_from_stamps(stamps)
     return RunResult(channels, frames, program_command, fs, status, reason, resolved,
-                     statistics, tuple(trips.items()))
+                     statistics, tuple(trips.items()), finals)
 
 
 def _fs_from_stamps(stamps):

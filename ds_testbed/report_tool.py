@@ -60,6 +60,10 @@ def report_run(bag, out_dir, wall_time=None, interrupted=False):
     if 'latency_p50_us' in stats:
         what = 'shadow' if on_target else f'{answer} command'
         missed = '' if on_target else f"; missed ticks {stats.get('missed', '?')}"
+        hydraulic = result.node_statistics.get('hydraulic_controller', {})
+        if int(hydraulic.get('io_latency') or 0) > 0:     # plant_sim's link of d samples
+            missed += (f"; I/O latency {hydraulic['io_latency']} samples, program commands "
+                       f"held by the hydraulic controller {hydraulic.get('held_commands', '?')}")
         head.append(f"wall clock: frame -> {what} latency p50 "
                     f"{stats['latency_p50_us']} us, p99 {stats['latency_p99_us']} us, p99.9 "
                     f"{stats.get('latency_p999_us', '?')} us, max "

@@ -23,6 +23,8 @@ class RunResult:
     resolved: dict
     statistics: dict = dataclasses.field(default_factory=dict)   # the master's, from a bag
     trips: tuple = ()  # (node, reason) of every interlock that tripped, whenever it was
+    # every node's last end-of-test status (finished, failed or stopped), from a bag
+    node_statistics: dict = dataclasses.field(default_factory=dict)
 
     def channel(self, name):
         return self.frames[:, self.channels.index(name)]

@@ -5,7 +5,8 @@ sample), and the fast path for sweeps. Per sample k (DESIGN.md section 3, lockst
 
     frame(k)          = plant sensors at t_k (with a_g(k))
     u(k)              = DS controller (w(k) from frame(k), reference(k)), through the interlock
-    u_v(k)            = hydraulic controller (u(k), frame(k))
+    u_v(k)            = hydraulic controller (u(k - d), frame(k)); d = plant_sim.io_latency,
+                        0 by default (u = 0 before the first command)
     plant             integrates t_k -> t_k+1 with u_v(k) and a_g(k) held
 """
 import numpy as np
@@ -41,7 +42,7 @@ def build_scenario(source, resolved=None):
     ds_p, ds_g = resolved['ds_controller']
     plant = build_plant(plant_p, plant_g)
     hydraulic = build_hydraulic(*resolved['hydraulic_controller'])
-    ds = build_ds_controller(ds_p, ds_g)
+    ds = build_ds_controller(ds_p, ds_g, delay_samples=plant_p['io_latency'])
     excitation = build_excitation(*resolved['signal_generator'])
     loop = Loop(plant.channels, ds_p['measured_channel'])
     return resolved, plant, hydraulic, ds, excitation, loop
@@ -59,6 +60,7 @@ def run_scenario(source, resolved=None):
     ip = zero if loop.idp is None else loop.idp
     area = plant.piston_area
     use_reference = ds_p['use_reference']
+    d = plant_p['io_latency']                        # u(k) drives the hydraulic loop at k + d
     table, reference = excitation.table, excitation.reference
     n = len(excitation)
     frames = np.empty((n, len(plant.channels)))
@@ -77,7 +79,7 @@ def run_scenario(source, resolved=None):
             status, reason = 'tripped', ds.interlock.reason
             frames, commands = frames[:k + 1], commands[:k + 1]
             break
-        uv = step_hydraulic(u, lvdt, 0.0, dp)
+        uv = step_hydraulic(commands[k - d] if k >= d else 0.0, lvdt, 0.0, dp)
         if k + 1 < n:
             frame = step_plant(uv, table[k], table[k + 1])
     trips = (('ds_controller', ds.interlock.reason),) if ds.interlock.tripped else ()

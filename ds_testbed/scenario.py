@@ -119,6 +119,12 @@ NODE_PARAMS = {
         Param('start_timeout', 60.0, 'seconds for the other nodes to come up before the test '
               'is refused', 1.0, 3600.0),
         _WITH_ANALYZER,
+        Param('io_latency', 0, 'the I/O latency d of the simulated link [samples], as the '
+              "rig's (hardware_bridge.io_latency): the program command answering frame k "
+              'drives the hydraulic loop from frame k + d, and the ds_controller designs for '
+              'it. On the wall clock the DS controller then has d periods for each command; '
+              'one not in time is held, as a rig holds it (docs/daq_protocol.md section 5)',
+              0, 8),
     ),
     'hydraulic_controller': (
         _RUN_ID,

@@ -10,6 +10,7 @@ import yaml
 
 from ds_testbed.graph import main as graph_main, run_graph
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
+from ds_testbed.report import ds_metrics
 from ds_testbed.ros_common import NodeFailure
 from ds_testbed.runner import run_scenario
 from helpers import MISTAKES, mistaken_scenario
@@ -69,6 +70,34 @@ def test_graph_equals_in_process_runner(short_default, graph_bags):
     assert np.all(np.max(np.abs(got.frames - ref.frames), axis=0) <= 1e-12 * scale)
     np.testing.assert_allclose(got.program_command, ref.program_command, rtol=0,
                                atol=1e-12 * np.max(np.abs(ref.program_command)))
+
+
+def test_a_link_of_two_samples_in_the_graph_equals_the_runner_and_is_designed_for(tmp_path):
+    """plant_sim.io_latency = 2: the hydraulic controller drives frame k with the command of
+    frame k - 2 (0 V before), in the graph as in the runner, sample for sample; the DS
+    controller designs for the link's latency it is given (the discrete design compensates
+    it: its force NRMSE stays within 1.5x of the synchronous loop's, where tf, designed for
+    no delay, loses several times that)."""
+    path = _scenario(tmp_path, plant_sim={'io_latency': 2},
+                     ds_controller={'controller': 'discrete', 'design_loop': 'sampled'},
+                     signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
+    bag = tmp_path / 'bag'
+    code, nodes = run_graph(path, bag=bag, timeout=300)
+    assert code == 0
+    ref = run_scenario(path)
+    got = read_bag(bag)
+    scale = np.max(np.abs(ref.frames), axis=0)
+    assert np.all(np.max(np.abs(got.frames - ref.frames), axis=0) <= 1e-12 * scale)
+    ds = next(n for n in nodes if type(n).__name__ == 'DSControllerNode')
+    assert ds.link['latency_samples'] == 2 and 'I/O delay 2 sample(s)' in ds.block.design.case
+    assert got.node_statistics['hydraulic_controller']['io_latency'] == '2'
+    data = yaml.safe_load(path.read_text())
+    nrmse = {}
+    for d, controller in ((0, 'discrete'), (2, 'discrete'), (2, 'tf')):
+        data['plant_sim']['ros__parameters']['io_latency'] = d
+        data['ds_controller']['ros__parameters']['controller'] = controller
+        nrmse[d, controller] = ds_metrics(run_scenario(data))['force_nrmse']
+    assert nrmse[2, 'discrete'] < 1.5 * nrmse[0, 'discrete'] < nrmse[2, 'tf'] / 3
 
 
 def test_ds_report_on_a_bare_bag_writes_inside_it(graph_bags, tmp_path):
