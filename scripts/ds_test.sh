@@ -116,6 +116,11 @@ fi
 # emulated target and the bridge (which must read every frame: starved for 0.5 s beside a test
 # suite, its frame_timeout tripped) run at real-time priority; with the DS controller as well,
 # the recorder starved (2106 of 4608 frames lost in 1 of 3 runs)
+# one BLAS thread per node: OpenBLAS's worker spins while it waits for work, and at real-time
+# priority it kept the other threads (of the loop, the recorder, the script) off both cores for
+# minutes (2026-12-21: wall-clock runs with the discrete design hung at start-up); the loop's
+# matrices are small enough for one thread
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 RT=()
 RT_PRIORITY="${DS_TEST_RT_PRIORITY:-20}"
 LOOP_NODES=" plant_sim hydraulic_controller ds_controller hardware_bridge "
