@@ -63,14 +63,18 @@ WORK="$(mktemp -d)"
 trap 'rm -rf "$WORK"' EXIT
 NAME="$(basename "$SCENARIO" .yaml)"
 RUN_SCENARIO="$WORK/$NAME.yaml"
-# the scenario with --clock (in /**) and each --set (in its node's section); a set value is
-# read as YAML (3 -> 3, target -> 'target')
+# the scenario with --clock (in /** and in every node section that sets its own: a node's own
+# line beats /**) and each --set (in its node's section); a set value is read as YAML (3 -> 3,
+# target -> 'target')
 python - "$SCENARIO" "$RUN_SCENARIO" "$CLOCK" "${SETS[@]}" <<'EOF'
 import sys
 import yaml
 data = yaml.safe_load(open(sys.argv[1]))
 if sys.argv[3]:
     data.setdefault('/**', {}).setdefault('ros__parameters', {})['clock'] = sys.argv[3]
+    for section in data.values():
+        if 'clock' in ((section or {}).get('ros__parameters') or {}):
+            section['ros__parameters']['clock'] = sys.argv[3]
 for item in sys.argv[4:]:
     node, rest = item.split(':', 1)
     name, value = rest.split('=', 1)
@@ -102,6 +106,8 @@ for i in $(seq "$N"); do
     # the rig's ticks without a fresh command, and the AMD force against the VS force
     held="$(sed -n 's/^daq_emulator: .*: \([0-9]*\) ticks, .*, \([0-9]*\) held .*/\2 of \1 held/p' "$log")"
     nrmse="$(sed -n 's/.*AMD force vs VS force from the measured w: NRMSE \([0-9.]* %\).*/force NRMSE \1/p' "$log")"
+    # the sim's wall clock: plant_sim's ticks without a valve command
+    [ -z "$held" ] && held="$(sed -n 's/^wall clock: frame -> valve command .*; missed ticks \([0-9]*\).*/\1 ticks missed/p' "$log")"
     if [ "$kind" != finished ]; then
         # the first error line, else the run's last line (a run that names nothing we look for
         # must not end the soak: grep finds nothing and pipefail fails the assignment)

@@ -1,6 +1,7 @@
 """End to end: the scenario as separate processes, started by the shell script or by hand."""
 import contextlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -327,3 +328,16 @@ def test_a_failed_test_ends_the_script_with_its_reason_last_and_once(tmp_path):
     reason = err[-1].strip()
     assert out.stdout.strip().splitlines()[-1] == f'verdict: the test failed: {reason}'
     assert exit_codes(run_dir)['ds_controller'][0] == '1'
+
+
+def test_soak_on_the_wall_clock_runs_plant_sim_on_the_wall_clock(tmp_path):
+    """--clock wall reaches plant_sim even though the default scenario sets plant_sim's clock
+    in its own section (a node's own line beats /**: the soak ran lockstep so before)."""
+    out = run(['bash', REPO / 'scripts' / 'soak.sh', '1', '--clock', 'wall', '--scenario',
+               _short_default(tmp_path)], 300)
+    for report in (REPO / 'runs').glob('soak_*_short_default_sim_wall.txt'):
+        report.unlink()
+    assert 'finished 1 / failed 0 / hung 0' in out.stdout, out.stdout + out.stderr
+    # the run's line carries plant_sim's wall-clock misses: only a wall-clock plant has them
+    assert re.search(r'run 1/1: finished \(exit 0, \d+ s so far\), \d+ ticks missed',
+                     out.stdout), out.stdout
