@@ -1,9 +1,7 @@
 #!/usr/bin/env bash
-# Chapter 5 in simulation: run the SFSI scenarios through the ROS 2 node graph (ds-graph: the
-# nodes in one process, lockstep, the recorder in its own; one bag each, the same numbers as
-# scripts/ds_test.sh's separate processes in a fraction of the start-up), then compare them
-# with ds-analyze into docs/sfsi/ (creates .venv and installs everything first if needed).
-# docs/sfsi.md shows the figures.
+# Chapter 5 in simulation: run the SFSI scenarios through the ROS 2 node graph
+# (scripts/ds_test.sh, one bag each), then compare them with ds-analyze into docs/sfsi/
+# (creates .venv and installs everything first if needed). docs/sfsi.md shows the figures.
 #
 #   scripts/sfsi.sh [--out DIR]       default DIR: docs/sfsi
 #
@@ -26,19 +24,14 @@ done
 declare -A RUN
 for case in sfsi_rigid sfsi_superstructure1 sfsi_superstructure2 sfsi_free_vibration \
             sfsi_ds_1dof sfsi_ds_2dof; do
-    RUN[$case]="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$case"
-    mkdir -p "${RUN[$case]}"
-    cp "$REPO/config/$case.yaml" "${RUN[$case]}/scenario.yaml"
-    # a deadline (its duration at 0.1x real time, and start-up), then SIGTERM, then SIGKILL:
-    # ds-graph stops its recorder and closes the bag on SIGTERM
-    duration="$(ds-run --check "$REPO/config/$case.yaml" | cut -d' ' -f3)"
-    deadline="$(python3 -c "print(int(120 + $duration / 0.1))")"
-    if ! timeout --kill-after=10 "$deadline" ds-graph "$REPO/config/$case.yaml" \
-            --bag "${RUN[$case]}/bag" > "${RUN[$case]}/ds-graph.log" 2>&1; then
-        cat "${RUN[$case]}/ds-graph.log" >&2
-        echo "sfsi.sh: $case failed (log: ${RUN[$case]}/ds-graph.log)" >&2
+    log="$(mktemp)"
+    if ! bash "$REPO/scripts/ds_test.sh" "$REPO/config/$case.yaml" > "$log" 2>&1; then
+        cat "$log" >&2
+        echo "sfsi.sh: $case failed" >&2
         exit 1
     fi
+    RUN[$case]="$(sed -n 's/^ds_test.sh: scenario .* -> \(.*\) (ROS_DOMAIN_ID=.*$/\1/p' "$log")"
+    rm -f "$log"
     echo "sfsi.sh: $case -> ${RUN[$case]}"
 done
 
@@ -54,7 +47,7 @@ ds-analyze "${RUN[sfsi_rigid]}" "${RUN[sfsi_ds_2dof]}" \
 ds-analyze "${RUN[sfsi_ds_1dof]}" --labels "DS: 1-DOF 2.5 Hz, El Centro 0.2 g" \
     --no-frequencies --out "$OUT/ds_1dof"
 for case in sfsi_ds_1dof sfsi_ds_2dof; do
-    cp "${RUN[$case]}/bag/summary.md" "$OUT/${case#sfsi_}_summary.md"
+    cp "${RUN[$case]}/summary.md" "$OUT/${case#sfsi_}_summary.md"
 done
 # the time histories' samples stay with the runs (ds-analyze RUN writes them again): in the
 # docs the figures, the CSR and free-vibration tables
