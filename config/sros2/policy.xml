@@ -47,6 +47,7 @@
           </topics>
           <topics subscribe="ALLOW">
             <topic>diagnostics</topic>
+            <topic>testbed/config</topic>
             <topic>testbed/program_command</topic>
             <topic>testbed/sensors</topic>
           </topics>
