@@ -32,8 +32,8 @@ import yaml
 from ds_sim.params import ParameterError
 from .result import RunResult
 from .timing import sample_index, sample_time_ns
-from .topics import (CONFIG, DIAGNOSTICS, MASTERS, PROGRAM_COMMAND, SENSORS, TOPIC_TYPES,
-                     VALVE_COMMAND, header_frame_id)
+from .topics import (CONFIG, DIAGNOSTICS, END_STATES, MASTERS, PROGRAM_COMMAND, SENSORS,
+                     TOPIC_TYPES, VALVE_COMMAND, header_frame_id)
 
 __all__ = ['BagError', 'BagWriter', 'SalvageResult', 'salvage', 'read_bag', 'bag_summary',
            'read_stamps', 'check_sample_stamps', 'check_bag', 'TOPIC_TYPES', 'qos_from']
@@ -797,7 +797,7 @@ def read_bag(path):
                 values = {kv.key: kv.value for kv in st.values}
                 if values.get('run_id', '') != run_id:
                     continue
-                if values.get('test_state') in ('finished', 'failed', 'stopped'):
+                if values.get('test_state') in END_STATES:
                     finals[st.name] = values
                 if st.name in MASTERS and values.get('test_state') in ('finished', 'failed'):
                     status, reason, statistics = values['test_state'], st.message, values

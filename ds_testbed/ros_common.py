@@ -48,8 +48,8 @@ from ds_sim.params import ParameterError
 from .process import exit_when_orphaned
 from .scenario import NODE_PARAMS, resolve
 from .timing import sample_index, stamp_to_ns
-from .topics import (APPLIED_COMMAND, CLOCK, CONFIG, DIAGNOSTICS, EXCITATION, MASTERS,
-                     PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
+from .topics import (APPLIED_COMMAND, CLOCK, CONFIG, DIAGNOSTICS, END_STATES, EXCITATION,
+                     MASTERS, PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
                      header_frame_id)
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'APPLIED_COMMAND', 'EXCITATION',
@@ -94,7 +94,6 @@ class NodeFailure(Exception):
     """A failure that ends the test: the node reports it and exits non-zero."""
 
 
-END_STATES = ('finished', 'failed', 'stopped')     # the test_state values of a test's end
 
 
 def new_run_id():

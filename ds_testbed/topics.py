@@ -3,7 +3,8 @@
 import struct
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'APPLIED_COMMAND', 'EXCITATION',
-           'CONFIG', 'DIAGNOSTICS', 'CLOCK', 'RECORDER_PROGRESS', 'MASTERS', 'TOPIC_TYPES',
+           'CONFIG', 'DIAGNOSTICS', 'CLOCK', 'RECORDER_PROGRESS', 'MASTERS', 'END_STATES',
+           'TOPIC_TYPES',
            'header_frame_id']
 
 SENSORS = '/testbed/sensors'
@@ -20,6 +21,7 @@ CLOCK = '/clock'
 # lockstep plant_sim stays within `RECORDER_WINDOW` samples of it. Not recorded itself.
 RECORDER_PROGRESS = '/testbed/recorded'
 MASTERS = ('plant_sim', 'hardware_bridge')     # the nodes that own the sample clock
+END_STATES = ('finished', 'failed', 'stopped')     # the test_state values of a test's end
 
 TOPIC_TYPES = {
     SENSORS: 'sensor_msgs/msg/JointState',
