@@ -308,22 +308,26 @@ def test_analyze_refuses_a_foreign_directory_with_a_message(tmp_path, capsys):
 
 
 @contextlib.contextmanager
-def _intruder(msg_type, topic, qos, message):
-    """A node of no run on the domain, spinning in a thread: once the test has streamed 500
-    frames it publishes `message` on `topic` every 50 ms (a second graph, a careless script or
-    a forger)."""
+def _intruder(msg_type, topic, qos, message, after=0.5):
+    """A node of no run on the domain, spinning in a thread: once the test's sample time on
+    /clock has passed `after` s it publishes `message` on `topic` every 50 ms (a second
+    graph, a careless script or a forger). It follows /clock, not the frames: in the test
+    process beside a graph at 2x real time, a subscription to every frame fell behind and the
+    intruder published only after the test had ended."""
     import threading
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import JointState
-    from ds_testbed.ros_common import LOOP_QOS, SENSORS
+    from rclpy.qos import qos_profile_sensor_data
+    from rosgraph_msgs.msg import Clock
+    from ds_testbed.ros_common import CLOCK
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('intruder', context=context)
-    frames = []
-    node.create_subscription(JointState, SENSORS, frames.append, LOOP_QOS)
+    latest = [0.0]
+    node.create_subscription(Clock, CLOCK, lambda msg: latest.__setitem__(
+        0, msg.clock.sec + 1e-9 * msg.clock.nanosec), qos_profile_sensor_data)
     pub = node.create_publisher(msg_type, topic, qos)
-    node.create_timer(0.05, lambda: len(frames) > 500 and pub.publish(message))
+    node.create_timer(0.05, lambda: latest[0] > after and pub.publish(message))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
@@ -370,18 +374,21 @@ def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tm
     wall clock such a command drove the AMD, the genuine ones dropped as stale). The
     hydraulic controller drops it and fails the test naming cross-talk on the command topic;
     the bag has the forged commands as they came, and its program command is the run's. (The
-    wall clock at 256 Hz with misses and the force limit lifted, as the wall-clock plumbing
-    test below, for this slow machine.)"""
+    wall clock at 256 Hz with misses and the interlock's limits lifted, for this slow machine:
+    held commands on a loaded machine tripped the stroke limit at sample 356 of a clean-clone
+    CI run, before the intruder's start at 0.5 s; here it starts at 0.2 s.)"""
     from sensor_msgs.msg import JointState
     from ds_testbed.ros_common import LOOP_QOS, PROGRAM_COMMAND
     scenario = short_default if clock == 'lockstep' else _scenario(
         tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
-        ds_controller={'limit.force': 1.0e9, 'bench_mode': True},
+        ds_controller={'limit.force': 1.0e9, 'limit.stroke': 1.0e3, 'limit.rate': 1.0e3,
+                       'bench_mode': True},
         signal_generator={'table.periods': 4, 'table.period_samples': 1024},
         **{'/**': {'fs': 256.0}})
     forged = JointState(name=['amd'], position=[0.02])
     bag = tmp_path / 'bag'
-    with _intruder(JointState, PROGRAM_COMMAND, LOOP_QOS, forged):
+    with _intruder(JointState, PROGRAM_COMMAND, LOOP_QOS, forged,
+                   after=0.5 if clock == 'lockstep' else 0.2):
         code, _ = run_graph(scenario, bag=bag, timeout=300)
     assert code == 1
     result = read_bag(bag)
