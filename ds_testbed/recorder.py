@@ -742,9 +742,10 @@ def read_bag(path):
             if c.msgtype != TOPIC_TYPES[SENSORS]:
                 raise BagError(path, f'{SENSORS} has type {c.msgtype}, not '
                                f'{TOPIC_TYPES[SENSORS]}')
-        # the run's own messages, of the recorder's run id: a config, a loop message or a
-        # status of another run id is not this test's (the nodes failed the test as
-        # cross-talk on it); it stays in the bag as it came
+        # the run's own messages, of the recorder's run id (its config, the bag's first
+        # message: `RecorderNode`): a config, a loop message or a status of another run id is
+        # not this test's (the nodes failed the test as cross-talk on it); it stays in the bag
+        # as it came
         configs = [body for body in _configs(bag, bag.connections({CONFIG}))
                    if isinstance(body.get('params'), dict)]
         run_id = next((body['params'].get('run_id', '') for body in configs

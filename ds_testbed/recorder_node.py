@@ -31,6 +31,7 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.qos import HistoryPolicy, QoSProfile
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt64
@@ -99,6 +100,7 @@ class RecorderNode(TestbedNode):
         self._bag = None
         self._stopping = False
         self._drain_timer = None
+        self._own_config = None
         super().__init__('recorder', **kwargs)
         self.counts = {topic: 0 for topic in RECORDED}
         self.late = 0                   # messages that arrived after the bag was closed
@@ -120,7 +122,13 @@ class RecorderNode(TestbedNode):
                                          READER_QOS if qos is LOOP_QOS else qos, raw=True)
             self.create_timer(FLUSH_PERIOD, self._flush)
             self.create_timer(min(0.5, self.params['timeout'] / 4), self._check_silence)
-            self.publish_config({'bag': str(self.bag_path), 'topics': list(RECORDED)})
+            # its own config is the bag's first message, written here before any callback:
+            # it names the bag's run (`read_bag`), also when another graph's recorder config
+            # (transient local) arrives before this one's own comes back from DDS
+            self._own_config = serialize_message(self.publish_config(
+                {'bag': str(self.bag_path), 'topics': list(RECORDED)}))
+            self._bag.write(CONFIG, time.time_ns(), self._own_config)
+            self.counts[CONFIG] += 1
         except BaseException:
             self._bag.close()          # a readable (empty) bag, whatever went wrong
             raise
@@ -182,6 +190,8 @@ class RecorderNode(TestbedNode):
 
     # -- recording ---------------------------------------------------------------------------
     def _on_message(self, topic, raw):
+        if topic == CONFIG and raw == self._own_config:
+            return                          # its own config again, from DDS: in the bag
         bag = self._bag
         if bag is None or bag.closed:
             self.late += 1
@@ -257,8 +267,12 @@ class _StandaloneRecorder(RecorderNode):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        gc.collect()
-        gc.freeze()
+        try:
+            gc.collect()
+            gc.freeze()
+        except BaseException:            # Ctrl-C here (main_for: exit 130): a closed bag
+            self._close_bag()
+            raise
 
 
 _StandaloneRecorder.__name__ = 'RecorderNode'

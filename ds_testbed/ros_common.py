@@ -192,12 +192,15 @@ class TestbedNode(Node):
             raise NodeFailure(str(exc)) from exc
 
     def publish_config(self, extra=None):
-        """Publish the node's resolved parameters (and `extra`, e.g. the designed controller)."""
+        """Publish the node's resolved parameters (and `extra`, e.g. the designed controller);
+        returns the message."""
         body = {'node': self.get_name(), 'spec': self.spec_name,
                 'params': self.params, 'groups': self.groups}
         if extra:
             body.update(extra)
-        self.config_pub.publish(String(data=yaml.safe_dump(body, sort_keys=False)))
+        msg = String(data=yaml.safe_dump(body, sort_keys=False))
+        self.config_pub.publish(msg)
+        return msg
 
     # -- diagnostics and the end of the test -------------------------------------------------
     def report(self, level, message, values=None):
@@ -458,15 +461,16 @@ def run_nodes(nodes, timeout=None, context=None, exit_as=None):
     """
     from rclpy.experimental import EventsExecutor
     from rclpy.task import Future
-    executor = EventsExecutor(context=context)
-    all_done = Future(executor=executor)
-    for node in nodes:
-        executor.add_node(node)
-        node.all_done = all_done
-        node.peers = nodes
+    executor = None
     deadline = None if timeout is None else time.monotonic() + timeout
     interrupted = False
     try:
+        executor = EventsExecutor(context=context)
+        all_done = Future(executor=executor)
+        for node in nodes:
+            executor.add_node(node)
+            node.all_done = all_done
+            node.peers = nodes
         # EventsExecutor must always spin with a timeout (docs/ros_notes.md); the future lets
         # it run many callbacks per call
         while rclpy.ok(context=context) and not all(n.done for n in nodes):
@@ -480,6 +484,9 @@ def run_nodes(nodes, timeout=None, context=None, exit_as=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
     finally:
+        # a signal before the first spin shuts the context down (rclpy's handler) or raises
+        # KeyboardInterrupt above: interrupted as well, never a clean exit
+        interrupted = interrupted or not (rclpy.ok(context=context) or all(n.done for n in nodes))
         for node in nodes:
             node.stop()
         code = max((n.exit_code for n in nodes), default=0)
@@ -487,7 +494,8 @@ def run_nodes(nodes, timeout=None, context=None, exit_as=None):
         watchdog = TeardownWatchdog(exit_as, code) if exit_as else None
         if watchdog is not None:
             watchdog.stage = 'shutting the executor down'
-        executor.shutdown(timeout_sec=0.1)
+        if executor is not None:
+            executor.shutdown(timeout_sec=0.1)
         if watchdog is not None:
             teardown(nodes, context, watchdog)
             watchdog.cancel()
@@ -570,4 +578,7 @@ def main_for(node_class, args=None):
         print(f'{node_class.__name__}: error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    except KeyboardInterrupt:              # Ctrl-C while it starts (a node closes what it opened)
+        rclpy.try_shutdown()
+        return 130
     return run_nodes([node], exit_as=node.get_name())

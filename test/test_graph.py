@@ -398,6 +398,34 @@ def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tm
     assert not np.any(result.program_command == 0.02)
 
 
+def test_a_foreign_recorder_config_first_leaves_the_bag_this_runs(short_default, tmp_path):
+    """Another graph's recorder config (transient local) on the domain before this run starts:
+    the test fails as cross-talk before its first frame, and the bag's first config is still
+    this recorder's own, which names the bag's run for `read_bag` (before: the first recorder
+    config to arrive named it, and one of two graphs on a domain read back as the other's:
+    'no end-of-test status of the master')."""
+    from rosbags.rosbag2 import Reader
+    from std_msgs.msg import String
+    from ds_testbed.recorder import typestore
+    from ds_testbed.ros_common import CONFIG, CONFIG_QOS
+    foreign = String(data=yaml.safe_dump({
+        'node': 'recorder', 'spec': 'recorder', 'bag': '/elsewhere/bag',
+        'params': {'run_id': 'ds-0123456789abcdef', 'output': '/elsewhere/bag'}}))
+    bag = tmp_path / 'bag'
+    with _intruder(String, CONFIG, CONFIG_QOS, foreign, after=-1.0):
+        code, _ = run_graph(short_default, bag=bag, timeout=300)
+    assert code == 1
+    assert 'cross-talk' in read_bag_or_status(bag)
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == CONFIG]
+        bodies = [yaml.safe_load(typestore().deserialize_cdr(raw, 'std_msgs/msg/String').data)
+                  for _, _, raw in reader.messages(conns)]
+    assert bodies[0]['spec'] == 'recorder' and bodies[0]['params']['output'] == str(bag)
+    assert any(body['params']['run_id'] == 'ds-0123456789abcdef' for body in bodies)
+    assert sum(body['spec'] == 'recorder' and body['params']['output'] == str(bag)
+               for body in bodies) == 1                       # its own, once
+
+
 def test_a_second_master_in_the_run_fails_the_test_as_cross_talk(short_default, tmp_path):
     """A status named after the other master ('hardware_bridge') with this run's own id: one
     sample clock per test, so the test fails naming two masters."""
@@ -448,4 +476,5 @@ def test_two_graphs_on_one_domain_fail_each_other_as_cross_talk(tmp_path):
             assert 'cross-talk' in read_bag_or_status(bag)
             continue
         assert result.status == 'failed' and 'cross-talk' in result.reason, result.reason
+        assert result.resolved['recorder'][0]['output'] == str(bag)      # its own run
         assert len(result.frames) <= bag_summary(bag)[SENSORS]['count']

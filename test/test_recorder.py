@@ -514,7 +514,7 @@ def test_recorder_process_closes_the_bag_on_signals(tmp_path, sig):
     child = subprocess.Popen([sys.executable, '-m', 'ds_testbed.recorder_node', '--ros-args',
                               '-p', f'output:={path}'], stderr=subprocess.PIPE, text=True)
     try:
-        assert _wait_for_line(child.stderr, 'first message', 60)   # its own config, recorded
+        assert _wait_for_line(child.stderr, 'recording ', 60)   # its own config written
         child.send_signal(sig)
         child.wait(timeout=30)
     finally:
