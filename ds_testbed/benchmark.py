@@ -327,7 +327,7 @@ def box_section(tmp, when=''):
         f'{wall / (test_s * 1024) * 1e6:.0f} us | >= 4x |',
         f"| one-process ROS graph + recorder, lockstep | {graph} | {graph_wall:.2f} s with "
         f"start-up{'' if code == 0 else f' (exit {code})'} | – | >= 1x |",
-        f"| `scripts/sfsi.sh`: six tests (ds_test.sh) and ds-analyze | – | {sfsi_wall:.0f} s"
+        f"| `scripts/sfsi.sh`: six tests (ds-graph) and ds-analyze | – | {sfsi_wall:.0f} s"
         f"{'' if sfsi.returncode == 0 else f' (exit {sfsi.returncode})'} | – | <= 180 s |", '',
         'On the wall clock at 1024 Hz, one after the other in this run: plant_sim, DS '
         'controller, hydraulic controller and generator in one process, the recorder in its '

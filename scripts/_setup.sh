@@ -1,6 +1,5 @@
-# Sourced by scripts/ds_test.sh and scripts/test.sh: creates the virtual environment at the
-# repository root if it is missing, installs the requirements and the package, and keeps DDS
-# discovery on this machine.
+# Sourced by the scripts: creates the virtual environment at the repository root if it is
+# missing, installs the requirements and the package, and keeps DDS discovery on this machine.
 set -euo pipefail
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$REPO/.venv"
@@ -38,3 +37,17 @@ if [ -z "${ROS_DOMAIN_ID:-}" ]; then
     fi
 fi
 export MPLBACKEND=Agg
+
+# new_run_dir NAME: a new runs/<timestamp>_NAME directory of its own, also for two runs started
+# in the same second (mkdir is atomic), into RUN_DIR
+new_run_dir() {
+    mkdir -p "$REPO/runs"
+    RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$1"
+    local i
+    for i in $(seq 2 1000); do
+        mkdir "$RUN_DIR" 2>/dev/null && return 0
+        RUN_DIR="${RUN_DIR%_$((i - 1))}_$i"
+    done
+    echo "ds_testbed: error: no new run directory for $1 under $REPO/runs" >&2
+    return 1
+}

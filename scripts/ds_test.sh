@@ -73,10 +73,7 @@ fi
 read -r MODEL CLOCK DURATION LOCATION <<< "$CHECK"
 NAME="$(basename "$SCENARIO" .yaml)"
 [ "$PLANT" = rig ] && NAME="${NAME}_rig"
-# a run directory of its own, also for two runs started in the same second (mkdir is atomic)
-mkdir -p "$REPO/runs"
-RUN_DIR="$REPO/runs/$(date +%Y%m%d_%H%M%S)_$NAME"
-for i in $(seq 2 1000); do mkdir "$RUN_DIR" 2>/dev/null && break; RUN_DIR="${RUN_DIR%_$((i - 1))}_$i"; done
+new_run_dir "$NAME"
 cp "$SCENARIO" "$RUN_DIR/scenario.yaml"
 # the run's identity (64 random bits): every node drops a status of another run, and fails the
 # test as cross-talk on one that would end it

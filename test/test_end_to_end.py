@@ -113,6 +113,26 @@ def test_ctrl_c_on_the_script_leaves_exit_codes_and_a_summary_marked_interrupted
     assert len(frames) > 0 and f'after {len(frames) / 1024:.2f} s of test' in summary
 
 
+def test_ctrl_c_on_sfsi_sh_closes_the_running_tests_bag_and_leaves_nothing_running(tmp_path):
+    """SIGINT to scripts/sfsi.sh while its first test streams: exit 130 at once (not at the
+    end of the six tests), the run it was in named, that run's bag closed and readable, and
+    no process of the script left."""
+    from helpers import session_processes
+    with start(['bash', REPO / 'scripts' / 'sfsi.sh', '--out', tmp_path / 'out'],
+               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+        assert _first_frame(240.0), 'the first SFSI test did not start streaming'
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+        left = session_processes(proc.pid)
+    assert proc.returncode == 130, out + err
+    assert left == []
+    last = re.search(r'sfsi\.sh: interrupted \(the last run: (.*)\)$', err.strip())
+    assert last, err
+    assert len(read_bag(Path(last.group(1)) / 'bag').frames) > 0
+    assert not (tmp_path / 'out').exists()                     # no analysis of a partial set
+
+
 def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_path):
     scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
                                          'table.amplitude': 1.0, 'table.duration': 30.0,
