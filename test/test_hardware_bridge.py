@@ -453,7 +453,7 @@ def test_a_key_file_others_can_read_is_refused_by_name(sine, tmp_path):
 
 # -- faults (acceptance 2) ---------------------------------------------------------------------
 def test_dropped_frames_are_counted_and_held_over(sine, tmp_path):
-    code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--drop', '0.05')
+    code, result, _, emulator, out, bag = rig_run(sine, tmp_path, '--drop', '0.05')
     s = _stats(result)
     assert code == 0 and result.status == 'finished'
     dropped = int(emulator['dropped'])
@@ -461,7 +461,17 @@ def test_dropped_frames_are_counted_and_held_over(sine, tmp_path):
     assert dropped - 1 <= s['skipped'] <= dropped     # the last frame has no newer one
     gaps = [p for p in check_bag(bag) if '/testbed/sensors' in p and 'missing' in p]
     assert gaps                                  # the bag shows the holes, and reads back
-    assert s['missed'] >= int(emulator['dropped'])     # no frame, no command: the rig held
+    # no frame, no command: the rig held (the emulator's own count), at tick k + d for every
+    # frame k lost but the last d; the bridge counts each hold reported in a frame it got
+    # (before: missed >= dropped, which failed idle, 207 < 210, with no late commands to
+    # make up for the holds whose frames were lost too)
+    held = int(re.search(r'(\d+) held \(no command in time\)', out).group(1))
+    d = int(result.resolved['hardware_bridge'][0]['io_latency'])
+    assert held >= dropped - d
+    ks = np.rint(read_stamps(bag) * (FS / 1e9)).astype(int)          # the frames published
+    ks = ks[ks >= d]
+    seen = int(np.sum(emulator['applied_index'][ks] != ks - d))   # holds in frames received
+    assert seen <= s['missed'] <= held
 
 
 def test_delayed_frames_arriving_after_newer_ones_are_not_published(sine, tmp_path):
