@@ -51,3 +51,15 @@ new_run_dir() {
     echo "ds_testbed: error: no new run directory for $1 under $REPO/runs" >&2
     return 1
 }
+
+# run_deadline MODEL CLOCK DURATION POST: the seconds a whole run may take, 180 s of start-up +
+# the test's DURATION [s] over the slowest real-time factor expected through the graph on a
+# loaded 2-core machine (measured: docs/benchmarks.md; wall clock 1, AMD plants in lockstep ~1
+# (0.25 here), laminar box 0.22) + POST s after its end
+run_deadline() {
+    local rtf
+    case "$2:$1" in
+        wall:*) rtf=1.0 ;; *:laminar_box) rtf=0.05 ;; *) rtf=0.25 ;;
+    esac
+    python3 -c "print(int(180 + $3 / $rtf + $4))"
+}

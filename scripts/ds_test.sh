@@ -81,13 +81,8 @@ RUN_ID="ds-$(od -An -N8 -tx1 /dev/urandom | tr -d ' \n')"
 ARGS=(--ros-args --params-file "$RUN_DIR/scenario.yaml" -p with_recorder:=true
       -p "run_id:=$RUN_ID")
 [ "$PLANT" = rig ] && CLOCK=wall
-# the slowest real-time factor expected through the graph on a loaded 2-core machine (measured:
-# docs/benchmarks.md): wall clock 1, AMD plants in lockstep ~1 (0.25 here), laminar box 0.22
-case "$CLOCK:$MODEL" in
-    wall:*) RTF=1.0 ;; *:laminar_box) RTF=0.05 ;; *) RTF=0.25 ;;
-esac
 POST_DEADLINE="${DS_TEST_POST_DEADLINE:-30}"
-DEADLINE="${DS_TEST_DEADLINE:-$(python3 -c "print(int(180 + $DURATION / $RTF + $POST_DEADLINE))")}"
+DEADLINE="${DS_TEST_DEADLINE:-$(run_deadline "$MODEL" "$CLOCK" "$DURATION" "$POST_DEADLINE")}"
 if [ "$PLANT" = sim ] && { [ "$MODEL" = laminar_box ] || [ "$CLOCK" = wall ]; }; then
     MASTER=plant_sim
     # no live FRF for the laminar box (ds-analyze makes its SFSI analysis after the test), nor

@@ -26,8 +26,8 @@ done
 
 # one test after the other through ds-graph (six tests through ds_test.sh's seven processes
 # each took 367-670 s here, their start-up and a latency-bound loop; docs/benchmarks.md), each
-# with a deadline: 180 s of start-up + its duration at 0.05x real time (ds_test.sh's for the
-# laminar box) + 30 s; then SIGTERM (ds-graph closes the bag), SIGKILL 10 s later. ds-graph
+# with ds_test.sh's deadline (`run_deadline`, 30 s after the test); then SIGTERM (ds-graph
+# closes the bag), SIGKILL 10 s later. ds-graph
 # runs in the background so that a Ctrl-C or SIGTERM here stops it at once, bag closed.
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1   # see ds_test.sh
 GRAPH=""
@@ -50,8 +50,8 @@ for case in sfsi_rigid sfsi_superstructure1 sfsi_superstructure2 sfsi_free_vibra
         echo "sfsi.sh: $case refused" >&2
         exit 1
     fi
-    read -r _ _ duration _ <<< "$check"
-    deadline="$(python3 -c "print(int(180 + $duration / 0.05 + 30))")"
+    read -r model clock duration _ <<< "$check"
+    deadline="$(run_deadline "$model" "$clock" "$duration" 30)"
     new_run_dir "$case"
     cp "$scenario" "$RUN_DIR/scenario.yaml"
     timeout --kill-after=10 "$deadline" ds-graph "$RUN_DIR/scenario.yaml" \
