@@ -8,7 +8,7 @@ PACKAGE = 'ds_testbed'
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=['ds_sim', 'ds_controller', 'ds_testbed'],
+    packages=['ds_sim', 'ds_controller', 'ds_testbed', 'ds_testbed.nodes'],
     package_data={'ds_testbed': ['data/*.txt']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
@@ -27,15 +27,15 @@ setup(
     entry_points={
         'console_scripts': [
             'ds-design = ds_testbed.design_tool:main',
-            'plant_sim = ds_testbed.plant_sim_node:main',
-            'hydraulic_controller = ds_testbed.hydraulic_controller_node:main',
-            'ds_controller = ds_testbed.ds_controller_node:main',
-            'signal_generator = ds_testbed.signal_generator_node:main',
-            'recorder = ds_testbed.recorder_node:main',
-            'hardware_bridge = ds_testbed.hardware_bridge_node:main',
+            'plant_sim = ds_testbed.nodes.plant_sim_node:main',
+            'hydraulic_controller = ds_testbed.nodes.hydraulic_controller_node:main',
+            'ds_controller = ds_testbed.nodes.ds_controller_node:main',
+            'signal_generator = ds_testbed.nodes.signal_generator_node:main',
+            'recorder = ds_testbed.nodes.recorder_node:main',
+            'hardware_bridge = ds_testbed.nodes.hardware_bridge_node:main',
             'daq_emulator = ds_testbed.daq_emulator:main',
-            'frf_analyzer = ds_testbed.frf_analyzer_node:main',
-            'ds-graph = ds_testbed.graph:main',
+            'frf_analyzer = ds_testbed.nodes.frf_analyzer_node:main',
+            'ds-graph = ds_testbed.nodes.graph:main',
             'ds-run = ds_testbed.runner:main',
             'ds-report = ds_testbed.report_tool:main',
             'ds-analyze = ds_testbed.analyze:main',

@@ -45,7 +45,6 @@ def _machine():
                 break
     except OSError:
         pass
-    import rclpy  # noqa: F401 - version of the wheel in use
     from importlib.metadata import version
     return (f'{cpu}, {os.cpu_count()} cores, Linux {platform.release()}, Python '
             f'{platform.python_version()}, rclpy {version("ros-jazzy-rclpy")} (Fast DDS), '
@@ -67,7 +66,7 @@ def in_process(scenario, repeats=3):
 
 
 def one_process(scenario, bag):
-    from .graph import run_graph
+    from .nodes.graph import run_graph
     from .recorder import read_bag
     start = time.perf_counter()
     code, _ = run_graph(scenario, bag=bag, timeout=600)
@@ -97,9 +96,9 @@ def _start_recorder(scenario, bag, run_id):
 def wall_clock(scenario, bag, overrides=()):
     """Loop nodes in this process, the recorder in its own (as in the lab); `overrides`:
     ``name:=value`` for every node."""
-    from .graph import run_graph
+    from .nodes.graph import run_graph
     from .recorder import read_bag
-    from .ros_common import new_run_id
+    from .nodes.ros_common import new_run_id
     run_id = f'run_id:={new_run_id()}'
     recorder = _start_recorder(scenario, bag, run_id)
     try:
@@ -134,9 +133,9 @@ RIG_MEASURE = {'max_missed': 100000000, 'limit.rate': 1000.0, 'bench_mode': True
 def rig_one_process(scenario, bag):
     """Bridge, DS controller and generator in this process, the recorder and the emulator in
     their own."""
-    from .hardware_bridge_node import run_rig_graph, start_emulator
+    from .nodes.hardware_bridge_node import run_rig_graph, start_emulator
     from .recorder import read_bag
-    from .ros_common import new_run_id
+    from .nodes.ros_common import new_run_id
     emulator, port = start_emulator(scenario)
     run_id = f'run_id:={new_run_id()}'
     recorder = _start_recorder(scenario, bag, run_id)

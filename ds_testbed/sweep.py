@@ -139,7 +139,7 @@ def _run_graph(path, bag, domain_id, timeout):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', MPLBACKEND='Agg')
     try:
-        proc = subprocess.run([sys.executable, '-m', 'ds_testbed.graph', str(path), '--bag',
+        proc = subprocess.run([sys.executable, '-m', 'ds_testbed.nodes.graph', str(path), '--bag',
                                str(bag), '--no-summary'], env=env, capture_output=True,
                               text=True, timeout=timeout)
     except subprocess.TimeoutExpired:

@@ -9,7 +9,7 @@ at the same instant:
 - ``destroy``: executor.shutdown, node.destroy_node, rclpy.try_shutdown (as rclpy's examples);
 - ``ordered``: executor.remove_node, executor.shutdown, then destroy and shutdown;
 - ``exit``: executor.shutdown, then ``os._exit`` without destroying the node or the context
-  (what `ds_testbed.ros_common.exit_process` does).
+  (what `ds_testbed.nodes.ros_common.exit_process` does).
 
 A process that has not exited 10 s after the instant is counted as hung, its main thread's
 stack printed with gdb when gdb is there, then killed. Prints hung / teardowns per mode.
@@ -28,7 +28,7 @@ import os, sys, time
 import rclpy
 from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
-from ds_testbed.ros_common import LOOP_QOS
+from ds_testbed.nodes.ros_common import LOOP_QOS
 from ds_testbed.topics import PROGRAM_COMMAND, SENSORS, VALVE_COMMAND
 mode, index, procs, at = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
 rclpy.init()

@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from ds_testbed.ros_common import LOOP_QOS  # noqa: E402
+from ds_testbed.nodes.ros_common import LOOP_QOS  # noqa: E402
 from ds_testbed.timing import LatencyLog, latency_tail  # noqa: E402
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ds_testbed.plant_sim_node import RECORDER_WINDOW
+from ds_testbed.nodes.plant_sim_node import RECORDER_WINDOW
 from ds_testbed.excitation import build_excitation
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
 from ds_testbed.runner import resolve_scenario

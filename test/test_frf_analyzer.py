@@ -7,9 +7,9 @@ import pytest
 import yaml
 
 from ds_testbed.analyze import analyze
-from ds_testbed.graph import run_graph
+from ds_testbed.nodes.graph import run_graph
 from ds_testbed.recorder import read_bag, typestore
-from ds_testbed.ros_common import NodeFailure
+from ds_testbed.nodes.ros_common import NodeFailure
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'
 
@@ -152,7 +152,7 @@ def test_frames_are_decoded_in_batches_as_rosbags_reads_them():
     (a frame with another layout, decoded alone) give the stamps and values rosbags' own
     deserialiser reads; a change of channels is refused."""
     import numpy as np
-    from ds_testbed.frf_analyzer_node import _Frames
+    from ds_testbed.nodes.frf_analyzer_node import _Frames
     from test_recorder import joint_state
     rng = np.random.default_rng(1)
     names = ('lvdt', 'delta_p', 'ps_accel')

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import yaml
 
-from ds_testbed.graph import main as graph_main, run_graph
+from ds_testbed.nodes.graph import main as graph_main, run_graph
 from ds_testbed.recorder import bag_summary, check_bag, read_bag
 from ds_testbed.report import ds_metrics
-from ds_testbed.ros_common import NodeFailure
+from ds_testbed.nodes.ros_common import NodeFailure
 from ds_testbed.runner import run_scenario
 from helpers import MISTAKES, mistaken_scenario
 
@@ -177,7 +177,7 @@ def test_ds_graph_checks_the_whole_scenario_before_any_node_starts(tmp_path, cap
                                                                    monkeypatch):
     """ds-graph refuses as ds-run --check does: exit 2, the reason as the last line, and no
     rclpy context is made (every node needs one)."""
-    monkeypatch.setattr('ds_testbed.graph.rclpy.init',
+    monkeypatch.setattr('ds_testbed.nodes.graph.rclpy.init',
                         lambda *a, **k: pytest.fail('rclpy was initialised'))
     path = mistaken_scenario(tmp_path, mistake)
     assert graph_main([str(path)]) == 2
@@ -319,7 +319,7 @@ def _intruder(msg_type, topic, qos, message, after=0.5):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
     from rosgraph_msgs.msg import Clock
-    from ds_testbed.ros_common import CLOCK
+    from ds_testbed.nodes.ros_common import CLOCK
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('intruder', context=context)
@@ -349,7 +349,7 @@ def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rosbags.rosbag2 import Reader
     from ds_testbed.recorder import typestore
-    from ds_testbed.ros_common import DIAGNOSTICS, DIAGNOSTICS_QOS
+    from ds_testbed.nodes.ros_common import DIAGNOSTICS, DIAGNOSTICS_QOS
     forged = DiagnosticArray(status=[DiagnosticStatus(
         name='plant_sim', message='test finished',
         values=[KeyValue(key='test_state', value='finished')])])
@@ -378,7 +378,7 @@ def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tm
     held commands on a loaded machine tripped the stroke limit at sample 356 of a clean-clone
     CI run, before the intruder's start at 0.5 s; here it starts at 0.2 s.)"""
     from sensor_msgs.msg import JointState
-    from ds_testbed.ros_common import LOOP_QOS, PROGRAM_COMMAND
+    from ds_testbed.nodes.ros_common import LOOP_QOS, PROGRAM_COMMAND
     scenario = short_default if clock == 'lockstep' else _scenario(
         tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
         ds_controller={'limit.force': 1.0e9, 'limit.stroke': 1.0e3, 'limit.rate': 1.0e3,
@@ -407,7 +407,7 @@ def test_a_foreign_recorder_config_first_leaves_the_bag_this_runs(short_default,
     from rosbags.rosbag2 import Reader
     from std_msgs.msg import String
     from ds_testbed.recorder import typestore
-    from ds_testbed.ros_common import CONFIG, CONFIG_QOS
+    from ds_testbed.nodes.ros_common import CONFIG, CONFIG_QOS
     foreign = String(data=yaml.safe_dump({
         'node': 'recorder', 'spec': 'recorder', 'bag': '/elsewhere/bag',
         'params': {'run_id': 'ds-0123456789abcdef', 'output': '/elsewhere/bag'}}))
@@ -430,7 +430,7 @@ def test_a_second_master_in_the_run_fails_the_test_as_cross_talk(short_default, 
     """A status named after the other master ('hardware_bridge') with this run's own id: one
     sample clock per test, so the test fails naming two masters."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from ds_testbed.ros_common import DIAGNOSTICS, DIAGNOSTICS_QOS, new_run_id
+    from ds_testbed.nodes.ros_common import DIAGNOSTICS, DIAGNOSTICS_QOS, new_run_id
     run_id = new_run_id()
     second = DiagnosticArray(status=[DiagnosticStatus(
         name='hardware_bridge', message='running',

@@ -16,7 +16,7 @@ import pytest
 
 from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.daq_protocol import COMMAND_CALIBRATION
-from ds_testbed.hardware_bridge_node import run_rig_graph, start_emulator
+from ds_testbed.nodes.hardware_bridge_node import run_rig_graph, start_emulator
 from ds_testbed.recorder import check_bag, read_bag, read_stamps
 from ds_testbed.report import ds_metrics
 from ds_testbed.report_tool import ramp_claim_problems
@@ -213,9 +213,9 @@ def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(tmp_p
     from lifecycle_msgs.srv import ChangeState, GetState
     from rclpy.experimental import EventsExecutor
 
-    from ds_testbed.ds_controller_node import DSControllerNode
-    from ds_testbed.hardware_bridge_node import HardwareBridgeNode
-    from ds_testbed.signal_generator_node import SignalGeneratorNode
+    from ds_testbed.nodes.ds_controller_node import DSControllerNode
+    from ds_testbed.nodes.hardware_bridge_node import HardwareBridgeNode
+    from ds_testbed.nodes.signal_generator_node import SignalGeneratorNode
     long = _open_loop(tmp_path, hardware_bridge={'controller_location': 'target'},
                       signal_generator={'table.duration': 30.0,
                                                   'reference.duration': 30.0})
@@ -406,7 +406,7 @@ def test_a_rig_playing_another_record_is_refused_before_start(sine, tmp_path):
     ('hardware_bridge:link_key_file:=/nonexistent.key', "'link_key_file' = '/nonexistent.key'"),
 ])
 def test_bad_bridge_parameters_are_refused_by_name(sine, override, name):
-    from ds_testbed.ros_common import NodeFailure
+    from ds_testbed.nodes.ros_common import NodeFailure
     with pytest.raises(NodeFailure, match=re.escape(name)):
         run_rig_graph(sine, 9, timeout=30, overrides=override.split(','))
 
@@ -444,7 +444,7 @@ def test_an_authenticated_link_runs_and_a_key_mismatch_is_refused_at_configure(s
 
 
 def test_a_key_file_others_can_read_is_refused_by_name(sine, tmp_path):
-    from ds_testbed.ros_common import NodeFailure
+    from ds_testbed.nodes.ros_common import NodeFailure
     key = _key_file(tmp_path / 'rig.key', mode=0o644)
     with pytest.raises(NodeFailure, match=r"'link_key_file' = .* mode 644: others can read "
                                           r'it \(chmod 600'):
@@ -632,7 +632,7 @@ def test_a_shadow_that_skipped_frames_stops_being_compared_and_does_not_trip(sin
     target's filter: the comparison stops at the first gap, the rest is counted unchecked, and
     the interlock keeps checking the applied commands; before the gap a mismatch trips."""
     import rclpy
-    from ds_testbed.hardware_bridge_node import HardwareBridgeNode
+    from ds_testbed.nodes.hardware_bridge_node import HardwareBridgeNode
     context = rclpy.Context()
     rclpy.init(args=['--ros-args', '--params-file', str(sine), '-p', 'clock:=wall',
                      '-p', 'hardware_bridge:rig_port:=9',

@@ -18,7 +18,7 @@ from ds_sim.amd_ps import PSParams
 from ds_testbed.analyze import compare_frf, frf_cases
 from ds_testbed.testbed_file import hydraulic_gains
 from ds_testbed.daq_emulator import run_rig_in_process
-from ds_testbed.graph import run_graph
+from ds_testbed.nodes.graph import run_graph
 from ds_testbed.identify import (AMD_FITTED, IdentificationError, identify_amd, identify_ps,
                                  loop_model_of, main, write_testbed)
 from ds_testbed.recorder import read_bag

@@ -402,7 +402,7 @@ def _fake_plant(n, fs, finish=True):
     """A 'plant_sim' master: config, n sensor frames and commands once the recorder listens,
     then (if `finish`) the end-of-test status."""
     from sensor_msgs.msg import JointState
-    from ds_testbed.ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, TestbedNode,
+    from ds_testbed.nodes.ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, TestbedNode,
                                        set_stamp)
 
     class FakePlant(TestbedNode):
@@ -434,14 +434,14 @@ def _fake_plant(n, fs, finish=True):
 
 def _recorder(path, **params):
     from rclpy.parameter import Parameter
-    from ds_testbed.recorder_node import RecorderNode
+    from ds_testbed.nodes.recorder_node import RecorderNode
     overrides = [Parameter('output', value=str(path))]
     overrides += [Parameter(k, value=v) for k, v in params.items()]
     return RecorderNode(parameter_overrides=overrides)
 
 
 def test_recorder_node_records_a_test(ros, tmp_path):
-    from ds_testbed.ros_common import run_nodes
+    from ds_testbed.nodes.ros_common import run_nodes
     n = 500
     path = tmp_path / 'bag'
     rec = _recorder(path)
@@ -488,7 +488,7 @@ def test_recorder_node_stops_when_the_master_goes_silent(ros, tmp_path):
 
 
 def test_refuses_an_existing_bag(ros, tmp_path):
-    from ds_testbed.ros_common import NodeFailure
+    from ds_testbed.nodes.ros_common import NodeFailure
     (tmp_path / 'bag').mkdir()
     with pytest.raises(NodeFailure, match="'output'"):
         _recorder(tmp_path / 'bag')
@@ -511,7 +511,7 @@ def _wait_for_line(stream, text, timeout):
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_recorder_process_closes_the_bag_on_signals(tmp_path, sig):
     path = tmp_path / 'bag'
-    child = subprocess.Popen([sys.executable, '-m', 'ds_testbed.recorder_node', '--ros-args',
+    child = subprocess.Popen([sys.executable, '-m', 'ds_testbed.nodes.recorder_node', '--ros-args',
                               '-p', f'output:={path}'], stderr=subprocess.PIPE, text=True)
     try:
         assert _wait_for_line(child.stderr, 'recording ', 60)   # its own config written
@@ -530,8 +530,8 @@ _LAGGING_READER = '''
 import sys, time
 import rclpy
 from sensor_msgs.msg import JointState
-from ds_testbed.recorder_node import READER_QOS
-from ds_testbed.ros_common import LOOP_QOS
+from ds_testbed.nodes.recorder_node import READER_QOS
+from ds_testbed.nodes.ros_common import LOOP_QOS
 n_frames, qos = int(sys.argv[1]), READER_QOS if sys.argv[2] == 'recorder' else LOOP_QOS
 rclpy.init()
 node = rclpy.create_node('lagging_reader')
@@ -552,7 +552,7 @@ _STREAM = '''
 import sys, time
 import rclpy
 from sensor_msgs.msg import JointState
-from ds_testbed.ros_common import LOOP_QOS
+from ds_testbed.nodes.ros_common import LOOP_QOS
 rclpy.init()
 node = rclpy.create_node('stream')
 pub = node.create_publisher(JointState, '/lag_test', LOOP_QOS)

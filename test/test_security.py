@@ -33,9 +33,9 @@ def _used(tmp_path, *overrides):
     built on the default scenario with `overrides`, in sros2's names (no leading '/', the
     node's own services as '~/')."""
     import rclpy
-    from ds_testbed.graph import node_classes
-    from ds_testbed.hardware_bridge_node import HardwareBridgeNode
-    from ds_testbed.ros_common import teardown
+    from ds_testbed.nodes.graph import node_classes
+    from ds_testbed.nodes.hardware_bridge_node import HardwareBridgeNode
+    from ds_testbed.nodes.ros_common import teardown
     context = rclpy.Context()
     args = ['--ros-args', '--params-file', str(REPO / 'config' / 'ds_default.yaml'),
             '-p', f'recorder:output:={tmp_path / "bag"}', '-p', 'hardware_bridge:rig_port:=9',

@@ -7,7 +7,7 @@ or, if it is late, the last one is held and the tick counted as a miss; `max_mis
 row fail the test. Frame-to-command latency percentiles and misses go to /diagnostics.
 
 The test ends when the excitation stream (plus its post-roll) is exhausted; any node's failure
-ends it as failed. See `ds_testbed.ros_common` for the protocol.
+ends it as failed. See `ds_testbed.nodes.ros_common` for the protocol.
 """
 import threading
 import time
@@ -20,11 +20,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
-from .build import build_plant
+from ..build import build_plant
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
                          LOOP_QOS, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
                          TestbedNode, main_for, set_stamp)
-from .timing import LatencyLog, sample_index, sample_time_ns, stamp_to_ns
+from ..timing import LatencyLog, sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['PlantSimNode', 'main']
 

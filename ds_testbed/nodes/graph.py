@@ -17,16 +17,16 @@ import yaml
 
 from ds_sim.params import ParameterError
 from .ros_common import NodeFailure, run_nodes, teardown, with_run_id
-from .runner import build_scenario
-from .scenario import read_parameters_file
+from ..runner import build_scenario
+from ..scenario import read_parameters_file
 
 __all__ = ['node_classes', 'run_graph', 'check_scenario', 'main']
 
 
 def node_classes(with_recorder, with_analyzer=False):
-    from ds_testbed.ds_controller_node import DSControllerNode
-    from ds_testbed.hydraulic_controller_node import HydraulicControllerNode
-    from ds_testbed.plant_sim_node import PlantSimNode
+    from ds_testbed.nodes.ds_controller_node import DSControllerNode
+    from ds_testbed.nodes.hydraulic_controller_node import HydraulicControllerNode
+    from ds_testbed.nodes.plant_sim_node import PlantSimNode
     from .signal_generator_node import SignalGeneratorNode
     classes = [HydraulicControllerNode, DSControllerNode, SignalGeneratorNode, PlantSimNode]
     if with_recorder:
@@ -47,7 +47,7 @@ def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=
     for a recorder running in another process. `analyzer`: run the frf_analyzer node too,
     writing into this directory (its other parameters from the scenario's ``frf_analyzer``
     section or `overrides`). `exit_as`: this process's name, for a teardown bounded by a
-    watchdog (ds-graph; `ds_testbed.ros_common.run_nodes`).
+    watchdog (ds-graph; `ds_testbed.nodes.ros_common.run_nodes`).
     """
     recorded = bool(bag) or external_recorder
     args = ['--ros-args', '--params-file', str(scenario),
@@ -128,8 +128,8 @@ def main(argv=None):
 
 def _print_summary(bag):
     """ds-report's summary of the recorded test (its files in the bag directory)."""
-    from .recorder import BagError
-    from .report_tool import report_run
+    from ..recorder import BagError
+    from ..report_tool import report_run
     try:
         lines, _, _ = report_run(bag, bag)
     except BagError as exc:

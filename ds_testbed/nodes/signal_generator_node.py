@@ -10,10 +10,10 @@ from builtin_interfaces.msg import Duration
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .excitation import build_excitation
+from ..excitation import build_excitation
 from .ros_common import (CLOCK, EXCITATION, EXCITATION_QOS, LOOP_QOS, TestbedNode, main_for,
                          set_stamp)
-from .timing import sample_index, sample_time_ns, stamp_to_ns
+from ..timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['SignalGeneratorNode', 'main']
 

@@ -12,11 +12,11 @@ import math
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from .frame import CommandDelay, Loop
+from ..frame import CommandDelay, Loop
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
                          LoopController, main_for, set_stamp)
-from .testbed_file import build_hydraulic
-from .timing import sample_index, sample_time_ns, stamp_to_ns
+from ..testbed_file import build_hydraulic
+from ..timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['HydraulicControllerNode', 'main']
 

@@ -45,10 +45,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
-from .process import exit_when_orphaned
-from .scenario import NODE_PARAMS, resolve
-from .timing import sample_index, stamp_to_ns
-from .topics import (APPLIED_COMMAND, CLOCK, CONFIG, DIAGNOSTICS, END_STATES, EXCITATION,
+from ..process import exit_when_orphaned
+from ..scenario import NODE_PARAMS, resolve
+from ..timing import sample_index, stamp_to_ns
+from ..topics import (APPLIED_COMMAND, CLOCK, CONFIG, DIAGNOSTICS, END_STATES, EXCITATION,
                      MASTERS, PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
                      header_frame_id)
 

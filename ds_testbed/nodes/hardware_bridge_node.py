@@ -44,19 +44,19 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ds_controller.safety import Interlock
 from ds_sim.params import ParameterError, check_positive
-from .build import interlock_limits, sensor_channels, testbed_models
-from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
+from ..build import interlock_limits, sensor_channels, testbed_models
+from ..daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END, HELLO,
                            MAX_UNAUTHENTICATED, RECORD_CHECK_SAMPLES, REFUSED as REFUSED_PACKET,
                            SENSORS as SENSOR_FRAME, START, STOP, TABLE_3_2,
                            AuthenticatedTransport, LinkKey, LinkSetup, Packet, ProtocolError,
                            RigDescription, TargetFilter, UdpTransport, VersionMismatch, decode,
                            encode, new_nonce, ramp_in_gain, record_fingerprint, session_of)
-from .frame import Loop
+from ..frame import Loop
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION,
                          EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure,
                          TestbedNode, main_for, set_stamp, with_run_id)
-from .scenario import load_scenario, resolve
-from .timing import (LatencyLog, clock_drift_ppm, sample_index, sample_time_ns,
+from ..scenario import load_scenario, resolve
+from ..timing import (LatencyLog, clock_drift_ppm, sample_index, sample_time_ns,
                      stamp_to_ns)
 
 __all__ = ['HardwareBridgeNode', 'BridgeInterlock', 'main']
@@ -807,7 +807,7 @@ def run_rig_graph(scenario, port, bag=None, overrides=(), timeout=None, nodes_ou
     `bag`) in this process, against a target at 127.0.0.1:`port`, every node on ``clock:
     wall``; returns the worst exit code. `nodes_out` (a list) receives the nodes."""
     import rclpy
-    from ds_testbed.ds_controller_node import DSControllerNode
+    from ds_testbed.nodes.ds_controller_node import DSControllerNode
     from .recorder_node import RecorderNode
     from .ros_common import run_nodes, teardown
     from .signal_generator_node import SignalGeneratorNode

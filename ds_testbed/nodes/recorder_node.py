@@ -22,7 +22,7 @@ End of the recording:
 Messages that arrive after the bag is closed are counted in `late`, not written.
 
 A peer's failure does not stop the recorder: the master ends the test and that status is
-recorded. Console script: ``recorder = ds_testbed.recorder_node:main``.
+recorded. Console script: ``recorder = ds_testbed.nodes.recorder_node:main``.
 """
 import functools
 import gc
@@ -38,7 +38,7 @@ from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
 from ds_sim.params import ParameterError
-from .recorder import BagWriter
+from ..recorder import BagWriter
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS,
                          DIAGNOSTICS_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,

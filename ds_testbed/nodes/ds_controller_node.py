@@ -20,13 +20,13 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ds_controller.design import matching_error
 from ds_sim.params import ParameterError
-from .build import build_ds_controller, testbed_models
-from .frame import Loop
-from .prediction import predict_peaks
+from ..build import build_ds_controller, testbed_models
+from ..frame import Loop
+from ..prediction import predict_peaks
 from .ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          MASTERS, PROGRAM_COMMAND, SENSORS, LoopController,
                          NodeFailure, main_for, set_stamp)
-from .timing import sample_index, sample_time_ns, stamp_to_ns
+from ..timing import sample_index, sample_time_ns, stamp_to_ns
 
 __all__ = ['DSControllerNode', 'main']
 

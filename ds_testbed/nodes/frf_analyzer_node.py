@@ -43,15 +43,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
-from .analyze import compare_cases, estimation_blocks, frf_cases, write_frf
-from .build import sensor_channels
-from .excitation import build_excitation
-from .recorder import _JointStates, check_sample_stamps
-from .report import ds_metrics, warning_lines
-from .result import RunResult
+from ..analyze import compare_cases, estimation_blocks, frf_cases, write_frf
+from ..build import sensor_channels
+from ..excitation import build_excitation
+from ..recorder import _JointStates, check_sample_stamps
+from ..report import ds_metrics, warning_lines
+from ..result import RunResult
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, MASTERS, SENSORS, TestbedNode,
                          main_for)
-from .timing import sample_index
+from ..timing import sample_index
 
 __all__ = ['FRFAnalyzerNode', 'main', 'TEST_SPECS', 'DRAIN_PERIOD']
 
