@@ -129,11 +129,13 @@ PAPER_SECTION_423_GAINS = HydraulicGains(ke=602.27, kp=8.8836e-8)
 class HydraulicController:
     """Block of eq. 3.12 with the valve command saturated at +-`valve_saturation` [V].
 
-    Inputs ``u`` [m], ``lvdt`` [m], ``velocity`` [m/s] (only used when kd != 0), ``delta_p``
-    [Pa]; output ``valve_command`` [V]. `saturated` counts the samples that hit the limit.
+    Inputs ``u`` [m], ``lvdt`` [m], ``delta_p`` [Pa]; output ``valve_command`` [V].
+    `saturated` counts the samples that hit the limit. The gains' kd is not applied: the
+    testbed has no velocity sensor (the testbed file refuses kd != 0; the multi-axis model,
+    `ds_controller.multi_axis`, has the velocity and uses it).
     """
 
-    input_names = ('u', 'lvdt', 'velocity', 'delta_p')
+    input_names = ('u', 'lvdt', 'delta_p')
     output_names = ('valve_command',)
 
     def __init__(self, gains, valve_saturation=10.0):
@@ -144,9 +146,9 @@ class HydraulicController:
     def reset(self):
         self.saturated = 0
 
-    def step(self, u, lvdt, velocity, delta_p):
+    def step(self, u, lvdt, delta_p):
         g = self.gains
-        uv = g.ke * (u - lvdt) - g.kd * velocity - g.kp * delta_p
+        uv = g.ke * (u - lvdt) - g.kp * delta_p
         limit = self.valve_saturation
         if uv > limit or uv < -limit:
             self.saturated += 1

@@ -28,6 +28,7 @@ import time
 import numpy as np
 
 from ds_controller.filter import DiscreteFilter
+from ds_controller.frame_inputs import FrameInputs
 from ds_controller.safety import Interlock, SafetyLimits
 from ds_sim.params import ParameterError, check_positive
 from .build import build_ds_controller, build_plant, interlock_rating, testbed_models
@@ -37,7 +38,6 @@ from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, CONFIGURE, END, HE
                            ProtocolError, RigDescription, UdpTransport, decode, encode,
                            new_nonce, ramp_in_gain, record_fingerprint, session_of)
 from .excitation import build_excitation
-from .frame import Loop
 from .process import exit_when_orphaned
 from .result import RunResult
 from .runner import resolve_scenario
@@ -95,7 +95,7 @@ class RigModel:
         self.excitation = build_excitation(*resolved['signal_generator'])
         self.table = self.excitation.table
         self.channels = self.plant.channels
-        self.loop = Loop(self.channels)
+        self.inputs = FrameInputs(self.channels)
         self.k = 0
 
     def __len__(self):
@@ -108,9 +108,9 @@ class RigModel:
 
     def step(self, u):
         k, table, frame = self.k, self.table, self.frame
-        lvdt, dp = self.loop.lvdt, self.loop.delta_p
+        hydraulic_inputs = self.inputs.hydraulic
         for j in range(self.substeps):
-            uv = self.hydraulic.step(u, lvdt(frame), 0.0, dp(frame))
+            uv = self.hydraulic.step(u, *hydraulic_inputs(frame))
             nxt = table[k + 1] if j == self.substeps - 1 else table[k]
             frame = self.plant.step(uv, table[k], nxt)
         self.frame, self.k = frame, k + 1
@@ -130,7 +130,7 @@ def run_rig_in_process(scenario, substeps=8, latency=1, ramp_in=0.0):
     ds_p, ds_g = resolved['ds_controller']
     ds = build_ds_controller(ds_p, ds_g, delay_samples=latency)
     area = testbed_models(*resolved['plant_sim'])[0].piston_area
-    loop = Loop(model.channels, ds_p['measured_channel'])
+    inputs = FrameInputs(model.channels, ds_p['measured_channel'], area)
     n = len(model)
     frames, commands = np.empty((n, len(model.channels))), np.zeros(n)
     reference = model.excitation.reference if ds_p['use_reference'] else np.zeros(n)
@@ -138,8 +138,7 @@ def run_rig_in_process(scenario, substeps=8, latency=1, ramp_in=0.0):
     status, reason = 'finished', ''
     for k in range(n):
         frames[k] = frame
-        commands[k] = ds.step(frame[loop.iw], reference[k], loop.lvdt(frame),
-                              area * loop.delta_p(frame))
+        commands[k] = ds.step(*inputs.ds(frame, reference[k]))
         if ds.interlock.tripped and commands[k] == 0.0:
             status, reason = 'tripped', ds.interlock.reason
             frames, commands = frames[:k + 1], commands[:k + 1]
@@ -234,7 +233,7 @@ class DaqEmulator:
         self.model = RigModel(resolved, substeps)
         self.fs = self.model.fs
         amd = testbed_models(*resolved['plant_sim'])[0]
-        self.area = amd.piston_area
+        self.inputs = FrameInputs(self.model.channels, piston_area=amd.piston_area)
         self.rating = interlock_rating(amd)      # what its interlock may be set to
         self.transport = transport
         self.nonce = new_nonce()         # the target's half of the session
@@ -382,13 +381,12 @@ class DaqEmulator:
     def _filter_command(self, k, values):
         """u_k of the filter on the target, from frame k's volts as the bridge converts them:
         the ramp-in, the record's reference, its own interlock; returns volts."""
-        setup, loop, interlock = self.setup, self.model.loop, self.interlock
+        setup, interlock = self.setup, self.interlock
         si = self.calibration * (values - self.offset)
         u = self.filter.step(si[setup.filter.input]) * self.filter_scale
         if setup.filter.use_reference:
             u += self.model.excitation.reference[k]
-        u_out = interlock.step(ramp_in_gain(k, setup.ramp_in) * u, loop.lvdt(si),
-                               self.area * loop.delta_p(si))
+        u_out = interlock.step(ramp_in_gain(k, setup.ramp_in) * u, *self.inputs.interlock(si))
         if interlock.tripped and not self.end_text:
             self.end_text = f'target interlock tripped: {interlock.reason}'
             self.ramp_from = k              # its interlock ramps from here

@@ -11,10 +11,10 @@ sample), and the fast path for sweeps. Per sample k (DESIGN.md section 3, lockst
 """
 import numpy as np
 
+from ds_controller.frame_inputs import FrameInputs
 from ds_sim.params import ParameterError
 from .build import build_ds_controller, build_plant
 from .excitation import build_excitation
-from .frame import Loop
 from .result import RunResult
 from .scenario import NODE_PARAMS, load_scenario, resolve
 from .testbed_file import build_hydraulic
@@ -36,7 +36,7 @@ def resolve_scenario(source):
 def build_scenario(source, resolved=None):
     """Every block of a scenario, built as the nodes build them: the whole check of a scenario
     before anything runs (ParameterError names the first mistake). Returns (resolved, plant,
-    hydraulic controller, DS controller, excitation, loop)."""
+    hydraulic controller, DS controller, excitation, frame inputs)."""
     resolved = resolved or resolve_scenario(source)
     plant_p, plant_g = resolved['plant_sim']
     ds_p, ds_g = resolved['ds_controller']
@@ -44,21 +44,16 @@ def build_scenario(source, resolved=None):
     hydraulic = build_hydraulic(*resolved['hydraulic_controller'])
     ds = build_ds_controller(ds_p, ds_g, delay_samples=plant_p['io_latency'])
     excitation = build_excitation(*resolved['signal_generator'])
-    loop = Loop(plant.channels, ds_p['measured_channel'])
-    return resolved, plant, hydraulic, ds, excitation, loop
+    inputs = FrameInputs(plant.channels, ds_p['measured_channel'], plant.piston_area)
+    return resolved, plant, hydraulic, ds, excitation, inputs
 
 
 def run_scenario(source, resolved=None):
     """Run a scenario (a file, or its content as a mapping) in process; returns a
     `RunResult`."""
-    resolved, plant, hydraulic, ds, excitation, loop = build_scenario(source, resolved)
+    resolved, plant, hydraulic, ds, excitation, inputs = build_scenario(source, resolved)
     plant_p, _ = resolved['plant_sim']
     ds_p, _ = resolved['ds_controller']
-    iw = loop.iw
-    zero = len(plant.channels)                       # index of a 0 appended to each frame
-    il = zero if loop.ilvdt is None else loop.ilvdt
-    ip = zero if loop.idp is None else loop.idp
-    area = plant.piston_area
     use_reference = ds_p['use_reference']
     d = plant_p['io_latency']                        # u(k) drives the hydraulic loop at k + d
     table, reference = excitation.table, excitation.reference
@@ -68,18 +63,16 @@ def run_scenario(source, resolved=None):
     frame = plant.reset(table[0])
     status, reason = 'finished', ''
     step_ds, step_hydraulic, step_plant = ds.step, hydraulic.step, plant.step
-    padded = np.zeros(zero + 1)
+    ds_inputs, hydraulic_inputs = inputs.ds, inputs.hydraulic
     for k in range(n):
         frames[k] = frame
-        padded[:zero] = frame
-        lvdt, dp = padded[il], padded[ip]
-        u = step_ds(frame[iw], reference[k] if use_reference else 0.0, lvdt, area * dp)
+        u = step_ds(*ds_inputs(frame, reference[k] if use_reference else 0.0))
         commands[k] = u
         if ds.interlock.tripped and u == 0.0:
             status, reason = 'tripped', ds.interlock.reason
             frames, commands = frames[:k + 1], commands[:k + 1]
             break
-        uv = step_hydraulic(commands[k - d] if k >= d else 0.0, lvdt, 0.0, dp)
+        uv = step_hydraulic(commands[k - d] if k >= d else 0.0, *hydraulic_inputs(frame))
         if k + 1 < n:
             frame = step_plant(uv, table[k], table[k + 1])
     trips = (('ds_controller', ds.interlock.reason),) if ds.interlock.tripped else ()

@@ -254,7 +254,7 @@ def _triangle_test(friction):
     y = model.reset()
     out = []
     for r in ref:
-        y = model.step((ctl.step(r, y[0], 0.0, y[1]), 0.0))
+        y = model.step((ctl.step(r, y[0], y[1]), 0.0))
         out.append(y)
     out = np.array(out)
     force = PAPER.piston_area * out[:, 1]            # actuator force A_p delta_p

@@ -38,10 +38,10 @@ def test_bad_gains_are_refused_by_name(call, name):
 
 
 def test_controller_law_and_saturation():
-    g = HydraulicGains(ke=500.0, kp=1e-7, kd=2.0)
+    g = HydraulicGains(ke=500.0, kp=1e-7)
     c = HydraulicController(g, valve_saturation=10.0)
-    assert c.step(0.01, 0.002, 0.1, 2e6) == pytest.approx(500 * 0.008 - 0.2 - 0.2)
-    assert c.step(1.0, 0.0, 0.0, 0.0) == 10.0 and c.step(-1.0, 0.0, 0.0, 0.0) == -10.0
+    assert c.step(0.01, 0.002, 2e6) == pytest.approx(500 * 0.008 - 0.2)
+    assert c.step(1.0, 0.0, 0.0) == 10.0 and c.step(-1.0, 0.0, 0.0) == -10.0
     assert c.saturated == 2
 
 

@@ -12,16 +12,15 @@ reference from the excitation stream, passes the command through the interlock a
 program_command(k). An interlock trip ramps the command to zero, then fails the test; the node
 exits 1 after a trip even if the test ended before the ramp did.
 """
-from array import array
-
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from ds_controller.design import matching_error
+from ds_controller.frame_inputs import FrameInputs
 from ds_sim.params import ParameterError
 from ..build import build_ds_controller, testbed_models
-from ..frame import Loop
+from ..excitation import ExcitationGap, ExcitationStream
 from ..prediction import predict_peaks
 from .ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          MASTERS, PROGRAM_COMMAND, SENSORS, LoopController,
@@ -56,9 +55,8 @@ class DSControllerNode(LoopController):
             self.create_loop_subscription(JointTrajectory, EXCITATION, self._on_excitation,
                                           EXCITATION_QOS)
         self._msg = self.loop_message(JointState(name=['amd']))
-        self.reference = array('d')
-        self.reference_complete = False
-        self.loop = None
+        self.reference = ExcitationStream('amd')     # the AMD reference [m], as it arrives
+        self.inputs = None            # FrameInputs of the first frame's channels
         self._held = None              # frame waiting for its reference sample
         self._last_w = None            # w of the last frame answered
         self.start_watchdog('sensor frame')
@@ -154,19 +152,12 @@ class DSControllerNode(LoopController):
     def _on_excitation(self, msg):
         if self.done:
             return
-        if not msg.points:
-            self.reference_complete = True
-        else:
-            k0 = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
-            if k0 != len(self.reference):
-                self.fail(f'excitation stream has a gap or overlap at sample {k0}')
-                return
-            names = list(msg.joint_names)
-            if 'amd' in names:
-                j = names.index('amd')
-                self.reference.extend(p.positions[j] for p in msg.points)
-            else:
-                self.reference.extend(0.0 for _ in msg.points)
+        try:
+            self.reference.add(sample_index(stamp_to_ns(msg.header.stamp), self.fs),
+                               msg.joint_names, msg.points)
+        except ExcitationGap as exc:
+            self.fail(str(exc))
+            return
         if self._held is not None:
             held, self._held = self._held, None
             self._on_frame(held)
@@ -180,9 +171,9 @@ class DSControllerNode(LoopController):
             return
         if k > due and self._last_w is not None:
             self.block.skip(self._last_w, k - due)      # frames never taken (wall clock)
-        if self.loop is None:
+        if self.inputs is None:
             try:
-                self.loop = Loop(list(msg.name), self.params['measured_channel'])
+                self.inputs = FrameInputs(msg.name, self.params['measured_channel'], self.area)
             except ParameterError as exc:
                 self.fail(str(exc))
                 return
@@ -190,16 +181,15 @@ class DSControllerNode(LoopController):
         ref = 0.0
         if self.params['use_reference']:
             if k >= len(self.reference):
-                if self.reference_complete:
+                if self.reference.complete:
                     self.fail(f'excitation stream ended before sample {k}')
                 else:
                     self._held = msg                  # wait for the stream to catch up
                 return
-            ref = self.reference[k]
-        frame = msg.position
-        lvdt, dp = self.loop.lvdt(frame), self.loop.delta_p(frame)
-        self._last_w = frame[self.loop.iw]
-        u = self.block.step(self._last_w, ref, lvdt, self.area * dp)
+            ref = self.reference.samples[k]
+        inputs = self.inputs.ds(msg.position, ref)
+        self._last_w = inputs[0]
+        u = self.block.step(*inputs)
         set_stamp(self._msg.header.stamp, sample_time_ns(k, self.fs))
         self._msg.position = [u]
         self.pub.publish(self._msg)

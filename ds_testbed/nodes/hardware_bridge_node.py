@@ -42,6 +42,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
+from ds_controller.frame_inputs import FrameInputs
 from ds_controller.safety import Interlock
 from ds_sim.params import ParameterError, check_positive
 from ..build import interlock_limits, sensor_channels, testbed_models
@@ -51,7 +52,7 @@ from ..daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, DESCRIPTION, END,
                            AuthenticatedTransport, LinkKey, LinkSetup, Packet, ProtocolError,
                            RigDescription, TargetFilter, UdpTransport, VersionMismatch, decode,
                            encode, new_nonce, ramp_in_gain, record_fingerprint, session_of)
-from ..frame import Loop
+from ..excitation import ExcitationGap, ExcitationStream
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION,
                          EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure,
                          TestbedNode, main_for, set_stamp, with_run_id)
@@ -107,7 +108,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
                                   'machine (rig_host 127.0.0.0/8)')
             self.get_logger().warning(f'bench mode: interlock limits {self.limits}')
         self.link_key = self._link_key(p['link_key_file'], p['rig_host'])
-        self.loop = Loop(self.channels)
+        self.inputs = FrameInputs(self.channels, piston_area=self.area)
         self.calibration, self.offset, self.command_calibration = self._calibrations()
         self.sensors_pub = self.create_publisher(JointState, SENSORS, LOOP_QOS)
         self.applied_pub = self.create_publisher(JointState, APPLIED_COMMAND, LOOP_QOS)
@@ -121,8 +122,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self._clock_msg = Clock()
         self.peer_params, self.ready_peers = {}, set()
         self.controller = None              # the ds_controller's config (its filter)
-        self.table = array('d')             # the generator's table stream, to check the rig's
-        self.table_total = None
+        self.table = ExcitationStream('shake_table')  # the generator's, to check the rig's
         self.transport = self.description = None
         self.end_reason = ''
         self.interlock = BridgeInterlock(self.limits, self.fs)
@@ -324,22 +324,21 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
 
     # -- start -------------------------------------------------------------------------------
     def _on_excitation(self, msg):
-        if not msg.points:
-            self.table_total = len(self.table)
-        elif sample_index(stamp_to_ns(msg.header.stamp), self.fs) == len(self.table):
-            j = list(msg.joint_names).index('shake_table') \
-                if 'shake_table' in msg.joint_names else None
-            self.table.extend(0.0 if j is None else p.accelerations[j] for p in msg.points)
+        try:
+            self.table.add(sample_index(stamp_to_ns(msg.header.stamp), self.fs),
+                           msg.joint_names, msg.points)
+        except ExcitationGap as exc:
+            self._end_from_outside(str(exc), str(exc))
 
     def _record_agrees(self):
         """None while the generator's stream is too short to tell; else the problem ('' if
         the rig plays the record the generator streams)."""
         d = self.description
         if len(self.table) < min(d.record_samples, RECORD_CHECK_SAMPLES) and \
-                self.table_total is None:
+                not self.table.complete:
             return None
-        n = self.table_total if self.table_total is not None else d.record_samples
-        if (n, record_fingerprint(self.table)[1]) != (d.record_samples, d.record_crc):
+        n = self.table.total if self.table.complete else d.record_samples
+        if (n, record_fingerprint(self.table.samples)[1]) != (d.record_samples, d.record_crc):
             return (f'the rig plays a table record of {d.record_samples} samples that differs '
                     f'from the signal generator\'s ({n} samples): check both use this scenario')
         return ''
@@ -611,8 +610,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.applied.pop(k - 4096, None)
         if not self.interlock.tripped:
             self.interlock.k = k
-            self.interlock.step(volts * self.command_calibration, self.loop.lvdt(values),
-                                self.area * self.loop.delta_p(values))
+            self.interlock.step(volts * self.command_calibration, *self.inputs.interlock(values))
             if self.interlock.tripped:
                 self.trip_sample = k
 
@@ -669,8 +667,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             gain = self._ramp_in(k)
             frame = self.frame
             self.interlock.k = k                # its trip reasons name the frame's sample
-            u_out = self.interlock.step(gain * u, self.loop.lvdt(frame),
-                                        self.area * self.loop.delta_p(frame))
+            u_out = self.interlock.step(gain * u, *self.inputs.interlock(frame))
             if self.interlock.tripped:
                 return                              # the ramp goes out with the next frames
             self._send_command(k, u_out)

@@ -12,7 +12,7 @@ import math
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from ..frame import CommandDelay, Loop
+from ds_controller.frame_inputs import CommandDelay, FrameInputs
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
                          LoopController, main_for, set_stamp)
 from ..testbed_file import build_hydraulic
@@ -31,9 +31,9 @@ class HydraulicControllerNode(LoopController):
         self.create_loop_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
         self._msg = self.loop_message(JointState(name=['amd_servovalve']))
-        self.loop = None
+        self.inputs = None          # FrameInputs of the first frame's channels
         self.delay = None           # CommandDelay of plant_sim's link (before it: not ready)
-        self._frame = None          # (k, lvdt, dp) waiting for its command
+        self._frame = None          # (k, (lvdt, dp)) waiting for its command
         self._next_command = 0      # the sample of the program command due
         g = self.block.gains
         self.publish_config({'gains_si': {'ke_v_per_m': g.ke, 'kp_v_per_pa': g.kp}})
@@ -59,9 +59,9 @@ class HydraulicControllerNode(LoopController):
         if self.delay is None:          # the master sends no frame before this node is ready
             self.fail(f"sensor frame {k} before plant_sim's link configuration")
             return
-        if self.loop is None:
-            self.loop = Loop(msg.name)
-        self._frame = (k, self.loop.lvdt(msg.position), self.loop.delta_p(msg.position))
+        if self.inputs is None:
+            self.inputs = FrameInputs(msg.name)
+        self._frame = (k, self.inputs.hydraulic(msg.position))
         self.feed_watchdog()
         self._answer()
 
@@ -84,11 +84,11 @@ class HydraulicControllerNode(LoopController):
         """Answer the waiting frame with its command (`CommandDelay`) once there is one."""
         if self._frame is None:
             return
-        k, lvdt, dp = self._frame
+        k, sensors = self._frame
         u = self.delay.for_frame(k)
         if u is None:
             return                                    # wait for it
-        uv = self.block.step(u, lvdt, 0.0, dp)
+        uv = self.block.step(u, *sensors)
         set_stamp(self._msg.header.stamp, sample_time_ns(k, self.fs))
         self._msg.position = [uv]
         self.pub.publish(self._msg)

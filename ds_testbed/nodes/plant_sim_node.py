@@ -11,7 +11,6 @@ ends it as failed. See `ds_testbed.nodes.ros_common` for the protocol.
 """
 import threading
 import time
-from array import array
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -21,6 +20,7 @@ from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
 from ..build import build_plant
+from ..excitation import ExcitationGap, ExcitationStream
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
                          LOOP_QOS, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
                          TestbedNode, main_for, set_stamp)
@@ -58,8 +58,8 @@ class PlantSimNode(TestbedNode):
         self._backlog = []             # excitation held until every node's fs is known
         self._frame_msg = self.loop_message(JointState(name=list(self.plant.channels)))
         self._clock_msg = Clock()
-        self.table = array('d')
-        self.n_total = None            # known when the end-of-stream marker arrives
+        self.excitation = ExcitationStream('shake_table')
+        self.table = self.excitation.samples     # a_g [m/s^2], as it arrives
         self.k = -1                    # index of the last published frame
         self._pending = None           # valve command answering frame k, not yet applied
         self._ready_since = None
@@ -128,7 +128,7 @@ class PlantSimNode(TestbedNode):
             backlog, self._backlog = self._backlog, None
             for msg in backlog:
                 self._on_excitation(msg)
-        if len(self.table) < 1 or (self.wall and self.n_total is None and
+        if len(self.table) < 1 or (self.wall and self.excitation.total is None and
                                    len(self.table) < WALL_START_BUFFER_S * self.fs):
             return
         now = time.monotonic()
@@ -162,19 +162,12 @@ class PlantSimNode(TestbedNode):
         if self._backlog is not None:
             self._backlog.append(msg)
             return
-        if not msg.points:
-            self.n_total = len(self.table)
-        else:
-            k0 = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
-            if k0 != len(self.table):
-                self.fail(f'excitation stream has a gap or overlap: chunk starts at sample '
-                          f'{k0}, expected {len(self.table)}')
-                return
-            if 'shake_table' in msg.joint_names:
-                j = list(msg.joint_names).index('shake_table')
-                self.table.extend(p.accelerations[j] for p in msg.points)
-            else:
-                self.table.extend(0.0 for _ in msg.points)
+        try:
+            self.excitation.add(sample_index(stamp_to_ns(msg.header.stamp), self.fs),
+                                msg.joint_names, msg.points)
+        except ExcitationGap as exc:
+            self.fail(str(exc))
+            return
         if not self.wall:
             self._advance()
 
@@ -209,7 +202,7 @@ class PlantSimNode(TestbedNode):
         if self._pending is None or self.done:
             return
         k = self.k
-        if self.n_total is not None and k + 1 >= self.n_total:
+        if self.excitation.total is not None and k + 1 >= self.excitation.total:
             self._pending = None
             self.finish()
             return
@@ -256,7 +249,7 @@ class PlantSimNode(TestbedNode):
                     self.finish('failed', f'{self._missed_in_row} ticks in a row without a '
                                 f'valve command (at sample {k})')
                     return
-            if self.n_total is not None and k >= self.n_total:
+            if self.excitation.total is not None and k >= self.excitation.total:
                 self.finish()
                 return
             if len(self.table) < k + 1:

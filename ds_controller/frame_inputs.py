@@ -2,15 +2,16 @@
 link with latency, the program command that drives a frame."""
 from ds_sim.params import ParameterError
 
-__all__ = ['Loop', 'CommandDelay']
+__all__ = ['FrameInputs', 'CommandDelay']
 
 
-class Loop:
-    """Where the controllers find their inputs in a sensor frame: the measured acceleration w
-    (if `measured_channel` is given), the LVDT and dP (0 for a plant without them). Used by
-    the runner and by the ds_controller and hydraulic_controller nodes."""
+class FrameInputs:
+    """The one mapping from a sensor frame (its `channels`) to the controllers' inputs: the
+    measured acceleration w (`measured_channel`, if given), the LVDT [m], dP [Pa] (0 for a
+    plant without them) and the piston force A_p dP [N] (`piston_area` [m^2]) that the
+    interlock checks. The runner, the DAQ emulator and the nodes all read frames through it."""
 
-    def __init__(self, channels, measured_channel=None):
+    def __init__(self, channels, measured_channel=None, piston_area=0.0):
         channels = list(channels)
         if measured_channel is not None and measured_channel not in channels:
             raise ParameterError('measured_channel', measured_channel,
@@ -18,12 +19,25 @@ class Loop:
         self.iw = None if measured_channel is None else channels.index(measured_channel)
         self.ilvdt = channels.index('lvdt') if 'lvdt' in channels else None
         self.idp = channels.index('delta_p') if 'delta_p' in channels else None
+        self.piston_area = piston_area
 
     def lvdt(self, frame):
         return 0.0 if self.ilvdt is None else frame[self.ilvdt]
 
     def delta_p(self, frame):
         return 0.0 if self.idp is None else frame[self.idp]
+
+    def interlock(self, frame):
+        """(lvdt, force): what `Interlock.step` checks beside the command."""
+        return self.lvdt(frame), self.piston_area * self.delta_p(frame)
+
+    def ds(self, frame, reference=0.0):
+        """(w, reference, lvdt, force): the inputs of `DSControllerBlock.step`."""
+        return (frame[self.iw], reference, *self.interlock(frame))
+
+    def hydraulic(self, frame):
+        """(lvdt, delta_p): the sensor inputs of `HydraulicController.step`."""
+        return self.lvdt(frame), self.delta_p(frame)
 
 
 class CommandDelay:
