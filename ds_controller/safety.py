@@ -54,7 +54,8 @@ class Interlock:
     call, counts them, or a caller that skips samples (the hardware bridge, which drops late
     commands) sets it before the call: the rate is the change since the last command passed,
     over the samples between them. After a trip, `tripped` is True and `reason` says which
-    limit, with the value, at which sample.
+    limit, with the value, at which sample. `trip(reason)` trips it from outside the limits
+    (a watchdog, a NaN frame, the link): latched the same way.
     """
 
     def __init__(self, limits, fs):
@@ -94,6 +95,14 @@ class Interlock:
             return f'AMD force {force:.5g} N beyond +-{lim.force:g} N'
         return ''
 
+    def trip(self, reason):
+        """Trip, latched, for `reason` (the first reason stays): from now on `step` ramps the
+        command from the last one passed to zero over the limits' ramp_time."""
+        if not self.tripped:
+            self.tripped = True
+            self.reason = reason
+            self._ramp_step = abs(self._last) / max(1.0, self.limits.ramp_time * self.fs)
+
     def step(self, u, lvdt=0.0, force=0.0):
         lim = self.limits
         if not self.tripped and abs(u) <= lim.stroke and abs(lvdt) <= lim.stroke and \
@@ -103,9 +112,7 @@ class Interlock:
             reason = self._check(u, lvdt, force)
             if not reason:
                 return self._pass(u)
-            self.tripped = True
-            self.reason = f'{reason} at sample {self.k}'
-            self._ramp_step = abs(self._last) / max(1.0, self.limits.ramp_time * self.fs)
+            self.trip(f'{reason} at sample {self.k}')
         self.k += 1
         last = self._last
         self._last = math.copysign(max(0.0, abs(last) - self._ramp_step), last)

@@ -30,6 +30,18 @@ def test_interlock_trip_ramps_to_zero_and_latches():
     assert lock.step(0.005) == 0.005 and not lock.tripped
 
 
+def test_a_trip_from_outside_ramps_from_the_last_command_and_keeps_its_first_reason():
+    lock = Interlock(SafetyLimits(ramp_time=0.1), FS)
+    for _ in range(10):
+        lock.step(0.02)
+    lock.trip('no sensor frame for 0.1 s (frame_timeout)')
+    lock.trip('a later reason')
+    assert lock.tripped and lock.reason == 'no sensor frame for 0.1 s (frame_timeout)'
+    after = [lock.step(0.02) for _ in range(int(0.1 * FS) + 2)]
+    assert max(np.abs(np.diff([0.02] + after))) <= 0.02 / (0.1 * FS) * 1.0001
+    assert after[0] < 0.02 and after[-1] == 0.0 and lock.step(0.01) == 0.0
+
+
 @pytest.mark.parametrize('kwargs,word', [({'u': float('nan')}, 'not a number'),
                                          ({'u': 0.0, 'force': 3e4}, 'force'),
                                          ({'u': 0.0, 'lvdt': 0.08}, 'lvdt')])

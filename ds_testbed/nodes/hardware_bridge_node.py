@@ -60,7 +60,7 @@ from ..scenario import load_scenario, resolve
 from ..timing import (LatencyLog, clock_drift_ppm, sample_index, sample_time_ns,
                      stamp_to_ns)
 
-__all__ = ['HardwareBridgeNode', 'BridgeInterlock', 'main']
+__all__ = ['HardwareBridgeNode', 'main']
 
 LOOP_PEERS = ('ds_controller', 'signal_generator')
 REFUSED_EXIT = 2                 # exit status of a refused configuration
@@ -68,16 +68,6 @@ REFUSED_EXIT = 2                 # exit status of a refused configuration
 # reader has matched the writer (its first frames would be lost), as plant_sim waits 0.3 s
 START_SETTLE_S = 0.5
 SHADOW_WAIT_S = 5.0              # after the target's END, for the shadow of the last frames
-
-
-class BridgeInterlock(Interlock):
-    """`Interlock` that can also be tripped by the link (watchdog, NaN frame, missed ticks);
-    the ramp to zero after a trip is the target's (STOP)."""
-
-    def trip(self, reason):
-        if not self.tripped:
-            self.tripped = True
-            self.reason = reason
 
 
 class HardwareBridgeNode(TestbedNode, LifecycleNode):
@@ -125,7 +115,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.table = ExcitationStream('shake_table')  # the generator's, to check the rig's
         self.transport = self.description = None
         self.end_reason = ''
-        self.interlock = BridgeInterlock(self.limits, self.fs)
+        self.interlock = Interlock(self.limits, self.fs)
         self._lock = threading.Lock()       # interlock, command sending, the latest frame
         self._receiver = None
         self._running = False               # the receive thread runs
@@ -241,7 +231,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.get_logger().info(f'rig at {where}: {len(d.channels)} channels at {d.fs:g} Hz, '
                                f'record of {d.record_samples} samples; the DS filter on '
                                f'{where_runs}, I/O latency {self.latency} sample(s)')
-        self.interlock = BridgeInterlock(self.limits, self.fs)
+        self.interlock = Interlock(self.limits, self.fs)
         self.publish_config({'rig': {'address': where, 'record_samples': d.record_samples,
                                      'channels': list(d.channels)},
                              'link': {'controller_location': p['controller_location'],
@@ -304,7 +294,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
 
     def on_cleanup(self, state):
         self._close_link()
-        self.interlock = BridgeInterlock(self.limits, self.fs)      # the deliberate reset
+        self.interlock = Interlock(self.limits, self.fs)      # the deliberate reset
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state):
