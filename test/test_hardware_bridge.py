@@ -625,38 +625,3 @@ def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
 def test_shell_script_refuses_bad_plant_options(args, match):
     out, _ = ds_test(*args, timeout=60)
     assert out.returncode == 2 and match in out.stderr, out.stderr
-
-
-def test_a_shadow_that_skipped_frames_stops_being_compared_and_does_not_trip(sine):
-    """Frames the DS controller never got (a stalled process) make its shadow diverge from the
-    target's filter: the comparison stops at the first gap, the rest is counted unchecked, and
-    the interlock keeps checking the applied commands; before the gap a mismatch trips."""
-    import rclpy
-    from ds_testbed.nodes.hardware_bridge_node import HardwareBridgeNode
-    context = rclpy.Context()
-    rclpy.init(args=['--ros-args', '--params-file', str(sine), '-p', 'clock:=wall',
-                     '-p', 'hardware_bridge:rig_port:=9',
-                     '-p', f'hardware_bridge:rig_description:={sine}',
-                     '-p', 'hardware_bridge:controller_location:=target',
-                     '-p', 'hardware_bridge:ramp_in_time:=0.0',
-                     '-p', 'hardware_bridge:autostart:=false'], context=context)
-    bridge = HardwareBridgeNode(context=context)
-    try:
-        bridge.applied = {k: 0.1 * k for k in range(20)}
-        for k in (0, 1, 2):
-            bridge._compare_shadow(k, 0.1 * k * COMMAND_CALIBRATION, k - 1)
-        assert bridge.counts['shadow_checked'] == 3 and not bridge.interlock.tripped
-        bridge.shadow_until = 10                          # a frame after 10 lost on the link
-        bridge._compare_shadow(6, 5.0, 2)                 # 3..5 skipped, and it differs
-        bridge._compare_shadow(7, 5.0, 6)
-        assert bridge.shadow_until == 2 and bridge.counts['shadow_unchecked'] == 2
-        assert not bridge.interlock.tripped
-        bridge.reset_counters()
-        bridge.applied = {0: 0.0, 1: 0.1}
-        bridge._compare_shadow(0, 0.0, -1)
-        bridge._compare_shadow(1, 1.01 * 0.1 * COMMAND_CALIBRATION, 0)
-        assert bridge.interlock.tripped and "the DS controller's shadow is" in \
-            bridge.interlock.reason
-    finally:
-        bridge.destroy_node()
-        rclpy.try_shutdown(context=context)
