@@ -38,6 +38,7 @@ from .daq_protocol import (ACK, COMMAND, COMMAND_CALIBRATION, CONFIGURE, END, HE
                            ProtocolError, RigDescription, UdpTransport, decode, encode,
                            new_nonce, ramp_in_gain, record_fingerprint, session_of)
 from .excitation import build_excitation
+from .master_clock import TickClock, hold_collector
 from .process import exit_when_orphaned
 from .result import RunResult
 from .runner import resolve_scenario
@@ -398,27 +399,22 @@ class DaqEmulator:
         nan_k = round(plan.nan_at * fs) if plan.nan_at >= 0 else -1
         nan_i = model.channels.index(plan.nan_channel) if plan.nan_channel in \
             model.channels else 0
-        period = (1.0 + plan.drift_ppm * 1e-6) / fs
+        clock = TickClock(fs, plan.drift_ppm)
         cal, off, cmd_cal = self.calibration, self.offset, self.description.command_calibration
         ramp_step = None                 # volts per tick once stopping
         held = 0                         # ticks in a row without a fresh command
         frame = model.reset()
-        gc.collect()
-        gc.freeze()
-        gc.disable()
-        sys.setswitchinterval(1e-4)
+        hold_collector()
         seq, index, volts = 0, -1, 0.0
         forged = self.transport.unauthenticated        # before START: the handshake's
-        start = time.perf_counter()
+        clock.begin()
         for k in range(len(model)):
             if self.transport.unauthenticated - forged >= MAX_UNAUTHENTICATED and \
                     not self._stopped.is_set():
                 self.end_text = (f'{self.transport.unauthenticated - forged} datagrams '
                                  'failed authentication during the test: ramped to zero')
                 self._stopped.set()
-            delay = start + k * period - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
+            clock.wait(k)
             values = frame / cal + off
             if k == nan_k:
                 values[nan_i] = float('nan')

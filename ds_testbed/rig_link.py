@@ -42,6 +42,7 @@ from array import array
 import numpy as np
 
 from ds_controller.safety import Interlock
+from .master_clock import MissCounter, RunTimer
 from .daq_protocol import (ACK, COMMAND, DESCRIPTION, END, HELLO, MAX_UNAUTHENTICATED,
                            REFUSED, SENSORS, START, STOP, LinkSetup, Packet, ProtocolError,
                            RigDescription, TargetFilter, VersionMismatch, decode, encode,
@@ -113,12 +114,12 @@ class RigLink:
         self.shadow_max_diff = 0.0
         self.last_command_k = -1
         self.counts = dict.fromkeys(FAULT_COUNTS, 0)
-        self._missed_in_row = 0
+        self._misses = MissCounter(self.params['max_missed'])   # counts['missed'] is its
         self.last_applied = 0.0             # the command the rig's last frame reports [V]
         self.trip_sample = None             # the last frame before a trip of the link
         self.ramp_start = None              # the first sample answered by the ramp
         self.stop_reason = None
-        self.started_at = self.finished_at = None
+        self.run_timer = RunTimer()
 
     def reset_interlock(self):
         """A new, untripped interlock (configure, and cleanup: the deliberate reset)."""
@@ -226,7 +227,7 @@ class RigLink:
         if thread:
             self._receiver = threading.Thread(target=self.run_receiver, daemon=True)
             self._receiver.start()
-        self.started_at = time.monotonic()
+        self.run_timer.start()
         self.transport.send(encode(Packet(START)))
 
     # -- the receive thread ----------------------------------------------------------------
@@ -307,15 +308,12 @@ class RigLink:
                 counts['nan_frames'] += 1
                 bad = [c for c, v in zip(self.channels, values) if not math.isfinite(v)]
                 self._trip(f'sensor frame {k}: {bad} not a number (frame not published)')
-            elif k >= self.latency and packet.aux != k - self.latency and \
-                    not self.interlock.tripped:
-                counts['missed'] += 1
-                self._missed_in_row += 1
-                if self._missed_in_row >= self.params['max_missed']:
-                    self._trip(f'{self._missed_in_row} ticks in a row without a fresh '
+            elif k >= self.latency and not self.interlock.tripped:
+                end = self._misses.tick(packet.aux == k - self.latency)
+                counts['missed'] = self._misses.missed
+                if end:
+                    self._trip(f'{self._misses.in_row} ticks in a row without a fresh '
                                'command (max_missed)')
-            else:
-                self._missed_in_row = 0
             self.last_applied = applied          # what the rig says it applies [V]
             if finite and self.on_target:
                 self._check_applied(k, values, applied)
@@ -483,9 +481,7 @@ class RigLink:
                  'interlock': 'tripped' if self.interlock.tripped else 'ok',
                  'applied_at_end_v': f'{self.last_applied + 0.0:.6g}',   # no -0
                  'reason': self.interlock.reason}
-        if self.started_at is not None:
-            elapsed = (self.finished_at or time.monotonic()) - self.started_at
-            stats['real_time_factor'] = f'{(self.k + 1) / self.fs / elapsed:.3f}'
+        stats.update(self.run_timer.statistics(self.k + 1, self.fs))
         stats.update(self.answer_time.whole() if whole else self.answer_time.recent())
         if not whole:
             return stats

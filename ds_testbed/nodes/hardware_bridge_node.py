@@ -45,6 +45,7 @@ from ..daq_protocol import (COMMAND_CALIBRATION, RECORD_CHECK_SAMPLES, TABLE_3_2
                            AuthenticatedTransport, LinkKey, ProtocolError, UdpTransport,
                            record_fingerprint)
 from ..excitation import ExcitationGap, ExcitationStream
+from ..master_clock import StartGate
 from ..rig_link import RigLink
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION,
                          EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure,
@@ -222,9 +223,8 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.exit_code = REFUSED_EXIT
 
     def on_activate(self, state):
-        self._ready_since = None
+        self._gate = StartGate(START_SETTLE_S, self.params['start_timeout'], time.monotonic())
         self._start_timer = self.create_timer(0.05, self._try_start)
-        self._activated_at = time.monotonic()
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state):
@@ -293,19 +293,12 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self._start_timer.cancel()
             self._refuse(problem)
             return
-        if not ready or peers is None or record is None:
-            self._ready_since = None
-            if time.monotonic() - self._activated_at > self.params['start_timeout']:
-                self._start_timer.cancel()
-                missing = [s for s in LOOP_PEERS if s not in self.peer_params]
-                self.finish('failed', f"the graph did not come up within "
-                            f"{self.params['start_timeout']:g} s (start_timeout); no config "
-                            f"from: {missing or 'none missing, subscriptions incomplete'}")
-            return
-        now = time.monotonic()
-        if self._ready_since is None:
-            self._ready_since = now
-        if now - self._ready_since < START_SETTLE_S:
+        gate = self._gate.poll(ready and peers == '' and record == '', time.monotonic())
+        if gate == 'timeout':
+            self._start_timer.cancel()
+            self.finish('failed', StartGate.timeout_reason(
+                self.params['start_timeout'], [s for s in LOOP_PEERS if s not in self.peer_params]))
+        if gate != 'start':
             return
         self._start_timer.cancel()
         try:
@@ -348,7 +341,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
             self.report_trip(lock)
         if self.link.ending is not None and not self.done:
             state, reason, code = self.link.ending
-            self.link.finished_at = time.monotonic()
+            self.link.run_timer.finish()
             self.finish(state, reason)
             self.exit_code = max(self.exit_code, code)
 

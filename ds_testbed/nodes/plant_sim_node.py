@@ -21,6 +21,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..build import build_plant
 from ..excitation import ExcitationGap, ExcitationStream
+from ..master_clock import MissCounter, RunTimer, StartGate, TickClock
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
                          LOOP_QOS, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
                          TestbedNode, main_for, set_stamp)
@@ -30,6 +31,7 @@ __all__ = ['PlantSimNode', 'main']
 
 LOOP_PEERS = ('hydraulic_controller', 'ds_controller', 'signal_generator')
 WALL_START_BUFFER_S = 10.0     # wall clock: excitation buffered before the first tick [s]
+START_SETTLE_S = 0.3           # the graph ready this long before frame 0 (`StartGate`)
 # lockstep with a recorder: frames ahead of the recorder's progress, at most (below the loop
 # topics' depth of 1000, so that a slow recorder slows the loop instead of losing samples)
 RECORDER_WINDOW = 512
@@ -62,17 +64,15 @@ class PlantSimNode(TestbedNode):
         self.table = self.excitation.samples     # a_g [m/s^2], as it arrives
         self.k = -1                    # index of the last published frame
         self._pending = None           # valve command answering frame k, not yet applied
-        self._ready_since = None
+        self._gate = StartGate(START_SETTLE_S, self.params['start_timeout'], time.monotonic())
         self._lock = threading.Lock()
         self._latency = LatencyLog()   # wall clock: frame published -> its command received [s]
         self._sent_at = {}
         self._last_uv = 0.0
         self._last_uv_k = -1
-        self.missed = 0
-        self._missed_in_row = 0
+        self._misses = MissCounter(self.params['max_missed'])
         self._tick_thread = None
-        self.started_at = self.finished_at = None
-        self._created = time.monotonic()
+        self.run_timer = RunTimer()
         # the valve command for frame k acts from sample k on; the program command answering
         # frame k drives the hydraulic controller from frame k + io_latency
         self.publish_config({'link': {'controller_location': 'graph',
@@ -116,13 +116,12 @@ class PlantSimNode(TestbedNode):
     def _try_start(self):
         if self.done or self.k >= 0:
             return
-        if not self._graph_ready() or not self._peers_agree():
-            self._ready_since = None
-            if time.monotonic() - self._created > self.params['start_timeout'] and not self.done:
-                missing = [s for s in LOOP_PEERS if s not in self.peer_params]
-                self.finish('failed', f"the graph did not come up within "
-                            f"{self.params['start_timeout']:g} s (start_timeout); no config "
-                            f"from: {missing or 'none missing, subscriptions incomplete'}")
+        ready = self._graph_ready() and self._peers_agree()
+        gate = self._gate.poll(ready, time.monotonic())
+        if gate == 'timeout' and not self.done:
+            self.finish('failed', StartGate.timeout_reason(
+                self.params['start_timeout'], [s for s in LOOP_PEERS if s not in self.peer_params]))
+        if not ready:
             return
         if self._backlog is not None:            # the stream can be read now that fs agrees
             backlog, self._backlog = self._backlog, None
@@ -131,15 +130,11 @@ class PlantSimNode(TestbedNode):
         if len(self.table) < 1 or (self.wall and self.excitation.total is None and
                                    len(self.table) < WALL_START_BUFFER_S * self.fs):
             return
-        now = time.monotonic()
-        if self._ready_since is None:
-            self._ready_since = now              # let the new matches settle before frame 0
-            return
-        if now - self._ready_since < 0.3:
-            return
+        if gate != 'start':
+            return                               # let the new matches settle before frame 0
         self._start_timer.cancel()
         self.feed_watchdog()
-        self.started_at = time.monotonic()
+        self.run_timer.start()
         self._publish(0, self.plant.reset(self.table[0]))
 
     # -- messages ----------------------------------------------------------------------------
@@ -228,27 +223,19 @@ class PlantSimNode(TestbedNode):
         self._tick_thread.start()
 
     def _tick_loop(self):
-        period = 1.0 / self.fs
-        start = time.perf_counter()
+        clock = TickClock(self.fs)
+        clock.begin()
         k = 0
         while not self.done:
             k += 1
-            deadline = start + k * period
-            delay = deadline - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
+            clock.wait(k)
             with self._lock:
                 uv, answered = self._last_uv, self._last_uv_k
                 self._sent_at.pop(k - 2, None)
-            if answered == k - 1:
-                self._missed_in_row = 0
-            else:
-                self.missed += 1
-                self._missed_in_row += 1
-                if self._missed_in_row >= self.params['max_missed']:
-                    self.finish('failed', f'{self._missed_in_row} ticks in a row without a '
-                                f'valve command (at sample {k})')
-                    return
+            if self._misses.tick(answered == k - 1):
+                self.finish('failed', f'{self._misses.in_row} ticks in a row without a '
+                            f'valve command (at sample {k})')
+                return
             if self.excitation.total is not None and k >= self.excitation.total:
                 self.finish()
                 return
@@ -264,18 +251,15 @@ class PlantSimNode(TestbedNode):
                         {'test_state': 'running', **self.statistics(whole=False)})
 
     def on_stop(self):
-        self.finished_at = time.monotonic()
+        self.run_timer.finish()
 
     def statistics(self, whole=True):
         """Samples, real-time factor; on the wall clock the misses and the latency tail of the
         whole test (`whole` False, a running status: of the answers since the previous one)."""
-        stats = {'samples': self.k + 1, 'published': self.k + 1}
-        if self.started_at is not None:
-            elapsed = (self.finished_at or time.monotonic()) - self.started_at
-            stats['real_time_factor'] = f'{(self.k + 1) / self.fs / elapsed:.3f}'
-
+        stats = {'samples': self.k + 1, 'published': self.k + 1,
+                 **self.run_timer.statistics(self.k + 1, self.fs)}
         if self.wall:
-            stats.update(missed=self.missed, **(self._latency.whole() if whole else
+            stats.update(missed=self._misses.missed, **(self._latency.whole() if whole else
                                                 self._latency.recent()))
         return stats
 

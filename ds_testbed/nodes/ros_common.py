@@ -45,6 +45,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
+from ..master_clock import hold_collector
 from ..process import exit_when_orphaned
 from ..scenario import NODE_PARAMS, resolve
 from ..timing import sample_index, stamp_to_ns
@@ -237,13 +238,8 @@ class TestbedNode(Node):
         self.stop()
 
     def hold_collector(self):
-        """For a wall-clock test: no garbage-collector pauses until the test ends (the loops
-        make no reference cycles; what exists now is frozen out of the collector's reach), and
-        the GIL handed to another thread within 0.1 ms, not the default 5 ms."""
-        gc.collect()
-        gc.freeze()
-        gc.disable()
-        sys.setswitchinterval(1e-4)
+        """For a wall-clock test: `master_clock.hold_collector` until the test ends."""
+        hold_collector()
         self._collector_held = True
 
     def stop(self):
