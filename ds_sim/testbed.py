@@ -25,22 +25,11 @@ from .amd import amd_open_loop
 from .amd_nonlinear import AMDNonlinear, Mechanics
 from .amd_ps import amd_ps_locked, amd_ps_open_loop, ps_matrices
 from .blocks import LinearPlant
+from .channels import PLANT_CHANNELS
 from .laminar_box import LaminarBox, channel_names
 from .params import ParameterError, check_nonnegative
 
-__all__ = ['TestbedPlant', 'PLANT_CHANNELS', 'plant_channels']
-
-PLANT_CHANNELS = {
-    'amd_on_table': ('lvdt', 'delta_p', 'amd_accel', 'table_accel', 'valve_command',
-                     'load_cell'),
-    'amd_ps': ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
-               'load_cell'),
-    'amd_ps_locked': ('amd_accel', 'ps_accel', 'table_accel', 'valve_command'),
-    # followed by the soil channels of `ds_sim.laminar_box.channel_names` (`plant_channels`)
-    'laminar_box': ('lvdt', 'delta_p', 'amd_accel', 'table_accel', 'valve_command', 'load_cell',
-                    'cap_accel', 'cap_disp', 'pile_head_moment'),
-}
-
+__all__ = ['TestbedPlant', 'plant_channels']
 
 def plant_channels(plant, soil=None):
     """The sensor-frame channel names of `plant`; the laminar box's soil channels are named by

@@ -38,6 +38,7 @@ import scipy.signal
 
 from ds_sim.amd import amd_linear
 from ds_sim.amd_ps import imitated_two_dof
+from ds_sim.channels import channel_unit
 from ds_sim.params import ParameterError
 from .build import build_vs, testbed_models
 from .excitation import build_excitation
@@ -46,7 +47,7 @@ from .metrics import BandError, complex_error, magnitude_error_db, phase_error_d
 from .recorder import BagError, read_bag
 from .report import ds_metrics, time_history_metrics, warning_lines
 from .report_tool import bag_and_out
-from .scenario import CHANNEL_UNITS, node_parameters
+from .scenario import node_parameters
 from .sfsi import MIN_QUIET_S, QUIET_ACCEL, is_sfsi, sfsi_run, write_sfsi
 from .testbed_file import hydraulic_gains
 
@@ -79,8 +80,8 @@ class FRFCase(typing.NamedTuple):
 def frf_unit(input_channel, output_channel):
     """The unit of an FRF from `input_channel` to `output_channel`: '-' for like units, else
     output/input, a compound unit in parentheses (``N/(m/s^2)``, ``(m/s^2)/m``)."""
-    out, inp = (CHANNEL_UNITS[c] if '/' not in CHANNEL_UNITS[c] else f'({CHANNEL_UNITS[c]})'
-                for c in (output_channel, input_channel))
+    out, inp = (u if '/' not in u else f'({u})'
+                for u in map(channel_unit, (output_channel, input_channel)))
     return '-' if out == inp else f'{out}/{inp}'
 
 

@@ -15,18 +15,12 @@ from pathlib import Path
 
 import yaml
 
+from ds_sim.channels import SENSOR_CHANNELS
 from ds_sim.params import ParameterError, check_finite
 
-__all__ = ['Param', 'NODE_PARAMS', 'NODE_GROUPS', 'SENSOR_CHANNELS', 'CHANNEL_UNITS',
-           'parameter_unit',           'read_parameters_file',
+__all__ = ['Param', 'NODE_PARAMS', 'NODE_GROUPS', 'parameter_unit', 'read_parameters_file',
            'load_scenario', 'resolve', 'node_parameters', 'config_dir']
 
-SENSOR_CHANNELS = ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
-                   'load_cell')
-CHANNEL_UNITS = {'lvdt': 'm', 'delta_p': 'Pa', 'amd_accel': 'm/s^2', 'ps_accel': 'm/s^2',
-                 'table_accel': 'm/s^2', 'valve_command': 'V', 'load_cell': 'N',
-                 'program_command': 'm', 'amd_force': 'N'}
-"""The SI unit of each sensor channel, of the program command and of the AMD force."""
 
 # units of the scenario keys a sweep varies (a key's last parts; any name ending in _hz is Hz)
 _KEY_UNITS = {'fs': 'Hz', 'f_min': 'Hz', 'f_max': 'Hz', 'mass': 'kg', 'total_mass': 'kg',

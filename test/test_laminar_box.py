@@ -15,7 +15,7 @@ from ds_sim.amd import AMDParams
 from ds_sim.laminar_box import LaminarBox, PileParams, api_sand_coefficients
 from ds_sim.params import ParameterError
 from ds_sim.soil import G, SoilParams
-from ds_sim.testbed import PLANT_CHANNELS
+from ds_sim.channels import PLANT_CHANNELS
 from ds_sim.testbed import TestbedPlant as Plant
 from ds_testbed.build import build_plant, sensor_channels
 from ds_testbed.recorder import check_bag, read_bag
