@@ -31,7 +31,7 @@ import yaml
 
 from ds_sim.params import ParameterError
 from .result import RunResult
-from .timing import sample_index, sample_time_ns
+from .timing import sample_index, sample_time_ns, split_ns, stamp_ns, stamp_to_ns
 from .topics import (CONFIG, DIAGNOSTICS, END_STATES, MASTERS, PROGRAM_COMMAND, SENSORS,
                      TOPIC_TYPES, VALVE_COMMAND, header_frame_id)
 
@@ -93,7 +93,7 @@ def _qos_time(key, value):
     ns = getattr(value, 'nanoseconds', value)             # an rclpy Duration, or int ns
     if not isinstance(ns, int) or ns < 0:
         raise ValueError(f'QoS {key} = {value!r}: a duration ({{sec, nsec}} or ns)')
-    return QosTime(*divmod(ns, 1_000_000_000))
+    return QosTime(*split_ns(ns))
 
 
 def qos_from(profile):
@@ -614,15 +614,10 @@ class _Bag:
                            f'cannot be decoded ({type(exc).__name__}: {exc})') from exc
 
 
-def _stamp_ns(stamp):
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 def _header_stamp(raw):
     """header.stamp [ns] straight from the CDR bytes of a message that starts with a Header."""
     endian = '<' if raw[1] & 1 else '>'
-    sec, nanosec = struct.unpack_from(endian + 'iI', raw, 4)
-    return sec * 1_000_000_000 + nanosec
+    return stamp_ns(*struct.unpack_from(endian + 'iI', raw, 4))
 
 
 class _JointStates:
@@ -665,7 +660,7 @@ class _JointStates:
         if pos + 8 * count > len(buf):
             raise ValueError('short position array')
         values = np.frombuffer(buf, dtype='<f8', count=count, offset=pos)
-        return sec * 1_000_000_000 + nanosec, names, values
+        return stamp_ns(sec, nanosec), names, values
 
 
 def bag_summary(path):
@@ -718,7 +713,7 @@ def _joint_state(decode, bag, connection, raw):
         return decode(raw)
     except (ValueError, struct.error, UnicodeDecodeError):
         msg = bag.deserialize(raw, connection)
-        return _stamp_ns(msg.header.stamp), tuple(msg.name), np.asarray(msg.position, float)
+        return stamp_to_ns(msg.header.stamp), tuple(msg.name), np.asarray(msg.position, float)
 
 
 def read_bag(path):

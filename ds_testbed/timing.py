@@ -4,8 +4,8 @@ from array import array
 
 import numpy as np
 
-__all__ = ['sample_time_ns', 'sample_index', 'stamp_to_ns', 'clock_drift_ppm', 'latency_tail',
-           'LatencyLog']
+__all__ = ['sample_time_ns', 'sample_index', 'stamp_ns', 'stamp_to_ns', 'split_ns', 'set_stamp',
+           'clock_drift_ppm', 'latency_tail', 'LatencyLog']
 
 _NS = 1_000_000_000
 
@@ -20,9 +20,24 @@ def sample_index(ns, fs):
     return int(round(ns * fs / _NS))
 
 
+def stamp_ns(sec, nanosec):
+    """The fields of a builtin_interfaces/Time (ints, or int64 arrays of them) -> ns."""
+    return sec * _NS + nanosec
+
+
 def stamp_to_ns(stamp):
-    """builtin_interfaces/Time -> ns."""
-    return stamp.sec * _NS + stamp.nanosec
+    """builtin_interfaces/Time (or a Duration) -> ns."""
+    return stamp_ns(int(stamp.sec), int(stamp.nanosec))
+
+
+def split_ns(ns):
+    """ns -> (sec, nanosec) of a builtin_interfaces/Time, nanosec in [0, 1e9)."""
+    return divmod(ns, _NS)
+
+
+def set_stamp(stamp, ns):
+    """Set a builtin_interfaces/Time (or Duration) message to `ns`."""
+    stamp.sec, stamp.nanosec = split_ns(ns)
 
 
 def clock_drift_ppm(k, arrival, fs):

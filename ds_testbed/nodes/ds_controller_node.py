@@ -22,10 +22,9 @@ from ds_sim.params import ParameterError
 from ..build import build_ds_controller, testbed_models
 from ..excitation import ExcitationGap, ExcitationStream
 from ..prediction import predict_peaks
-from .ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
-                         MASTERS, PROGRAM_COMMAND, SENSORS, LoopController,
-                         NodeFailure, main_for, set_stamp)
-from ..timing import sample_index, sample_time_ns, stamp_to_ns
+from .ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS, MASTERS,
+                         PROGRAM_COMMAND, SENSORS, LoopController, NodeFailure, main_for)
+from ..timing import sample_index, sample_time_ns, set_stamp, stamp_to_ns
 
 __all__ = ['DSControllerNode', 'main']
 

@@ -51,7 +51,7 @@ from ..report import ds_metrics, warning_lines
 from ..result import RunResult
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, MASTERS, SENSORS, TestbedNode,
                          main_for)
-from ..timing import sample_index
+from ..timing import sample_index, stamp_ns
 
 __all__ = ['FRFAnalyzerNode', 'main', 'TEST_SPECS', 'DRAIN_PERIOD']
 
@@ -110,7 +110,7 @@ class _Frames:
                 (buf[:, 12:offset] == np.frombuffer(block, np.uint8)).all():
             sec = np.ascontiguousarray(buf[:, 4:8]).view('<i4')[:, 0].astype(np.int64)
             nanosec = np.ascontiguousarray(buf[:, 8:12]).view('<u4')[:, 0].astype(np.int64)
-            stamps = sec * 1_000_000_000 + nanosec
+            stamps = stamp_ns(sec, nanosec)
             values = np.ascontiguousarray(buf[:, offset:offset + width]).view('<f8')
         else:
             rows = [self._decode(r) for r in new]

@@ -47,11 +47,11 @@ from ..daq_protocol import (COMMAND_CALIBRATION, RECORD_CHECK_SAMPLES, TABLE_3_2
 from ..excitation import ExcitationGap, ExcitationStream
 from ..master_clock import StartGate
 from ..rig_link import RigLink
-from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION,
-                         EXCITATION_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure,
-                         TestbedNode, main_for, set_stamp, with_run_id)
+from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
+                         LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for,
+                         with_run_id)
 from ..scenario import load_scenario, resolve
-from ..timing import sample_index, sample_time_ns, stamp_to_ns
+from ..timing import sample_index, sample_time_ns, set_stamp, stamp_to_ns
 
 __all__ = ['HardwareBridgeNode', 'main']
 

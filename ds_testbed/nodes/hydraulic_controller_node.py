@@ -14,9 +14,9 @@ from std_msgs.msg import String
 
 from ds_controller.frame_inputs import CommandDelay, FrameInputs
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
-                         LoopController, main_for, set_stamp)
+                         LoopController, main_for)
 from ..testbed_file import build_hydraulic
-from ..timing import sample_index, sample_time_ns, stamp_to_ns
+from ..timing import sample_index, sample_time_ns, set_stamp, stamp_to_ns
 
 __all__ = ['HydraulicControllerNode', 'main']
 

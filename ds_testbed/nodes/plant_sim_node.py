@@ -22,10 +22,9 @@ from trajectory_msgs.msg import JointTrajectory
 from ..build import build_plant
 from ..excitation import ExcitationGap, ExcitationStream
 from ..master_clock import MissCounter, RunTimer, StartGate, TickClock
-from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
-                         LOOP_QOS, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
-                         TestbedNode, main_for, set_stamp)
-from ..timing import LatencyLog, sample_index, sample_time_ns, stamp_to_ns
+from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
+                         RECORDER_PROGRESS, SENSORS, VALVE_COMMAND, TestbedNode, main_for)
+from ..timing import LatencyLog, sample_index, sample_time_ns, set_stamp, stamp_to_ns
 
 __all__ = ['PlantSimNode', 'main']
 

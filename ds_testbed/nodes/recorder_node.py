@@ -39,6 +39,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ds_sim.params import ParameterError
 from ..recorder import BagWriter
+from ..timing import split_ns
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS,
                          DIAGNOSTICS_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
@@ -81,7 +82,7 @@ def msgtype_of(cls):
 def qos_dict(profile):
     """An rclpy QoSProfile as the rosbag2 offered-QoS mapping (see `recorder.qos_from`)."""
     def duration(d):
-        return {'sec': d.nanoseconds // 1_000_000_000, 'nsec': d.nanoseconds % 1_000_000_000}
+        return dict(zip(('sec', 'nsec'), split_ns(d.nanoseconds)))
     return {'history': profile.history.name.lower(), 'depth': int(profile.depth),
             'reliability': profile.reliability.name.lower(),
             'durability': profile.durability.name.lower(),

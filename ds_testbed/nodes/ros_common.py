@@ -57,7 +57,7 @@ __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'APPLIED_COMMAND', 'EX
            'CONFIG', 'RECORDER_PROGRESS',
            'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
            'DIAGNOSTICS_QOS', 'MASTERS', 'END_STATES', 'new_run_id', 'with_run_id',
-           'TestbedNode', 'LoopController', 'NodeFailure', 'run_nodes', 'main_for', 'set_stamp',
+           'TestbedNode', 'LoopController', 'NodeFailure', 'run_nodes', 'main_for',
            'teardown', 'TeardownWatchdog', 'TEARDOWN_TIMEOUT', 'HANG_HOOK']
 
 
@@ -110,9 +110,6 @@ def with_run_id(overrides):
         return overrides
     return (f'run_id:={new_run_id()}',) + overrides
 
-
-def set_stamp(stamp, ns):
-    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
 def _descriptor(p):

@@ -11,9 +11,8 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..excitation import build_excitation
-from .ros_common import (CLOCK, EXCITATION, EXCITATION_QOS, LOOP_QOS, TestbedNode, main_for,
-                         set_stamp)
-from ..timing import sample_index, sample_time_ns, stamp_to_ns
+from .ros_common import (CLOCK, EXCITATION, EXCITATION_QOS, LOOP_QOS, TestbedNode, main_for)
+from ..timing import sample_index, sample_time_ns, set_stamp, stamp_to_ns
 
 __all__ = ['SignalGeneratorNode', 'main']
 
@@ -70,7 +69,7 @@ class SignalGeneratorNode(TestbedNode):
 
 def _duration(ns):
     d = Duration()
-    d.sec, d.nanosec = divmod(ns, 1_000_000_000)
+    set_stamp(d, ns)
     return d
 
 
