@@ -39,7 +39,7 @@ from scipy import signal as sps
 from ds_sim.params import ParameterError, check_finite, check_nonnegative, check_positive
 from ds_sim.units import G
 
-__all__ = ['G', 'DEFAULT_FS', 'Signal', 'MultisinePeriod', 'SignalStreamer', 'build_signal',
+__all__ = ['G', 'DEFAULT_FS', 'Signal', 'MultisinePeriod', 'build_signal',
            'signal_types', 'multisine', 'multisine_period', 'schroeder_phases',
            'crest_factor', 'elcentro', 'load_elcentro', 'sine', 'harmonic', 'square',
            'sawtooth', 'triangle', 'chirp', 'sequence', 'pad_quiet', 'apply_fade']
@@ -1161,95 +1161,3 @@ def _build(description, fs):
         if key not in arguments:
             raise ParameterError(key, None, f"given (required for type '{kind}')")
     return function(**arguments)
-
-
-# --------------------------------------------------------------------------- streaming
-
-class SignalStreamer:
-    """Hands out the samples of a signal in chunks, for a node that streams ahead.
-
-    Parameters
-    ----------
-    signal : Signal or array_like
-        The signal (its samples are copied).
-    chunk_size : int
-        Samples per chunk (>= 1).
-    pad_last : bool
-        Fill the last chunk up to `chunk_size` with zeros (quiet) instead of returning it short.
-
-    Examples
-    --------
-    >>> streamer = SignalStreamer(sine(1.0, 1.0, duration=1.0), chunk_size=100)
-    >>> chunks = list(streamer)
-    >>> len(chunks), chunks[-1].size, streamer.exhausted
-    (11, 24, True)
-    """
-
-    def __init__(self, signal, chunk_size, pad_last=False):
-        samples = signal.samples if isinstance(signal, Signal) else signal
-        samples = np.array(samples, dtype=float)
-        if samples.ndim != 1:
-            raise ParameterError('signal', f'array of shape {samples.shape}', '1-D samples')
-        samples.setflags(write=False)
-        self._samples = samples
-        self.chunk_size = _integer('chunk_size', chunk_size, 1)
-        if not isinstance(pad_last, (bool, np.bool_)):
-            raise ParameterError('pad_last', pad_last, 'True or False')
-        self.pad_last = bool(pad_last)
-        self._position = 0
-
-    @property
-    def total(self):
-        """Number of samples of the signal."""
-        return int(self._samples.size)
-
-    @property
-    def position(self):
-        """Index of the next sample to hand out."""
-        return self._position
-
-    @property
-    def remaining(self):
-        """Samples not yet handed out."""
-        return self.total - self._position
-
-    @property
-    def exhausted(self):
-        """True once every sample has been handed out."""
-        return self._position >= self.total
-
-    @property
-    def n_chunks(self):
-        """Number of `chunk_size` chunks the whole signal makes (the last may be short)."""
-        return -(-self.total // self.chunk_size)
-
-    def next_chunk(self, size=None):
-        """The next samples.
-
-        Parameters
-        ----------
-        size : int, optional
-            Samples wanted (default `chunk_size`).
-
-        Returns
-        -------
-        numpy.ndarray
-            A new array of `size` samples; shorter at the end unless `pad_last`; empty once
-            exhausted.
-        """
-        size = self.chunk_size if size is None else _integer('size', size, 1)
-        if self.exhausted:
-            return np.zeros(0)
-        chunk = self._samples[self._position:self._position + size].copy()
-        self._position += chunk.size
-        if self.pad_last and chunk.size < size:
-            chunk = np.concatenate([chunk, np.zeros(size - chunk.size)])
-        return chunk
-
-    def reset(self):
-        """Start again from the first sample."""
-        self._position = 0
-
-    def __iter__(self):
-        while not self.exhausted:
-            yield self.next_chunk()

@@ -327,34 +327,6 @@ def test_fade_in_out_raised_cosine():
     assert np.all(np.diff(envelope[ok]) > 0)
 
 
-# --------------------------------------------------------------------------- streaming
-
-@pytest.mark.parametrize('chunk', [1, 7, 1000, 26112, 30000])
-def test_streamer_reassembles_exact_signal(example, chunk):
-    streamer = sg.SignalStreamer(example, chunk)
-    assert not streamer.exhausted
-    chunks = list(streamer)
-    assert streamer.exhausted and streamer.remaining == 0
-    assert len(chunks) == streamer.n_chunks
-    assert all(c.size == chunk for c in chunks[:-1])
-    assert np.concatenate(chunks).tobytes() == example.samples.tobytes()
-    assert streamer.next_chunk().size == 0
-    streamer.reset()
-    assert streamer.position == 0 and not streamer.exhausted
-
-
-def test_streamer_pads_last_chunk_and_takes_other_sizes():
-    data = np.arange(10.0)
-    streamer = sg.SignalStreamer(data, 4, pad_last=True)
-    assert streamer.next_chunk(size=3).tolist() == [0, 1, 2]
-    assert streamer.next_chunk().tolist() == [3, 4, 5, 6]
-    assert streamer.next_chunk().tolist() == [7, 8, 9, 0]
-    assert streamer.exhausted
-    data[0] = 99.0                                  # the streamer holds its own copy
-    streamer.reset()
-    assert streamer.next_chunk()[0] == 0.0
-
-
 # --------------------------------------------------------------------------- refusals
 
 def _with(**changes):
@@ -451,15 +423,6 @@ def test_refusal_prefix_and_fs_conflict():
     with pytest.raises(ParameterError) as info:
         sg.build_signal(['multisine'])
     assert info.value.name == 'description'
-
-
-def test_streamer_refusals():
-    with pytest.raises(ParameterError) as info:
-        sg.SignalStreamer(np.zeros(10), 0)
-    assert info.value.name == 'chunk_size'
-    with pytest.raises(ParameterError) as info:
-        sg.SignalStreamer(np.zeros((2, 5)), 4)
-    assert info.value.name == 'signal'
 
 
 def test_signal_types_lists_keys():
