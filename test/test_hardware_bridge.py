@@ -255,13 +255,13 @@ def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(tmp_p
         assert state() == 'unconfigured'
         assert change(Transition.TRANSITION_CONFIGURE)
         assert state() == 'inactive'
-        assert bridge.description.channels == bridge.channels
+        assert bridge.link.description.channels == bridge.channels
         assert change(Transition.TRANSITION_ACTIVATE)
         assert state() == 'active'
         end = time.monotonic() + 60
-        while bridge.k < 2 * FS and time.monotonic() < end:     # two seconds of streaming
+        while bridge.link.k < 2 * FS and time.monotonic() < end:     # two seconds of streaming
             time.sleep(0.05)
-        assert bridge.k >= 2 * FS
+        assert bridge.link.k >= 2 * FS
         assert change(Transition.TRANSITION_DEACTIVATE)
         assert state() == 'inactive'
         end = time.monotonic() + 10
@@ -269,7 +269,7 @@ def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(tmp_p
             time.sleep(0.02)
         assert 'deactivated' in bridge.end_reason and bridge.exit_code == 1
         assert change(Transition.TRANSITION_CLEANUP)
-        assert state() == 'unconfigured' and bridge.transport is None
+        assert state() == 'unconfigured' and bridge.link.transport is None
         assert change(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
         assert state() == 'finalized'
     finally:
@@ -283,7 +283,7 @@ def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(tmp_p
     assert 'stopped by the bridge' in out, out + err
     emulator = np.load(record)
     assert len(emulator['applied_volts']) < 30 * FS
-    assert bridge.ramp_start == bridge.trip_sample + 1
+    assert bridge.link.ramp_start == bridge.link.trip_sample + 1
     assert_ramp_to_zero(emulator)
 
 
@@ -373,7 +373,7 @@ def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_p
     assert len(result.frames) == int(result.statistics['published'])
     assert 'stopped by the bridge at sample' in out
     volts = emulator['applied_volts']
-    assert int(emulator['ramp_from']) > bridge.trip_sample and volts[-1] == 0.0
+    assert int(emulator['ramp_from']) > bridge.link.trip_sample and volts[-1] == 0.0
     applied = _applied_commands(bag)                     # the bag's record of what the rig did
     ticks = np.rint(read_stamps(bag, APPLIED_COMMAND) * (FS / 1e9)).astype(int)
     assert len(applied) == len(result.frames) and applied[-1] == 0.0
@@ -529,7 +529,7 @@ def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_targ
     assert code == 1 and result.status == 'failed'
     assert 'no sensor frame for 0.5 s' in result.reason and 'STOP sent' in result.reason
     assert len(result.frames) <= 2 * FS + 1       # nothing after the silence began
-    assert bridge.trip_sample == 2 * FS - 1 and bridge.ramp_start == 2 * FS
+    assert bridge.link.trip_sample == 2 * FS - 1 and bridge.link.ramp_start == 2 * FS
     assert_ramp_to_zero(emulator)           # the rig kept ticking: the ramp reached it
     assert not [p for p in check_bag(bag) if 'out of order' in p or 'duplicated' in p]
 
@@ -545,7 +545,7 @@ def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine_on_target, tm
     assert np.all(np.isfinite(result.frames))
     samples = np.rint(read_stamps(bag) * (FS / 1e9)).astype(int)
     assert 2048 not in samples and samples.max() > 2048   # the NaN frame not, the ramp's are
-    assert bridge.trip_sample == bridge.ramp_start == 2048
+    assert bridge.link.trip_sample == bridge.link.ramp_start == 2048
     assert_ramp_to_zero(emulator)
     assert 'target interlock tripped: program command is nan' in out   # it saw the NaN too
 
