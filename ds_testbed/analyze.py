@@ -79,10 +79,13 @@ class FRFCase(typing.NamedTuple):
 
 def frf_unit(input_channel, output_channel):
     """The unit of an FRF from `input_channel` to `output_channel`: '-' for like units, else
-    output/input, a compound unit in parentheses (``N/(m/s^2)``, ``(m/s^2)/m``)."""
+    output/input, a compound unit in parentheses (``N/(m/s^2)``, ``(m/s^2)/m``, ``1/(m/s^2)``
+    for a dimensionless output such as a pore-pressure ratio)."""
     out, inp = (u if '/' not in u else f'({u})'
                 for u in map(channel_unit, (output_channel, input_channel)))
-    return '-' if out == inp else f'{out}/{inp}'
+    if out == inp:
+        return '-'
+    return out if inp == '-' else f"{'1' if out == '-' else out}/{inp}"
 
 
 def _auto_target(plant_p, ds_p, excitation):

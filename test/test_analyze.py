@@ -115,3 +115,17 @@ def test_a_record_is_judged_only_where_it_excites_and_the_estimate_holds():
     judged_lines = [f for f in est.freq[judged] if coherence[np.searchsorted(est.freq, f)]
                     >= MIN_COHERENCE]
     assert len(judged_lines) >= comparison.magnitude.n_lines       # none below the threshold
+
+
+def test_the_analyser_can_name_every_channel_of_every_plant_with_its_unit():
+    """One channel list (ds_sim.channels): every fixed channel of every plant is an input and
+    an output the FRF can be asked for, and each has a unit, the soil channels included."""
+    from ds_sim.channels import PLANT_CHANNELS, channel_unit
+    from ds_testbed.analyze import INPUTS, OUTPUTS, frf_unit
+    every = {c for channels in PLANT_CHANNELS.values() for c in channels}
+    assert every <= set(INPUTS) and every <= set(OUTPUTS)
+    assert frf_unit('table_accel', 'cap_accel') == '-'
+    assert frf_unit('cap_accel', 'pile_head_moment') == 'N m/(m/s^2)'
+    assert frf_unit('table_accel', 'soil_ru_1500mm') == '1/(m/s^2)'
+    assert frf_unit('soil_ru_1500mm', 'cap_disp') == 'm'
+    assert channel_unit('soil_tau_250mm') == 'Pa' and channel_unit('no_such') is None
