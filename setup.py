@@ -8,7 +8,7 @@ PACKAGE = 'ds_testbed'
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=['ds_sim', 'ds_controller', 'ds_testbed', 'ds_testbed.nodes'],
+    packages=['ds_sim', 'ds_controller', 'ds_testbed', 'ds_testbed.bag', 'ds_testbed.nodes'],
     package_data={'ds_testbed': ['data/*.txt']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),

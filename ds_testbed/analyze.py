@@ -44,7 +44,7 @@ from .build import build_vs, testbed_models
 from .excitation import build_excitation
 from .frf import periodic_frf, welch_frf
 from .metrics import BandError, complex_error, magnitude_error_db, phase_error_deg
-from .recorder import BagError, read_bag
+from .bag import BagError, read_bag
 from .report import ds_metrics, time_history_metrics, warning_lines
 from .report_tool import bag_and_out
 from .scenario import node_parameters

@@ -67,7 +67,7 @@ def in_process(scenario, repeats=3):
 
 def one_process(scenario, bag):
     from .nodes.graph import run_graph
-    from .recorder import read_bag
+    from .bag import read_bag
     start = time.perf_counter()
     code, _ = run_graph(scenario, bag=bag, timeout=600)
     wall = time.perf_counter() - start
@@ -97,7 +97,7 @@ def wall_clock(scenario, bag, overrides=()):
     """Loop nodes in this process, the recorder in its own (as in the lab); `overrides`:
     ``name:=value`` for every node."""
     from .nodes.graph import run_graph
-    from .recorder import read_bag
+    from .bag import read_bag
     from .nodes.ros_common import new_run_id
     run_id = f'run_id:={new_run_id()}'
     recorder = _start_recorder(scenario, bag, run_id)
@@ -113,7 +113,7 @@ def wall_clock(scenario, bag, overrides=()):
 
 
 def separate_processes(scenario, *options):
-    from .recorder import read_bag
+    from .bag import read_bag
     start = time.perf_counter()
     out = subprocess.run(['bash', str(REPO / 'scripts' / 'ds_test.sh'), *options,
                           str(scenario)], capture_output=True, text=True, timeout=900)
@@ -134,7 +134,7 @@ def rig_one_process(scenario, bag):
     """Bridge, DS controller and generator in this process, the recorder and the emulator in
     their own."""
     from .nodes.hardware_bridge_node import run_rig_graph, start_emulator
-    from .recorder import read_bag
+    from .bag import read_bag
     from .nodes.ros_common import new_run_id
     emulator, port = start_emulator(scenario)
     run_id = f'run_id:={new_run_id()}'

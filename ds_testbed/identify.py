@@ -83,7 +83,7 @@ from ds_sim.params import ParameterError, default_testbed_file, from_mapping
 from .excitation import build_excitation
 from .frf import periodic_frf
 from .metrics import complex_error
-from .recorder import BagError, read_bag
+from .bag import BagError, read_bag
 from .report_tool import bag_and_out
 from .testbed_file import hydraulic_gains
 

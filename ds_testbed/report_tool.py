@@ -11,7 +11,7 @@ from pathlib import Path
 import yaml
 
 from ds_sim.params import ParameterError
-from .recorder import BagError, check_bag, read_bag
+from .bag import BagError, check_bag, read_bag
 from .report import ds_metrics, plot_time_histories, summary_lines, verdict_line
 
 __all__ = ['main', 'report_run', 'bag_and_out', 'recording_losses', 'ramp_claim_problems']

@@ -135,7 +135,7 @@ def _run_graph(path, bag, domain_id, timeout):
     """`path` through the ROS graph (ds-graph) in a subprocess on its own ROS domain, discovery
     on this machine only; returns the bag's `RunResult`, or raises ValueError saying why
     there is none."""
-    from .recorder import BagError, read_bag
+    from .bag import BagError, read_bag
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', MPLBACKEND='Agg')
     try:

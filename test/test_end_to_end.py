@@ -13,7 +13,7 @@ import yaml
 
 from ds_testbed.nodes.plant_sim_node import RECORDER_WINDOW
 from ds_testbed.excitation import build_excitation
-from ds_testbed.recorder import bag_summary, check_bag, read_bag
+from ds_testbed.bag import bag_summary, check_bag, read_bag
 from ds_testbed.runner import resolve_scenario
 from ds_testbed.timing import sample_index, stamp_to_ns
 from helpers import MISTAKES, ds_test, exit_codes, mistaken_scenario, run, run_dir_of, start

@@ -8,7 +8,7 @@ import yaml
 
 from ds_testbed.analyze import analyze
 from ds_testbed.nodes.graph import run_graph
-from ds_testbed.recorder import read_bag, typestore
+from ds_testbed.bag import read_bag, typestore
 from ds_testbed.nodes.ros_common import NodeFailure
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from ds_testbed.nodes.graph import main as graph_main, run_graph
-from ds_testbed.recorder import bag_summary, check_bag, read_bag
+from ds_testbed.bag import bag_summary, check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.nodes.ros_common import NodeFailure
 from ds_testbed.runner import run_scenario
@@ -20,7 +20,7 @@ CONFIG = Path(__file__).resolve().parent.parent / 'config'
 
 def read_bag_or_status(bag):
     """The master's end-of-test message (a bag without frames has no RunResult)."""
-    from ds_testbed.recorder import typestore
+    from ds_testbed.bag import typestore
     from rosbags.rosbag2 import Reader
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic == '/diagnostics']
@@ -348,7 +348,7 @@ def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default
     and the bag keeps the forged status as it came but takes its end from this run's master."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rosbags.rosbag2 import Reader
-    from ds_testbed.recorder import typestore
+    from ds_testbed.bag import typestore
     from ds_testbed.nodes.ros_common import DIAGNOSTICS, DIAGNOSTICS_QOS
     forged = DiagnosticArray(status=[DiagnosticStatus(
         name='plant_sim', message='test finished',
@@ -406,7 +406,7 @@ def test_a_foreign_recorder_config_first_leaves_the_bag_this_runs(short_default,
     'no end-of-test status of the master')."""
     from rosbags.rosbag2 import Reader
     from std_msgs.msg import String
-    from ds_testbed.recorder import typestore
+    from ds_testbed.bag import typestore
     from ds_testbed.nodes.ros_common import CONFIG, CONFIG_QOS
     foreign = String(data=yaml.safe_dump({
         'node': 'recorder', 'spec': 'recorder', 'bag': '/elsewhere/bag',
@@ -454,7 +454,7 @@ def test_two_graphs_on_one_domain_fail_each_other_as_cross_talk(tmp_path):
     import subprocess
     import sys
     from helpers import start
-    from ds_testbed.recorder import BagError
+    from ds_testbed.bag import BagError
     from ds_testbed.topics import SENSORS
     data = yaml.safe_load((CONFIG / 'ds_default.yaml').read_text())
     data['signal_generator']['ros__parameters'] = {

@@ -17,7 +17,7 @@ import pytest
 from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.daq_protocol import COMMAND_CALIBRATION
 from ds_testbed.nodes.hardware_bridge_node import run_rig_graph, start_emulator
-from ds_testbed.recorder import check_bag, read_bag, read_stamps
+from ds_testbed.bag import check_bag, read_bag, read_stamps
 from ds_testbed.report import ds_metrics
 from ds_testbed.report_tool import ramp_claim_problems
 from ds_testbed.timing import clock_drift_ppm, latency_tail
@@ -92,7 +92,7 @@ def assert_every_published_frame_once(result, bag):
 def _applied_commands(bag):
     """The /testbed/applied_command values of a bag [m], in bag order."""
     from rosbags.rosbag2 import Reader
-    from ds_testbed.recorder import typestore
+    from ds_testbed.bag import typestore
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic == APPLIED_COMMAND]
         return np.array([typestore().deserialize_cdr(raw, c.msgtype).position[0]

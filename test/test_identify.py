@@ -21,7 +21,7 @@ from ds_testbed.daq_emulator import run_rig_in_process
 from ds_testbed.nodes.graph import run_graph
 from ds_testbed.identify import (AMD_FITTED, IdentificationError, identify_amd, identify_ps,
                                  loop_model_of, main, write_testbed)
-from ds_testbed.recorder import read_bag
+from ds_testbed.bag import read_bag
 from ds_testbed.runner import run_scenario
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'

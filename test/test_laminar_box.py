@@ -18,7 +18,7 @@ from ds_sim.soil import G, SoilParams
 from ds_sim.channels import PLANT_CHANNELS
 from ds_sim.testbed import TestbedPlant as Plant
 from ds_testbed.build import build_plant, sensor_channels
-from ds_testbed.recorder import check_bag, read_bag
+from ds_testbed.bag import check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import run_scenario
 from helpers import ds_test, run

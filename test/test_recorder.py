@@ -13,12 +13,12 @@ import pytest
 import yaml
 
 from ds_sim.params import ParameterError
-from ds_testbed import recorder, topics
-from ds_testbed.recorder import (BagError, BagWriter, bag_summary, check_bag,
+from ds_testbed import bag, topics
+from ds_testbed.bag import (BagError, BagWriter, bag_summary, check_bag,
                                  check_sample_stamps, read_bag, read_stamps, salvage)
 from ds_testbed.timing import sample_time_ns
 
-TS = recorder.typestore()
+TS = bag.typestore()
 T = TS.types
 CHANNELS = ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
             'load_cell')
@@ -161,7 +161,7 @@ def test_no_master_status_is_unknown(tmp_path):
 
 def test_fast_joint_state_decoder_agrees_with_rosbags():
     rng = np.random.default_rng(1)
-    decode = recorder._JointStates()
+    decode = bag.cdr.JointStateDecoder()
     names = []
     for i in range(300):
         if i % 3 == 0:                             # else the same names as the previous one
@@ -201,24 +201,24 @@ def test_writer_close_is_idempotent_and_final(tmp_path):
 
 
 def test_qos_mapping_is_checked():
-    q = recorder.qos_from(dict(LOOP, deadline={'sec': 1, 'nsec': 5}, liveliness='automatic'))
+    q = bag.qos_from(dict(LOOP, deadline={'sec': 1, 'nsec': 5}, liveliness='automatic'))
     assert (q.depth, q.reliability.name, q.deadline.sec, q.liveliness.name) == \
         (1000, 'RELIABLE', 1, 'AUTOMATIC')
     with pytest.raises(ValueError, match='reliability'):
-        recorder.qos_from(dict(LOOP, reliability='sometimes'))
+        bag.qos_from(dict(LOOP, reliability='sometimes'))
     with pytest.raises(ValueError, match='lacks'):
-        recorder.qos_from({'depth': 1})
+        bag.qos_from({'depth': 1})
 
 
 # -- salvage ---------------------------------------------------------------------------------
 KILLED_WRITER = textwrap.dedent('''
     import sys, time
     import numpy as np
-    from ds_testbed import recorder, topics
+    from ds_testbed import bag, topics
     from ds_testbed.timing import sample_time_ns
     sys.path.insert(0, sys.argv[2])
     from test_recorder import joint_state, CHANNELS, frame_values, string, LOOP, CONF
-    w = recorder.BagWriter(sys.argv[1])
+    w = bag.BagWriter(sys.argv[1])
     w.add_topic(topics.CONFIG, 'std_msgs/msg/String', CONF)
     w.add_topic(topics.SENSORS, 'sensor_msgs/msg/JointState', LOOP)
     w.write(topics.CONFIG, time.time_ns(), string('fs: 1024'))
@@ -391,19 +391,19 @@ def ros():
 
 
 def test_recorded_topics_have_the_declared_types_and_qos(ros):
-    from ds_testbed import recorder_node
+    from ds_testbed.nodes import recorder_node
     assert {t: recorder_node.msgtype_of(c) for t, (c, _q) in recorder_node.RECORDED.items()} \
         == topics.TOPIC_TYPES
     for topic, (cls, qos) in recorder_node.RECORDED.items():
-        assert recorder.qos_from(recorder_node.qos_dict(qos)).depth == qos.depth
+        assert bag.qos_from(recorder_node.qos_dict(qos)).depth == qos.depth
 
 
 def _fake_plant(n, fs, finish=True):
     """A 'plant_sim' master: config, n sensor frames and commands once the recorder listens,
     then (if `finish`) the end-of-test status."""
     from sensor_msgs.msg import JointState
-    from ds_testbed.nodes.ros_common import (LOOP_QOS, PROGRAM_COMMAND, SENSORS, TestbedNode,
-                                       set_stamp)
+    from ds_testbed.nodes.ros_common import LOOP_QOS, PROGRAM_COMMAND, SENSORS, TestbedNode
+    from ds_testbed.timing import set_stamp
 
     class FakePlant(TestbedNode):
         def __init__(self):

@@ -8,7 +8,7 @@ import xml.etree.ElementTree as ET
 import pytest
 import yaml
 
-from ds_testbed.recorder import read_bag
+from ds_testbed.bag import read_bag
 from helpers import REPO, ds_test, run
 
 POLICY = REPO / 'config' / 'sros2' / 'policy.xml'

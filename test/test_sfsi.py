@@ -15,7 +15,7 @@ import yaml
 from ds_sim.params import ParameterError
 from ds_sim.soil import G, SoilParams
 from ds_testbed import analyze, sfsi, topics
-from ds_testbed.recorder import BagWriter
+from ds_testbed.bag import BagWriter
 from ds_testbed.result import RunResult
 from ds_testbed.runner import run_scenario
 from ds_testbed.scenario import resolve

@@ -46,7 +46,8 @@ from ds_sim.params import ParameterError
 from ..analyze import compare_cases, estimation_blocks, frf_cases, write_frf
 from ..build import sensor_channels
 from ..excitation import build_excitation
-from ..recorder import _JointStates, check_sample_stamps
+from ..bag import check_sample_stamps
+from ..bag.cdr import JointStateDecoder
 from ..report import ds_metrics, warning_lines
 from ..result import RunResult
 from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, MASTERS, SENSORS, TestbedNode,
@@ -79,7 +80,7 @@ class _Frames:
         self.channels = None
         self.stamps = np.empty(0, dtype=np.int64)             # [ns]
         self.values = None                                    # (n, channels)
-        self._decode = _JointStates()
+        self._decode = JointStateDecoder()
         self._layout = None        # (length, offset of the positions, bytes 0:4, bytes 12:offset)
 
     def __len__(self):

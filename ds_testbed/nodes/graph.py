@@ -128,7 +128,7 @@ def main(argv=None):
 
 def _print_summary(bag):
     """ds-report's summary of the recorded test (its files in the bag directory)."""
-    from ..recorder import BagError
+    from ..bag import BagError
     from ..report_tool import report_run
     try:
         lines, _, _ = report_run(bag, bag)

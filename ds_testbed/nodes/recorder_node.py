@@ -5,7 +5,7 @@ the loop topics a deeper reader history (`READER_QOS`: this process may lag behi
 message is written with its receive time (``time.time_ns()``) as bag time, its ``header.stamp``
 is the sample time. The offered QoS stored in the bag is the project's own profile of the topic
 (the graph does not carry history/depth). A timer flushes the bag every `FLUSH_PERIOD` s, so a
-SIGKILL loses at most that much (then `ds_testbed.recorder.salvage`).
+SIGKILL loses at most that much (then `ds_testbed.bag.salvage`).
 
 End of the recording:
 
@@ -38,7 +38,7 @@ from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
 from ds_sim.params import ParameterError
-from ..recorder import BagWriter
+from ..bag import BagWriter
 from ..timing import split_ns
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS,
                          DIAGNOSTICS_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
@@ -130,10 +130,10 @@ class RecorderNode(TestbedNode):
                 {'bag': str(self.bag_path), 'topics': list(RECORDED)}))
             self._bag.write(CONFIG, time.time_ns(), self._own_config)
             self.counts[CONFIG] += 1
+            self.get_logger().info(f'recording {len(RECORDED)} topics into {self.bag_path}')
         except BaseException:
             self._bag.close()          # a readable (empty) bag, whatever went wrong
             raise
-        self.get_logger().info(f'recording {len(RECORDED)} topics into {self.bag_path}')
 
     # -- the end-of-test protocol, with a drain period ---------------------------------------
     @property
@@ -267,12 +267,13 @@ class _StandaloneRecorder(RecorderNode):
     from another process, 500 of 60 000 lost without, none with the freeze."""
 
     def __init__(self, **kwargs):
-        super().__init__(**kwargs)
         try:
+            super().__init__(**kwargs)
             gc.collect()
             gc.freeze()
-        except BaseException:            # Ctrl-C here (main_for: exit 130): a closed bag
-            self._close_bag()
+        except BaseException:            # Ctrl-C from the first line on (main_for: exit 130)
+            if getattr(self, '_bag', None) is not None:
+                self._close_bag()        # a closed bag
             raise
 
 
