@@ -133,7 +133,8 @@ RIG_MEASURE = {'max_missed': 100000000, 'limit.rate': 1000.0, 'bench_mode': True
 def rig_one_process(scenario, bag):
     """Bridge, DS controller and generator in this process, the recorder and the emulator in
     their own."""
-    from .nodes.hardware_bridge_node import run_rig_graph, start_emulator
+    from .daq_emulator import start_emulator
+    from .nodes.graph import run_rig_graph
     from .bag import read_bag
     from .nodes.ros_common import new_run_id
     emulator, port = start_emulator(scenario)

@@ -21,6 +21,7 @@ import dataclasses
 import gc
 import heapq
 import math
+import subprocess
 import sys
 import threading
 import time
@@ -461,6 +462,18 @@ class DaqEmulator:
                  ramp_from=-1 if self.ramp_from is None else self.ramp_from,
                  **{k: v for k, v in self.sender.counts.items()}, rejected=self.rejected,
                  unauthenticated=self.transport.unauthenticated)
+
+
+def start_emulator(scenario, *options, record=None):
+    """Start ``daq_emulator`` on an ephemeral 127.0.0.1 port; returns (process, port)."""
+    cmd = [sys.executable, '-m', 'ds_testbed.daq_emulator', str(scenario), '--port', '0',
+           *map(str, options)] + (['--record', str(record)] if record else [])
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    if 'listening on' not in line:
+        proc.wait(timeout=30)
+        raise RuntimeError(f'daq_emulator did not start: {line}{proc.stderr.read()}')
+    return proc, int(line.split('listening on ')[1].split(',')[0].rsplit(':', 1)[1])
 
 
 def _mapping(items, flag):

@@ -14,10 +14,10 @@ import time
 import numpy as np
 import pytest
 
-from ds_testbed.daq_emulator import run_rig_in_process
-from ds_testbed.daq_protocol import COMMAND_CALIBRATION
-from ds_testbed.nodes.hardware_bridge_node import run_rig_graph, start_emulator
 from ds_testbed.bag import check_bag, read_bag, read_stamps
+from ds_testbed.daq_emulator import run_rig_in_process, start_emulator
+from ds_testbed.daq_protocol import COMMAND_CALIBRATION
+from ds_testbed.nodes.graph import run_rig_graph
 from ds_testbed.report import ds_metrics
 from ds_testbed.report_tool import ramp_claim_problems
 from ds_testbed.timing import clock_drift_ppm, latency_tail

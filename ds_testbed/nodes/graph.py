@@ -20,15 +20,22 @@ from .ros_common import NodeFailure, run_nodes, teardown, with_run_id
 from ..runner import build_scenario
 from ..scenario import read_parameters_file
 
-__all__ = ['node_classes', 'run_graph', 'check_scenario', 'main']
+__all__ = ['node_classes', 'run_graph', 'run_rig_graph', 'check_scenario', 'main']
 
 
-def node_classes(with_recorder, with_analyzer=False):
-    from ds_testbed.nodes.ds_controller_node import DSControllerNode
-    from ds_testbed.nodes.hydraulic_controller_node import HydraulicControllerNode
-    from ds_testbed.nodes.plant_sim_node import PlantSimNode
+def node_classes(with_recorder, with_analyzer=False, rig=False):
+    """The node classes of a graph, in the order they are built: the observers (frf_analyzer,
+    recorder) first, the master last; `rig`: the hardware bridge instead of plant_sim and
+    the hydraulic controller."""
+    from .ds_controller_node import DSControllerNode
     from .signal_generator_node import SignalGeneratorNode
-    classes = [HydraulicControllerNode, DSControllerNode, SignalGeneratorNode, PlantSimNode]
+    if rig:
+        from .hardware_bridge_node import HardwareBridgeNode
+        classes = [DSControllerNode, SignalGeneratorNode, HardwareBridgeNode]
+    else:
+        from .hydraulic_controller_node import HydraulicControllerNode
+        from .plant_sim_node import PlantSimNode
+        classes = [HydraulicControllerNode, DSControllerNode, SignalGeneratorNode, PlantSimNode]
     if with_recorder:
         from .recorder_node import RecorderNode
         classes.insert(0, RecorderNode)
@@ -36,6 +43,39 @@ def node_classes(with_recorder, with_analyzer=False):
         from .frf_analyzer_node import FRFAnalyzerNode
         classes.insert(0, FRFAnalyzerNode)
     return classes
+
+
+def _arguments(scenario, recorded, bag, overrides, extra=()):
+    """The ROS arguments of every node: the scenario as parameters file, then `extra`, the
+    recorder's output, and `overrides` (with a run id, `with_run_id`), in that order."""
+    args = ['--ros-args', '--params-file', str(scenario),
+            '-p', f'with_recorder:={"true" if recorded else "false"}', *extra]
+    if bag:
+        args += ['-p', f'recorder:output:={bag}']
+    for item in with_run_id(overrides):
+        args += ['-p', item]
+    return args
+
+
+def _run(classes, args, timeout, exit_as=None, nodes=None):
+    """Build `classes` in a context of their own and spin them to the end of the test;
+    returns (the worst exit code, the nodes). Torn down here unless `exit_as` (then
+    `run_nodes` ends the process itself, its teardown bounded by a watchdog)."""
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context)
+    nodes = [] if nodes is None else nodes
+    try:
+        for cls in classes:
+            nodes.append(cls(context=context))
+    except BaseException:
+        teardown(nodes, context)
+        raise
+    try:
+        code = run_nodes(nodes, timeout=timeout, context=context, exit_as=exit_as)
+    finally:
+        if not exit_as:
+            teardown(nodes, context)
+    return code, nodes
 
 
 def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=False,
@@ -49,30 +89,21 @@ def run_graph(scenario, bag=None, overrides=(), timeout=None, external_recorder=
     section or `overrides`). `exit_as`: this process's name, for a teardown bounded by a
     watchdog (ds-graph; `ds_testbed.nodes.ros_common.run_nodes`).
     """
-    recorded = bool(bag) or external_recorder
-    args = ['--ros-args', '--params-file', str(scenario),
-            '-p', f'with_recorder:={"true" if recorded else "false"}']
-    if bag:
-        args += ['-p', f'recorder:output:={bag}']
-    if analyzer:
-        args += ['-p', f'frf_analyzer:output:={analyzer}', '-p', 'plant_sim:with_analyzer:=true']
-    for item in with_run_id(overrides):
-        args += ['-p', item]
-    context = rclpy.Context()
-    rclpy.init(args=args, context=context)
-    nodes = []
-    try:
-        for cls in node_classes(bool(bag), bool(analyzer)):
-            nodes.append(cls(context=context))
-    except BaseException:
-        teardown(nodes, context)
-        raise
-    try:
-        code = run_nodes(nodes, timeout=timeout, context=context, exit_as=exit_as)
-    finally:
-        if not exit_as:
-            teardown(nodes, context)
-    return code, nodes
+    extra = ['-p', f'frf_analyzer:output:={analyzer}', '-p', 'plant_sim:with_analyzer:=true'] \
+        if analyzer else []
+    args = _arguments(scenario, bool(bag) or external_recorder, bag, overrides, extra)
+    return _run(node_classes(bool(bag), bool(analyzer)), args, timeout, exit_as)
+
+
+def run_rig_graph(scenario, port, bag=None, overrides=(), timeout=None, nodes_out=None):
+    """The rig graph (hardware_bridge, ds_controller, signal_generator, and the recorder with
+    `bag`) in this process, against a target at 127.0.0.1:`port` (`daq_emulator.
+    start_emulator`), every node on ``clock: wall``; returns the worst exit code. `nodes_out`
+    (a list) receives the nodes."""
+    extra = ['-p', 'clock:=wall', '-p', f'hardware_bridge:rig_port:={port}',
+             '-p', f'hardware_bridge:rig_description:={scenario}']
+    args = _arguments(scenario, bool(bag), bag, overrides, extra)
+    return _run(node_classes(bool(bag), rig=True), args, timeout, nodes=nodes_out)[0]
 
 
 def _interrupt(signum, frame):

@@ -26,7 +26,6 @@ the command to zero over ``limit.ramp_time``, latches, is reported, STOPs the ri
 test. Exit status: 0 finished, 1 tripped or failed, 2 refused (parameters, protocol mismatch).
 """
 import ipaddress
-import sys
 import time
 
 import numpy as np
@@ -48,8 +47,7 @@ from ..excitation import ExcitationGap, ExcitationStream
 from ..master_clock import StartGate
 from ..rig_link import RigLink
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
-                         LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for,
-                         with_run_id)
+                         LOOP_QOS, PROGRAM_COMMAND, SENSORS, NodeFailure, TestbedNode, main_for)
 from ..scenario import load_scenario, resolve
 from ..timing import sample_index, sample_time_ns, set_stamp, stamp_to_ns
 
@@ -381,47 +379,3 @@ def _on_this_machine(host):
 
 def main(args=None):
     return main_for(HardwareBridgeNode, args)
-
-
-# -- running a rig test in one process (the tests and the benchmark) ---------------------------
-def start_emulator(scenario, *options, record=None):
-    """Start ``daq_emulator`` on an ephemeral 127.0.0.1 port; returns (process, port)."""
-    import subprocess
-    cmd = [sys.executable, '-m', 'ds_testbed.daq_emulator', str(scenario), '--port', '0',
-           *map(str, options)] + (['--record', str(record)] if record else [])
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    line = proc.stdout.readline()
-    if 'listening on' not in line:
-        proc.wait(timeout=30)
-        raise RuntimeError(f'daq_emulator did not start: {line}{proc.stderr.read()}')
-    return proc, int(line.split('listening on ')[1].split(',')[0].rsplit(':', 1)[1])
-
-
-def run_rig_graph(scenario, port, bag=None, overrides=(), timeout=None, nodes_out=None):
-    """The rig graph (hardware_bridge, ds_controller, signal_generator, and the recorder with
-    `bag`) in this process, against a target at 127.0.0.1:`port`, every node on ``clock:
-    wall``; returns the worst exit code. `nodes_out` (a list) receives the nodes."""
-    import rclpy
-    from ds_testbed.nodes.ds_controller_node import DSControllerNode
-    from .recorder_node import RecorderNode
-    from .ros_common import run_nodes, teardown
-    from .signal_generator_node import SignalGeneratorNode
-    args = ['--ros-args', '--params-file', str(scenario), '-p', 'clock:=wall',
-            '-p', f'with_recorder:={"true" if bag else "false"}',
-            '-p', f'hardware_bridge:rig_port:={port}',
-            '-p', f'hardware_bridge:rig_description:={scenario}']
-    if bag:
-        args += ['-p', f'recorder:output:={bag}']
-    for item in with_run_id(overrides):
-        args += ['-p', item]
-    context = rclpy.Context()
-    rclpy.init(args=args, context=context)
-    nodes = [] if nodes_out is None else nodes_out
-    classes = ([RecorderNode] if bag else []) + [DSControllerNode, SignalGeneratorNode,
-                                                 HardwareBridgeNode]
-    try:
-        for cls in classes:
-            nodes.append(cls(context=context))
-        return run_nodes(nodes, timeout=timeout, context=context)
-    finally:
-        teardown(nodes, context)
