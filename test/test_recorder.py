@@ -392,9 +392,9 @@ def ros():
 
 def test_recorded_topics_have_the_declared_types_and_qos(ros):
     from ds_testbed.nodes import recorder_node
-    assert {t: recorder_node.msgtype_of(c) for t, (c, _q) in recorder_node.RECORDED.items()} \
-        == topics.TOPIC_TYPES
+    assert set(recorder_node.RECORDED) == set(topics.TOPIC_TYPES)
     for topic, (cls, qos) in recorder_node.RECORDED.items():
+        assert f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}' == topics.TOPIC_TYPES[topic]
         assert bag.qos_from(recorder_node.qos_dict(qos)).depth == qos.depth
 
 

@@ -29,21 +29,18 @@ import gc
 import time
 from pathlib import Path
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.qos import HistoryPolicy, QoSProfile
 from rclpy.serialization import serialize_message
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import String, UInt64
-from trajectory_msgs.msg import JointTrajectory
+from std_msgs.msg import UInt64
 
 from ds_sim.params import ParameterError
 from ..bag import BagWriter
 from ..timing import split_ns
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, DIAGNOSTICS,
                          DIAGNOSTICS_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
-                         PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
-                         NodeFailure, TestbedNode, main_for)
+                         PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, TOPIC_TYPES, VALVE_COMMAND,
+                         NodeFailure, TestbedNode, main_for, message_class)
 
 __all__ = ['RecorderNode', 'RECORDED', 'READER_QOS', 'qos_dict', 'main']
 
@@ -62,21 +59,11 @@ READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16384,
                         reliability=LOOP_QOS.reliability, durability=LOOP_QOS.durability)
 
 # topic -> (message class, QoS of the publishers: the offered QoS written into the bag)
-RECORDED = {
-    SENSORS: (JointState, LOOP_QOS),
-    PROGRAM_COMMAND: (JointState, LOOP_QOS),
-    VALVE_COMMAND: (JointState, LOOP_QOS),
-    APPLIED_COMMAND: (JointState, LOOP_QOS),
-    EXCITATION: (JointTrajectory, EXCITATION_QOS),
-    CLOCK: (Clock, LOOP_QOS),
-    CONFIG: (String, CONFIG_QOS),
-    DIAGNOSTICS: (DiagnosticArray, DIAGNOSTICS_QOS),
-}
-
-
-def msgtype_of(cls):
-    """'sensor_msgs/msg/JointState' of the rclpy message class."""
-    return f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}'
+# the QoS of each recorded topic; its message type is the topic table's (`topics.TOPIC_TYPES`)
+RECORDED_QOS = {SENSORS: LOOP_QOS, PROGRAM_COMMAND: LOOP_QOS, VALVE_COMMAND: LOOP_QOS,
+                APPLIED_COMMAND: LOOP_QOS, EXCITATION: EXCITATION_QOS, CLOCK: LOOP_QOS,
+                CONFIG: CONFIG_QOS, DIAGNOSTICS: DIAGNOSTICS_QOS}
+RECORDED = {topic: (message_class(TOPIC_TYPES[topic]), qos) for topic, qos in RECORDED_QOS.items()}
 
 
 def qos_dict(profile):
@@ -118,7 +105,7 @@ class RecorderNode(TestbedNode):
             raise NodeFailure(str(exc)) from exc
         try:
             for topic, (cls, qos) in RECORDED.items():
-                self._bag.add_topic(topic, msgtype_of(cls), qos_dict(qos))
+                self._bag.add_topic(topic, TOPIC_TYPES[topic], qos_dict(qos))
                 self.create_subscription(cls, topic, functools.partial(self._on_message, topic),
                                          READER_QOS if qos is LOOP_QOS else qos, raw=True)
             self.create_timer(FLUSH_PERIOD, self._flush)

@@ -28,6 +28,7 @@ failed, 2 bad parameters.
 import ctypes
 import faulthandler
 import gc
+import importlib
 import os
 import secrets
 import signal
@@ -50,15 +51,23 @@ from ..process import exit_when_orphaned
 from ..scenario import NODE_PARAMS, resolve
 from ..timing import sample_index, stamp_to_ns
 from ..topics import (APPLIED_COMMAND, CLOCK, CONFIG, DIAGNOSTICS, END_STATES, EXCITATION,
-                     MASTERS, PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, VALVE_COMMAND,
-                     header_frame_id)
+                     MASTERS, PROGRAM_COMMAND, RECORDER_PROGRESS, SENSORS, TOPIC_TYPES,
+                     VALVE_COMMAND, header_frame_id)
 
 __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'APPLIED_COMMAND', 'EXCITATION',
            'CONFIG', 'RECORDER_PROGRESS',
            'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
-           'DIAGNOSTICS_QOS', 'MASTERS', 'END_STATES', 'new_run_id', 'with_run_id',
+           'DIAGNOSTICS_QOS', 'MASTERS', 'END_STATES', 'TOPIC_TYPES', 'message_class', 'new_run_id',
+           'with_run_id',
            'TestbedNode', 'LoopController', 'NodeFailure', 'run_nodes', 'main_for',
            'teardown', 'TeardownWatchdog', 'TEARDOWN_TIMEOUT', 'HANG_HOOK']
+
+
+def message_class(type_name):
+    """The rclpy message class of a type name of the topic table, 'sensor_msgs/msg/JointState'
+    (`ds_testbed.topics.TOPIC_TYPES`)."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
