@@ -20,11 +20,11 @@ from ds_controller.design import matching_error
 from ds_controller.frame_inputs import FrameInputs
 from ds_sim.params import ParameterError
 from ..build import build_ds_controller, testbed_models
-from ..excitation import ExcitationGap, ExcitationStream
+from ..excitation import ExcitationStream
 from ..prediction import predict_peaks
 from .ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS, MASTERS,
                          PROGRAM_COMMAND, SENSORS, LoopController, NodeFailure, main_for)
-from ..timing import sample_index, sample_time_ns, set_stamp, stamp_to_ns
+from ..timing import sample_time_ns, set_stamp
 
 __all__ = ['DSControllerNode', 'main']
 
@@ -151,11 +151,9 @@ class DSControllerNode(LoopController):
     def _on_excitation(self, msg):
         if self.done:
             return
-        try:
-            self.reference.add(sample_index(stamp_to_ns(msg.header.stamp), self.fs),
-                               msg.joint_names, msg.points)
-        except ExcitationGap as exc:
-            self.fail(str(exc))
+        problem = self.add_excitation(self.reference, msg)
+        if problem:
+            self.fail(problem)
             return
         if self._held is not None:
             held, self._held = self._held, None

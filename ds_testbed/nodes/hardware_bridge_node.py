@@ -43,7 +43,7 @@ from ..build import interlock_limits, sensor_channels, testbed_models
 from ..daq_protocol import (COMMAND_CALIBRATION, RECORD_CHECK_SAMPLES, TABLE_3_2,
                            AuthenticatedTransport, LinkKey, ProtocolError, UdpTransport,
                            record_fingerprint)
-from ..excitation import ExcitationGap, ExcitationStream
+from ..excitation import ExcitationStream
 from ..master_clock import StartGate
 from ..rig_link import RigLink
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,
@@ -243,11 +243,9 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
 
     # -- start -------------------------------------------------------------------------------
     def _on_excitation(self, msg):
-        try:
-            self.table.add(sample_index(stamp_to_ns(msg.header.stamp), self.fs),
-                           msg.joint_names, msg.points)
-        except ExcitationGap as exc:
-            self._end_from_outside(str(exc), str(exc))
+        problem = self.add_excitation(self.table, msg)
+        if problem:
+            self._end_from_outside(problem, problem)
 
     def _record_agrees(self):
         """None while the generator's stream is too short to tell; else the problem ('' if

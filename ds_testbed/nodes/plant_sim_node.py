@@ -20,7 +20,7 @@ from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
 from ..build import build_plant
-from ..excitation import ExcitationGap, ExcitationStream
+from ..excitation import ExcitationStream
 from ..master_clock import MissCounter, RunTimer, StartGate, TickClock
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          RECORDER_PROGRESS, SENSORS, VALVE_COMMAND, TestbedNode, main_for)
@@ -156,11 +156,9 @@ class PlantSimNode(TestbedNode):
         if self._backlog is not None:
             self._backlog.append(msg)
             return
-        try:
-            self.excitation.add(sample_index(stamp_to_ns(msg.header.stamp), self.fs),
-                                msg.joint_names, msg.points)
-        except ExcitationGap as exc:
-            self.fail(str(exc))
+        problem = self.add_excitation(self.excitation, msg)
+        if problem:
+            self.fail(problem)
             return
         if not self.wall:
             self._advance()

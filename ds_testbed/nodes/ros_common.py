@@ -46,6 +46,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
+from ..excitation import ExcitationGap
 from ..master_clock import hold_collector
 from ..process import exit_when_orphaned
 from ..scenario import NODE_PARAMS, resolve
@@ -232,6 +233,16 @@ class TestbedNode(Node):
         self.report(DiagnosticStatus.ERROR, f'interlock tripped: {interlock.reason}',
                     {'interlock': 'tripped', 'reason': interlock.reason,
                      'test_state': 'running'})
+
+    def add_excitation(self, stream, msg):
+        """Chunk `msg` of /testbed/excitation into `stream` (`ExcitationStream`); '' or, for a
+        chunk that does not continue the stream, why (the caller ends the test with it)."""
+        try:
+            stream.add(sample_index(stamp_to_ns(msg.header.stamp), self.fs), msg.joint_names,
+                       msg.points)
+        except ExcitationGap as exc:
+            return str(exc)
+        return ''
 
     def fail(self, reason):
         """This node failed: report, stop, exit 1. The master ends the test on seeing it."""
