@@ -1,11 +1,11 @@
-"""The excitation stream as the nodes receive it (`ds_testbed.excitation.ExcitationStream`),
+"""The excitation stream as the nodes receive it (`ds_testbed.excitation_stream.ExcitationStream`),
 without ROS: chunks in sample order, zeros for a joint a chunk lacks, and one behaviour for a
 chunk that does not continue the stream: it is refused loudly."""
 from types import SimpleNamespace
 
 import pytest
 
-from ds_testbed.excitation import ExcitationGap, ExcitationStream
+from ds_testbed.excitation_stream import ExcitationGap, ExcitationStream
 
 JOINTS = ('shake_table', 'amd')
 

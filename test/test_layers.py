@@ -47,3 +47,15 @@ def test_every_module_of_the_nodes_package_is_a_ros_module():
     for name in names:
         text = (REPO / 'ds_testbed' / 'nodes' / f'{name}.py').read_text()
         assert 'rclpy' in text or 'from .ros_common import' in text, name
+
+
+@pytest.mark.parametrize('module', ['ds_testbed.nodes.hydraulic_controller_node',
+                                    'ds_testbed.nodes.recorder_node'])
+def test_the_nodes_that_build_no_model_load_no_model_libraries(module):
+    """The hydraulic controller and the recorder start fast: neither python-control, nor
+    scipy.signal, nor numba (2-4 s of import here; docs/benchmarks.md, start-up)."""
+    code = (f'import sys, {module}; print(" ".join(m for m in ("control", "scipy.signal", '
+            '"numba") if m in sys.modules))')
+    out = subprocess.run([sys.executable, '-c', code], cwd=REPO, capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    assert out.split() == []

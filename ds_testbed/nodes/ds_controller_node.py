@@ -20,7 +20,7 @@ from ds_controller.design import matching_error
 from ds_controller.frame_inputs import FrameInputs
 from ds_sim.params import ParameterError
 from ..build import build_ds_controller, testbed_models
-from ..excitation import ExcitationStream
+from ..excitation_stream import ExcitationStream
 from ..prediction import predict_peaks
 from .ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS, MASTERS,
                          PROGRAM_COMMAND, SENSORS, LoopController, NodeFailure, main_for)

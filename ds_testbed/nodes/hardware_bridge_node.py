@@ -43,7 +43,7 @@ from ..build import interlock_limits, sensor_channels, testbed_models
 from ..daq_protocol import (COMMAND_CALIBRATION, RECORD_CHECK_SAMPLES, TABLE_3_2,
                            AuthenticatedTransport, LinkKey, ProtocolError, UdpTransport,
                            record_fingerprint)
-from ..excitation import ExcitationStream
+from ..excitation_stream import ExcitationStream
 from ..master_clock import StartGate
 from ..rig_link import RigLink
 from .ros_common import (APPLIED_COMMAND, CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS,

@@ -20,7 +20,7 @@ from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
 from ..build import build_plant
-from ..excitation import ExcitationStream
+from ..excitation_stream import ExcitationStream
 from ..master_clock import MissCounter, RunTimer, StartGate, TickClock
 from .ros_common import (CLOCK, CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS,
                          RECORDER_PROGRESS, SENSORS, VALVE_COMMAND, TestbedNode, main_for)

@@ -46,7 +46,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
-from ..excitation import ExcitationGap
+from ..excitation_stream import ExcitationGap
 from ..master_clock import hold_collector
 from ..process import exit_when_orphaned
 from ..scenario import NODE_PARAMS, resolve
