@@ -55,6 +55,7 @@ class AMDParams(TestbedSection):
     supply_pressure: float = 2.0684272e7      # P_S [Pa]
     return_pressure: float = 0.0              # P_R [Pa]
     friction_force: float = 444.82            # Coulomb friction [N]
+    seal_friction: float = 0.0                # its part inside the actuator [N] (load cell)
 
     def __post_init__(self):
         for name in ('proof_mass', 'piston_area', 'mid_stroke', 'oil_column_frequency',
@@ -62,6 +63,7 @@ class AMDParams(TestbedSection):
             check_positive(name, getattr(self, name))
         check_range('oil_column_damping', self.oil_column_damping, 0.0, 1.0)
         check_nonnegative('friction_force', self.friction_force)
+        check_range('seal_friction', self.seal_friction, 0.0, self.friction_force)
         check_nonnegative('return_pressure', self.return_pressure)
         check_positive('supply_pressure', self.supply_pressure)
         if self.supply_pressure <= self.return_pressure:

@@ -260,6 +260,11 @@ class Mechanics:
     output_w : array_like, (k,), optional
     coordinate_names : tuple of str, optional
         Names of q (default ``q1``, ``q2``, ...; ``x`` for the rigid base).
+    hysteretic : tuple (R, k, x_r), optional
+        Hysteretic springs (`ds_sim.soil.MasingSprings`, hyperbolic backbone) acting besides
+        K: deformations d = R q (R of shape (m, n)), initial stiffnesses k (m,) and reference
+        displacements x_r (m,); they add the generalised force -R^T f(d) (the amplitude-
+        dependent PS bearings, `ds_sim.amd_ps.bearing_springs`).
 
     Attributes
     ----------
@@ -282,6 +287,7 @@ class Mechanics:
     output_matrix: np.ndarray = None
     output_w: np.ndarray = None
     coordinate_names: tuple = None
+    hysteretic: tuple = None
 
     def __post_init__(self):
         M = _matrix('M', self.M)
@@ -318,6 +324,21 @@ class Mechanics:
         coords = tuple(f'q{i + 1}' for i in range(n)) if coords is None else tuple(coords)
         if len(coords) != n:
             raise ParameterError('coordinate_names', coords, f'{n} names')
+        if self.hysteretic is not None:
+            try:
+                R, k, x_r = self.hysteretic
+                R = np.atleast_2d(np.asarray(R, dtype=float))
+                k, x_r = (np.asarray(v, dtype=float).reshape(-1) for v in (k, x_r))
+            except (TypeError, ValueError):
+                raise ParameterError('hysteretic', self.hysteretic,
+                                     '(R, k, x_r): rows (m, n), stiffnesses (m,), reference '
+                                     'displacements (m,)') from None
+            m = R.shape[0]
+            if R.shape != (m, n) or k.shape != (m,) or x_r.shape != (m,) \
+                    or not np.all(np.isfinite(R)) or not np.all(k > 0) or not np.all(x_r > 0):
+                raise ParameterError('hysteretic', (R.shape, k.shape, x_r.shape),
+                                     f'R finite of shape (m, {n}), k and x_r of shape (m,) > 0')
+            object.__setattr__(self, 'hysteretic', (R, k, x_r))
         for name, value in (('M', M), ('C', C), ('K', K), ('b', b), ('g', g), ('e_stroke', e),
                             ('accel_row', accel_row), ('accel_w', accel_w),
                             ('output_names', names), ('output_matrix', Cy), ('output_w', Dy),
@@ -462,6 +483,11 @@ class AMDNonlinear:
         minv = np.linalg.inv(mechanics.M)
         self._minv_b, self._minv_g = minv @ mechanics.b, minv @ mechanics.g
         self._minv_c, self._minv_k = minv @ mechanics.C, minv @ mechanics.K
+        self._springs = None
+        if mechanics.hysteretic is not None:
+            R, k, _ = mechanics.hysteretic
+            self._minv_rt = minv @ R.T
+            self._spring_force = np.zeros(len(k))    # held over each sub-step
         self._check_step()
         self._actuator = self._build_actuator()
         self._rhs = self._build_scalar_rhs() if n == 1 else self._build_array_rhs()
@@ -488,6 +514,10 @@ class AMDNonlinear:
             Outputs with zero inputs, ordered as `output_names`.
         """
         z = self.equilibrium() if state is None else self._check_state(state)
+        if self.mechanics.hysteretic is not None:
+            from .soil import MasingSprings          # numba: imported only when used
+            self._springs = MasingSprings(len(self._spring_force))
+            self._advance_springs(z)
         self._z = z                      # array state (n > 1)
         self._zs = list(map(float, z))   # float state of the n = 1 fast path
         self.time = 0.0
@@ -542,12 +572,15 @@ class AMDNonlinear:
                                  -self._ap * dp))
             return self._outputs_array(np.array(self._zs), uc, w)
         z = self._z
+        springs = self._springs is not None
         for _ in range(self.substeps):
             k1 = rhs(z, uc, w)
             k2 = rhs(z + hh * k1, uc, w)
             k3 = rhs(z + hh * k2, uc, w)
             k4 = rhs(z + h * k3, uc, w)
             z = z + h6 * (k1 + 2.0 * (k2 + k3) + k4)
+            if springs:
+                self._advance_springs(z)
         if not np.all(np.isfinite(z)):
             self._diverged()
         self._z = z
@@ -578,7 +611,30 @@ class AMDNonlinear:
         uc, w = self._check_inputs(inputs, count=False)
         return self._outputs_array(z, uc, w)
 
+    def seal_friction(self, state=None):
+        """The part of the friction inside the actuator (``params.seal_friction``, between the
+        piston and the load cells, section 3.5.1) at the current state (or `state`): the
+        load cells read A_p dP less this [N]. 0 with friction off."""
+        p = self.params
+        if not (self.friction and p.seal_friction):
+            return 0.0
+        z = self.state if state is None else self._check_state(state)
+        rate = float(self.mechanics.e_stroke @ z[self.n:2 * self.n])
+        return p.seal_friction * math.tanh(rate / self.friction_velocity)
+
+    @property
+    def bearing_dissipated(self):
+        """Energy the hysteretic springs have dissipated so far [J] (the area of their closed
+        loops, `ds_sim.soil.MasingSprings.dissipated`); 0 without them."""
+        return 0.0 if self._springs is None else float(np.sum(self._springs.dissipated))
+
     # -- internals ----------------------------------------------------------------------------
+
+    def _advance_springs(self, z):
+        """Move the hysteretic springs to the deformations of state z; their force is then
+        held over the next sub-step (first order in the sub-step, like the laminar box's)."""
+        R, k, x_r = self.mechanics.hysteretic
+        self._spring_force[:] = self._springs.advance(R @ z[:self.n], k, x_r)
 
     def _check_inputs(self, inputs, count=True):
         try:
@@ -625,7 +681,11 @@ class AMDNonlinear:
         lam_x = math.sqrt(k / m) + c / m
         # the mechanics itself
         n = self.n
-        A = np.block([[np.zeros((n, n)), np.eye(n)], [-self._minv_k, -self._minv_c]])
+        minv_k = self._minv_k
+        if mech.hysteretic is not None:              # the springs at their initial stiffness
+            R, k, _ = mech.hysteretic
+            minv_k = minv_k + self._minv_rt @ (k[:, None] * R)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-minv_k, -self._minv_c]])
         lam_m = float(np.max(np.abs(np.linalg.eigvals(A))))
         lam = max(lam_p, lam_x, lam_m, p.alpha_s)
         if lam * self._h > _RK4_LIMIT:
@@ -729,7 +789,16 @@ class AMDNonlinear:
             out[2 * n:] = dp1, dp2, ds
             return out
 
-        return rhs
+        if mech.hysteretic is None:
+            return rhs
+        linear, held, minv_rt = rhs, self._spring_force, self._minv_rt
+
+        def rhs_springs(z, uc, w):
+            out = linear(z, uc, w)
+            out[n:2 * n] -= minv_rt @ held
+            return out
+
+        return rhs_springs
 
     def _outputs_array(self, z, uc, w):
         n, mech = self.n, self.mechanics

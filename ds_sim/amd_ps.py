@@ -5,6 +5,17 @@ Degrees of freedom of eq. 3.15 (Fig. 3.20): ``x`` proof-mass stroke relative to 
 ``x_ps`` horizontal PS displacement, ``theta`` rotation of PS and AMD, ``z`` vertical PS
 displacement. Base inputs: translational acceleration ``a_g`` [m/s^2] and rotational
 acceleration ``alpha_g`` [rad/s^2] of the shake table.
+
+Amplitude-dependent bearings (section 3.3.1.1: K_H about 7000 lb/in at the small motions of
+the AMD-driven tests, closer to 6000 lb/in under shaking, the damping rising with amplitude):
+with ``bearing_reference_displacement`` x_r > 0 the horizontal bearing force is a hysteretic
+spring, the hyperbolic backbone f = K x / (1 + |x| / x_r) of initial stiffness K = K_H with
+the extended Masing rules (`ds_sim.soil.MasingSprings`, the laminar box's soil springs), in
+parallel with the viscous C_H. Its secant stiffness at an amplitude A is K_H / (1 + A / x_r)
+and its loops dissipate more per cycle, relative to the energy stored, as A grows. The two
+bearing rows of eq. 3.15c (2/3 of K_H at h_1, 1/3 at h_2) are one spring each, deformed by
+x_ps + h_i theta. x_r = 0 (the default) is the linear K_H of eq. 3.15. Only the nonlinear
+plant (`ds_sim.amd_nonlinear.AMDNonlinear`) integrates it (`bearing_springs`).
 """
 import dataclasses
 
@@ -12,9 +23,10 @@ import control
 import numpy as np
 
 from .amd import AMDParams, close_hydraulic_loop
-from .params import TestbedSection, check_nonnegative, check_positive
+from .params import ParameterError, TestbedSection, check_nonnegative, check_positive
 
-__all__ = ['PSParams', 'ps_matrices', 'amd_ps_open_loop', 'amd_ps_linear', 'amd_ps_locked',
+__all__ = ['PSParams', 'ps_matrices', 'bearing_springs', 'bearing_reference_for',
+           'bearing_cycle', 'amd_ps_open_loop', 'amd_ps_linear', 'amd_ps_locked',
            'imitated_system', 'imitated_two_dof', 'PS_DOFS']
 
 PS_DOFS = ('x', 'x_ps', 'theta', 'z')
@@ -42,16 +54,75 @@ class PSParams(TestbedSection):
     h2: float = 0.142875                     # [m]
     h3: float = 0.3683                       # [m]
     eccentricity: float = 0.0                # e [m]
+    bearing_reference_displacement: float = 0.0  # x_r [m]; 0: linear bearings (K_H, C_H)
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if f.name in ('eccentricity',):
                 continue
-            if f.name.endswith('damping') or f.name.startswith('vertical_damping'):
+            if f.name.endswith('damping') or f.name.startswith('vertical_damping') \
+                    or f.name == 'bearing_reference_displacement':
                 check_nonnegative(f.name, value)
             else:
                 check_positive(f.name, value)
+
+    @property
+    def hysteretic_bearings(self):
+        """True when the horizontal bearing force is the hysteretic spring (x_r > 0)."""
+        return self.bearing_reference_displacement > 0.0
+
+
+def bearing_springs(ps):
+    """The horizontal bearings as hysteretic springs: ``(R, k, x_r)`` or None (linear).
+
+    R (2, 4) gives the deformations d = R q of the two bearing rows on q = (x, x_ps, theta,
+    z), d_i = x_ps + h_i theta; k = (2/3, 1/3) K_H their initial stiffnesses (eq. 3.15c's
+    shares) and x_r their reference displacement. The generalised bearing force is R^T f(d),
+    which at small d is the K_H part of eq. 3.15c exactly.
+    """
+    if not ps.hysteretic_bearings:
+        return None
+    R = np.array([[0.0, 1.0, ps.h1, 0.0], [0.0, 1.0, ps.h2, 0.0]])
+    k = ps.horizontal_stiffness * np.array([2.0 / 3.0, 1.0 / 3.0])
+    return R, k, np.full(2, ps.bearing_reference_displacement)
+
+
+def bearing_reference_for(stiffness, softened, amplitude):
+    """x_r [m] of the hyperbolic backbone of initial `stiffness` whose secant stiffness at
+    `amplitude` [m] is `softened`: K / (1 + A / x_r) = K_A gives x_r = A / (K / K_A - 1) (the
+    tips of a Masing loop between +-A lie on the backbone)."""
+    stiffness = check_positive('stiffness', stiffness)
+    softened = check_positive('softened', softened)
+    amplitude = check_positive('amplitude', amplitude)
+    if softened >= stiffness:
+        raise ParameterError('softened', softened, f'< stiffness = {stiffness:g}')
+    return amplitude / (stiffness / softened - 1.0)
+
+
+def bearing_cycle(ps, amplitude, cycles=3, points=720):
+    """The bearing assembly's steady loop under x_ps = A sin(phase), theta = 0, by the same
+    springs the plant integrates: ``(secant stiffness [N/m], energy dissipated per cycle
+    [J], equivalent viscous damping ratio W_d / (4 pi W_s))``, the hysteretic part alone (the
+    viscous C_H adds its own at a frequency). Linear bearings give (K_H, 0, 0)."""
+    amplitude = check_positive('amplitude', amplitude)
+    springs = bearing_springs(ps)
+    if springs is None:
+        return ps.horizontal_stiffness, 0.0, 0.0
+    from .soil import MasingSprings
+    R, k, x_r = springs
+    bank = MasingSprings(len(k))
+    phase = np.linspace(0.0, 2.0 * np.pi * cycles, cycles * points + 1)
+    force = np.empty(phase.size)
+    for i, p in enumerate(phase):
+        force[i] = np.sum(bank.advance(R[:, 1] * amplitude * np.sin(p), k, x_r))
+    last = phase >= 2.0 * np.pi * (cycles - 1)
+    x, f = amplitude * np.sin(phase[last]), force[last]
+    dissipated = float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(x)))     # the loop's area
+    top = int(np.argmax(x))
+    secant = float(f[top] / x[top])
+    stored = 0.5 * secant * amplitude ** 2
+    return secant, dissipated, dissipated / (4.0 * np.pi * stored)
 
 
 
@@ -65,12 +136,14 @@ def _stiffness_form(ps, kh, k1v, k2v):
                      [0.0, (k2v - k1v) * L / 2.0, k1v + k2v]])
 
 
-def ps_matrices(ps, mass, inertia, height=None):
+def ps_matrices(ps, mass, inertia, height=None, horizontal_stiffness=True):
     """Mass, damping and stiffness of eq. 3.15b-c (or 4.23b-c) for a top mass on the PS.
 
     The top mass (the AMD proof mass, or the VS mass of the imitated system) moves by ``x``
     relative to the PS at elevation `height` (default the proof-mass height h); it adds no
     stiffness in this form: the caller adds its own spring/damper to the (0, 0) entries.
+    `horizontal_stiffness` False leaves K_H out of the stiffness, for a caller that adds the
+    hysteretic bearings of `bearing_springs` instead.
     """
     h = ps.proof_mass_height if height is None else height
     e, mt, m = ps.eccentricity, mass, ps.mass
@@ -80,8 +153,8 @@ def ps_matrices(ps, mass, inertia, height=None):
                   [0.0, 0.0, -e * mt, mt + m]])
     K = np.zeros((4, 4))
     C = np.zeros((4, 4))
-    K[1:, 1:] = _stiffness_form(ps, ps.horizontal_stiffness, ps.vertical_stiffness_1,
-                                ps.vertical_stiffness_2)
+    K[1:, 1:] = _stiffness_form(ps, ps.horizontal_stiffness if horizontal_stiffness else 0.0,
+                                ps.vertical_stiffness_1, ps.vertical_stiffness_2)
     C[1:, 1:] = _stiffness_form(ps, ps.horizontal_damping, ps.vertical_damping_1,
                                 ps.vertical_damping_2)
     return M, C, K

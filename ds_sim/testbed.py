@@ -16,14 +16,21 @@ measures the sensor frame of Table 3.2 and section 3.3.1.2, with optional per-ch
 noise (RMS, in the channel's SI unit) and quantisation (step, same unit).
 
 Frame k holds the outputs at t_k, the table acceleration a_g(k), and the valve command applied
-over the last sample (the one computed for frame k-1). ``load_cell`` is the piston force on the
-proof mass, A_p dP (the nonlinear plant's friction is not subtracted).
+over the last sample (the one computed for frame k-1). ``load_cell`` is the force through the
+load cells at the piston rod's ends: A_p dP less the friction inside the actuator
+(``amd.seal_friction``, the part of ``amd.friction_force`` between the piston and the load
+cells, section 3.5.1 and Fig. 3.33; nonlinear plant only). With the default 0 it is A_p dP
+exactly, and the rest of the friction (rails, swivels) acts between the load cells and the
+proof mass.
+
+Amplitude-dependent bearings (``ps.bearing_reference_displacement`` > 0, `ds_sim.amd_ps`)
+need the nonlinear ``amd_ps`` plant, which integrates them.
 """
 import numpy as np
 
 from .amd import amd_open_loop
 from .amd_nonlinear import AMDNonlinear, Mechanics
-from .amd_ps import amd_ps_locked, amd_ps_open_loop, ps_matrices
+from .amd_ps import amd_ps_locked, amd_ps_open_loop, bearing_springs, ps_matrices
 from .blocks import LinearPlant
 from .laminar_box import LaminarBox, channel_names
 from .params import ParameterError, check_nonnegative
@@ -54,13 +61,16 @@ def plant_channels(plant, soil=None):
 
 def _ps_mechanics(amd, ps):
     """Eq. 3.15a as `Mechanics`: q = (x, x_ps, theta, z), actuator on x, a_g on x_ps."""
-    M, C, K = ps_matrices(ps, amd.proof_mass, ps.proof_mass_inertia)
+    springs = bearing_springs(ps)
+    M, C, K = ps_matrices(ps, amd.proof_mass, ps.proof_mass_inertia,
+                          horizontal_stiffness=springs is None)
     h = ps.proof_mass_height
     e1, e2 = np.eye(4)[0], np.eye(4)[1]
     return Mechanics(M=M, C=C, K=K, b=e1, g=-M @ e2, e_stroke=0,
                      accel_row=[1.0, 1.0, -h, 0.0], accel_w=1.0, output_names=('ps_accel',),
                      output_matrix=np.concatenate([np.zeros(8), e2]).reshape(1, -1),
-                     output_w=[1.0], coordinate_names=('x', 'x_ps', 'theta', 'z'))
+                     output_w=[1.0], coordinate_names=('x', 'x_ps', 'theta', 'z'),
+                     hysteretic=springs)
 
 
 class TestbedPlant:
@@ -94,6 +104,7 @@ class TestbedPlant:
         self.plant, self.fidelity, self.fs = plant, fidelity, fs
         self.model = self._model(plant, fidelity, amd, ps, fs, servovalve, substeps, soil, pile)
         self.piston_area = amd.piston_area
+        self._seal = amd.seal_friction > 0.0         # the load cell is not A_p dP
         self._noise = self._per_channel('noise', noise)
         self._quant = self._per_channel('quantisation', quantisation)
         self._seed = seed
@@ -124,6 +135,16 @@ class TestbedPlant:
 
     @staticmethod
     def _model(plant, fidelity, amd, ps, fs, servovalve, substeps, soil, pile):
+        if amd.seal_friction > 0.0 and (fidelity != 'nonlinear' or plant == 'laminar_box'):
+            raise ParameterError('amd.seal_friction', amd.seal_friction,
+                                 "0 unless plant is 'amd_on_table' or 'amd_ps' with fidelity "
+                                 "'nonlinear' (the plant with friction)")
+        if ps.hysteretic_bearings and plant in ('amd_ps', 'amd_ps_locked') \
+                and (fidelity != 'nonlinear' or plant == 'amd_ps_locked'):
+            raise ParameterError('ps.bearing_reference_displacement',
+                                 ps.bearing_reference_displacement,
+                                 "0 (linear bearings) unless plant is 'amd_ps' with fidelity "
+                                 "'nonlinear', which integrates the hysteretic bearings")
         if plant == 'laminar_box':
             return LaminarBox(soil, pile, amd, fs, substeps, amd_fidelity=fidelity,
                               servovalve=servovalve)
@@ -161,6 +182,8 @@ class TestbedPlant:
         ext[n] = table_accel
         ext[n + 1] = valve_command
         ext[n + 2] = 0.0 if self._force is None else -y[self._force]
+        if self._seal:
+            ext[n + 2] -= self.model.seal_friction()
         return self._measured(ext[self._index])
 
     def reset(self, table_accel=0.0):
