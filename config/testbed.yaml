@@ -13,6 +13,7 @@ amd:
   supply_pressure: 2.0684272e+7    # Pa        P_S = 3000 psi
   return_pressure: 0.0            # Pa        P_R ~ atmospheric
   friction_force: 444.82          # N         ~100 lb (section 3.5.1)
+  seal_friction: 0.0              # N         its part inside the actuator, which the load cells do not see (3.5.1, Fig. 3.33: "larger" from dP than from the load cells; the split is not given); 0: load_cell = A_p dP. config/load_cell_friction.yaml takes 222.41 (50 lb) as an assumption
 
 ps:                               # elastomeric-bearing physical subsystem (Tables 3.4-3.6)
   mass: 1313.451                  # kg        m_PS = 7.50 lb*s^2/in (2890 lb)
@@ -30,6 +31,7 @@ ps:                               # elastomeric-bearing physical subsystem (Tabl
   h2: 0.142875                    # m         h_2 = 5.625 in
   h3: 0.3683                      # m         h_3 = 14.5 in
   eccentricity: 0.0               # m         e (Fig. 3.20; not tabulated, taken as 0)
+  bearing_reference_displacement: 0.0  # m      x_r of the hysteretic bearings (hyperbolic Masing, initial stiffness K_H); 0: linear. Fitted: 0.033 m (1.3 in) with K_H = 7000 lb/in, the x_r at which the 0.5 g table multisine (Figs. 3.42, 3.52) gives the PS peak of K_H = 6000 lb/in ("closer to 6000lb/in", 3.3.1.1; bisected on ds-reproduce family 7's measure, which reports it)
 
 hydraulic:                        # MTS 458 gains (eq. 3.12); knob settings or engineering units
   ke_knob: 1                      # Table 3.7: 12.24 V/in = 481.89 V/m

@@ -487,7 +487,10 @@ class AMDNonlinear:
         if mechanics.hysteretic is not None:
             R, k, _ = mechanics.hysteretic
             self._minv_rt = minv @ R.T
-            self._spring_force = np.zeros(len(k))    # held over each sub-step
+            # over each sub-step the springs' force is linearised about its start: force
+            # f_0 + k_t (d - d_0), k_t the chord stiffness of the sub-step before
+            self._spring_force, self._spring_d = np.zeros(len(k)), np.zeros(len(k))
+            self._spring_kt = np.array(k, dtype=float)
         self._check_step()
         self._actuator = self._build_actuator()
         self._rhs = self._build_scalar_rhs() if n == 1 else self._build_array_rhs()
@@ -517,7 +520,8 @@ class AMDNonlinear:
         if self.mechanics.hysteretic is not None:
             from .soil import MasingSprings          # numba: imported only when used
             self._springs = MasingSprings(len(self._spring_force))
-            self._advance_springs(z)
+            self._spring_kt[:] = self.mechanics.hysteretic[1]
+            self._advance_springs(z, first=True)
         self._z = z                      # array state (n > 1)
         self._zs = list(map(float, z))   # float state of the n = 1 fast path
         self.time = 0.0
@@ -630,11 +634,20 @@ class AMDNonlinear:
 
     # -- internals ----------------------------------------------------------------------------
 
-    def _advance_springs(self, z):
-        """Move the hysteretic springs to the deformations of state z; their force is then
-        held over the next sub-step (first order in the sub-step, like the laminar box's)."""
+    def _advance_springs(self, z, first=False):
+        """Move the hysteretic springs to the deformations of state z. Over the next sub-step
+        the right-hand side takes their force as f_0 + k_t (d - d_0) about this point, k_t the
+        chord stiffness of the sub-step just done (second order in the sub-step but at a
+        reversal, where the chord is the branch before it for one sub-step)."""
         R, k, x_r = self.mechanics.hysteretic
-        self._spring_force[:] = self._springs.advance(R @ z[:self.n], k, x_r)
+        d = R @ z[:self.n]
+        f = self._springs.advance(d, k, x_r)
+        if not first:
+            move = d - self._spring_d
+            moved = np.abs(move) > 1e-12 * x_r
+            self._spring_kt[moved] = np.clip((f - self._spring_force)[moved] / move[moved],
+                                             0.0, k[moved])
+        self._spring_force[:], self._spring_d[:] = f, d
 
     def _check_inputs(self, inputs, count=True):
         try:
@@ -791,11 +804,12 @@ class AMDNonlinear:
 
         if mech.hysteretic is None:
             return rhs
-        linear, held, minv_rt = rhs, self._spring_force, self._minv_rt
+        linear, minv_rt, R = rhs, self._minv_rt, mech.hysteretic[0]
+        f0, d0, kt = self._spring_force, self._spring_d, self._spring_kt     # in place
 
         def rhs_springs(z, uc, w):
             out = linear(z, uc, w)
-            out[n:2 * n] -= minv_rt @ held
+            out[n:2 * n] -= minv_rt @ (f0 + kt * (R @ z[:n] - d0))
             return out
 
         return rhs_springs
