@@ -20,6 +20,14 @@ table of metrics, each beside what the dissertation reports.
    (Figs. 4.20-4.21).
 6. Limit cycles: 1 and 3 Hz VS on the PS under a small excitation, 100 lb friction, knobs 0
    and 9, and friction off (Fig. 4.24).
+7. Amplitude-dependent bearings (3.3.1.1; issue 18, 3.1): the PS's equivalent K_H in the
+   AMD-driven and the table-driven characterisation tests (7000 and 6000 lb/in in the paper),
+   and family 5's multisine and El Centro tests with the hysteretic bearings against the
+   imitated system of the small-amplitude model: the paper's 0.5 Hz peak shift (Fig. 4.19)
+   and PS-acceleration mismatch (Fig. 4.20), each beside the same test on linear bearings.
+8. The load cell against A_p dP in the friction test of 3.5.1 (Fig. 3.33; issue 18, 3.4):
+   constant-velocity ramps of 1, 2 and 4 in/s, the actuator's internal (seal) friction seen by
+   the dP cell and not by the load cells.
 """
 import argparse
 import concurrent.futures
@@ -31,17 +39,20 @@ from pathlib import Path
 
 import control
 import numpy as np
+import scipy.ndimage
+import scipy.optimize
 import scipy.signal
 import yaml
 
 from ds_controller.design import matching_error
 from ds_sim.amd import amd_sampled
+from ds_sim.amd_ps import amd_ps_linear, bearing_cycle, imitated_two_dof
 from ds_sim.params import ParameterError
-from ds_sim.units import G
+from ds_sim.units import G, INCH, LB, LB_PER_IN
 from .analyze import compare_frf, frf_cases
 from .build import build_ds_controller, build_vs, interlock_limits, interlock_rating, testbed_models
 from .excitation import build_excitation
-from .frf import butter_filtfilt
+from .frf import butter_filtfilt, periodic_frf
 from .metrics import estimate_delay, nrmse_j2, peak_error_j3, peak_errors
 from .process import process_pool
 from .report import ds_metrics
@@ -70,6 +81,15 @@ RANDOM_PHASE_ITERATIONS = 2000
 # (VS f [Hz], zeta, K_p knob): Figs. 4.11-4.12 (5 Hz), 4.13 (2 Hz: b and d) and 4.9 (35, 40 Hz)
 FAMILY2_RUNS = ((5.0, 0.05, 0), (5.0, 0.02, 0), (5.0, 0.01, 0), (5.0, 0.05, 9), (5.0, 0.02, 9),
                 (5.0, 0.01, 9), (2.0, 0.05, 0), (2.0, 0.02, 9), (35.0, 0.05, 0), (40.0, 0.05, 0))
+# family 7: the bearings' x_r (config/testbed.yaml, ps.bearing_reference_displacement, where
+# its fit is documented) and the paper's two stiffnesses (3.3.1.1, Table 3.6)
+BEARING_REFERENCE = 0.033                     # m
+K_SMALL, K_SHAKING = 7000 * LB_PER_IN, 6000 * LB_PER_IN
+PS_PEAK_BAND = (2.5, 5.5)                     # Hz, where the PS mode is looked for
+FAMILY5_MULTISINE = ((5.0, 0.5, 100.0), (7.0, 0.7, 30.0), (10.0, 0.5, 100.0))
+# family 8: ramp velocities [in/s] of the friction test (the triangle's 1 in amplitude)
+FRICTION_VELOCITIES = (1.0, 2.0, 4.0)
+RAMP_CORE = 0.5          # the middle half of each ramp is its constant-velocity part
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,7 +150,7 @@ def cases():
     out.append(dataclasses.replace(three, label=three.label + ', friction off',
                                    overrides=three.overrides +
                                    (('plant_sim.amd.friction_force', 0.0),)))
-    for f, amp, f_max in ((5.0, 0.5, 100.0), (7.0, 0.7, 30.0), (10.0, 0.5, 100.0)):
+    for f, amp, f_max in FAMILY5_MULTISINE:
         out.append(Case(5, f'{f:g} Hz VS, multisine {amp:g} g', 'ds_multisine.yaml',
                         (('ds_controller.vs.f_hz', f), ('signal_generator.table.amplitude',
                                                         amp * G),
@@ -151,6 +171,30 @@ def cases():
                                    f'{"100 lb" if friction else "off"}', 'ds_multisine.yaml',
                                 common + (nonlinear,) + fric,
                                 twin=common + (('plant_sim.fidelity', 'linear'),)))
+    # family 7: each test with the hysteretic bearings, its twin on linear bearings; K_H at its
+    # small-amplitude 7000 lb/in in both (the imitated system's, as the paper's model)
+    small = (('plant_sim.ps.horizontal_stiffness', K_SMALL), nonlinear)
+    hysteretic = (('plant_sim.ps.bearing_reference_displacement', BEARING_REFERENCE),)
+    for label, base, extra in (
+            ('table 0.5 g multisine, AMD resting (Figs. 3.42, 3.52)', 'ps_characterisation.yaml',
+             (('plant_sim.plant', 'amd_ps'), ('signal_generator.table.periods', 4))),
+            ('AMD-driven 0.1 in multisine (3.5.4)', 'amd_characterisation.yaml',
+             (('plant_sim.plant', 'amd_ps'), ('signal_generator.reference.periods', 4)))):
+        out.append(Case(7, 'bearings: ' + label, base, extra + small + hysteretic,
+                        twin=extra + small))
+    for f, amp, f_max in FAMILY5_MULTISINE:
+        common = (('ds_controller.vs.f_hz', f), ('signal_generator.table.amplitude', amp * G),
+                  ('signal_generator.table.f_max', f_max)) + small
+        out.append(Case(7, f'{f:g} Hz VS, multisine {amp:g} g', 'ds_multisine.yaml',
+                        common + hysteretic, twin=common))
+    for f, amp in ((5.0, 0.9), (7.0, 1.2), (10.0, 1.4)):
+        common = (('ds_controller.vs.f_hz', f), ('signal_generator.table.amplitude', amp * G)) \
+            + small
+        out.append(Case(7, f'{f:g} Hz VS, El Centro {amp:g} g', 'ds_default.yaml',
+                        common + hysteretic, twin=common))
+    for v in FRICTION_VELOCITIES:
+        out.append(Case(8, f'{v:g} in/s', 'load_cell_friction.yaml',
+                        (('signal_generator.reference.frequency', v / 4.0),)))   # 1 in triangle
     return out
 
 
@@ -183,6 +227,13 @@ def run_case(case):
     out = {'case': case, 'status': 'failed', 'reason': ''}
     try:
         result = run_scenario(case.scenario())
+        if case.family == 7 and case.label.startswith('bearings: '):
+            twin = run_scenario(case.scenario(case.twin))
+            out.update(status=result.status, reason=result.reason, **_bearing_test(result, twin))
+            return out
+        if case.family == 8:
+            out.update(status=result.status, reason=result.reason, **_friction_test(result))
+            return out
         out.update(status=result.status, reason=result.reason, fs=result.fs)
         valve = result.channel('valve_command')
         out['valve'] = _decimated(valve, result.fs)
@@ -214,10 +265,12 @@ def run_case(case):
                 P = sampled_loop_prediction(result, est.freq, design)
                 out['e_predicted'] = float(np.max(np.abs(P[m] - V[m])) / np.max(np.abs(V[m])))
                 out['e_design'] = matching_error(design, sampled=True)
-        if case.family == 5:
+        if case.family in (5, 7):
             out.update(_time_histories(result))
-        if case.twin:
+        if case.family == 6:
             out.update(_limit_cycle(result, run_scenario(case.scenario(case.twin))))
+        if case.family == 7:
+            out.update(_linear_bearings_twin(result, run_scenario(case.scenario(case.twin)), out))
     except (ParameterError, ValueError, KeyError) as exc:
         out['reason'] = f'{type(exc).__name__}: {exc}'
     return out
@@ -282,6 +335,120 @@ def _time_histories(result):
     out['force_delay_ms'] = 1e3 * estimate_delay(m['force_vs'], m['force_amd'], result.fs,
                                                  max_lag_s=0.05)
     out['series_fs'] = result.fs / 4
+    return out
+
+
+def _ps_peak(result, inp, model_input):
+    """The PS mode of a characterisation test: its peak frequency [Hz] and height in the
+    a_g (or u) -> PS acceleration response (period-synchronous, parabola through the three dB
+    values at the top), and the K_H [N/m] of the linear model (eq. 3.16, linear bearings,
+    the test's gains) whose peak is there."""
+    excitation = build_excitation(*result.resolved['signal_generator'])
+    meta = excitation.signals['table' if inp == 'table_accel' else 'reference'].metadata
+    u = result.program_command if inp == 'program_command' else result.channel(inp)
+    est = periodic_frf(u, result.channel('ps_accel'), meta['period_samples'],
+                       meta['excited_bins'], 1, result.fs, meta['first_period_start'])
+    freq, mag = est.freq, np.abs(np.squeeze(est.H))
+    m = (freq >= PS_PEAK_BAND[0]) & (freq <= PS_PEAK_BAND[1])
+    i = np.flatnonzero(m)[np.argmax(mag[m])]
+    ym, y0, yp = 20.0 * np.log10(mag[i - 1:i + 2])
+    delta = 0.5 * (ym - yp) / (ym - 2.0 * y0 + yp)
+    f_peak = float(freq[i] + delta * (freq[1] - freq[0]))
+    height = float(10.0 ** ((y0 - 0.25 * (ym - yp) * delta) / 20.0))
+    amd, ps = testbed_models(*result.resolved['plant_sim'])
+    gains = hydraulic_gains(*result.resolved['hydraulic_controller'])
+    fine = np.linspace(*PS_PEAK_BAND, 3001)
+
+    def model_peak(k):
+        sys = amd_ps_linear(amd, ps.replace(horizontal_stiffness=k,
+                                            bearing_reference_displacement=0.0), gains)
+        g = sys[sys.output_labels.index('ps_accel'), sys.input_labels.index(model_input)]
+        return fine[np.argmax(np.abs(np.squeeze(g(2j * math.pi * fine))))] - f_peak
+
+    k = scipy.optimize.brentq(model_peak, 0.3 * K_SMALL, 1.5 * K_SMALL, xtol=0.5 * LB_PER_IN)
+    return f_peak, height, float(k)
+
+
+def _bearing_test(result, twin):
+    """Family 7's characterisation tests: the equivalent K_H of the test with the hysteretic
+    bearings, scaled by the small-amplitude K_H over that of its twin on linear bearings (the
+    estimate's own bias, 1-3 %, cancels), and the PS peak height against the twin's (lower:
+    more damping)."""
+    model_input = 'u' if 'reference' in build_excitation(
+        *result.resolved['signal_generator']).signals else 'a_g'
+    inp = 'program_command' if model_input == 'u' else 'table_accel'
+    if result.status != 'finished' or twin.status != 'finished':
+        return {'reason': result.reason or twin.reason}
+    f, height, k = _ps_peak(result, inp, model_input)
+    f_lin, height_lin, k_lin = _ps_peak(twin, inp, model_input)
+    return {'ps_peak_hz': f, 'ps_peak_hz_linear': f_lin, 'k_raw': k, 'k_raw_linear': k_lin,
+            'k_equivalent': K_SMALL * k / k_lin, 'peak_ratio': height / height_lin,
+            'ps': testbed_models(*result.resolved['plant_sim'])[1]}
+
+
+def mode_peaks(H, V, freq, band=(1.0, 20.0), modes=2):
+    """`PeakErrors` at each of the first `modes` resonances of the target |V| in `band` [Hz]
+    (its local maxima, lowest first), each measured within 25 % of the target's frequency:
+    the imitated system of a 1-DOF VS on the PS has two (for the 5 Hz VS, 3.4 and 7 Hz), which
+    a window around f_VS alone can miss."""
+    mag, freq = np.abs(V), np.asarray(freq)
+    inside = np.flatnonzero((freq >= band[0]) & (freq <= band[1]))
+    tops = [i for i in inside[1:-1] if mag[i] > mag[i - 1] and mag[i] >= mag[i + 1]]
+    return [peak_errors(H, V, freq, float(freq[i]), 0.25 * float(freq[i])) for i in tops[:modes]]
+
+
+def _linear_bearings_twin(result, twin, out):
+    """Family 7's DS tests: the same test on linear bearings (its VS peak error and time
+    histories), and the measured VS peak against the imitated system with K_H = 6000 lb/in
+    (the paper's value under shaking) instead of the small-amplitude 7000."""
+    extra = {}
+    if twin.status == 'finished':
+        frfs = frf_cases(twin)
+        if frfs:
+            _, _, _, _, est, H, V = compare_frf(twin, frfs[0])
+            extra['twin_modes'] = mode_peaks(H, V, est.freq)
+            extra['twin_H'] = H
+        extra.update({f'twin_{k}': v for k, v in _time_histories(twin).items()
+                      if not k.endswith('_series') and k != 'series_fs'})
+    if 'peak' in out:
+        plant_p, plant_g = result.resolved['plant_sim']
+        _, ps = testbed_models(plant_p, plant_g)
+        vs = build_vs(*result.resolved['ds_controller'])
+        softer = imitated_two_dof(vs, ps.replace(horizontal_stiffness=K_SHAKING,
+                                                 bearing_reference_displacement=0.0))[0, 0]
+        V6 = np.squeeze(control.c2d(softer, 1.0 / result.fs, 'zoh')(
+            np.exp(2j * math.pi * out['freq'] / result.fs)))
+        extra['modes'] = mode_peaks(out['H'], out['V'], out['freq'])
+        extra['modes_6000'] = mode_peaks(out['H'], V6, out['freq'])
+        extra['V_6000'] = V6
+    return extra
+
+
+def _friction_test(result):
+    """Family 8 (Fig. 3.33): on the middle half of each ramp of the triangle program command
+    (constant velocity), the friction each reading sees, half the difference of its means on
+    the rising and the falling ramps [N]; and each reading's peak over the test (the corners'
+    acceleration effects add to the friction there). Series decimated for the figure."""
+    if result.status != 'finished':
+        return {}
+    excitation = build_excitation(*result.resolved['signal_generator'])
+    meta = excitation.signals['reference'].metadata
+    amd, _ = testbed_models(*result.resolved['plant_sim'])
+    u = result.program_command
+    dp = amd.piston_area * result.channel('delta_p')
+    lc = result.channel('load_cell')
+    rate = np.gradient(u) * result.fs
+    half = int(round(0.5 * result.fs / meta['frequency']))        # samples per ramp
+    core = int(RAMP_CORE * half / 2)
+    sign = np.sign(np.round(rate / (0.5 * np.max(np.abs(rate)))))
+    window = np.ones(2 * core + 1, dtype=bool)       # `core` samples of one sign either side
+    rise, fall = (scipy.ndimage.binary_erosion(sign == s, window) for s in (1.0, -1.0))
+    out = {'velocity': float(np.mean(rate[rise]))}
+    for name, x in (('dp', dp), ('lc', lc)):
+        out[f'friction_{name}'] = 0.5 * float(np.mean(x[rise]) - np.mean(x[fall]))
+        out[f'peak_{name}'] = float(np.max(np.abs(x)))
+    x = result.channel('lvdt')
+    out['loop_series'] = tuple(_decimated(v, result.fs, 2)[0] for v in (x, dp, lc))
     return out
 
 
@@ -366,7 +533,7 @@ def checks(results, sweep_rows):
               'knob 0)', worst_off < 0.05 * osc[(0, '100 lb')],
               f'rms {1e3 * worst_off:.5f} mm at most with friction off')
     for r in results:       # a trip is a result (reported in the tables), an error is not
-        if r['case'].family in (3, 4, 5) and r['status'] not in ('finished', 'tripped'):
+        if r['case'].family in (3, 4, 5, 7, 8) and r['status'] not in ('finished', 'tripped'):
             check(r['case'].family, f"{r['case'].label} runs", False,
                   f"{r['status']}: {r['reason']}")
     return out
@@ -473,6 +640,106 @@ def readings_table(results):
     return rows
 
 
+# --------------------------------------------------------------------------- families 7, 8
+BEARING_STATEMENTS = (
+    'AMD-driven tests: K_H "about 7000lb/in" (3.3.1.1)',
+    'shake-table tests: K_H "closer to 6000lb/in" (3.3.1.1; the fit)',
+    'damping "increases with increasing amplitude of motion" (3.3.1.1)',
+    'Fig. 4.19: the VS peak "a little off (in the order of 0.5Hz)" (4.5.2)',
+    'Figs. 4.20-4.21: the PS acceleration mismatches (bearings), the AMD force matches the '
+    'VS force (4.5.3)')
+STIFFNESS_TOLERANCE = 0.05       # agrees within 5 % of the paper's K_H, qualitatively 10 %
+SHIFT_RANGE = (0.25, 0.75)       # Hz: "in the order of 0.5Hz"
+NO_SHIFT = 0.15                  # Hz: the linear-bearing twin's shift counts as none below
+CYCLE_AMPLITUDES = (0.001, 0.005, 0.02)   # m: the bearing model's loops in the table
+
+
+def _largest_shift(modes):
+    return max((p.freq_error_hz for p in modes), key=abs) if modes else math.nan
+
+
+def bearing_verdicts(results):
+    """[(statement, measured, verdict)] of family 7."""
+    runs = _by(results, 7)
+    out = []
+    tests = {key: next((r for r in runs if key in r['case'].label), None)
+             for key in ('AMD-driven', 'table 0.5 g')}
+    for key, paper in (('AMD-driven', K_SMALL), ('table 0.5 g', K_SHAKING)):
+        r = tests[key]
+        if r is None or 'k_equivalent' not in r:
+            out.append(('not run' if r is None else f"{r['status']} {r['reason']}", DISAGREES))
+            continue
+        k, rel = r['k_equivalent'], abs(r['k_equivalent'] / paper - 1.0)
+        out.append((f"{k / LB_PER_IN:.0f} lb/in (PS peak {r['ps_peak_hz']:.2f} Hz, linear "
+                    f"bearings {r['ps_peak_hz_linear']:.2f} Hz)",
+                    AGREES if rel <= STIFFNESS_TOLERANCE else
+                    QUALITATIVELY if rel <= 2 * STIFFNESS_TOLERANCE else DISAGREES))
+    done = [tests[k] for k in ('AMD-driven', 'table 0.5 g')]
+    if all(r is not None and 'peak_ratio' in r for r in done):
+        ps = done[1]['ps']
+        xi = [bearing_cycle(ps, a)[2] for a in CYCLE_AMPLITUDES]
+        ratios = [r['peak_ratio'] for r in done]
+        rising = all(b > a for a, b in zip(xi, xi[1:])) and ratios[1] < ratios[0]
+        out.append(('hysteretic damping ratio ' + ', '.join(
+            f'{100 * x:.1f} %' for x in xi) + ' at ' + ', '.join(
+            f'{1e3 * a:g}' for a in CYCLE_AMPLITUDES) + ' mm; PS peak / linear bearings\' '
+            f'{ratios[0]:.2f} (AMD-driven), {ratios[1]:.2f} (table)',
+            AGREES if rising else DISAGREES))
+    else:
+        out.append(('not run', DISAGREES))
+    multi = [r for r in runs if 'multisine' in r['case'].label and 'bearings:' not in
+             r['case'].label]
+    if multi and all('modes' in r and 'twin_modes' in r for r in multi):
+        shifts = [_largest_shift(r['modes']) for r in multi]
+        twins = [_largest_shift(r['twin_modes']) for r in multi]
+        out.append(('; '.join(f"{r['case'].label.split(',')[0]}: {s:+.2f} Hz (linear bearings "
+                              f"{t:+.2f} Hz)" for r, s, t in zip(multi, shifts, twins)),
+                    AGREES if all(SHIFT_RANGE[0] <= abs(x) <= SHIFT_RANGE[1] for x in shifts)
+                    and all(abs(t) < NO_SHIFT for t in twins) else
+                    QUALITATIVELY if any(abs(x) >= NO_SHIFT for x in shifts) else DISAGREES))
+    else:
+        out.append(('; '.join(f"{r['case'].label}: {r['status']}" for r in multi), DISAGREES))
+    quake = [r for r in runs if 'El Centro' in r['case'].label]
+    if quake and all('ps_accel_j2' in r and 'twin_ps_accel_j2' in r for r in quake):
+        worse = all(r['ps_accel_j2'] >= 1.5 * r['twin_ps_accel_j2'] for r in quake)
+        force = all(r['force_j2'] <= r['twin_force_j2'] + 10.0 for r in quake)
+        out.append(('; '.join(f"{r['case'].label.split(',')[0]}: PS J2 {r['ps_accel_j2']:.0f} % "
+                              f"({r['twin_ps_accel_j2']:.0f} % linear bearings), force J2 "
+                              f"{r['force_j2']:.0f} % ({r['twin_force_j2']:.0f} %)"
+                              for r in quake),
+                    AGREES if worse and force else QUALITATIVELY if worse else DISAGREES))
+    else:
+        out.append(('; '.join(f"{r['case'].label}: {r['status']} {r['reason']}"
+                              for r in quake), DISAGREES))
+    return list(zip(BEARING_STATEMENTS, *zip(*out)))
+
+
+FRICTION_STATEMENTS = (
+    'the friction from the ΔP cell is larger than from the load cells (3.5.1, Fig. 3.33)',
+    '"The magnitude of the friction is about 100lb" (3.5.1)',
+    '"for larger velocities, acceleration effects begin to appear at the corners" (3.5.1)')
+
+
+def friction_verdicts(results):
+    """[(statement, measured, verdict)] of family 8."""
+    runs = [r for r in _by(results, 8) if 'friction_dp' in r]
+    if len(runs) != len(FRICTION_VELOCITIES):
+        return [(s, 'not run', DISAGREES) for s in FRICTION_STATEMENTS]
+    dp = [r['friction_dp'] / LB for r in runs]
+    lc = [r['friction_lc'] / LB for r in runs]
+    corner = [(r['peak_dp'] - r['friction_dp']) / LB for r in runs]
+    v = ', '.join(f"{r['velocity'] / INCH:.0f}" for r in runs) + ' in/s'
+    return [(FRICTION_STATEMENTS[0], 'ΔP ' + ', '.join(f'{x:.0f}' for x in dp) + ' lb, load cells '
+             + ', '.join(f'{x:.0f}' for x in lc) + f' lb at {v}',
+             AGREES if all(a > b for a, b in zip(dp, lc)) else DISAGREES),
+            (FRICTION_STATEMENTS[1], 'ΔP ' + ', '.join(f'{x:.0f}' for x in dp)
+             + " lb (the model's input: amd.friction_force = 100 lb)",
+             AGREES if all(abs(x / 100.0 - 1.0) <= 0.1 for x in dp) else DISAGREES),
+            (FRICTION_STATEMENTS[2], 'ΔP peak above the friction ' + ', '.join(
+                f'{x:.0f}' for x in corner) + f' lb at {v}',
+             AGREES if all(b > a for a, b in zip(corner, corner[1:])) else DISAGREES)]
+
+
 # --------------------------------------------------------------------------- figures
 def _pyplot():
     import matplotlib
@@ -577,6 +844,60 @@ def time_rows(results, path):
     plt.close(fig)
 
 
+def bearing_frf_grid(results, path):
+    """|a_PS / a_g| with the hysteretic bearings and on linear bearings, against the imitated
+    system at 7000 and at 6000 lb/in (family 7, Fig. 4.19)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, max(len(results), 1), figsize=(4.2 * max(len(results), 1), 3.2),
+                             squeeze=False)
+    for ax, r in zip(axes[0], results):
+        ax.set_title(r['case'].label, fontsize=8)
+        if 'H' not in r:
+            continue
+        f = r['freq']
+        m = f <= 20.0
+        ax.semilogy(f[m], np.abs(r['H'][m]), color='tab:red', lw=0.9, label='hysteretic bearings')
+        if 'twin_H' in r:
+            ax.semilogy(f[m], np.abs(r['twin_H'][m]), color='tab:orange', lw=0.7,
+                        label='linear bearings')
+        ax.semilogy(f[m], np.abs(r['V'][m]), '--', color='tab:blue', lw=0.9,
+                    label='imitated, 7000 lb/in')
+        if 'V_6000' in r:
+            ax.semilogy(f[m], np.abs(r['V_6000'][m]), ':', color='k', lw=0.9,
+                        label='imitated, 6000 lb/in')
+        ax.set_xlabel('frequency [Hz]', fontsize=7)
+        ax.set_ylabel('|a_PS / a_g| [-]', fontsize=7)
+        ax.grid(True, which='both', alpha=0.3)
+        ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def friction_loops(results, path):
+    """Force against the stroke, A_p dP and the load cells, per ramp velocity (Fig. 3.33)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, max(len(results), 1), figsize=(4.2 * max(len(results), 1), 3.2),
+                             squeeze=False)
+    for ax, r in zip(axes[0], results):
+        ax.set_title(f"{r['case'].label}", fontsize=8)
+        if 'loop_series' not in r:
+            continue
+        x, dp, lc = r['loop_series']
+        ax.plot(x / INCH, dp / LB, color='tab:blue', lw=0.6, label='A_p ΔP')
+        ax.plot(x / INCH, lc / LB, color='tab:red', lw=0.6, label='load cells')
+        ax.set_ylim(-400, 400)
+        ax.set_xlabel('stroke [in]', fontsize=7)
+        ax.set_ylabel('force [lb]', fontsize=7)
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def limit_cycle_grid(results, path):
     """Program command with the nonlinear plant against the linear plant's (Fig. 4.24)."""
     plt = _pyplot()
@@ -630,6 +951,18 @@ PAPER = {
     6: 'Figs. 4.23-4.24: for small excitation, 1 and 3 Hz VS, the program command u shows '
        'self-sustained oscillations, much smaller with the K_p knob at its maximum; the model '
        'with 100 lb friction shows the same effect with a lower amplitude than the rig.',
+    7: '3.3.1.1: "when the input excitation is only from the AMD ... the total horizontal '
+       'stiffness is about 7000lb/in"; "When the excitation is from the shake table ... closer '
+       'to 6000lb/in"; "The damping coefficient of the bearings ... increases with increasing '
+       'amplitude". 4.5.2: the VS peak of Fig. 4.19 "a little off (in the order of 0.5Hz)", '
+       '"most probably caused by fluctuation in the bearings\' parameters". 4.5.3: the PS '
+       'acceleration under El Centro mismatches, "a result of the uncertain properties of the '
+       'elastomeric bearings", while the AMD force matches the VS force (Fig. 4.21).',
+    8: '3.5.1, Fig. 3.33: at constant velocity the actuator force is the friction; "The '
+       'friction measured from the ΔP cell is larger than that measured using the load cells, '
+       'suggesting that there is friction internally in the actuator. The magnitude of the '
+       'friction is about 100lb"; "for larger velocities, acceleration effects begin to appear '
+       'at the corners of the hysteresis loops".',
 }
 
 TITLES = {1: 'AMD alone, 1-DOF VS 5-40 Hz (Figs. 4.7-4.9)',
@@ -637,7 +970,10 @@ TITLES = {1: 'AMD alone, 1-DOF VS 5-40 Hz (Figs. 4.7-4.9)',
           3: 'Controller designed without the servovalve model (Fig. 4.14)',
           4: 'Two-DOF VS, realistic and exaggerated (Figs. 4.15-4.16)',
           5: 'DS with the PS: multisine and El Centro (Figs. 4.19-4.21)',
-          6: 'Limit cycles from friction (Figs. 4.23-4.24)'}
+          6: 'Limit cycles from friction (Figs. 4.23-4.24)',
+          7: 'Amplitude-dependent bearings: the peak shift and the El Centro mismatch '
+             '(3.3.1.1, Figs. 4.19-4.20)',
+          8: 'The load cell against A_p dP: the friction test (Fig. 3.33)'}
 
 
 def _pct(x):
@@ -741,6 +1077,51 @@ def _section(family, results, out_dir, sweep_rows):
                             'ps_accel_j2', 'ps_accel_j3', 'force_j2', 'force_j3',
                             'force_25hz_j2', 'force_25hz_j3')] + [f"{r['force_delay_ms']:.2f}"]
                             if 'force_j2' in r else [r['status']] + [''] * 6) for r in quake])]
+    elif family == 7:
+        multi = [r for r in runs if 'multisine' in r['case'].label and 'bearings:' not in
+                 r['case'].label]
+        quake = [r for r in runs if 'El Centro' in r['case'].label]
+        bearing_frf_grid(multi, fig_dir / 'bearings_fig4_19.png')
+        time_rows([r for r in quake if 'force_series' in r], fig_dir / 'bearings_fig4_20.png')
+        figures += ['bearings_fig4_19.png', 'bearings_fig4_20.png']
+        tests = [r for r in runs if r['case'].label.startswith('bearings: ')]
+        text += ['Each test with the hysteretic bearings (x_r = '
+                 f'{1e3 * BEARING_REFERENCE:g} mm, K_H = 7000 lb/in at small amplitude) and its '
+                 'twin on linear bearings (7000 lb/in); the imitated system is the '
+                 'small-amplitude model (7000 lb/in), as the paper\'s.', '',
+                 _table(['test', 'PS peak [Hz]', 'linear bearings [Hz]', 'equivalent K_H '
+                         '[lb/in]', 'PS peak height / linear bearings\''],
+                        [[r['case'].label[10:], f"{r.get('ps_peak_hz', math.nan):.3f}",
+                          f"{r.get('ps_peak_hz_linear', math.nan):.3f}",
+                          f"{r.get('k_equivalent', math.nan) / LB_PER_IN:.0f}",
+                          f"{r.get('peak_ratio', math.nan):.2f}"] for r in tests]), '',
+                 _table(['DS test', 'mode', 'target [Hz]', 'hysteretic [Hz]', 'shift [Hz]',
+                         'linear bearings: shift [Hz]', 'shift against 6000 lb/in [Hz]',
+                         'height err [dB]'],
+                        [[r['case'].label, i + 1, f'{p.f_peak_V:.2f}', f'{p.f_peak_F:.2f}',
+                          f'{p.freq_error_hz:+.2f}', f"{r['twin_modes'][i].freq_error_hz:+.2f}"
+                          if i < len(r.get('twin_modes', ())) else '',
+                          f"{r['modes_6000'][i].freq_error_hz:+.2f}"
+                          if i < len(r.get('modes_6000', ())) else '', f'{p.height_error_db:+.1f}']
+                         for r in multi for i, p in enumerate(r.get('modes', ()))]), '',
+                 _table(['DS test', 'PS accel J2', 'J3', 'linear bearings J2', 'J3',
+                         'force J2', 'linear bearings force J2'],
+                        [[r['case'].label] + ([f"{r[k]:.1f} %" for k in (
+                            'ps_accel_j2', 'ps_accel_j3', 'twin_ps_accel_j2', 'twin_ps_accel_j3',
+                            'force_j2', 'twin_force_j2')] if 'twin_force_j2' in r and
+                            'force_j2' in r else [f"{r['status']} {r['reason']}"] + [''] * 5)
+                         for r in quake]), '',
+                 _table(['statement (section)', 'simulation', 'verdict'],
+                        bearing_verdicts(results))]
+    elif family == 8:
+        friction_loops(runs, fig_dir / 'fig3_33.png')
+        figures.append('fig3_33.png')
+        text += [_table(['ramp velocity', 'friction from A_p ΔP [lb]', 'from the load cells '
+                         '[lb]', 'peak A_p ΔP [lb]', 'peak load cells [lb]'],
+                        [[r['case'].label] + [f"{r.get(k, math.nan) / LB:.1f}" for k in (
+                            'friction_dp', 'friction_lc', 'peak_dp', 'peak_lc')] for r in runs]),
+                 '', _table(['statement (section)', 'simulation', 'verdict'],
+                            friction_verdicts(results))]
     elif family == 6:
         limit_cycle_grid(runs, fig_dir / 'fig4_24.png')
         figures.append('fig4_24.png')
@@ -781,7 +1162,7 @@ def _read_csv(path):
                  for k, v in row.items()} for row in csv.DictReader(stream)]
 
 
-def reproduce(out_dir, families=(1, 2, 3, 4, 5, 6), workers=None, progress=True):
+def reproduce(out_dir, families=tuple(TITLES), workers=None, progress=True):
     """Run the families, write the report; returns (report path, checks)."""
     out_dir = Path(out_dir)
     todo = [c for c in cases() if c.family in families]
@@ -812,7 +1193,8 @@ def _families(text):
     except ValueError:
         chosen = []
     if not chosen or not set(chosen) <= set(TITLES):
-        raise argparse.ArgumentTypeError(f"'{text}': comma-separated family numbers of 1-6")
+        raise argparse.ArgumentTypeError(f"'{text}': comma-separated family numbers of "
+                                         f"1-{max(TITLES)}")
     return tuple(chosen)
 
 
@@ -821,7 +1203,7 @@ def main(argv=None):
     p.add_argument('--out', type=Path, default=Path('docs'),
                    help='directory for reproduction.md and reproduction/ (default: docs)')
     p.add_argument('--families', type=_families, default=tuple(TITLES),
-                   help='comma-separated families to run (default: 1,2,3,4,5,6)')
+                   help='comma-separated families to run (default: all, 1-8)')
     p.add_argument('--workers', type=int, default=None,
                    help='worker processes (default: one per core)')
     args = p.parse_args(argv)

@@ -195,7 +195,7 @@ def test_sampled_loop_prediction_matches_a_short_linear_run():
     assert np.max(np.abs(out['H'][m] - predicted[m])) / np.max(np.abs(out['V'][m])) < 2e-3
 
 
-@pytest.mark.parametrize('argv', [['--families', '7'], ['--families', 'x'], ['--workers', '0']])
+@pytest.mark.parametrize('argv', [['--families', '9'], ['--families', 'x'], ['--workers', '0']])
 def test_bad_arguments_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         reproduction.main(argv)
@@ -204,13 +204,32 @@ def test_bad_arguments_exit_2(argv, capsys):
     assert ('families' in err) or ('workers' in err)
 
 
+def test_hysteretic_bearings_shift_the_ps_peak_down_and_linear_bearings_do_not():
+    """Family 7, 5 Hz VS under the 0.5 g multisine (Fig. 4.19): against the imitated system
+    of the small-amplitude model (7000 lb/in) the hysteretic bearings move the PS-dominated
+    resonance down (softer under shaking) by a measurable part of a Hz, the same test on
+    linear bearings of 7000 lb/in does not move it; the equivalent K_H of the table test is
+    the fitted 6000 lb/in and that of the AMD-driven test near 7000."""
+    by_label = {c.label: c for c in cases() if c.family == 7}
+    out = reproduction.run_case(by_label['5 Hz VS, multisine 0.5 g'])
+    assert out['status'] == 'finished', out['reason']
+    shift = reproduction._largest_shift(out['modes'][:1])
+    twin = reproduction._largest_shift(out['twin_modes'][:1])
+    assert shift < -0.1 and abs(twin) < reproduction.NO_SHIFT
+    table = reproduction.run_case(by_label['bearings: table 0.5 g multisine, AMD resting '
+                                           '(Figs. 3.42, 3.52)'])
+    assert table['k_equivalent'] == pytest.approx(reproduction.K_SHAKING, rel=0.05)
+    assert table['peak_ratio'] < 1.0                       # more damping under shaking
+
+
 def test_the_reproduction_runs_end_to_end_and_its_checks_hold(tmp_path):
     code = reproduction.main(['--out', str(tmp_path)])
     report = (tmp_path / 'reproduction.md').read_text()
     assert code == 0, report
     assert 'FAIL' not in report
     for name in ('fig4_7-4_9_kp0.png', 'fig4_11_kp0.png', 'fig4_13.png', 'fig4_14.png',
-                 'fig4_15-4_16.png', 'fig4_19.png', 'fig4_20-4_21.png', 'fig4_24.png'):
+                 'fig4_15-4_16.png', 'fig4_19.png', 'fig4_20-4_21.png', 'fig4_24.png',
+                 'bearings_fig4_19.png', 'fig3_33.png'):
         assert (tmp_path / 'reproduction' / name).stat().st_size > 10_000, name
     # 16 prediction checks, the sweep table, 4 saturation/peak and 4 limit-cycle checks
     assert report.count('| pass |') >= 25
