@@ -844,16 +844,30 @@ def time_rows(results, path):
     plt.close(fig)
 
 
-def bearing_frf_grid(results, path):
-    """|a_PS / a_g| with the hysteretic bearings and on linear bearings, against the imitated
-    system at 7000 and at 6000 lb/in (family 7, Fig. 4.19)."""
+def _panel_row(results, path, key, draw, xlabel, ylabel):
+    """One panel per result in a row: `draw(ax, result)` for those holding `key`."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, max(len(results), 1), figsize=(4.2 * max(len(results), 1), 3.2),
                              squeeze=False)
     for ax, r in zip(axes[0], results):
         ax.set_title(r['case'].label, fontsize=8)
-        if 'H' not in r:
+        if key not in r:
             continue
+        draw(ax, r)
+        ax.set_xlabel(xlabel, fontsize=7)
+        ax.set_ylabel(ylabel, fontsize=7)
+        ax.grid(True, which='both', alpha=0.3)
+        ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def bearing_frf_grid(results, path):
+    """|a_PS / a_g| with the hysteretic bearings and on linear bearings, against the imitated
+    system at 7000 and at 6000 lb/in (family 7, Fig. 4.19)."""
+    def draw(ax, r):
         f = r['freq']
         m = f <= 20.0
         ax.semilogy(f[m], np.abs(r['H'][m]), color='tab:red', lw=0.9, label='hysteretic bearings')
@@ -865,37 +879,19 @@ def bearing_frf_grid(results, path):
         if 'V_6000' in r:
             ax.semilogy(f[m], np.abs(r['V_6000'][m]), ':', color='k', lw=0.9,
                         label='imitated, 6000 lb/in')
-        ax.set_xlabel('frequency [Hz]', fontsize=7)
-        ax.set_ylabel('|a_PS / a_g| [-]', fontsize=7)
-        ax.grid(True, which='both', alpha=0.3)
-        ax.tick_params(labelsize=7)
-    axes[0, 0].legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+
+    _panel_row(results, path, 'H', draw, 'frequency [Hz]', '|a_PS / a_g| [-]')
 
 
 def friction_loops(results, path):
     """Force against the stroke, A_p dP and the load cells, per ramp velocity (Fig. 3.33)."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, max(len(results), 1), figsize=(4.2 * max(len(results), 1), 3.2),
-                             squeeze=False)
-    for ax, r in zip(axes[0], results):
-        ax.set_title(f"{r['case'].label}", fontsize=8)
-        if 'loop_series' not in r:
-            continue
+    def draw(ax, r):
         x, dp, lc = r['loop_series']
         ax.plot(x / INCH, dp / LB, color='tab:blue', lw=0.6, label='A_p ΔP')
         ax.plot(x / INCH, lc / LB, color='tab:red', lw=0.6, label='load cells')
         ax.set_ylim(-400, 400)
-        ax.set_xlabel('stroke [in]', fontsize=7)
-        ax.set_ylabel('force [lb]', fontsize=7)
-        ax.grid(True, alpha=0.3)
-        ax.tick_params(labelsize=7)
-    axes[0, 0].legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+
+    _panel_row(results, path, 'loop_series', draw, 'stroke [in]', 'force [lb]')
 
 
 def limit_cycle_grid(results, path):
