@@ -128,7 +128,7 @@ class TestbedPlant:
             raise ParameterError('amd.seal_friction', amd.seal_friction,
                                  "0 unless plant is 'amd_on_table' or 'amd_ps' with fidelity "
                                  "'nonlinear' (the plant with friction)")
-        if ps.hysteretic_bearings and plant in ('amd_ps', 'amd_ps_locked') \
+        if ps is not None and ps.hysteretic_bearings and plant in ('amd_ps', 'amd_ps_locked') \
                 and (fidelity != 'nonlinear' or plant == 'amd_ps_locked'):
             raise ParameterError('ps.bearing_reference_displacement',
                                  ps.bearing_reference_displacement,

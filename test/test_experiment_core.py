@@ -31,9 +31,10 @@ def test_interlock_trip_ramps_to_zero_and_latches():
 
 
 def test_a_trip_from_outside_ramps_from_the_last_command_and_keeps_its_first_reason():
-    lock = Interlock(SafetyLimits(ramp_time=0.1), FS)
+    lock = Interlock(SafetyLimits(rate=100.0, ramp_time=0.1), FS)
     for _ in range(10):
         lock.step(0.02)
+    assert not lock.tripped
     lock.trip('no sensor frame for 0.1 s (frame_timeout)')
     lock.trip('a later reason')
     assert lock.tripped and lock.reason == 'no sensor frame for 0.1 s (frame_timeout)'
