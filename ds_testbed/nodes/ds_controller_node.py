@@ -23,7 +23,7 @@ from ..build import build_ds_controller, testbed_models
 from ..excitation_stream import ExcitationStream
 from ..prediction import predict_peaks
 from .ros_common import (CONFIG, CONFIG_QOS, EXCITATION, EXCITATION_QOS, LOOP_QOS, MASTERS,
-                         PROGRAM_COMMAND, SENSORS, LoopController, NodeFailure, main_for)
+                         PROGRAM_COMMAND, LoopController, NodeFailure, main_for)
 from ..timing import sample_time_ns, set_stamp
 
 __all__ = ['DSControllerNode', 'main']
@@ -49,7 +49,7 @@ class DSControllerNode(LoopController):
         self.area = self.build(testbed_models)[0].piston_area
         self.pub = self.create_publisher(JointState, PROGRAM_COMMAND, LOOP_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
-        self.create_loop_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
+        self.create_frame_subscription(self._on_frame)
         if self.params['use_reference']:
             self.create_loop_subscription(JointTrajectory, EXCITATION, self._on_excitation,
                                           EXCITATION_QOS)
@@ -159,18 +159,19 @@ class DSControllerNode(LoopController):
             held, self._held = self._held, None
             self._on_frame(held)
 
-    def _on_frame(self, msg):
+    def _on_frame(self, frame):
         if self.done or self.link is None:
             return
         due = self.expected
-        k = self.frame_sample(msg)
+        k = self.frame_sample(frame.k)
         if k is None:
             return
         if k > due and self._last_w is not None:
             self.block.skip(self._last_w, k - due)      # frames never taken (wall clock)
         if self.inputs is None:
             try:
-                self.inputs = FrameInputs(msg.name, self.params['measured_channel'], self.area)
+                self.inputs = FrameInputs(frame.names, self.params['measured_channel'],
+                                          self.area)
             except ParameterError as exc:
                 self.fail(str(exc))
                 return
@@ -181,10 +182,10 @@ class DSControllerNode(LoopController):
                 if self.reference.complete:
                     self.fail(f'excitation stream ended before sample {k}')
                 else:
-                    self._held = msg                  # wait for the stream to catch up
+                    self._held = frame                # wait for the stream to catch up
                 return
             ref = self.reference.samples[k]
-        inputs = self.inputs.ds(msg.position, ref)
+        inputs = self.inputs.ds(frame.values, ref)
         self._last_w = inputs[0]
         u = self.block.step(*inputs)
         set_stamp(self._msg.header.stamp, sample_time_ns(k, self.fs))

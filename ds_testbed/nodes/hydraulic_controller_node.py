@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ds_controller.frame_inputs import CommandDelay, FrameInputs
-from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, PROGRAM_COMMAND, SENSORS, VALVE_COMMAND,
+from .ros_common import (CONFIG, CONFIG_QOS, LOOP_QOS, PROGRAM_COMMAND, VALVE_COMMAND,
                          LoopController, main_for)
 from ..testbed_file import build_hydraulic
 from ..timing import sample_index, sample_time_ns, set_stamp, stamp_to_ns
@@ -27,7 +27,7 @@ class HydraulicControllerNode(LoopController):
         super().__init__(name, spec_name='hydraulic_controller', **kwargs)
         self.block = self.build(build_hydraulic)
         self.pub = self.create_publisher(JointState, VALVE_COMMAND, LOOP_QOS)
-        self.create_loop_subscription(JointState, SENSORS, self._on_frame, LOOP_QOS)
+        self.create_frame_subscription(self._on_frame)
         self.create_loop_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
         self._msg = self.loop_message(JointState(name=['amd_servovalve']))
@@ -50,18 +50,18 @@ class HydraulicControllerNode(LoopController):
             return
         self.announce_ready(self.pub, 1)              # plant_sim (+ recorder)
 
-    def _on_frame(self, msg):
+    def _on_frame(self, frame):
         if self.done:
             return
-        k = self.frame_sample(msg, pending=self._frame[0] if self._frame else None)
+        k = self.frame_sample(frame.k, pending=self._frame[0] if self._frame else None)
         if k is None:
             return
         if self.delay is None:          # the master sends no frame before this node is ready
             self.fail(f"sensor frame {k} before plant_sim's link configuration")
             return
         if self.inputs is None:
-            self.inputs = FrameInputs(msg.name)
-        self._frame = (k, self.inputs.hydraulic(msg.position))
+            self.inputs = FrameInputs(frame.names)
+        self._frame = (k, self.inputs.hydraulic(frame.values))
         self.feed_watchdog()
         self._answer()
 

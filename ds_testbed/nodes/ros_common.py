@@ -35,7 +35,9 @@ import signal
 import sys
 import threading
 import time
+from typing import NamedTuple
 
+import numpy as np
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -43,9 +45,12 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ds_sim.params import ParameterError
+from ..bag.cdr import JointStateDecoder
 from ..excitation_stream import ExcitationGap
 from ..master_clock import hold_collector
 from ..process import exit_when_orphaned
@@ -60,7 +65,7 @@ __all__ = ['SENSORS', 'PROGRAM_COMMAND', 'VALVE_COMMAND', 'APPLIED_COMMAND', 'EX
            'DIAGNOSTICS', 'CLOCK', 'LOOP_QOS', 'EXCITATION_QOS', 'CONFIG_QOS',
            'DIAGNOSTICS_QOS', 'MASTERS', 'END_STATES', 'TOPIC_TYPES', 'message_class', 'new_run_id',
            'with_run_id',
-           'TestbedNode', 'LoopController', 'NodeFailure', 'run_nodes', 'main_for',
+           'TestbedNode', 'LoopController', 'SensorFrame', 'NodeFailure', 'run_nodes', 'main_for',
            'teardown', 'TeardownWatchdog', 'TEARDOWN_TIMEOUT', 'HANG_HOOK']
 
 
@@ -439,6 +444,14 @@ class TestbedNode(Node):
                       'the graph is stalled')
 
 
+class SensorFrame(NamedTuple):
+    """A sensor frame as the controllers take it: its sample k, channel names and values [SI]
+    (a read-only float64 array)."""
+    k: int
+    names: tuple
+    values: np.ndarray
+
+
 class LoopController(TestbedNode):
     """A controller in the loop (ds_controller, hydraulic_controller): it answers each sensor
     frame in turn. `expected` is the sample whose frame is due; on the wall clock a frame past
@@ -451,10 +464,26 @@ class LoopController(TestbedNode):
         self.expected = 0
         self.skipped = 0
 
-    def frame_sample(self, msg, pending=None):
-        """The sample k of a sensor frame, or None once the test has failed on it: a frame out
-        of order, or for `pending` (the sample of a frame already waiting for its answer)."""
-        k = sample_index(stamp_to_ns(msg.header.stamp), self.fs)
+    def create_frame_subscription(self, callback):
+        """The sensor frames of this run, each as a `SensorFrame` to `callback`, decoded
+        straight from their CDR bytes (`bag.cdr.JointStateDecoder`: 17 against rclpy's 69 us
+        for the laminar box's 133 channels, 7 against 36 us for the AMD's 7, here); a frame the
+        fast decoder does not take (not little-endian) goes through rclpy's."""
+        decode = JointStateDecoder()
+
+        def on_raw(raw):
+            try:
+                ns, names, values = decode(raw)
+            except ValueError:
+                msg = deserialize_message(raw, JointState)
+                ns, names = stamp_to_ns(msg.header.stamp), tuple(msg.name)
+                values = np.asarray(msg.position, dtype=float)
+            callback(SensorFrame(sample_index(ns, self.fs), names, values))
+        return self.create_loop_subscription(JointState, SENSORS, on_raw, LOOP_QOS, raw=True)
+
+    def frame_sample(self, k, pending=None):
+        """Sample k of a sensor frame checked, or None once the test has failed on it: a frame
+        out of order, or for `pending` (the sample of a frame already waiting for its answer)."""
         self.loop_started = True
         if self.wall and k > self.expected:
             self.skipped += k - self.expected
