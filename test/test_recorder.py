@@ -177,6 +177,34 @@ def test_fast_joint_state_decoder_agrees_with_rosbags():
         assert np.array_equal(values, ref.position)
 
 
+def test_fast_joint_state_encoder_is_read_back_by_rclpy_rosbags_and_the_decoder():
+    """The encoder's bytes (plant_sim's and the bridge's sensor frames) are the message: rclpy
+    (the nodes), rosbags (the bag) and the fast decoder read back the stamp, frame_id, names
+    and every value bit for bit; velocity and effort empty."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    rng = np.random.default_rng(2)
+    for n_names in (0, 1, 2, 3, 7, 133):
+        names = [''.join(rng.choice(list('abcdefgh_'), rng.integers(1, 12)))
+                 for _ in range(n_names)]
+        for frame_id in ('', 'f', 'ff', 'fff', '0123456789abcdef'):
+            encode = bag.cdr.JointStateEncoder(names, frame_id)
+            for _ in range(3):                       # the same encoder, frame after frame
+                ns, values = int(rng.integers(0, 2 ** 60)), rng.normal(size=n_names)
+                raw = encode(ns, values)
+                msg = deserialize_message(raw, JointState)
+                ref = TS.deserialize_cdr(raw, 'sensor_msgs/msg/JointState')
+                for m in (msg, ref):
+                    assert m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec == ns
+                    assert m.header.frame_id == frame_id and list(m.name) == names
+                    assert np.array_equal(np.asarray(m.position), values)
+                    assert len(m.velocity) == len(m.effort) == 0
+                if names:
+                    assert bag.cdr.JointStateDecoder()(raw)[0] == ns
+    with pytest.raises(ValueError, match='2 values for 3 names'):
+        bag.cdr.JointStateEncoder(['a', 'b', 'c'])(0, [1.0, 2.0])
+
+
 def test_writer_refuses_existing_output(tmp_path):
     (tmp_path / 'bag').mkdir()
     with pytest.raises(ParameterError) as info:

@@ -39,6 +39,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ds_controller.frame_inputs import FrameInputs
 from ds_sim.params import ParameterError, check_positive
+from ..bag.cdr import JointStateEncoder
 from ..build import interlock_limits, sensor_channels, testbed_models
 from ..daq_protocol import (COMMAND_CALIBRATION, RECORD_CHECK_SAMPLES, TABLE_3_2,
                            AuthenticatedTransport, LinkKey, ProtocolError, UdpTransport,
@@ -98,7 +99,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
         self.create_loop_subscription(JointTrajectory, EXCITATION, self._on_excitation,
                                       EXCITATION_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
-        self._frame_msg = self.loop_message(JointState(name=list(self.channels)))
+        self._encode_frame = JointStateEncoder(self.channels, p['run_id'])   # as plant_sim
         self._applied_msg = self.loop_message(JointState(name=['amd']))
         self._clock_msg = Clock()
         self.peer_params, self.ready_peers = {}, set()
@@ -314,10 +315,7 @@ class HardwareBridgeNode(TestbedNode, LifecycleNode):
     def _publish(self, k, values, applied):
         """Frame k [SI], and the command the rig reports it applies from tick k on [m]."""
         ns = sample_time_ns(k, self.fs)
-        msg = self._frame_msg
-        set_stamp(msg.header.stamp, ns)
-        msg.position = values.tolist()
-        self.sensors_pub.publish(msg)
+        self.sensors_pub.publish(self._encode_frame(ns, values))
         set_stamp(self._applied_msg.header.stamp, ns)
         self._applied_msg.position = [applied]
         self.applied_pub.publish(self._applied_msg)

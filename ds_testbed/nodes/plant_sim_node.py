@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt64
 from trajectory_msgs.msg import JointTrajectory
 
+from ..bag.cdr import JointStateEncoder
 from ..build import build_plant
 from ..excitation_stream import ExcitationStream
 from ..master_clock import MissCounter, RunTimer, StartGate, TickClock
@@ -57,7 +58,8 @@ class PlantSimNode(TestbedNode):
         self.peer_params = {}          # spec name -> resolved params, from /testbed/config
         self.ready_peers = set()       # loop nodes whose publishers are matched
         self._backlog = []             # excitation held until every node's fs is known
-        self._frame_msg = self.loop_message(JointState(name=list(self.plant.channels)))
+        # the frames' CDR written directly (JointStateEncoder): 2-3 us, not rclpy's 45-50
+        self._encode_frame = JointStateEncoder(self.plant.channels, self.params['run_id'])
         self._clock_msg = Clock()
         self.excitation = ExcitationStream('shake_table')
         self.table = self.excitation.samples     # a_g [m/s^2], as it arrives
@@ -139,13 +141,11 @@ class PlantSimNode(TestbedNode):
     # -- messages ----------------------------------------------------------------------------
     def _publish(self, k, frame):
         ns = sample_time_ns(k, self.fs)
-        msg = self._frame_msg
-        set_stamp(msg.header.stamp, ns)
-        msg.position = frame.tolist()
+        data = self._encode_frame(ns, frame)
         self.k = k
         if self.wall:
             self._sent_at[k] = time.perf_counter()
-        self.sensors_pub.publish(msg)
+        self.sensors_pub.publish(data)
         if k % self.params['clock_every'] == 0:
             set_stamp(self._clock_msg.clock, ns)
             self.clock_pub.publish(self._clock_msg)
