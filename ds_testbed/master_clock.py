@@ -57,9 +57,13 @@ class TickClock:
     def begin(self):
         self.start = time.perf_counter()
 
+    def until(self, k):
+        """Seconds from now to tick k (negative once it is past)."""
+        return self.start + k * self.period - time.perf_counter()
+
     def wait(self, k):
         """Sleep until tick k (at once if it is past: a late tick is not skipped)."""
-        delay = self.start + k * self.period - time.perf_counter()
+        delay = self.until(k)
         if delay > 0:
             time.sleep(delay)
 

@@ -50,7 +50,9 @@ def test_the_ticks_are_whole_periods_from_the_start_and_a_late_one_is_not_waited
     monkeypatch.setattr('ds_testbed.master_clock.time.sleep', slept.append)
     clock = TickClock(1000.0, drift_ppm=100.0)
     clock.begin()
+    assert clock.until(5) == pytest.approx(5 * 1.0001e-3)
     clock.wait(5)
     now[0] = 10.01
+    assert clock.until(3) < 0
     clock.wait(3)                                     # past: no sleep
     assert slept == [pytest.approx(5 * 1.0001e-3)]

@@ -2,9 +2,11 @@
 
 Lockstep (``clock: lockstep``, the default): publish sensors(k) and /clock, wait for
 valve_command(k), integrate to k+1, publish sensors(k+1). Wall clock (``clock: wall``): a
-thread ticks at fs; at each tick the valve command that answered the previous frame is applied,
-or, if it is late, the last one is held and the tick counted as a miss; `max_missed` misses in a
-row fail the test. Frame-to-command latency percentiles and misses go to /diagnostics.
+thread ticks at fs; frame k is integrated with the valve command that answered frame k - 1 as
+soon as that command is here and published on tick k (so the plant's own step, 0.15 ms for the
+laminar box, is not taken from the loop's time); a command not here by tick k is a miss: the
+last one is held, and the frame published as soon as it is integrated. `max_missed` misses in
+a row fail the test. Frame-to-command latency percentiles and misses go to /diagnostics.
 
 The test ends when the excitation stream (plus its post-roll) is exhausted; any node's failure
 ends it as failed. See `ds_testbed.nodes.ros_common` for the protocol.
@@ -67,6 +69,7 @@ class PlantSimNode(TestbedNode):
         self._pending = None           # valve command answering frame k, not yet applied
         self._gate = StartGate(START_SETTLE_S, self.params['start_timeout'], time.monotonic())
         self._lock = threading.Lock()
+        self._valve_in = threading.Event()   # wall clock: a valve command came
         self._latency = LatencyLog()   # wall clock: frame published -> its command received [s]
         self._sent_at = {}
         self._last_uv = 0.0
@@ -179,6 +182,7 @@ class PlantSimNode(TestbedNode):
                     sent = self._sent_at.pop(k, None)
                     if sent is not None and k > 0:
                         self._latency.append(time.perf_counter() - sent)
+            self._valve_in.set()
             if self._tick_thread is None:
                 self._start_ticking()          # the loop answered frame 0: start the clock
             return
@@ -225,9 +229,8 @@ class PlantSimNode(TestbedNode):
         k = 0
         while not self.done:
             k += 1
-            clock.wait(k)
+            uv, answered = self._valve_for(k - 1, clock)
             with self._lock:
-                uv, answered = self._last_uv, self._last_uv_k
                 self._sent_at.pop(k - 2, None)
             if self._misses.tick(answered == k - 1):
                 self.finish('failed', f'{self._misses.in_row} ticks in a row without a '
@@ -240,7 +243,22 @@ class PlantSimNode(TestbedNode):
                 self.finish('failed', f'excitation stream ran out at sample {k}')
                 return
             self.feed_watchdog()
-            self._publish(k, self.plant.step(uv, self.table[k - 1], self.table[k]))
+            frame = self.plant.step(uv, self.table[k - 1], self.table[k])
+            clock.wait(k)
+            self._publish(k, frame)
+
+    def _valve_for(self, j, clock):
+        """(valve command, the sample it answers) to integrate frame j + 1 with: the one
+        answering frame j, waited for until tick j + 1; if it is not here by then, the last
+        one (held)."""
+        while True:
+            with self._lock:
+                uv, answered = self._last_uv, self._last_uv_k
+            remaining = clock.until(j + 1)
+            if answered >= j or remaining <= 0:
+                return uv, answered
+            self._valve_in.wait(remaining)
+            self._valve_in.clear()              # the state is read again above
 
     def _report_loop(self):
         if self.k >= 0 and not self.done:
