@@ -27,17 +27,23 @@ class FrameInputs:
     def delta_p(self, frame):
         return 0.0 if self.idp is None else frame[self.idp]
 
+    # once per sample in every runner: written out, not through lvdt() and delta_p()
     def interlock(self, frame):
         """(lvdt, force): what `Interlock.step` checks beside the command."""
-        return self.lvdt(frame), self.piston_area * self.delta_p(frame)
+        il, ip = self.ilvdt, self.idp
+        return (0.0 if il is None else frame[il],
+                self.piston_area * (0.0 if ip is None else frame[ip]))
 
     def ds(self, frame, reference=0.0):
         """(w, reference, lvdt, force): the inputs of `DSControllerBlock.step`."""
-        return (frame[self.iw], reference, *self.interlock(frame))
+        il, ip = self.ilvdt, self.idp
+        return (frame[self.iw], reference, 0.0 if il is None else frame[il],
+                self.piston_area * (0.0 if ip is None else frame[ip]))
 
     def hydraulic(self, frame):
         """(lvdt, delta_p): the sensor inputs of `HydraulicController.step`."""
-        return self.lvdt(frame), self.delta_p(frame)
+        il, ip = self.ilvdt, self.idp
+        return 0.0 if il is None else frame[il], 0.0 if ip is None else frame[ip]
 
 
 class CommandDelay:
