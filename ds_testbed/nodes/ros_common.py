@@ -76,18 +76,17 @@ def message_class(type_name):
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-EXCITATION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                            reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CONFIG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                             reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.VOLATILE)
+def _reliable(depth, durability):
+    """Every topic of the graph is RELIABLE and KEEP_LAST; they differ in depth and durability
+    (docs/ros_notes.md)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+
+LOOP_QOS = _reliable(1000, DurabilityPolicy.VOLATILE)
+EXCITATION_QOS = _reliable(1000, DurabilityPolicy.TRANSIENT_LOCAL)
+CONFIG_QOS = _reliable(100, DurabilityPolicy.TRANSIENT_LOCAL)
+DIAGNOSTICS_QOS = _reliable(100, DurabilityPolicy.VOLATILE)
 
 
 _ROS_BUILTIN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
