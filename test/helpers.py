@@ -1,4 +1,5 @@
-"""Helpers shared by the tests: processes that never outlive their test.
+"""Helpers shared by the tests: processes that never outlive their test, scenario files, and
+bags written without ROS.
 
 Every process a test starts goes through `start` or `run`: it gets a session of its own (so a
 script's nodes, each in its own process group under `set -m`, are still found by the session
@@ -11,9 +12,16 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import yaml
 
+from ds_sim.soil import G
+from ds_testbed import recorder, topics
+from ds_testbed.recorder import BagWriter
+from ds_testbed.timing import sample_time_ns
+
 REPO = Path(__file__).resolve().parent.parent
+CONFIG = REPO / 'config'
 # set in every process the suite starts (inherited): how the session fixture finds leftovers
 SUITE_MARK = 'DS_TESTBED_TEST_SUITE'
 
@@ -128,3 +136,115 @@ def mistaken_scenario(tmp_path, mistake):
     scenario = tmp_path / 'bad.yaml'
     scenario.write_text(yaml.safe_dump(data))
     return scenario
+
+
+# -- scenario files --------------------------------------------------------------------------
+def scenario_file(tmp_path, base='ds_default.yaml', name='s.yaml', **sections):
+    """`base` (a file of config/, or a path) with {node: {param: value}} merged into its
+    sections, written to tmp_path / name."""
+    data = yaml.safe_load((CONFIG / base).read_text())
+    for node, params in sections.items():
+        data.setdefault(node, {'ros__parameters': {}})
+        body = data[node]['ros__parameters'] or {}
+        body.update(params)
+        data[node]['ros__parameters'] = body
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def short_free_vibration(duration, pre_roll, post_roll, kicks, kick_amplitude):
+    """config/sfsi_free_vibration.yaml shortened: one shaking of 3 Hz at 0.2 g (`duration`
+    [s], fades of 0.25 s, `pre_roll` and `post_roll` of quiet) and one 8 Hz cycle of the AMD
+    of `kick_amplitude` [m] per (pre_roll, post_roll) of `kicks`, one after the other."""
+    data = yaml.safe_load((CONFIG / 'sfsi_free_vibration.yaml').read_text())
+    table = {'type': 'harmonic', 'frequency': 3.0, 'amplitude': 0.2 * G, 'duration': duration,
+             'fade_in': 0.25, 'fade_out': 0.25, 'pre_roll': pre_roll, 'post_roll': post_roll}
+    excitation = {'table.type': 'sequence', 'reference.type': 'sequence',
+                  **{f'table.segment1.{k}': v for k, v in table.items()}}
+    for i, (pre, post) in enumerate(kicks, 1):
+        kick = {'type': 'sine', 'frequency': 8.0, 'amplitude': kick_amplitude, 'cycles': 1,
+                'pre_roll': pre, 'post_roll': post}
+        excitation.update({f'reference.segment{i}.{k}': v for k, v in kick.items()})
+    data['signal_generator']['ros__parameters'] = excitation
+    return data
+
+
+# -- bags without ROS: messages serialised by rosbags, as the recorder writes them ------------
+TS = recorder.typestore()
+T = TS.types
+CHANNELS = ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
+            'load_cell')
+LOOP = {'history': 'keep_last', 'depth': 1000, 'reliability': 'reliable',
+        'durability': 'volatile'}
+CONF = {'history': 'keep_last', 'depth': 1, 'reliability': 'reliable',
+        'durability': 'transient_local'}
+
+
+def _time(ns):
+    return T['builtin_interfaces/msg/Time'](*divmod(int(ns), 1_000_000_000))
+
+
+def _header(ns, frame_id=''):
+    return T['std_msgs/msg/Header'](_time(ns), frame_id)
+
+
+def joint_state(ns, names, position, velocity=(), effort=(), frame_id=''):
+    msg = T['sensor_msgs/msg/JointState'](_header(ns, frame_id), list(names),
+                                          np.asarray(position, float),
+                                          np.asarray(velocity, float), np.asarray(effort, float))
+    return TS.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
+
+
+def string(text):
+    return TS.serialize_cdr(T['std_msgs/msg/String'](text), 'std_msgs/msg/String')
+
+
+def diagnostics(name, message, values):
+    kv = [T['diagnostic_msgs/msg/KeyValue'](str(k), str(v)) for k, v in values.items()]
+    status = T['diagnostic_msgs/msg/DiagnosticStatus'](0, name, message, 'ds_testbed', kv)
+    arr = T['diagnostic_msgs/msg/DiagnosticArray'](_header(0), [status])
+    return TS.serialize_cdr(arr, 'diagnostic_msgs/msg/DiagnosticArray')
+
+
+def config(node, spec, params, groups=None):
+    return string(yaml.safe_dump({'node': node, 'spec': spec, 'params': params,
+                                  'groups': groups or {}}, sort_keys=False))
+
+
+def frame_values(k):
+    return np.arange(len(CHANNELS)) * 0.5 + 0.001 * k
+
+
+def write_test_bag(path, n, fs, command_every=1, skip=(), master='plant_sim',
+                   state='finished'):
+    """A bag like the recorder's: n sensor frames (minus `skip`), commands, configs, statuses."""
+    t = time.time_ns()
+    with BagWriter(path) as w:
+        for topic, qos in ((topics.SENSORS, LOOP), (topics.PROGRAM_COMMAND, LOOP),
+                           (topics.CONFIG, CONF), (topics.DIAGNOSTICS, LOOP),
+                           (topics.CLOCK, LOOP)):
+            w.add_topic(topic, topics.TOPIC_TYPES[topic], qos)
+        w.write(topics.CONFIG, t, config('plant_sim', 'plant_sim', {'fs': fs, 'plant': 'amd_ps'},
+                                           {'amd': {'proof_mass': 1.5}}))
+        w.write(topics.CONFIG, t + 1, config('ds_controller', 'ds_controller',
+                                               {'fs': fs, 'controller': 'tf'},
+                                               {'vs': {'f_hz': 2.0}}))
+        for k in range(n):
+            if k in skip:
+                continue
+            ns = sample_time_ns(k, fs)
+            w.write(topics.SENSORS, t + 10 + 3 * k, joint_state(ns, CHANNELS, frame_values(k)))
+            w.write(topics.CLOCK, t + 11 + 3 * k,
+                    TS.serialize_cdr(T['rosgraph_msgs/msg/Clock'](_time(ns)),
+                                     'rosgraph_msgs/msg/Clock'))
+            if k % command_every == 0:
+                w.write(topics.PROGRAM_COMMAND, t + 12 + 3 * k,
+                        joint_state(ns, ['amd'], [-1e-3 * k]))
+            if k == n // 2:
+                w.write(topics.DIAGNOSTICS, t + 12 + 3 * k,
+                        diagnostics('ds_controller', 'loop ok', {'samples': k}))
+        if master:
+            w.write(topics.DIAGNOSTICS, t + 10 + 3 * n,
+                    diagnostics(master, f'test {state}', {'test_state': state}))
+    return path

@@ -15,7 +15,7 @@ from ds_testbed.metrics import nrmse_j2
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import resolve_scenario, run_scenario
 
-from test_graph import CONFIG, _scenario
+from helpers import CONFIG, scenario_file
 
 
 def test_a_packet_round_trips_bit_exactly():
@@ -164,7 +164,7 @@ def test_the_rigs_io_latency_costs_what_the_docs_say(tmp_path):
     """The default DS test with every command one sample late (the rig) and the analog loop at
     8 x fs: the AMD still imitates the VS (force NRMSE <= 5 %), and the PS acceleration
     differs from plant_sim's by the documented amount (docs/daq_protocol.md)."""
-    path = _scenario(tmp_path, signal_generator={'table.post_roll': 0.5})
+    path = scenario_file(tmp_path, signal_generator={'table.post_roll': 0.5})
     ref = run_scenario(path)
     rig = run_rig_in_process(path, substeps=8)
     assert rig.status == 'finished' and len(rig.frames) == len(ref.frames)

@@ -153,7 +153,7 @@ def test_frames_are_decoded_in_batches_as_rosbags_reads_them():
     deserialiser reads; a change of channels is refused."""
     import numpy as np
     from ds_testbed.frf_analyzer_node import _Frames
-    from test_recorder import joint_state
+    from helpers import joint_state
     rng = np.random.default_rng(1)
     names = ('lvdt', 'delta_p', 'ps_accel')
     values = rng.normal(size=(6, 3)) * [1e-3, 1e6, 10.0]

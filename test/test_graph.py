@@ -13,9 +13,8 @@ from ds_testbed.recorder import bag_summary, check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.ros_common import NodeFailure
 from ds_testbed.runner import run_scenario
-from helpers import MISTAKES, mistaken_scenario
+from helpers import CONFIG, MISTAKES, mistaken_scenario, scenario_file
 
-CONFIG = Path(__file__).resolve().parent.parent / 'config'
 
 
 def read_bag_or_status(bag):
@@ -29,23 +28,11 @@ def read_bag_or_status(bag):
                                                              'DiagnosticArray').status)
 
 
-def _scenario(tmp_path, base='ds_default.yaml', name='s.yaml', **sections):
-    data = yaml.safe_load((CONFIG / base).read_text())
-    for node, params in sections.items():
-        data.setdefault(node, {'ros__parameters': {}})
-        body = data[node]['ros__parameters'] or {}
-        body.update(params)
-        data[node]['ros__parameters'] = body
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
 @pytest.fixture(scope='module')
 def short_default(tmp_path_factory):
     """The default scenario on a shortened record (compression 3, 4 s of El Centro)."""
     tmp = tmp_path_factory.mktemp('graph')
-    return _scenario(tmp, signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
+    return scenario_file(tmp, signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
 
 
 @pytest.fixture(scope='module')
@@ -78,7 +65,7 @@ def test_a_link_of_two_samples_in_the_graph_equals_the_runner_and_is_designed_fo
     controller designs for the link's latency it is given (the discrete design compensates
     it: its force NRMSE stays within 1.5x of the synchronous loop's, where tf, designed for
     no delay, loses several times that)."""
-    path = _scenario(tmp_path, plant_sim={'io_latency': 2},
+    path = scenario_file(tmp_path, plant_sim={'io_latency': 2},
                      ds_controller={'controller': 'discrete', 'design_loop': 'sampled'},
                      signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
     bag = tmp_path / 'bag'
@@ -158,13 +145,13 @@ def test_bag_has_every_topic_one_frame_per_sample_and_the_config(graph_bags):
     ('hydraulic_controller', {'hydraulic.ke_knob': 12.0}, 'ke_knob'),
 ])
 def test_bad_parameters_are_refused_at_configure_time(tmp_path, node, params, name):
-    path = _scenario(tmp_path, **{node: params})
+    path = scenario_file(tmp_path, **{node: params})
     with pytest.raises(NodeFailure, match=name):
         run_graph(path, timeout=60)
 
 
 def test_sample_rates_that_disagree_are_refused_before_the_first_frame(tmp_path):
-    path = _scenario(tmp_path, plant_sim={'fs': 2048.0})
+    path = scenario_file(tmp_path, plant_sim={'fs': 2048.0})
     bag = tmp_path / 'bag'
     code, nodes = run_graph(path, bag=bag, timeout=60)
     assert code != 0
@@ -190,7 +177,7 @@ def test_ds_graph_checks_the_whole_scenario_before_any_node_starts(tmp_path, cap
 def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
     """A stroke limit below what the test needs: the command ramps to zero (no step), stays
     there, the trip is reported, and the test ends non-zero with a readable bag."""
-    path = _scenario(tmp_path, ds_controller={'limit.stroke': 0.01, 'limit.ramp_time': 0.25})
+    path = scenario_file(tmp_path, ds_controller={'limit.stroke': 0.01, 'limit.ramp_time': 0.25})
     bag = tmp_path / 'bag'
     code, _ = run_graph(path, bag=bag, timeout=300)
     assert code != 0
@@ -216,12 +203,12 @@ def test_a_limit_beyond_the_rating_is_refused_unless_bench_mode(tmp_path):
     rated = {'limit.stroke': 0.0762 + 1e-6, 'limit.force': 28023.9, 'limit.rate': 2.01,
              'limit.ramp_time': 1.0e9}
     for name, value in rated.items():
-        path = _scenario(tmp_path, ds_controller={name: value})
+        path = scenario_file(tmp_path, ds_controller={name: value})
         with pytest.raises(ParameterError, match=f"'{re.escape(name)}' = .* allowed in "
                                                  r"\(0, [0-9.]+\]"):
             run_scenario(path)
         assert graph_main([str(path)]) == 2
-    path = _scenario(tmp_path, ds_controller={'limit.force': 1e9, 'bench_mode': True},
+    path = scenario_file(tmp_path, ds_controller={'limit.force': 1e9, 'bench_mode': True},
                      signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
     result = run_scenario(path)
     assert result.status == 'finished'
@@ -234,7 +221,7 @@ def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
     graph exits non-zero, the bag names the trip, ds-report exits 1 with it, and the in-process
     runner says 'tripped' (before: exit 0 and 'status: finished', the command held)."""
     from ds_testbed.report_tool import main as report
-    path = _scenario(tmp_path, ds_controller={'limit.force': 5000.0, 'limit.ramp_time': 100.0,
+    path = scenario_file(tmp_path, ds_controller={'limit.force': 5000.0, 'limit.ramp_time': 100.0,
                                               'bench_mode': True},
                      signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
     assert run_scenario(path).status == 'tripped'
@@ -258,7 +245,7 @@ def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     on a slow machine (2026-12-17: 1.05x real time for this graph in lockstep at 1024 Hz) the
     one-process graph missed 2272 of 2465 ticks at 1024 Hz and tripped the stroke limit; this
     test checks the wall-clock plumbing, the rate the machine sustains is the benchmark's."""
-    path = _scenario(tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
+    path = scenario_file(tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
                      ds_controller={'limit.force': 1.0e9, 'bench_mode': True},
                      signal_generator={'table.periods': 1, 'table.period_samples': 1024},
                      **{'/**': {'fs': 256.0}})
@@ -279,7 +266,7 @@ def test_analyze_characterisation_bag_matches_eq_3_14(tmp_path):
     """ds-analyze on a recorded characterisation test: u -> LVDT, dP, acceleration agree with
     the linear model (ZOH) within what the 1024 Hz sampling of the hydraulic loop costs."""
     from ds_testbed.analyze import analyze
-    path = _scenario(tmp_path, base='amd_characterisation.yaml',
+    path = scenario_file(tmp_path, base='amd_characterisation.yaml',
                      signal_generator={'reference.periods': 3})
     bag = tmp_path / 'bag'
     code, _ = run_graph(path, bag=bag, timeout=120)
@@ -379,7 +366,7 @@ def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tm
     CI run, before the intruder's start at 0.5 s; here it starts at 0.2 s.)"""
     from sensor_msgs.msg import JointState
     from ds_testbed.ros_common import LOOP_QOS, PROGRAM_COMMAND
-    scenario = short_default if clock == 'lockstep' else _scenario(
+    scenario = short_default if clock == 'lockstep' else scenario_file(
         tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
         ds_controller={'limit.force': 1.0e9, 'limit.stroke': 1.0e3, 'limit.rate': 1.0e3,
                        'bench_mode': True},

@@ -23,8 +23,7 @@ from ds_testbed.report_tool import ramp_claim_problems
 from ds_testbed.timing import clock_drift_ppm, latency_tail
 from ds_testbed.topics import APPLIED_COMMAND
 
-from helpers import ds_test, exit_codes
-from test_graph import _scenario
+from helpers import ds_test, exit_codes, scenario_file
 
 FS = 1024
 # a loaded machine stalls this process for up to ~0.1 s: the rig holds the command, misses
@@ -38,7 +37,7 @@ TOLERANT = LIFTED + SLOW_LINK
 def _open_loop(directory, name='open_loop.yaml', **sections):
     """config/rig_open_loop.yaml (the AMD driven open loop by a 5 mm reference sine, the
     table shaking a sine, 4 s) with `sections` merged in."""
-    return _scenario(directory, base='rig_open_loop.yaml', name=name, **sections)
+    return scenario_file(directory, base='rig_open_loop.yaml', name=name, **sections)
 
 
 @pytest.fixture(scope='module')
@@ -118,7 +117,7 @@ def assert_ramp_to_zero(emulator, ramp_time=0.5):
 
 def _target(path, **sections):
     """`path`'s scenario with the DS filter on the rig's target."""
-    return _scenario(path.parent, base=path, name='target_' + path.name,
+    return scenario_file(path.parent, base=path, name='target_' + path.name,
                      hardware_bridge={'controller_location': 'target'}, **sections)
 
 
@@ -130,7 +129,7 @@ def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
     the DS controller's shadow through the ramp-in; and the recorded frames are those of the
     in-process rig reference (`run_rig_in_process`, latency 0, no ROS, no wall clock): the
     graph's timing changes nothing."""
-    path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.5,
+    path = _target(scenario_file(tmp_path, signal_generator={'table.post_roll': 0.5,
                                                          'table.pre_roll': 0.25,
                                                          'table.amplitude': 4.903}))
     code, rig, bridge, emulator, out, bag = rig_run(path, tmp_path, overrides=SLOW_LINK)
@@ -341,7 +340,7 @@ def test_the_ds_controller_designs_for_the_latency_of_the_link(tmp_path):
     parameter of its own; on the target, for the target filter's latency (0)."""
     from ds_controller.design import matching_error
     for location, d in (('graph', 3), ('target', 0)):
-        path = _scenario(tmp_path, name=f'{location}.yaml',
+        path = scenario_file(tmp_path, name=f'{location}.yaml',
                          ds_controller={'controller': 'discrete'},
                          hardware_bridge={'controller_location': location, 'io_latency': 3},
                          signal_generator={'table.post_roll': 0.25, 'table.pre_roll': 0.25})
@@ -363,7 +362,7 @@ def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_p
     """A target told to scale its filter's output by 1.01: the bridge's comparison with the DS
     controller's shadow trips, STOP, the target ramps to zero; the test fails (exit 1), the bag
     is intact and says why."""
-    path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.25,
+    path = _target(scenario_file(tmp_path, signal_generator={'table.post_roll': 0.25,
                                                          'table.pre_roll': 0.25}))
     code, result, bridge, emulator, out, bag = rig_run(path, tmp_path, '--filter-scale',
                                                        '1.01', overrides=SLOW_LINK)

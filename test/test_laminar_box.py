@@ -21,8 +21,7 @@ from ds_testbed.build import build_plant, sensor_channels
 from ds_testbed.recorder import check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import run_scenario
-from helpers import ds_test, run
-from test_sfsi import short_free_vibration
+from helpers import ds_test, run, short_free_vibration
 
 FS = 1024.0
 REPO = Path(__file__).resolve().parent.parent

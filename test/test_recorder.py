@@ -10,92 +10,14 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 
 from ds_sim.params import ParameterError
 from ds_testbed import recorder, topics
 from ds_testbed.recorder import (BagError, BagWriter, bag_summary, check_bag,
                                  check_sample_stamps, read_bag, read_stamps, salvage)
 from ds_testbed.timing import sample_time_ns
-
-TS = recorder.typestore()
-T = TS.types
-CHANNELS = ('lvdt', 'delta_p', 'amd_accel', 'ps_accel', 'table_accel', 'valve_command',
-            'load_cell')
-LOOP = {'history': 'keep_last', 'depth': 1000, 'reliability': 'reliable',
-        'durability': 'volatile'}
-CONF = {'history': 'keep_last', 'depth': 1, 'reliability': 'reliable',
-        'durability': 'transient_local'}
-
-
-def _time(ns):
-    return T['builtin_interfaces/msg/Time'](*divmod(int(ns), 1_000_000_000))
-
-
-def _header(ns, frame_id=''):
-    return T['std_msgs/msg/Header'](_time(ns), frame_id)
-
-
-def joint_state(ns, names, position, velocity=(), effort=(), frame_id=''):
-    msg = T['sensor_msgs/msg/JointState'](_header(ns, frame_id), list(names),
-                                          np.asarray(position, float),
-                                          np.asarray(velocity, float), np.asarray(effort, float))
-    return TS.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
-
-
-def string(text):
-    return TS.serialize_cdr(T['std_msgs/msg/String'](text), 'std_msgs/msg/String')
-
-
-def diagnostics(name, message, values):
-    kv = [T['diagnostic_msgs/msg/KeyValue'](str(k), str(v)) for k, v in values.items()]
-    status = T['diagnostic_msgs/msg/DiagnosticStatus'](0, name, message, 'ds_testbed', kv)
-    arr = T['diagnostic_msgs/msg/DiagnosticArray'](_header(0), [status])
-    return TS.serialize_cdr(arr, 'diagnostic_msgs/msg/DiagnosticArray')
-
-
-def config(node, spec, params, groups=None):
-    return string(yaml.safe_dump({'node': node, 'spec': spec, 'params': params,
-                                  'groups': groups or {}}, sort_keys=False))
-
-
-def frame_values(k):
-    return np.arange(len(CHANNELS)) * 0.5 + 0.001 * k
-
-
-def write_test_bag(path, n, fs, command_every=1, skip=(), master='plant_sim',
-                   state='finished'):
-    """A bag like the recorder's: n sensor frames (minus `skip`), commands, configs, statuses."""
-    t = time.time_ns()
-    with BagWriter(path) as w:
-        for topic, qos in ((topics.SENSORS, LOOP), (topics.PROGRAM_COMMAND, LOOP),
-                           (topics.CONFIG, CONF), (topics.DIAGNOSTICS, LOOP),
-                           (topics.CLOCK, LOOP)):
-            w.add_topic(topic, topics.TOPIC_TYPES[topic], qos)
-        w.write(topics.CONFIG, t, config('plant_sim', 'plant_sim', {'fs': fs, 'plant': 'amd_ps'},
-                                           {'amd': {'proof_mass': 1.5}}))
-        w.write(topics.CONFIG, t + 1, config('ds_controller', 'ds_controller',
-                                               {'fs': fs, 'controller': 'tf'},
-                                               {'vs': {'f_hz': 2.0}}))
-        for k in range(n):
-            if k in skip:
-                continue
-            ns = sample_time_ns(k, fs)
-            w.write(topics.SENSORS, t + 10 + 3 * k, joint_state(ns, CHANNELS, frame_values(k)))
-            w.write(topics.CLOCK, t + 11 + 3 * k,
-                    TS.serialize_cdr(T['rosgraph_msgs/msg/Clock'](_time(ns)),
-                                     'rosgraph_msgs/msg/Clock'))
-            if k % command_every == 0:
-                w.write(topics.PROGRAM_COMMAND, t + 12 + 3 * k,
-                        joint_state(ns, ['amd'], [-1e-3 * k]))
-            if k == n // 2:
-                w.write(topics.DIAGNOSTICS, t + 12 + 3 * k,
-                        diagnostics('ds_controller', 'loop ok', {'samples': k}))
-        if master:
-            w.write(topics.DIAGNOSTICS, t + 10 + 3 * n,
-                    diagnostics(master, f'test {state}', {'test_state': state}))
-    return path
-
+from helpers import (CHANNELS, CONF, LOOP, TS, diagnostics, frame_values, joint_state, string,
+                     write_test_bag)
 
 # -- writing and reading, no ROS -------------------------------------------------------------
 def test_round_trip(tmp_path):
@@ -217,7 +139,7 @@ KILLED_WRITER = textwrap.dedent('''
     from ds_testbed import recorder, topics
     from ds_testbed.timing import sample_time_ns
     sys.path.insert(0, sys.argv[2])
-    from test_recorder import joint_state, CHANNELS, frame_values, string, LOOP, CONF
+    from helpers import joint_state, CHANNELS, frame_values, string, LOOP, CONF
     w = recorder.BagWriter(sys.argv[1])
     w.add_topic(topics.CONFIG, 'std_msgs/msg/String', CONF)
     w.add_topic(topics.SENSORS, 'sensor_msgs/msg/JointState', LOOP)

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from ds_sim.params import ParameterError
 from ds_sim.soil import G, SoilParams
@@ -20,7 +19,8 @@ from ds_testbed.result import RunResult
 from ds_testbed.runner import run_scenario
 from ds_testbed.scenario import resolve
 from ds_testbed.timing import sample_time_ns
-from test_recorder import CONF, LOOP, config, diagnostics, joint_state, write_test_bag
+from helpers import (CONF, LOOP, config, diagnostics, joint_state, short_free_vibration,
+                     write_test_bag)
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'
 FS = 1024.0
@@ -349,23 +349,6 @@ def test_ds_analyze_frequencies_asked_without_quiet_windows_exits_non_zero(run_d
 # -- end to end: the laminar_box plant in process, then through a bag and ds-analyze ---------
 
 KICK_ENDS = (0.425, 3.925)      # [s]: one 8 Hz cycle of the AMD from 0.3 s and from 3.8 s
-
-
-def short_free_vibration(duration, pre_roll, post_roll, kicks, kick_amplitude):
-    """config/sfsi_free_vibration.yaml shortened: one shaking of 3 Hz at 0.2 g (`duration`
-    [s], fades of 0.25 s, `pre_roll` and `post_roll` of quiet) and one 8 Hz cycle of the AMD
-    of `kick_amplitude` [m] per (pre_roll, post_roll) of `kicks`, one after the other."""
-    data = yaml.safe_load((CONFIG / 'sfsi_free_vibration.yaml').read_text())
-    table = {'type': 'harmonic', 'frequency': 3.0, 'amplitude': 0.2 * G, 'duration': duration,
-             'fade_in': 0.25, 'fade_out': 0.25, 'pre_roll': pre_roll, 'post_roll': post_roll}
-    excitation = {'table.type': 'sequence', 'reference.type': 'sequence',
-                  **{f'table.segment1.{k}': v for k, v in table.items()}}
-    for i, (pre, post) in enumerate(kicks, 1):
-        kick = {'type': 'sine', 'frequency': 8.0, 'amplitude': kick_amplitude, 'cycles': 1,
-                'pre_roll': pre, 'post_roll': post}
-        excitation.update({f'reference.segment{i}.{k}': v for k, v in kick.items()})
-    data['signal_generator']['ros__parameters'] = excitation
-    return data
 
 
 @pytest.fixture(scope='module')
