@@ -1,7 +1,17 @@
-"""Shared fixtures. The network rule holds for every test process, with or without ROS."""
+"""Shared fixtures. The network rule holds for every test process, with or without ROS.
+
+The markers (registered in setup.cfg; `scripts/test.sh --fast` leaves their tests out):
+`ros` for a test that initialises an rclpy context, `process` for one that starts a process,
+`slow` for one that takes over 5 s here, with the shared runs it needs. The first two are
+enforced: a test that starts rclpy or a process without its marker fails, naming the marker.
+"""
+import json
+import multiprocessing.process
 import os
 import signal
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -66,6 +76,94 @@ def _suite_processes():
     return found
 
 
+# -- the markers, enforced ------------------------------------------------------------------
+_STARTED = {}       # what the running test started: {marker: how}
+_PROCESS_EVENTS = {'subprocess.Popen', 'os.fork', 'os.forkpty', 'os.posix_spawn', 'os.spawn',
+                   'os.system', 'os.exec'}
+_SLOW_S = 5.0
+
+
+def _audit(event, args):
+    """An audit hook (PEP 578): every way Python starts a process but multiprocessing's spawn
+    (below) raises one of these events."""
+    if event in _PROCESS_EVENTS:
+        _STARTED.setdefault('process', f'{event} {args[0]!r}'[:200])
+
+
+sys.addaudithook(_audit)
+_process_start = multiprocessing.process.BaseProcess.start
+
+
+def _counted_process_start(self):
+    _STARTED.setdefault('process', f'multiprocessing {type(self).__name__}.start()')
+    return _process_start(self)
+
+
+multiprocessing.process.BaseProcess.start = _counted_process_start
+try:
+    from rclpy.context import Context as _RclpyContext
+except ImportError:                         # no rclpy: no test can start it either
+    _RclpyContext = None
+else:
+    _rclpy_init = _RclpyContext.init
+
+    def _counted_rclpy_init(self, *args, **kwargs):
+        _STARTED.setdefault('ros', 'rclpy.context.Context.init() (rclpy.init)')
+        return _rclpy_init(self, *args, **kwargs)
+
+    _RclpyContext.init = _counted_rclpy_init
+
+
+def pytest_runtest_logstart(nodeid, location):
+    _STARTED.clear()
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A test (its setup, call or teardown, with the shared fixtures it sets up first) that
+    started rclpy or a process without the marker fails, saying which; DS_TESTBED_MARKS=FILE
+    appends what each test started and took to FILE (JSON lines), to mark new tests."""
+    report = yield
+    marked = {m.name for m in item.iter_markers()}
+    if call.when == 'call' or (call.when == 'teardown' and not item.stash.get(_CHECKED, False)):
+        item.stash[_CHECKED] = True
+        missing = {k: how for k, how in _STARTED.items() if k not in marked}
+        if missing and report.passed:
+            report.outcome = 'failed'
+            report.longrepr = 'unmarked: ' + '; '.join(
+                f'it started {how} but is not marked @pytest.mark.{k}' for k, how in
+                sorted(missing.items())) + ' (the markers: setup.cfg; scripts/test.sh --fast ' \
+                'runs the tests with none of them)'
+    if call.when == 'call':
+        item.stash[_SETUP_CALL_S] = item.stash.get(_SETUP_CALL_S, 0.0) + call.duration
+    elif call.when == 'setup':
+        item.stash[_SETUP_CALL_S] = call.duration
+    if call.when == 'teardown':
+        took = item.stash.get(_SETUP_CALL_S, 0.0)
+        if took > _SLOW_S and 'slow' not in marked:
+            _UNMARKED_SLOW.append((item.nodeid, took))
+        if os.environ.get('DS_TESTBED_MARKS'):
+            with open(os.environ['DS_TESTBED_MARKS'], 'a', encoding='utf-8') as log:
+                log.write(json.dumps({'test': item.nodeid, 'started': sorted(_STARTED),
+                                      'marked': sorted(marked & {'ros', 'process', 'slow'}),
+                                      'seconds': round(took, 2)}) + '\n')
+    return report
+
+
+_CHECKED = pytest.StashKey[bool]()
+_SETUP_CALL_S = pytest.StashKey[float]()
+_UNMARKED_SLOW = []
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Tests over 5 s without `slow` (not a failure: a loaded machine makes any test slow)."""
+    if _UNMARKED_SLOW:
+        terminalreporter.write_sep('-', f'over {_SLOW_S:g} s but not marked slow (idle, mark '
+                                        'them; under load, the load)')
+        for nodeid, took in _UNMARKED_SLOW:
+            terminalreporter.write_line(f'{took:6.1f} s  {nodeid}')
+
+
 @pytest.fixture(scope='session', autouse=True)
 def no_process_left():
     """Fails the suite if a process that it started (a node, a script, an emulator) is still
@@ -82,6 +180,34 @@ def no_process_left():
             pass
     assert not left, 'processes started by the suite still alive at its end (killed): ' + \
         '; '.join(f'{pid}: {cmd}' for pid, cmd in left)
+
+
+# -- runs shared by the tests that only read them (copy a bag before writing into it) --------
+@pytest.fixture(scope='session')
+def short_default(tmp_path_factory):
+    """The default scenario on a shortened record (El Centro compressed 3x, 0.25 s of pre-roll
+    and 0.5 s of post-roll)."""
+    from helpers import scenario_file
+    return scenario_file(tmp_path_factory.mktemp('short_default'),
+                         signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
+
+
+@pytest.fixture(scope='session')
+def short_default_runs(short_default, tmp_path_factory):
+    """`short_default` through the node graph twice: `bag` in this process with the
+    frf_analyzer writing into `live` (`nodes`: the graph's nodes, torn down), and `cli_bag` by
+    ds-graph --bag in a process of its own (`cli`: its completed process)."""
+    import sys
+    from types import SimpleNamespace
+    from ds_testbed.graph import run_graph
+    from helpers import run
+    tmp = tmp_path_factory.mktemp('short_default_runs')
+    code, nodes = run_graph(short_default, bag=tmp / 'bag', analyzer=tmp / 'live', timeout=300)
+    assert code == 0
+    cli = run([Path(sys.executable).parent / 'ds-graph', short_default, '--bag', tmp / 'cli'],
+              300)
+    return SimpleNamespace(bag=tmp / 'bag', live=tmp / 'live', nodes=nodes, cli=cli,
+                           cli_bag=tmp / 'cli')
 
 
 @pytest.fixture

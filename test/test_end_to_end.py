@@ -18,6 +18,8 @@ from ds_testbed.runner import resolve_scenario
 from ds_testbed.timing import sample_index, stamp_to_ns
 from helpers import MISTAKES, ds_test, exit_codes, mistaken_scenario, run, run_dir_of, start
 
+pytestmark = pytest.mark.process
+
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 NODES = ('recorder', 'hydraulic_controller', 'ds_controller', 'signal_generator', 'plant_sim')
@@ -95,6 +97,7 @@ def _script_mid_test(tmp_path, duration, wait=1.0):
         yield proc
 
 
+@pytest.mark.ros
 def test_ctrl_c_on_the_script_leaves_exit_codes_and_a_summary_marked_interrupted(tmp_path):
     """SIGINT to ds_test.sh alone mid-test (a terminal's Ctrl-C reaches the script; the nodes
     are in process groups of their own): exit 130, every node in exit_codes.txt, and a
@@ -113,6 +116,7 @@ def test_ctrl_c_on_the_script_leaves_exit_codes_and_a_summary_marked_interrupted
     assert len(frames) > 0 and f'after {len(frames) / 1024:.2f} s of test' in summary
 
 
+@pytest.mark.ros
 def test_ctrl_c_on_sfsi_sh_closes_the_running_tests_bag_and_leaves_nothing_running(tmp_path):
     """SIGINT to scripts/sfsi.sh while its first test streams: exit 130 at once (not at the
     end of the six tests), the run it was in named, that run's bag closed and readable, and
@@ -133,6 +137,7 @@ def test_ctrl_c_on_sfsi_sh_closes_the_running_tests_bag_and_leaves_nothing_runni
     assert not (tmp_path / 'out').exists()                     # no analysis of a partial set
 
 
+@pytest.mark.ros
 def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_path):
     scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
                                          'table.amplitude': 1.0, 'table.duration': 30.0,
@@ -241,6 +246,7 @@ def _process_of(sid, name):
     return None
 
 
+@pytest.mark.ros
 def test_a_stalled_recorder_slows_the_lockstep_loop_and_loses_nothing(tmp_path):
     """The recorder stopped (SIGSTOP) for 3 s in the middle of a lockstep test through
     ds_test.sh: plant_sim waits for its progress (RECORDER_WINDOW), the run passes and the bag
@@ -261,6 +267,7 @@ def test_a_stalled_recorder_slows_the_lockstep_loop_and_loses_nothing(tmp_path):
     assert int(result.statistics['published']) == n
 
 
+@pytest.mark.ros
 def test_nodes_do_not_outlive_a_killed_script(tmp_path):
     """ds_test.sh killed with SIGKILL in the middle of a test (its traps cannot run): every node
     it started gets SIGTERM from the kernel (PR_SET_PDEATHSIG), stops, and the recorder

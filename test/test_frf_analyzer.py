@@ -41,19 +41,18 @@ def _analyzer(nodes):
     return next(n for n in nodes if type(n).__name__ == 'FRFAnalyzerNode')
 
 
-def test_ds_analyze_on_the_default_scenario_bag_reproduces_the_live_numbers(tmp_path):
+@pytest.mark.process
+@pytest.mark.ros
+def test_ds_analyze_on_the_default_scenario_bag_reproduces_the_live_numbers(short_default_runs,
+                                                                          tmp_path):
     """Acceptance (issue 4): the default scenario (El Centro, shortened roll) through ds-graph
     with the analyser and a bag, then ds-analyze on the bag. Both estimate with one function
     (`analyze.compare_cases`) on the same frames (float64 through CDR unchanged), so the numbers
     are identical, not merely close: the printed lines are equal as text, the full-precision
     values the analyser published (and the recorder kept) are equal as floats, and the two
     CSV files are equal."""
-    path = _scenario(tmp_path, 'ds_default.yaml',
-                     signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
-    bag, live, offline = tmp_path / 'bag', tmp_path / 'live', tmp_path / 'offline'
-    code, nodes = run_graph(path, bag=bag, analyzer=live, timeout=300)
-    assert code == 0
-    node = _analyzer(nodes)
+    bag, live, offline = short_default_runs.bag, short_default_runs.live, tmp_path / 'offline'
+    node = _analyzer(short_default_runs.nodes)
     offline.mkdir()
     lines = analyze(bag, offline)
     assert node.lines and node.lines == lines[:len(node.lines)]
@@ -83,6 +82,7 @@ def test_ds_analyze_on_the_default_scenario_bag_reproduces_the_live_numbers(tmp_
     assert '# Time histories' in (offline / 'analysis.md').read_text()
 
 
+@pytest.mark.ros
 def test_multisine_estimate_is_updated_as_periods_complete(tmp_path):
     """AMD alone with a 10 Hz VS, 3 periods of 4096 samples: one live estimate per period after
     the skipped transient one (2), each published with its period count; the final error is
@@ -104,6 +104,7 @@ def test_multisine_estimate_is_updated_as_periods_complete(tmp_path):
     assert len(rows) == len(node.comparisons[0].estimate.freq)
 
 
+@pytest.mark.ros
 def test_the_live_analysis_and_ds_analyze_warn_of_a_saturated_valve(tmp_path):
     """A VS of 1.2 M_t saturates the valve (test_prediction): the live analyser's lines and
     ds-analyze's both carry the summary's warning, with the count of saturated samples."""
@@ -124,6 +125,7 @@ def test_the_live_analysis_and_ds_analyze_warn_of_a_saturated_valve(tmp_path):
     assert said in (tmp_path / 'offline' / 'analysis.md').read_text()
 
 
+@pytest.mark.ros
 def test_a_target_that_does_not_fit_is_reported_and_the_test_still_finishes(tmp_path):
     """eq. 3.14 asked of a DS test: the analyser says why (naming the parameter), exits 1, and
     the test itself finishes (the master's status in the bag)."""
@@ -139,6 +141,7 @@ def test_a_target_that_does_not_fit_is_reported_and_the_test_still_finishes(tmp_
     assert not (tmp_path / 'live' / 'live_frf.csv').exists()
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('params,name', [({'target': 'bode'}, 'target'),
                                          ({'output_channel': 'tilt'}, 'output_channel')])
 def test_bad_analyzer_parameters_are_refused_at_start_up(tmp_path, params, name):

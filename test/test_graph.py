@@ -28,28 +28,11 @@ def read_bag_or_status(bag):
                                                              'DiagnosticArray').status)
 
 
-@pytest.fixture(scope='module')
-def short_default(tmp_path_factory):
-    """The default scenario on a shortened record (compression 3, 4 s of El Centro)."""
-    tmp = tmp_path_factory.mktemp('graph')
-    return scenario_file(tmp, signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
-
-
-@pytest.fixture(scope='module')
-def graph_bags(short_default, tmp_path_factory):
-    tmp = tmp_path_factory.mktemp('bags')
-    bags = []
-    for i in range(2):
-        bag = tmp / f'run{i}'
-        code, _ = run_graph(short_default, bag=bag, timeout=300)
-        assert code == 0
-        bags.append(bag)
-    return bags
-
-
-def test_graph_equals_in_process_runner(short_default, graph_bags):
+@pytest.mark.process
+@pytest.mark.ros
+def test_graph_equals_in_process_runner(short_default, short_default_runs):
     ref = run_scenario(short_default)
-    got = read_bag(graph_bags[0])
+    got = read_bag(short_default_runs.bag)
     assert got.status == 'finished'
     assert got.channels == ref.channels
     assert got.frames.shape == ref.frames.shape
@@ -59,6 +42,7 @@ def test_graph_equals_in_process_runner(short_default, graph_bags):
                                atol=1e-12 * np.max(np.abs(ref.program_command)))
 
 
+@pytest.mark.ros
 def test_a_link_of_two_samples_in_the_graph_equals_the_runner_and_is_designed_for(tmp_path):
     """plant_sim.io_latency = 2: the hydraulic controller drives frame k with the command of
     frame k - 2 (0 V before), in the graph as in the runner, sample for sample; the DS
@@ -87,12 +71,14 @@ def test_a_link_of_two_samples_in_the_graph_equals_the_runner_and_is_designed_fo
     assert nrmse[2, 'discrete'] < 1.5 * nrmse[0, 'discrete'] < nrmse[2, 'tf'] / 3
 
 
-def test_ds_report_on_a_bare_bag_writes_inside_it(graph_bags, tmp_path):
+@pytest.mark.process
+@pytest.mark.ros
+def test_ds_report_on_a_bare_bag_writes_inside_it(short_default_runs, tmp_path):
     """Two bags in one folder: each one's summary goes into its own directory."""
     import shutil
     from ds_testbed.report_tool import main as report
     for name in ('a', 'b'):
-        shutil.copytree(graph_bags[0], tmp_path / name)
+        shutil.copytree(short_default_runs.bag, tmp_path / name)
         assert report([str(tmp_path / name)]) == 0
         for output in ('summary.md', 'plot.png', 'resolved.yaml'):
             assert (tmp_path / name / output).is_file()
@@ -100,13 +86,12 @@ def test_ds_report_on_a_bare_bag_writes_inside_it(graph_bags, tmp_path):
     assert read_bag(tmp_path / 'a').status == 'finished'        # still a readable bag
 
 
-def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default, tmp_path):
+@pytest.mark.process
+@pytest.mark.ros
+def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default_runs):
     """ds-graph --bag ends with ds-report's summary, on stdout and in the bag directory, and
     its last line is the verdict."""
-    import sys
-    from helpers import run
-    bag = tmp_path / 'bag'
-    out = run([Path(sys.executable).parent / 'ds-graph', short_default, '--bag', bag], 300)
+    out, bag = short_default_runs.cli, short_default_runs.cli_bag
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert 'status: finished (test finished)' in lines
@@ -118,24 +103,32 @@ def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default, t
     assert read_bag(bag).status == 'finished'
 
 
-def test_lockstep_is_deterministic(graph_bags):
-    a, b = (read_bag(bag) for bag in graph_bags)
+@pytest.mark.process
+@pytest.mark.ros
+def test_lockstep_is_deterministic(short_default_runs):
+    """Two runs of one scenario, in this process with the frf_analyzer and by ds-graph without
+    it, record the same frames and commands."""
+    a, b = (read_bag(bag) for bag in (short_default_runs.bag, short_default_runs.cli_bag))
     assert np.array_equal(a.frames, b.frames)
     assert np.array_equal(a.program_command, b.program_command)
 
 
-def test_bag_has_every_topic_one_frame_per_sample_and_the_config(graph_bags):
-    summary = bag_summary(graph_bags[0])
+@pytest.mark.process
+@pytest.mark.ros
+def test_bag_has_every_topic_one_frame_per_sample_and_the_config(short_default_runs):
+    bag = short_default_runs.bag
+    summary = bag_summary(bag)
     for topic in ('/testbed/sensors', '/testbed/program_command', '/testbed/valve_command',
                   '/testbed/excitation', '/testbed/config', '/diagnostics', '/clock'):
         assert summary.get(topic, {}).get('count', 0) > 0, topic
-    assert check_bag(graph_bags[0]) == []
-    result = read_bag(graph_bags[0])
+    assert check_bag(bag) == []
+    result = read_bag(bag)
     assert set(result.resolved) >= {'plant_sim', 'hydraulic_controller', 'ds_controller',
                                     'signal_generator'}
     assert result.resolved['ds_controller'][1]['vs']['f_hz'] == 5.0
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('node,params,name', [
     ('plant_sim', {'plant': 'tower'}, 'plant'),
     ('plant_sim', {'ps.mass': -10.0}, 'mass'),
@@ -150,6 +143,7 @@ def test_bad_parameters_are_refused_at_configure_time(tmp_path, node, params, na
         run_graph(path, timeout=60)
 
 
+@pytest.mark.ros
 def test_sample_rates_that_disagree_are_refused_before_the_first_frame(tmp_path):
     path = scenario_file(tmp_path, plant_sim={'fs': 2048.0})
     bag = tmp_path / 'bag'
@@ -174,6 +168,7 @@ def test_ds_graph_checks_the_whole_scenario_before_any_node_starts(tmp_path, cap
     assert graph_main([str(path), '-p', 'no_separator']) == 2
 
 
+@pytest.mark.ros
 def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
     """A stroke limit below what the test needs: the command ramps to zero (no step), stays
     there, the trip is reported, and the test ends non-zero with a readable bag."""
@@ -215,6 +210,7 @@ def test_a_limit_beyond_the_rating_is_refused_unless_bench_mode(tmp_path):
     assert warning_lines(ds_metrics(result))[0].startswith('WARNING: bench mode (ds_controller)')
 
 
+@pytest.mark.ros
 def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
     """The force limit at 5 kN (the test needs about 15 kN) and, in bench mode, a ramp of
     100 s, longer than the test: the record ends during the ramp. The run is not a pass: the
@@ -236,6 +232,7 @@ def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
     assert 'interlock of ds_controller tripped: AMD force' in summary
 
 
+@pytest.mark.ros
 def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     """clock: wall: the plant ticks on its own; every tick is a frame, late commands are held
     and counted, and the latency statistics reach the bag (values are not asserted). Misses
@@ -262,6 +259,7 @@ def test_wall_clock_run_reports_latency_and_misses(tmp_path):
         int(stats['latency_max_us'])
 
 
+@pytest.mark.ros
 def test_analyze_characterisation_bag_matches_eq_3_14(tmp_path):
     """ds-analyze on a recorded characterisation test: u -> LVDT, dP, acceleration agree with
     the linear model (ZOH) within what the 1024 Hz sampling of the hydraulic loop costs."""
@@ -328,6 +326,7 @@ def _intruder(msg_type, topic, qos, message, after=0.5):
         spinner.join(timeout=10)
 
 
+@pytest.mark.ros
 def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default, tmp_path):
     """A process on the domain publishes the master's 'finished' status without the run's id,
     once the test streams (before: the test ended at that moment as 'finished', exit 0, and
@@ -355,6 +354,7 @@ def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default
     assert ('plant_sim', {'test_state': 'finished'}) in names          # recorded as it came
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('clock', ['lockstep', 'wall'])
 def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tmp_path, clock):
     """A process publishes program commands of 20 mm without the run's id (before: on the
@@ -385,6 +385,7 @@ def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tm
     assert not np.any(result.program_command == 0.02)
 
 
+@pytest.mark.ros
 def test_a_foreign_recorder_config_first_leaves_the_bag_this_runs(short_default, tmp_path):
     """Another graph's recorder config (transient local) on the domain before this run starts:
     the test fails as cross-talk before its first frame, and the bag's first config is still
@@ -413,6 +414,7 @@ def test_a_foreign_recorder_config_first_leaves_the_bag_this_runs(short_default,
                for body in bodies) == 1                       # its own, once
 
 
+@pytest.mark.ros
 def test_a_second_master_in_the_run_fails_the_test_as_cross_talk(short_default, tmp_path):
     """A status named after the other master ('hardware_bridge') with this run's own id: one
     sample clock per test, so the test fails naming two masters."""
@@ -433,6 +435,8 @@ def test_a_second_master_in_the_run_fails_the_test_as_cross_talk(short_default, 
         "and 'hardware_bridge'" in result.reason, result.reason
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_two_graphs_on_one_domain_fail_each_other_as_cross_talk(tmp_path):
     """Two runs of a 30 s sine forced onto one ROS domain (a second user who set
     ROS_DOMAIN_ID by hand): each sees the other's messages and fails naming cross-talk

@@ -122,6 +122,8 @@ def _target(path, **sections):
 
 
 # -- the rig run (acceptance 1) ----------------------------------------------------------------
+@pytest.mark.process
+@pytest.mark.ros
 def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
     """The default DS scenario (shortened, 0.5 g) through bridge + emulator with the DS filter
     on the target: it finishes with no tick missing its command (by construction); the bag has
@@ -160,6 +162,8 @@ def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
     assert np.all(np.max(np.abs(rig.frames - ideal.frames[samples]), axis=0) <= 1e-12 * scale)
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_rig_run_from_the_graph_is_the_rig_model_under_the_commands_it_applied(sine, tmp_path):
     """The DS filter in the graph (io_latency 2; the link-test scenario: late commands only
     hold the command): what the rig applied at tick k is the command answering frame k - 2
@@ -203,6 +207,8 @@ def _call(client, request, timeout=30.0):
     return future.result()
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(tmp_path):
     """autostart off: an external manager drives the bridge through the standard services.
     Deactivate ramps the command to zero (the rig's applied command shows it) and stops the
@@ -300,6 +306,8 @@ def refused(scenario, rig_scenario, *emulator_args):
     return code, nodes[-1].end_reason
 
 
+@pytest.mark.process
+@pytest.mark.ros
 @pytest.mark.parametrize('emulator_args,match', [
     (('--protocol-version', '3'), 'protocol version 3'),
     (('--calibration', 'lvdt=0.0254'), 'calibration.lvdt: rig 0.0254'),
@@ -311,12 +319,15 @@ def test_a_protocol_mismatch_is_refused_at_configure(sine, emulator_args, match)
     assert code == 2 and 'is refused' in reason and match in reason, reason
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_rig_with_other_channels_is_refused_at_configure(sine, tmp_path):
     other = _open_loop(tmp_path, name='table_only.yaml', plant_sim={'plant': 'amd_on_table'})
     code, reason = refused(sine, other)
     assert code == 2 and 'rig sends 6' in reason and 'expects 7' in reason, reason
 
 
+@pytest.mark.ros
 def test_no_rig_at_the_address_is_refused_after_link_timeout(sine):
     import socket
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:   # a port nobody answers on
@@ -327,6 +338,8 @@ def test_no_rig_at_the_address_is_refused_after_link_timeout(sine):
     assert code == 2 and 'link_timeout' in nodes[-1].end_reason
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_latency_or_a_filter_the_target_cannot_do_is_refused_by_name(sine, tmp_path):
     late = _open_loop(tmp_path, name='late.yaml', hardware_bridge={'io_latency': 5})
     code, reason = refused(late, sine, '--max-latency', '4')
@@ -335,6 +348,8 @@ def test_a_latency_or_a_filter_the_target_cannot_do_is_refused_by_name(sine, tmp
     assert code == 2 and "'target': this target runs no DS filter" in reason, reason
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_the_ds_controller_designs_for_the_latency_of_the_link(tmp_path):
     """`controller: discrete` designs for the link's d (io_latency 3 here), not for a
     parameter of its own; on the target, for the target filter's latency (0)."""
@@ -358,6 +373,8 @@ def test_the_ds_controller_designs_for_the_latency_of_the_link(tmp_path):
         assert matching_error(design, sampled=True, delay_samples=d) < 0.02
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_path):
     """A target told to scale its filter's output by 1.01: the bridge's comparison with the DS
     controller's shadow trips, STOP, the target ramps to zero; the test fails (exit 1), the bag
@@ -385,12 +402,15 @@ def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_p
                                          "rig's last frame reports 0.25 V applied"]
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_rig_playing_another_record_is_refused_before_start(sine, tmp_path):
     other = _open_loop(tmp_path, name='other.yaml', signal_generator={'table.frequency': 4.0})
     code, reason = refused(sine, other)
     assert code == 2 and 'differs' in reason, reason
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('override,name', [
     ('hardware_bridge:rig_port:=0', 'rig_port'),
     ('hardware_bridge:calibration.lvdt:=-1.0', 'calibration.lvdt'),
@@ -417,6 +437,8 @@ def _key_file(path, mode=0o600):
     return path
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_an_authenticated_link_runs_and_a_key_mismatch_is_refused_at_configure(sine, tmp_path):
     """Both sides with the lab's key: the test runs as without, every datagram tagged and
     none refused. A target with a key and a bridge without, or with another key, or the other
@@ -442,6 +464,7 @@ def test_an_authenticated_link_runs_and_a_key_mismatch_is_refused_at_configure(s
             nodes[-1].end_reason, nodes[-1].end_reason
 
 
+@pytest.mark.ros
 def test_a_key_file_others_can_read_is_refused_by_name(sine, tmp_path):
     from ds_testbed.ros_common import NodeFailure
     key = _key_file(tmp_path / 'rig.key', mode=0o644)
@@ -451,6 +474,8 @@ def test_a_key_file_others_can_read_is_refused_by_name(sine, tmp_path):
 
 
 # -- faults (acceptance 2) ---------------------------------------------------------------------
+@pytest.mark.process
+@pytest.mark.ros
 def test_dropped_frames_are_counted_and_held_over(sine, tmp_path):
     code, result, _, emulator, out, bag = rig_run(sine, tmp_path, '--drop', '0.05')
     s = _stats(result)
@@ -473,6 +498,8 @@ def test_dropped_frames_are_counted_and_held_over(sine, tmp_path):
     assert seen <= s['missed'] <= held
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_delayed_frames_arriving_after_newer_ones_are_not_published(sine, tmp_path):
     code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--delay', '0.03',
                                                 '--delay-time', '0.02')
@@ -486,6 +513,8 @@ def test_delayed_frames_arriving_after_newer_ones_are_not_published(sine, tmp_pa
     assert stamps == []                          # what was published is in order
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_duplicated_frames_are_dropped_and_counted(sine, tmp_path):
     code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--duplicate', '0.05')
     s = _stats(result)
@@ -494,6 +523,8 @@ def test_duplicated_frames_are_dropped_and_counted(sine, tmp_path):
     assert_every_published_frame_once(result, bag)                     # none twice
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_reordered_frames_are_counted_and_the_older_dropped(sine, tmp_path):
     code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--reorder', '0.05')
     s = _stats(result)
@@ -504,6 +535,8 @@ def test_reordered_frames_are_counted_and_the_older_dropped(sine, tmp_path):
     assert not [p for p in check_bag(bag) if 'out of order' in p]
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_corrupt_checksums_are_counted_and_dropped(sine, tmp_path):
     code, result, _, emulator, _, _ = rig_run(sine, tmp_path, '--corrupt', '0.05')
     s = _stats(result)
@@ -512,6 +545,8 @@ def test_corrupt_checksums_are_counted_and_dropped(sine, tmp_path):
     assert s['checksum_errors'] - 1 <= s['skipped'] <= s['checksum_errors']
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_malformed_datagrams_never_crash_the_bridge(sine, tmp_path):
     code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--malformed', '0.1')
     s = _stats(result)
@@ -520,6 +555,8 @@ def test_malformed_datagrams_never_crash_the_bridge(sine, tmp_path):
     assert_every_published_frame_once(result, bag)
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_target,
                                                                      tmp_path):
     code, result, bridge, emulator, _, bag = rig_run(
@@ -533,6 +570,8 @@ def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_targ
     assert not [p for p in check_bag(bag) if 'out of order' in p or 'duplicated' in p]
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine_on_target, tmp_path):
     code, result, bridge, emulator, out, bag = rig_run(sine_on_target, tmp_path, '--nan-at',
                                                        '2.0',
@@ -576,6 +615,8 @@ def test_latency_tail_is_in_microseconds_and_ordered():
     assert latency_tail([]) == {}
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tmp_path):
     """A rig clock 2 % slow: stamps are the rig's sample times (on the grid), the test takes
     2 % longer, and the bridge estimates the drift from the arrival times: that of the
@@ -594,6 +635,7 @@ def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tm
 
 
 # -- the swap in the shell script --------------------------------------------------------------
+@pytest.mark.process
 def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
     """``scripts/ds_test.sh --plant rig`` with ``controller_location: target``: bridge, DS
     controller (the shadow), generator, recorder and the emulator as separate processes; only
@@ -615,6 +657,7 @@ def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
         'recorder', 'ds_controller', 'signal_generator', 'hardware_bridge', 'daq_emulator')}
 
 
+@pytest.mark.process
 @pytest.mark.parametrize('args,match', [
     (['--plant', 'hil'], "--plant 'hil' is refused: allowed 'sim' or 'rig'"),
     (['--rig', '127.0.0.1:5000'], '--rig needs --plant rig'),
@@ -626,6 +669,7 @@ def test_shell_script_refuses_bad_plant_options(args, match):
     assert out.returncode == 2 and match in out.stderr, out.stderr
 
 
+@pytest.mark.ros
 def test_a_shadow_that_skipped_frames_stops_being_compared_and_does_not_trip(sine):
     """Frames the DS controller never got (a stalled process) make its shadow diverge from the
     target's filter: the comparison stops at the first gap, the rest is counted unchecked, and

@@ -351,6 +351,7 @@ def test_ps_with_the_friction_amd_resting_on_it(tmp_path):
     assert any(p.ci_high == np.inf for p in ident.parameters)
 
 
+@pytest.mark.ros
 def test_command_on_a_recorded_bag_writes_a_file_ds_design_reads(tmp_path, capfd):
     """The command path: the characterisation through the ROS graph into a bag, ds-identify
     on it (exit 0), the file within 0.5 %, ds-design --testbed on it; a bad path exits 2."""

@@ -133,6 +133,7 @@ np.save(sys.argv[2], np.array([box.step(u) for u in np.load(sys.argv[1])]))
 """
 
 
+@pytest.mark.process
 def test_the_kernels_uncompiled_compute_the_same_numbers(tmp_path):
     """The compiled kernels are their Python source: run uncompiled (NUMBA_DISABLE_JIT=1, in
     a process of its own), 48 samples of 1 g at 50 Hz under the box and the AMD driven at
@@ -210,6 +211,7 @@ def test_designed_for_the_sampled_loop_with_the_cap_moving_the_ds_force_is_close
     assert nrmse['sampled_continuous_w'] < 0.5 * min(nrmse['analog'], nrmse['sampled'])
 
 
+@pytest.mark.process
 def test_a_closed_loop_sfsi_test_through_the_node_graph(tmp_path):
     """config/sfsi_ds_2dof.yaml shortened to 2 s of shaking, through scripts/ds_test.sh: the
     bag has one frame per sample with every soil channel, the DS force follows the VS force

@@ -168,6 +168,7 @@ def _assert_prefix_of_frames(path, n):
     assert check_sample_stamps(read_stamps(path), 1024.0) == []
 
 
+@pytest.mark.process
 def test_salvage_after_sigkill(tmp_path):
     path = tmp_path / 'killed'
     child = subprocess.Popen([sys.executable, '-c', KILLED_WRITER, str(path),
@@ -312,6 +313,7 @@ def ros():
     rclpy.try_shutdown()
 
 
+@pytest.mark.ros
 def test_recorded_topics_have_the_declared_types_and_qos(ros):
     from ds_testbed import recorder_node
     assert {t: recorder_node.msgtype_of(c) for t, (c, _q) in recorder_node.RECORDED.items()} \
@@ -362,6 +364,7 @@ def _recorder(path, **params):
     return RecorderNode(parameter_overrides=overrides)
 
 
+@pytest.mark.ros
 def test_recorder_node_records_a_test(ros, tmp_path):
     from ds_testbed.ros_common import run_nodes
     n = 500
@@ -388,6 +391,7 @@ def test_recorder_node_records_a_test(ros, tmp_path):
     assert summary[topics.SENSORS]['qos'][0]['depth'] == 1000
 
 
+@pytest.mark.ros
 def test_recorder_node_stops_when_the_master_goes_silent(ros, tmp_path):
     path = tmp_path / 'bag'
     rec = _recorder(path, timeout=0.3)
@@ -409,6 +413,7 @@ def test_recorder_node_stops_when_the_master_goes_silent(ros, tmp_path):
     assert len(r.frames) == 200 and r.status == 'unknown'
 
 
+@pytest.mark.ros
 def test_refuses_an_existing_bag(ros, tmp_path):
     from ds_testbed.ros_common import NodeFailure
     (tmp_path / 'bag').mkdir()
@@ -430,6 +435,7 @@ def _wait_for_line(stream, text, timeout):
     return seen.wait(timeout)
 
 
+@pytest.mark.process
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_recorder_process_closes_the_bag_on_signals(tmp_path, sig):
     path = tmp_path / 'bag'
@@ -490,6 +496,7 @@ time.sleep(120)                # stays, as a master waits for the recorder (kill
 '''
 
 
+@pytest.mark.process
 @pytest.mark.parametrize('reader', ['recorder', 'loop'])
 def test_a_lagging_reader_of_the_recorders_qos_loses_no_frame(reader):
     """A 1024 Hz stream of 6 s (the publishers' LOOP_QOS) to a reader in another process that

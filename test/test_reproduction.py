@@ -204,6 +204,7 @@ def test_bad_arguments_exit_2(argv, capsys):
     assert ('families' in err) or ('workers' in err)
 
 
+@pytest.mark.process
 def test_the_reproduction_runs_end_to_end_and_its_checks_hold(tmp_path):
     code = reproduction.main(['--out', str(tmp_path)])
     report = (tmp_path / 'reproduction.md').read_text()

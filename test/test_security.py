@@ -58,6 +58,7 @@ def _used(tmp_path, *overrides):
         teardown(nodes, context)
 
 
+@pytest.mark.ros
 def test_the_sros2_policy_grants_each_node_exactly_what_it_uses(tmp_path):
     """Every topic a node publishes or subscribes and every service it answers is granted to
     it, and nothing more: the union over the graph's configurations (lockstep with a
@@ -90,6 +91,8 @@ def _security_probe(keystore):
     return out.stderr
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_the_graph_runs_under_dds_security_where_fast_dds_has_it(tmp_path):
     """With a ROS install whose Fast DDS has security and the `ros2 security` tools: a
     keystore with an enclave per node from the policy, and the default DS test through

@@ -15,6 +15,7 @@ def _sweep(tmp_path, body):
     return path
 
 
+@pytest.mark.process
 def test_grid_and_cases_run_and_a_failed_case_is_a_row(tmp_path):
     path = _sweep(tmp_path, 'grid:\n  ds_controller.vs.f_hz: [5.0, 20.0]\n'
                             '  signal_generator.table.periods: [2]\n'
@@ -47,6 +48,7 @@ def test_bad_sweep_files_are_refused_by_name(tmp_path, body, name):
         load_sweep(_sweep(tmp_path, body))
 
 
+@pytest.mark.process
 def test_a_sweep_through_the_graph_gives_the_rows_of_the_in_process_sweep(tmp_path):
     """Two cases (VS 5 and 20 Hz, 2 multisine periods) and a refused one, in process and with
     graph=True (each case ds-graph in a subprocess on its own ROS domain). The graph reproduces
