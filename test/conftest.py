@@ -116,13 +116,16 @@ else:
 
 def pytest_runtest_logstart(nodeid, location):
     _STARTED.clear()
+    _CPU_AT_SETUP[0] = time.process_time()
 
 
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_makereport(item, call):
     """A test (its setup, call or teardown, with the shared fixtures it sets up first) that
     started rclpy or a process without the marker fails, saying which; DS_TESTBED_MARKS=FILE
-    appends what each test started and took to FILE (JSON lines), to mark new tests."""
+    appends what each test started and took to FILE (JSON lines: wall and this process's CPU
+    seconds, setup and call, the CPU time being what an idle machine would take for a test
+    that computes in process), to mark new tests."""
     report = yield
     marked = {m.name for m in item.iter_markers()}
     if call.when == 'call' or (call.when == 'teardown' and not item.stash.get(_CHECKED, False)):
@@ -146,11 +149,14 @@ def pytest_runtest_makereport(item, call):
             with open(os.environ['DS_TESTBED_MARKS'], 'a', encoding='utf-8') as log:
                 log.write(json.dumps({'test': item.nodeid, 'started': sorted(_STARTED),
                                       'marked': sorted(marked & {'ros', 'process', 'slow'}),
-                                      'seconds': round(took, 2)}) + '\n')
+                                      'seconds': round(took, 2), 'cpu_seconds': round(
+                                          time.process_time() - _CPU_AT_SETUP[0], 2)})
+                          + '\n')
     return report
 
 
 _CHECKED = pytest.StashKey[bool]()
+_CPU_AT_SETUP = [0.0]          # time.process_time() at the running test's start
 _SETUP_CALL_S = pytest.StashKey[float]()
 _UNMARKED_SLOW = []
 

@@ -15,14 +15,23 @@ def _sweep(tmp_path, body):
     return path
 
 
-@pytest.mark.process
-def test_grid_and_cases_run_and_a_failed_case_is_a_row(tmp_path):
-    path = _sweep(tmp_path, 'grid:\n  ds_controller.vs.f_hz: [5.0, 20.0]\n'
-                            '  signal_generator.table.periods: [2]\n'
-                            'cases:\n  - {ds_controller.vs.f_hz: -1.0}\n')
+@pytest.fixture(scope='module')
+def two_cases(tmp_path_factory):
+    """VS 5 and 20 Hz (2 multisine periods) and a refused case, swept in process over 2
+    workers: (sweep file, its keys, the rows)."""
+    path = _sweep(tmp_path_factory.mktemp('sweep'),
+                  'grid:\n  ds_controller.vs.f_hz: [5.0, 20.0]\n'
+                  '  signal_generator.table.periods: [2]\n'
+                  'cases:\n  - {ds_controller.vs.f_hz: -1.0}\n')
     base, cases, keys = load_sweep(path)
-    assert len(cases) == 3 and keys == ['ds_controller.vs.f_hz', 'signal_generator.table.periods']
-    rows = run_sweep(base, cases, workers=2, progress=False)
+    assert len(cases) == 3
+    return path, keys, run_sweep(base, cases, workers=2, progress=False)
+
+
+@pytest.mark.process
+def test_grid_and_cases_run_and_a_failed_case_is_a_row(two_cases, tmp_path):
+    path, keys, rows = two_cases
+    assert keys == ['ds_controller.vs.f_hz', 'signal_generator.table.periods']
     assert [r['status'] for r in rows[:2]] == ['finished', 'finished']
     assert rows[2]['status'].startswith('failed') and 'f_hz' in rows[2]['status']
     # the 5 Hz VS is imitated better than the 20 Hz one in the sampled loop (docs/design.md)
@@ -49,17 +58,14 @@ def test_bad_sweep_files_are_refused_by_name(tmp_path, body, name):
 
 
 @pytest.mark.process
-def test_a_sweep_through_the_graph_gives_the_rows_of_the_in_process_sweep(tmp_path):
+def test_a_sweep_through_the_graph_gives_the_rows_of_the_in_process_sweep(two_cases):
     """Two cases (VS 5 and 20 Hz, 2 multisine periods) and a refused one, in process and with
     graph=True (each case ds-graph in a subprocess on its own ROS domain). The graph reproduces
     the runner to 1e-12 of each channel's scale (test_graph); the metrics are smooth functions
     of the samples, so the rows agree to 1e-9 relative, far below the 6 digits of
     results.csv."""
-    path = _sweep(tmp_path, 'grid:\n  ds_controller.vs.f_hz: [5.0, 20.0]\n'
-                            '  signal_generator.table.periods: [2]\n'
-                            'cases:\n  - {ds_controller.vs.f_hz: -1.0}\n')
+    path, _, ref = two_cases
     base, cases, _ = load_sweep(path)
-    ref = run_sweep(base, cases, workers=1, progress=False)
     got = run_sweep(base, cases, workers=1, progress=False, graph=True)
     assert [r['status'] for r in got[:2]] == ['finished', 'finished']
     assert got[2]['status'] == ref[2]['status'] and 'f_hz' in got[2]['status']
