@@ -35,6 +35,7 @@ def _short_default(tmp_path, signal=None):
     return path
 
 
+@pytest.mark.slow
 def test_shell_script_runs_the_scenario_as_processes_and_records_a_bag(tmp_path):
     out, run_dir = ds_test(_short_default(tmp_path))
     assert out.returncode == 0, out.stdout + out.stderr
@@ -97,6 +98,7 @@ def _script_mid_test(tmp_path, duration, wait=1.0):
         yield proc
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_ctrl_c_on_the_script_leaves_exit_codes_and_a_summary_marked_interrupted(tmp_path):
     """SIGINT to ds_test.sh alone mid-test (a terminal's Ctrl-C reaches the script; the nodes
@@ -116,6 +118,7 @@ def test_ctrl_c_on_the_script_leaves_exit_codes_and_a_summary_marked_interrupted
     assert len(frames) > 0 and f'after {len(frames) / 1024:.2f} s of test' in summary
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_ctrl_c_on_sfsi_sh_closes_the_running_tests_bag_and_leaves_nothing_running(tmp_path):
     """SIGINT to scripts/sfsi.sh while its first test streams: exit 130 at once (not at the
@@ -137,6 +140,7 @@ def test_ctrl_c_on_sfsi_sh_closes_the_running_tests_bag_and_leaves_nothing_runni
     assert not (tmp_path / 'out').exists()                     # no analysis of a partial set
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_a_node_killed_mid_test_stops_the_others_and_the_bag_stays_readable(tmp_path):
     scenario = _short_default(tmp_path, {'table.type': 'sine', 'table.frequency': 3.0,
@@ -180,6 +184,7 @@ def test_shell_script_refuses_a_bad_scenario_before_any_node_starts(tmp_path, mi
     assert set((REPO / 'runs').glob('*_bad')) == runs
 
 
+@pytest.mark.slow
 def test_shell_script_names_the_node_that_failed_last_and_once(tmp_path):
     """A node that refuses at start-up for a reason no scenario check can see (the bridge, with
     no rig at the address it is given) stops the run with its exit status 2: the nodes stopped
@@ -200,6 +205,7 @@ def test_shell_script_names_the_node_that_failed_last_and_once(tmp_path):
     assert exit_codes(run_dir)['hardware_bridge'] == ('2', '')
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('node,how', [('plant_sim', 'sleep'), ('ds_controller', 'gil'),
                                       ('recorder', 'stop')])
 def test_a_node_hung_in_its_teardown_is_bounded_named_and_the_bag_intact(tmp_path, node, how):
@@ -246,6 +252,7 @@ def _process_of(sid, name):
     return None
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_a_stalled_recorder_slows_the_lockstep_loop_and_loses_nothing(tmp_path):
     """The recorder stopped (SIGSTOP) for 3 s in the middle of a lockstep test through
@@ -267,6 +274,7 @@ def test_a_stalled_recorder_slows_the_lockstep_loop_and_loses_nothing(tmp_path):
     assert int(result.statistics['published']) == n
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_nodes_do_not_outlive_a_killed_script(tmp_path):
     """ds_test.sh killed with SIGKILL in the middle of a test (its traps cannot run): every node
@@ -294,6 +302,7 @@ def test_nodes_do_not_outlive_a_killed_script(tmp_path):
     assert 0 < len(result.frames) < 60 * 1024
 
 
+@pytest.mark.slow
 def test_two_runs_started_together_get_their_own_domain_and_run_directory(tmp_path):
     """Two ds_test.sh started in the same instant, with no ROS_DOMAIN_ID given: each holds a
     free domain of its own (a lock file, not the PID modulo 100) and a run directory of its
@@ -319,6 +328,7 @@ def test_two_runs_started_together_get_their_own_domain_and_run_directory(tmp_pa
     assert os.environ['ROS_DOMAIN_ID'] not in domains     # the suite's own is held too
 
 
+@pytest.mark.slow
 def test_soak_counts_refused_runs_as_failed_with_their_reason(tmp_path):
     """A run that fails before it has a run directory still counts: the soak goes on to its
     summary (counts, the reason of each failure) and exits 1."""
@@ -335,6 +345,7 @@ def test_soak_counts_refused_runs_as_failed_with_their_reason(tmp_path):
     assert len(refused) == 2 and all("'f_hz' = -5.0 is refused" in line for line in refused)
 
 
+@pytest.mark.slow
 def test_a_failed_test_ends_the_script_with_its_reason_last_and_once(tmp_path):
     """An interlock trip fails the test: the master and the tripped node exit 1 with it, and
     the script says so once, the master's reason as the last line of stderr; the verdict
@@ -357,6 +368,7 @@ def test_a_failed_test_ends_the_script_with_its_reason_last_and_once(tmp_path):
     assert exit_codes(run_dir)['ds_controller'][0] == '1'
 
 
+@pytest.mark.slow
 def test_soak_on_the_wall_clock_runs_plant_sim_on_the_wall_clock(tmp_path):
     """--clock wall reaches plant_sim even though the default scenario sets plant_sim's clock
     in its own section (a node's own line beats /**: the soak ran lockstep so before). Whether

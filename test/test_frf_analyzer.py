@@ -41,6 +41,7 @@ def _analyzer(nodes):
     return next(n for n in nodes if type(n).__name__ == 'FRFAnalyzerNode')
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_ds_analyze_on_the_default_scenario_bag_reproduces_the_live_numbers(short_default_runs,
@@ -82,6 +83,7 @@ def test_ds_analyze_on_the_default_scenario_bag_reproduces_the_live_numbers(shor
     assert '# Time histories' in (offline / 'analysis.md').read_text()
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_multisine_estimate_is_updated_as_periods_complete(tmp_path):
     """AMD alone with a 10 Hz VS, 3 periods of 4096 samples: one live estimate per period after
@@ -104,6 +106,7 @@ def test_multisine_estimate_is_updated_as_periods_complete(tmp_path):
     assert len(rows) == len(node.comparisons[0].estimate.freq)
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_the_live_analysis_and_ds_analyze_warn_of_a_saturated_valve(tmp_path):
     """A VS of 1.2 M_t saturates the valve (test_prediction): the live analyser's lines and
@@ -125,6 +128,7 @@ def test_the_live_analysis_and_ds_analyze_warn_of_a_saturated_valve(tmp_path):
     assert said in (tmp_path / 'offline' / 'analysis.md').read_text()
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_a_target_that_does_not_fit_is_reported_and_the_test_still_finishes(tmp_path):
     """eq. 3.14 asked of a DS test: the analyser says why (naming the parameter), exits 1, and

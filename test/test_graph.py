@@ -28,6 +28,7 @@ def read_bag_or_status(bag):
                                                              'DiagnosticArray').status)
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_graph_equals_in_process_runner(short_default, short_default_runs):
@@ -42,6 +43,7 @@ def test_graph_equals_in_process_runner(short_default, short_default_runs):
                                atol=1e-12 * np.max(np.abs(ref.program_command)))
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_a_link_of_two_samples_in_the_graph_equals_the_runner_and_is_designed_for(tmp_path):
     """plant_sim.io_latency = 2: the hydraulic controller drives frame k with the command of
@@ -71,6 +73,7 @@ def test_a_link_of_two_samples_in_the_graph_equals_the_runner_and_is_designed_fo
     assert nrmse[2, 'discrete'] < 1.5 * nrmse[0, 'discrete'] < nrmse[2, 'tf'] / 3
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_ds_report_on_a_bare_bag_writes_inside_it(short_default_runs, tmp_path):
@@ -86,6 +89,7 @@ def test_ds_report_on_a_bare_bag_writes_inside_it(short_default_runs, tmp_path):
     assert read_bag(tmp_path / 'a').status == 'finished'        # still a readable bag
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default_runs):
@@ -103,6 +107,7 @@ def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default_ru
     assert read_bag(bag).status == 'finished'
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_lockstep_is_deterministic(short_default_runs):
@@ -113,6 +118,7 @@ def test_lockstep_is_deterministic(short_default_runs):
     assert np.array_equal(a.program_command, b.program_command)
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_bag_has_every_topic_one_frame_per_sample_and_the_config(short_default_runs):
@@ -210,6 +216,7 @@ def test_a_limit_beyond_the_rating_is_refused_unless_bench_mode(tmp_path):
     assert warning_lines(ds_metrics(result))[0].startswith('WARNING: bench mode (ds_controller)')
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
     """The force limit at 5 kN (the test needs about 15 kN) and, in bench mode, a ramp of
@@ -232,6 +239,7 @@ def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
     assert 'interlock of ds_controller tripped: AMD force' in summary
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     """clock: wall: the plant ticks on its own; every tick is a frame, late commands are held
@@ -259,6 +267,7 @@ def test_wall_clock_run_reports_latency_and_misses(tmp_path):
         int(stats['latency_max_us'])
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_analyze_characterisation_bag_matches_eq_3_14(tmp_path):
     """ds-analyze on a recorded characterisation test: u -> LVDT, dP, acceleration agree with
@@ -435,6 +444,7 @@ def test_a_second_master_in_the_run_fails_the_test_as_cross_talk(short_default, 
         "and 'hardware_bridge'" in result.reason, result.reason
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_two_graphs_on_one_domain_fail_each_other_as_cross_talk(tmp_path):

@@ -122,6 +122,7 @@ def _target(path, **sections):
 
 
 # -- the rig run (acceptance 1) ----------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
@@ -162,6 +163,7 @@ def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
     assert np.all(np.max(np.abs(rig.frames - ideal.frames[samples]), axis=0) <= 1e-12 * scale)
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_rig_run_from_the_graph_is_the_rig_model_under_the_commands_it_applied(sine, tmp_path):
@@ -207,6 +209,7 @@ def _call(client, request, timeout=30.0):
     return future.result()
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(tmp_path):
@@ -348,6 +351,7 @@ def test_a_latency_or_a_filter_the_target_cannot_do_is_refused_by_name(sine, tmp
     assert code == 2 and "'target': this target runs no DS filter" in reason, reason
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_the_ds_controller_designs_for_the_latency_of_the_link(tmp_path):
@@ -437,6 +441,7 @@ def _key_file(path, mode=0o600):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_an_authenticated_link_runs_and_a_key_mismatch_is_refused_at_configure(sine, tmp_path):
@@ -474,6 +479,7 @@ def test_a_key_file_others_can_read_is_refused_by_name(sine, tmp_path):
 
 
 # -- faults (acceptance 2) ---------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_dropped_frames_are_counted_and_held_over(sine, tmp_path):
@@ -498,6 +504,7 @@ def test_dropped_frames_are_counted_and_held_over(sine, tmp_path):
     assert seen <= s['missed'] <= held
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_delayed_frames_arriving_after_newer_ones_are_not_published(sine, tmp_path):
@@ -513,6 +520,7 @@ def test_delayed_frames_arriving_after_newer_ones_are_not_published(sine, tmp_pa
     assert stamps == []                          # what was published is in order
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_duplicated_frames_are_dropped_and_counted(sine, tmp_path):
@@ -523,6 +531,7 @@ def test_duplicated_frames_are_dropped_and_counted(sine, tmp_path):
     assert_every_published_frame_once(result, bag)                     # none twice
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_reordered_frames_are_counted_and_the_older_dropped(sine, tmp_path):
@@ -535,6 +544,7 @@ def test_reordered_frames_are_counted_and_the_older_dropped(sine, tmp_path):
     assert not [p for p in check_bag(bag) if 'out of order' in p]
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_corrupt_checksums_are_counted_and_dropped(sine, tmp_path):
@@ -545,6 +555,7 @@ def test_corrupt_checksums_are_counted_and_dropped(sine, tmp_path):
     assert s['checksum_errors'] - 1 <= s['skipped'] <= s['checksum_errors']
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_malformed_datagrams_never_crash_the_bridge(sine, tmp_path):
@@ -555,6 +566,7 @@ def test_malformed_datagrams_never_crash_the_bridge(sine, tmp_path):
     assert_every_published_frame_once(result, bag)
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_target,
@@ -570,6 +582,7 @@ def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_targ
     assert not [p for p in check_bag(bag) if 'out of order' in p or 'duplicated' in p]
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine_on_target, tmp_path):
@@ -615,6 +628,7 @@ def test_latency_tail_is_in_microseconds_and_ordered():
     assert latency_tail([]) == {}
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
 def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tmp_path):
@@ -635,6 +649,7 @@ def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tm
 
 
 # -- the swap in the shell script --------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.process
 def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
     """``scripts/ds_test.sh --plant rig`` with ``controller_location: target``: bridge, DS

@@ -124,6 +124,7 @@ def test_the_continuous_model_fitted_to_a_simulated_bag_is_biased(identified):
     assert abs(errors['flow_gain']) > 0.01 and abs(errors['servovalve_cutoff']) > 0.01
 
 
+@pytest.mark.slow
 def test_rig_loop_is_fitted_with_the_analog_model_and_one_sample_of_delay(tmp_path):
     """The DAQ emulator's rig (run in process): the MTS 458 loop closed at 8 x fs, a command
     applied at the next tick. The analog model with one sample of delay recovers it within
@@ -241,6 +242,7 @@ def _error_on_the_nonlinear_plant(tmp_path, amd, f_vs):
     return compare_frf(result, case)[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('f_vs', [5.0, 20.0, 40.0])
 def test_discrete_design_from_the_nonlinear_fit_within_1_2x_on_the_nonlinear_plant(
         identified, tmp_path, f_vs):
@@ -279,6 +281,7 @@ def test_low_coherence_is_refused_with_the_coherence_named(tmp_path):
         identify_amd(result)
 
 
+@pytest.mark.slow
 def test_friction_bag_is_refused_with_the_amplitude_to_use_and_then_recovered(tmp_path):
     """The nonlinear plant with its 445 N friction and sensor noise. At 0.1 in eq. 3.14 misses
     the FRFs by 10 % (25-33 % noise-free; 'loop': refused); the unmodelled force
@@ -336,6 +339,7 @@ def test_ps_noise_free_and_noisy(tmp_path):
     assert dataclasses.asdict(written) == pytest.approx(dataclasses.asdict(ident.ps), rel=1e-6)
 
 
+@pytest.mark.slow
 def test_ps_with_the_friction_amd_resting_on_it(tmp_path):
     """The nonlinear AMD with its 445 N friction on the PS, controller off: noise-free every
     line is coherent and eq. 3.16 misses them by about 100 % (the proof mass sticks to the PS
@@ -351,6 +355,7 @@ def test_ps_with_the_friction_amd_resting_on_it(tmp_path):
     assert any(p.ci_high == np.inf for p in ident.parameters)
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_command_on_a_recorded_bag_writes_a_file_ds_design_reads(tmp_path, capfd):
     """The command path: the characterisation through the ROS graph into a bag, ds-identify

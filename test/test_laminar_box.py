@@ -211,6 +211,7 @@ def test_designed_for_the_sampled_loop_with_the_cap_moving_the_ds_force_is_close
     assert nrmse['sampled_continuous_w'] < 0.5 * min(nrmse['analog'], nrmse['sampled'])
 
 
+@pytest.mark.slow
 @pytest.mark.process
 def test_a_closed_loop_sfsi_test_through_the_node_graph(tmp_path):
     """config/sfsi_ds_2dof.yaml shortened to 2 s of shaking, through scripts/ds_test.sh: the

@@ -496,6 +496,7 @@ time.sleep(120)                # stays, as a master waits for the recorder (kill
 '''
 
 
+@pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.parametrize('reader', ['recorder', 'loop'])
 def test_a_lagging_reader_of_the_recorders_qos_loses_no_frame(reader):

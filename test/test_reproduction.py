@@ -111,6 +111,7 @@ def _run2(f, zeta, knob, amplitude_g, convention='peak'):
     return out
 
 
+@pytest.mark.slow
 def test_saturation_pattern_of_the_paper_amplitude_as_a_peak():
     """0.5 g as the peak (the scenarios' meaning), K_p knob 9 (Fig. 4.12): no saturation at
     5 %, a little at 2 %, more and longer at 1 % with a lower peak and a larger third harmonic;
@@ -127,6 +128,7 @@ def test_saturation_pattern_of_the_paper_amplitude_as_a_peak():
     assert slow['saturated_cycles_pct'] >= 20.0 and slow['longest_saturation_s'] >= 1.0
 
 
+@pytest.mark.slow
 def test_no_amplitude_convention_gives_the_papers_valve_growth_from_5_to_2_percent():
     """A convention only scales the table motion: below saturation the 2 % VS's valve peak is
     the same multiple of the 5 % VS's at any scale, and well below the paper's (50 % of
@@ -204,6 +206,7 @@ def test_bad_arguments_exit_2(argv, capsys):
     assert ('families' in err) or ('workers' in err)
 
 
+@pytest.mark.slow
 @pytest.mark.process
 def test_the_reproduction_runs_end_to_end_and_its_checks_hold(tmp_path):
     code = reproduction.main(['--out', str(tmp_path)])

@@ -28,6 +28,7 @@ def two_cases(tmp_path_factory):
     return path, keys, run_sweep(base, cases, workers=2, progress=False)
 
 
+@pytest.mark.slow
 @pytest.mark.process
 def test_grid_and_cases_run_and_a_failed_case_is_a_row(two_cases, tmp_path):
     path, keys, rows = two_cases
@@ -57,6 +58,7 @@ def test_bad_sweep_files_are_refused_by_name(tmp_path, body, name):
         load_sweep(_sweep(tmp_path, body))
 
 
+@pytest.mark.slow
 @pytest.mark.process
 def test_a_sweep_through_the_graph_gives_the_rows_of_the_in_process_sweep(two_cases):
     """Two cases (VS 5 and 20 Hz, 2 multisine periods) and a refused one, in process and with
