@@ -83,11 +83,18 @@ _PROCESS_EVENTS = {'subprocess.Popen', 'os.fork', 'os.forkpty', 'os.posix_spawn'
 _SLOW_S = 5.0
 
 
+# what a library runs once for its own set-up, not the test: matplotlib lists the fonts with
+# fc-list when it builds its font cache (a fresh home directory)
+_LIBRARY_HELPERS = {'fc-list'}
+
+
 def _audit(event, args):
     """An audit hook (PEP 578): every way Python starts a process but multiprocessing's spawn
     (below) raises one of these events."""
     if event in _PROCESS_EVENTS:
-        _STARTED.setdefault('process', f'{event} {args[0]!r}'[:200])
+        program = args[0] if args[0] is not None or event != 'subprocess.Popen' else args[1][0]
+        if os.path.basename(os.fsdecode(program)) not in _LIBRARY_HELPERS:
+            _STARTED.setdefault('process', f'{event} {program!r}'[:200])
 
 
 sys.addaudithook(_audit)
