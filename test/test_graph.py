@@ -13,9 +13,8 @@ from ds_testbed.bag import bag_summary, check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.nodes.ros_common import NodeFailure
 from ds_testbed.runner import run_scenario
-from helpers import MISTAKES, mistaken_scenario
+from helpers import CONFIG, MISTAKES, mistaken_scenario, scenario_file
 
-CONFIG = Path(__file__).resolve().parent.parent / 'config'
 
 
 def read_bag_or_status(bag):
@@ -29,40 +28,12 @@ def read_bag_or_status(bag):
                                                              'DiagnosticArray').status)
 
 
-def _scenario(tmp_path, base='ds_default.yaml', name='s.yaml', **sections):
-    data = yaml.safe_load((CONFIG / base).read_text())
-    for node, params in sections.items():
-        data.setdefault(node, {'ros__parameters': {}})
-        body = data[node]['ros__parameters'] or {}
-        body.update(params)
-        data[node]['ros__parameters'] = body
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-@pytest.fixture(scope='module')
-def short_default(tmp_path_factory):
-    """The default scenario on a shortened record (compression 3, 4 s of El Centro)."""
-    tmp = tmp_path_factory.mktemp('graph')
-    return _scenario(tmp, signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
-
-
-@pytest.fixture(scope='module')
-def graph_bags(short_default, tmp_path_factory):
-    tmp = tmp_path_factory.mktemp('bags')
-    bags = []
-    for i in range(2):
-        bag = tmp / f'run{i}'
-        code, _ = run_graph(short_default, bag=bag, timeout=300)
-        assert code == 0
-        bags.append(bag)
-    return bags
-
-
-def test_graph_equals_in_process_runner(short_default, graph_bags):
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
+def test_graph_equals_in_process_runner(short_default, short_default_runs):
     ref = run_scenario(short_default)
-    got = read_bag(graph_bags[0])
+    got = read_bag(short_default_runs.bag)
     assert got.status == 'finished'
     assert got.channels == ref.channels
     assert got.frames.shape == ref.frames.shape
@@ -72,13 +43,15 @@ def test_graph_equals_in_process_runner(short_default, graph_bags):
                                atol=1e-12 * np.max(np.abs(ref.program_command)))
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_a_link_of_two_samples_in_the_graph_equals_the_runner_and_is_designed_for(tmp_path):
     """plant_sim.io_latency = 2: the hydraulic controller drives frame k with the command of
     frame k - 2 (0 V before), in the graph as in the runner, sample for sample; the DS
     controller designs for the link's latency it is given (the discrete design compensates
     it: its force NRMSE stays within 1.5x of the synchronous loop's, where tf, designed for
     no delay, loses several times that)."""
-    path = _scenario(tmp_path, plant_sim={'io_latency': 2},
+    path = scenario_file(tmp_path, plant_sim={'io_latency': 2},
                      ds_controller={'controller': 'discrete', 'design_loop': 'sampled'},
                      signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
     bag = tmp_path / 'bag'
@@ -100,12 +73,15 @@ def test_a_link_of_two_samples_in_the_graph_equals_the_runner_and_is_designed_fo
     assert nrmse[2, 'discrete'] < 1.5 * nrmse[0, 'discrete'] < nrmse[2, 'tf'] / 3
 
 
-def test_ds_report_on_a_bare_bag_writes_inside_it(graph_bags, tmp_path):
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
+def test_ds_report_on_a_bare_bag_writes_inside_it(short_default_runs, tmp_path):
     """Two bags in one folder: each one's summary goes into its own directory."""
     import shutil
     from ds_testbed.report_tool import main as report
     for name in ('a', 'b'):
-        shutil.copytree(graph_bags[0], tmp_path / name)
+        shutil.copytree(short_default_runs.bag, tmp_path / name)
         assert report([str(tmp_path / name)]) == 0
         for output in ('summary.md', 'plot.png', 'resolved.yaml'):
             assert (tmp_path / name / output).is_file()
@@ -113,13 +89,13 @@ def test_ds_report_on_a_bare_bag_writes_inside_it(graph_bags, tmp_path):
     assert read_bag(tmp_path / 'a').status == 'finished'        # still a readable bag
 
 
-def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default, tmp_path):
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
+def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default_runs):
     """ds-graph --bag ends with ds-report's summary, on stdout and in the bag directory, and
     its last line is the verdict."""
-    import sys
-    from helpers import run
-    bag = tmp_path / 'bag'
-    out = run([Path(sys.executable).parent / 'ds-graph', short_default, '--bag', bag], 300)
+    out, bag = short_default_runs.cli, short_default_runs.cli_bag
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert 'status: finished (test finished)' in lines
@@ -131,24 +107,34 @@ def test_ds_graph_prints_the_summary_and_writes_it_into_its_bag(short_default, t
     assert read_bag(bag).status == 'finished'
 
 
-def test_lockstep_is_deterministic(graph_bags):
-    a, b = (read_bag(bag) for bag in graph_bags)
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
+def test_lockstep_is_deterministic(short_default_runs):
+    """Two runs of one scenario, in this process with the frf_analyzer and by ds-graph without
+    it, record the same frames and commands."""
+    a, b = (read_bag(bag) for bag in (short_default_runs.bag, short_default_runs.cli_bag))
     assert np.array_equal(a.frames, b.frames)
     assert np.array_equal(a.program_command, b.program_command)
 
 
-def test_bag_has_every_topic_one_frame_per_sample_and_the_config(graph_bags):
-    summary = bag_summary(graph_bags[0])
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
+def test_bag_has_every_topic_one_frame_per_sample_and_the_config(short_default_runs):
+    bag = short_default_runs.bag
+    summary = bag_summary(bag)
     for topic in ('/testbed/sensors', '/testbed/program_command', '/testbed/valve_command',
                   '/testbed/excitation', '/testbed/config', '/diagnostics', '/clock'):
         assert summary.get(topic, {}).get('count', 0) > 0, topic
-    assert check_bag(graph_bags[0]) == []
-    result = read_bag(graph_bags[0])
+    assert check_bag(bag) == []
+    result = read_bag(bag)
     assert set(result.resolved) >= {'plant_sim', 'hydraulic_controller', 'ds_controller',
                                     'signal_generator'}
     assert result.resolved['ds_controller'][1]['vs']['f_hz'] == 5.0
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('node,params,name', [
     ('plant_sim', {'plant': 'tower'}, 'plant'),
     ('plant_sim', {'ps.mass': -10.0}, 'mass'),
@@ -158,13 +144,14 @@ def test_bag_has_every_topic_one_frame_per_sample_and_the_config(graph_bags):
     ('hydraulic_controller', {'hydraulic.ke_knob': 12.0}, 'ke_knob'),
 ])
 def test_bad_parameters_are_refused_at_configure_time(tmp_path, node, params, name):
-    path = _scenario(tmp_path, **{node: params})
+    path = scenario_file(tmp_path, **{node: params})
     with pytest.raises(NodeFailure, match=name):
         run_graph(path, timeout=60)
 
 
+@pytest.mark.ros
 def test_sample_rates_that_disagree_are_refused_before_the_first_frame(tmp_path):
-    path = _scenario(tmp_path, plant_sim={'fs': 2048.0})
+    path = scenario_file(tmp_path, plant_sim={'fs': 2048.0})
     bag = tmp_path / 'bag'
     code, nodes = run_graph(path, bag=bag, timeout=60)
     assert code != 0
@@ -187,10 +174,11 @@ def test_ds_graph_checks_the_whole_scenario_before_any_node_starts(tmp_path, cap
     assert graph_main([str(path), '-p', 'no_separator']) == 2
 
 
+@pytest.mark.ros
 def test_interlock_trip_ramps_latches_reports_and_fails(tmp_path):
     """A stroke limit below what the test needs: the command ramps to zero (no step), stays
     there, the trip is reported, and the test ends non-zero with a readable bag."""
-    path = _scenario(tmp_path, ds_controller={'limit.stroke': 0.01, 'limit.ramp_time': 0.25})
+    path = scenario_file(tmp_path, ds_controller={'limit.stroke': 0.01, 'limit.ramp_time': 0.25})
     bag = tmp_path / 'bag'
     code, _ = run_graph(path, bag=bag, timeout=300)
     assert code != 0
@@ -216,25 +204,27 @@ def test_a_limit_beyond_the_rating_is_refused_unless_bench_mode(tmp_path):
     rated = {'limit.stroke': 0.0762 + 1e-6, 'limit.force': 28023.9, 'limit.rate': 2.01,
              'limit.ramp_time': 1.0e9}
     for name, value in rated.items():
-        path = _scenario(tmp_path, ds_controller={name: value})
+        path = scenario_file(tmp_path, ds_controller={name: value})
         with pytest.raises(ParameterError, match=f"'{re.escape(name)}' = .* allowed in "
                                                  r"\(0, [0-9.]+\]"):
             run_scenario(path)
         assert graph_main([str(path)]) == 2
-    path = _scenario(tmp_path, ds_controller={'limit.force': 1e9, 'bench_mode': True},
+    path = scenario_file(tmp_path, ds_controller={'limit.force': 1e9, 'bench_mode': True},
                      signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
     result = run_scenario(path)
     assert result.status == 'finished'
     assert warning_lines(ds_metrics(result))[0].startswith('WARNING: bench mode (ds_controller)')
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
     """The force limit at 5 kN (the test needs about 15 kN) and, in bench mode, a ramp of
     100 s, longer than the test: the record ends during the ramp. The run is not a pass: the
     graph exits non-zero, the bag names the trip, ds-report exits 1 with it, and the in-process
     runner says 'tripped' (before: exit 0 and 'status: finished', the command held)."""
     from ds_testbed.report_tool import main as report
-    path = _scenario(tmp_path, ds_controller={'limit.force': 5000.0, 'limit.ramp_time': 100.0,
+    path = scenario_file(tmp_path, ds_controller={'limit.force': 5000.0, 'limit.ramp_time': 100.0,
                                               'bench_mode': True},
                      signal_generator={'table.post_roll': 0.5, 'table.pre_roll': 0.25})
     assert run_scenario(path).status == 'tripped'
@@ -249,6 +239,8 @@ def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
     assert 'interlock of ds_controller tripped: AMD force' in summary
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     """clock: wall: the plant ticks on its own; every tick is a frame, late commands are held
     and counted, and the latency statistics reach the bag (values are not asserted). Misses
@@ -258,7 +250,7 @@ def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     on a slow machine (2026-12-17: 1.05x real time for this graph in lockstep at 1024 Hz) the
     one-process graph missed 2272 of 2465 ticks at 1024 Hz and tripped the stroke limit; this
     test checks the wall-clock plumbing, the rate the machine sustains is the benchmark's."""
-    path = _scenario(tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
+    path = scenario_file(tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
                      ds_controller={'limit.force': 1.0e9, 'bench_mode': True},
                      signal_generator={'table.periods': 1, 'table.period_samples': 1024},
                      **{'/**': {'fs': 256.0}})
@@ -275,11 +267,13 @@ def test_wall_clock_run_reports_latency_and_misses(tmp_path):
         int(stats['latency_max_us'])
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_analyze_characterisation_bag_matches_eq_3_14(tmp_path):
     """ds-analyze on a recorded characterisation test: u -> LVDT, dP, acceleration agree with
     the linear model (ZOH) within what the 1024 Hz sampling of the hydraulic loop costs."""
     from ds_testbed.analyze import analyze
-    path = _scenario(tmp_path, base='amd_characterisation.yaml',
+    path = scenario_file(tmp_path, base='amd_characterisation.yaml',
                      signal_generator={'reference.periods': 3})
     bag = tmp_path / 'bag'
     code, _ = run_graph(path, bag=bag, timeout=120)
@@ -341,6 +335,7 @@ def _intruder(msg_type, topic, qos, message, after=0.5):
         spinner.join(timeout=10)
 
 
+@pytest.mark.ros
 def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default, tmp_path):
     """A process on the domain publishes the master's 'finished' status without the run's id,
     once the test streams (before: the test ended at that moment as 'finished', exit 0, and
@@ -368,6 +363,7 @@ def test_a_foreign_end_of_test_status_fails_the_test_as_cross_talk(short_default
     assert ('plant_sim', {'test_state': 'finished'}) in names          # recorded as it came
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('clock', ['lockstep', 'wall'])
 def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tmp_path, clock):
     """A process publishes program commands of 20 mm without the run's id (before: on the
@@ -379,7 +375,7 @@ def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tm
     CI run, before the intruder's start at 0.5 s; here it starts at 0.2 s.)"""
     from sensor_msgs.msg import JointState
     from ds_testbed.nodes.ros_common import LOOP_QOS, PROGRAM_COMMAND
-    scenario = short_default if clock == 'lockstep' else _scenario(
+    scenario = short_default if clock == 'lockstep' else scenario_file(
         tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
         ds_controller={'limit.force': 1.0e9, 'limit.stroke': 1.0e3, 'limit.rate': 1.0e3,
                        'bench_mode': True},
@@ -398,6 +394,7 @@ def test_a_command_of_another_run_fails_the_test_as_cross_talk(short_default, tm
     assert not np.any(result.program_command == 0.02)
 
 
+@pytest.mark.ros
 def test_a_foreign_recorder_config_first_leaves_the_bag_this_runs(short_default, tmp_path):
     """Another graph's recorder config (transient local) on the domain before this run starts:
     the test fails as cross-talk before its first frame, and the bag's first config is still
@@ -426,6 +423,7 @@ def test_a_foreign_recorder_config_first_leaves_the_bag_this_runs(short_default,
                for body in bodies) == 1                       # its own, once
 
 
+@pytest.mark.ros
 def test_a_second_master_in_the_run_fails_the_test_as_cross_talk(short_default, tmp_path):
     """A status named after the other master ('hardware_bridge') with this run's own id: one
     sample clock per test, so the test fails naming two masters."""
@@ -446,6 +444,9 @@ def test_a_second_master_in_the_run_fails_the_test_as_cross_talk(short_default, 
         "and 'hardware_bridge'" in result.reason, result.reason
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_two_graphs_on_one_domain_fail_each_other_as_cross_talk(tmp_path):
     """Two runs of a 30 s sine forced onto one ROS domain (a second user who set
     ROS_DOMAIN_ID by hand): each sees the other's messages and fails naming cross-talk

@@ -23,8 +23,7 @@ from ds_testbed.report_tool import ramp_claim_problems
 from ds_testbed.timing import clock_drift_ppm, latency_tail
 from ds_testbed.topics import APPLIED_COMMAND
 
-from helpers import ds_test, exit_codes
-from test_graph import _scenario
+from helpers import ds_test, exit_codes, scenario_file
 
 FS = 1024
 # a loaded machine stalls this process for up to ~0.1 s: the rig holds the command, misses
@@ -38,7 +37,7 @@ TOLERANT = LIFTED + SLOW_LINK
 def _open_loop(directory, name='open_loop.yaml', **sections):
     """config/rig_open_loop.yaml (the AMD driven open loop by a 5 mm reference sine, the
     table shaking a sine, 4 s) with `sections` merged in."""
-    return _scenario(directory, base='rig_open_loop.yaml', name=name, **sections)
+    return scenario_file(directory, base='rig_open_loop.yaml', name=name, **sections)
 
 
 @pytest.fixture(scope='module')
@@ -118,11 +117,14 @@ def assert_ramp_to_zero(emulator, ramp_time=0.5):
 
 def _target(path, **sections):
     """`path`'s scenario with the DS filter on the rig's target."""
-    return _scenario(path.parent, base=path, name='target_' + path.name,
+    return scenario_file(path.parent, base=path, name='target_' + path.name,
                      hardware_bridge={'controller_location': 'target'}, **sections)
 
 
 # -- the rig run (acceptance 1) ----------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
     """The default DS scenario (shortened, 0.5 g) through bridge + emulator with the DS filter
     on the target: it finishes with no tick missing its command (by construction); the bag has
@@ -130,7 +132,7 @@ def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
     the DS controller's shadow through the ramp-in; and the recorded frames are those of the
     in-process rig reference (`run_rig_in_process`, latency 0, no ROS, no wall clock): the
     graph's timing changes nothing."""
-    path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.5,
+    path = _target(scenario_file(tmp_path, signal_generator={'table.post_roll': 0.5,
                                                          'table.pre_roll': 0.25,
                                                          'table.amplitude': 4.903}))
     code, rig, bridge, emulator, out, bag = rig_run(path, tmp_path, overrides=SLOW_LINK)
@@ -161,6 +163,9 @@ def test_rig_run_with_the_filter_on_the_target_is_the_in_process_rig(tmp_path):
     assert np.all(np.max(np.abs(rig.frames - ideal.frames[samples]), axis=0) <= 1e-12 * scale)
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_rig_run_from_the_graph_is_the_rig_model_under_the_commands_it_applied(sine, tmp_path):
     """The DS filter in the graph (io_latency 2; the link-test scenario: late commands only
     hold the command): what the rig applied at tick k is the command answering frame k - 2
@@ -204,6 +209,9 @@ def _call(client, request, timeout=30.0):
     return future.result()
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_lifecycle_services_configure_activate_deactivate_cleanup_shutdown(tmp_path):
     """autostart off: an external manager drives the bridge through the standard services.
     Deactivate ramps the command to zero (the rig's applied command shows it) and stops the
@@ -301,6 +309,8 @@ def refused(scenario, rig_scenario, *emulator_args):
     return code, nodes[-1].end_reason
 
 
+@pytest.mark.process
+@pytest.mark.ros
 @pytest.mark.parametrize('emulator_args,match', [
     (('--protocol-version', '3'), 'protocol version 3'),
     (('--calibration', 'lvdt=0.0254'), 'calibration.lvdt: rig 0.0254'),
@@ -312,12 +322,15 @@ def test_a_protocol_mismatch_is_refused_at_configure(sine, emulator_args, match)
     assert code == 2 and 'is refused' in reason and match in reason, reason
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_rig_with_other_channels_is_refused_at_configure(sine, tmp_path):
     other = _open_loop(tmp_path, name='table_only.yaml', plant_sim={'plant': 'amd_on_table'})
     code, reason = refused(sine, other)
     assert code == 2 and 'rig sends 6' in reason and 'expects 7' in reason, reason
 
 
+@pytest.mark.ros
 def test_no_rig_at_the_address_is_refused_after_link_timeout(sine):
     import socket
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:   # a port nobody answers on
@@ -328,6 +341,8 @@ def test_no_rig_at_the_address_is_refused_after_link_timeout(sine):
     assert code == 2 and 'link_timeout' in nodes[-1].end_reason
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_latency_or_a_filter_the_target_cannot_do_is_refused_by_name(sine, tmp_path):
     late = _open_loop(tmp_path, name='late.yaml', hardware_bridge={'io_latency': 5})
     code, reason = refused(late, sine, '--max-latency', '4')
@@ -336,12 +351,15 @@ def test_a_latency_or_a_filter_the_target_cannot_do_is_refused_by_name(sine, tmp
     assert code == 2 and "'target': this target runs no DS filter" in reason, reason
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_the_ds_controller_designs_for_the_latency_of_the_link(tmp_path):
     """`controller: discrete` designs for the link's d (io_latency 3 here), not for a
     parameter of its own; on the target, for the target filter's latency (0)."""
     from ds_controller.design import matching_error
     for location, d in (('graph', 3), ('target', 0)):
-        path = _scenario(tmp_path, name=f'{location}.yaml',
+        path = scenario_file(tmp_path, name=f'{location}.yaml',
                          ds_controller={'controller': 'discrete'},
                          hardware_bridge={'controller_location': location, 'io_latency': 3},
                          signal_generator={'table.post_roll': 0.25, 'table.pre_roll': 0.25})
@@ -359,11 +377,13 @@ def test_the_ds_controller_designs_for_the_latency_of_the_link(tmp_path):
         assert matching_error(design, sampled=True, delay_samples=d) < 0.02
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_path):
     """A target told to scale its filter's output by 1.01: the bridge's comparison with the DS
     controller's shadow trips, STOP, the target ramps to zero; the test fails (exit 1), the bag
     is intact and says why."""
-    path = _target(_scenario(tmp_path, signal_generator={'table.post_roll': 0.25,
+    path = _target(scenario_file(tmp_path, signal_generator={'table.post_roll': 0.25,
                                                          'table.pre_roll': 0.25}))
     code, result, bridge, emulator, out, bag = rig_run(path, tmp_path, '--filter-scale',
                                                        '1.01', overrides=SLOW_LINK)
@@ -386,12 +406,15 @@ def test_a_target_whose_filter_differs_from_the_shadow_trips_the_interlock(tmp_p
                                          "rig's last frame reports 0.25 V applied"]
 
 
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_rig_playing_another_record_is_refused_before_start(sine, tmp_path):
     other = _open_loop(tmp_path, name='other.yaml', signal_generator={'table.frequency': 4.0})
     code, reason = refused(sine, other)
     assert code == 2 and 'differs' in reason, reason
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('override,name', [
     ('hardware_bridge:rig_port:=0', 'rig_port'),
     ('hardware_bridge:calibration.lvdt:=-1.0', 'calibration.lvdt'),
@@ -418,6 +441,9 @@ def _key_file(path, mode=0o600):
     return path
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_an_authenticated_link_runs_and_a_key_mismatch_is_refused_at_configure(sine, tmp_path):
     """Both sides with the lab's key: the test runs as without, every datagram tagged and
     none refused. A target with a key and a bridge without, or with another key, or the other
@@ -443,6 +469,7 @@ def test_an_authenticated_link_runs_and_a_key_mismatch_is_refused_at_configure(s
             nodes[-1].end_reason, nodes[-1].end_reason
 
 
+@pytest.mark.ros
 def test_a_key_file_others_can_read_is_refused_by_name(sine, tmp_path):
     from ds_testbed.nodes.ros_common import NodeFailure
     key = _key_file(tmp_path / 'rig.key', mode=0o644)
@@ -452,6 +479,9 @@ def test_a_key_file_others_can_read_is_refused_by_name(sine, tmp_path):
 
 
 # -- faults (acceptance 2) ---------------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_dropped_frames_are_counted_and_held_over(sine, tmp_path):
     code, result, _, emulator, out, bag = rig_run(sine, tmp_path, '--drop', '0.05')
     s = _stats(result)
@@ -474,6 +504,9 @@ def test_dropped_frames_are_counted_and_held_over(sine, tmp_path):
     assert seen <= s['missed'] <= held
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_delayed_frames_arriving_after_newer_ones_are_not_published(sine, tmp_path):
     code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--delay', '0.03',
                                                 '--delay-time', '0.02')
@@ -487,6 +520,9 @@ def test_delayed_frames_arriving_after_newer_ones_are_not_published(sine, tmp_pa
     assert stamps == []                          # what was published is in order
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_duplicated_frames_are_dropped_and_counted(sine, tmp_path):
     code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--duplicate', '0.05')
     s = _stats(result)
@@ -495,6 +531,9 @@ def test_duplicated_frames_are_dropped_and_counted(sine, tmp_path):
     assert_every_published_frame_once(result, bag)                     # none twice
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_reordered_frames_are_counted_and_the_older_dropped(sine, tmp_path):
     code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--reorder', '0.05')
     s = _stats(result)
@@ -505,6 +544,9 @@ def test_reordered_frames_are_counted_and_the_older_dropped(sine, tmp_path):
     assert not [p for p in check_bag(bag) if 'out of order' in p]
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_corrupt_checksums_are_counted_and_dropped(sine, tmp_path):
     code, result, _, emulator, _, _ = rig_run(sine, tmp_path, '--corrupt', '0.05')
     s = _stats(result)
@@ -513,6 +555,9 @@ def test_corrupt_checksums_are_counted_and_dropped(sine, tmp_path):
     assert s['checksum_errors'] - 1 <= s['skipped'] <= s['checksum_errors']
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_malformed_datagrams_never_crash_the_bridge(sine, tmp_path):
     code, result, _, emulator, _, bag = rig_run(sine, tmp_path, '--malformed', '0.1')
     s = _stats(result)
@@ -521,6 +566,9 @@ def test_malformed_datagrams_never_crash_the_bridge(sine, tmp_path):
     assert_every_published_frame_once(result, bag)
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_target,
                                                                      tmp_path):
     code, result, bridge, emulator, _, bag = rig_run(
@@ -534,6 +582,9 @@ def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_targ
     assert not [p for p in check_bag(bag) if 'out of order' in p or 'duplicated' in p]
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_a_nan_frame_is_not_published_and_trips_the_interlock(sine_on_target, tmp_path):
     code, result, bridge, emulator, out, bag = rig_run(sine_on_target, tmp_path, '--nan-at',
                                                        '2.0',
@@ -577,6 +628,9 @@ def test_latency_tail_is_in_microseconds_and_ordered():
     assert latency_tail([]) == {}
 
 
+@pytest.mark.slow
+@pytest.mark.process
+@pytest.mark.ros
 def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tmp_path):
     """A rig clock 2 % slow: stamps are the rig's sample times (on the grid), the test takes
     2 % longer, and the bridge estimates the drift from the arrival times: that of the
@@ -595,6 +649,8 @@ def test_clock_drift_is_measured_and_leaves_the_data_on_the_sample_grid(sine, tm
 
 
 # -- the swap in the shell script --------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.process
 def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
     """``scripts/ds_test.sh --plant rig`` with ``controller_location: target``: bridge, DS
     controller (the shadow), generator, recorder and the emulator as separate processes; only
@@ -616,6 +672,7 @@ def test_shell_script_runs_the_rig_with_the_filter_on_the_target(tmp_path):
         'recorder', 'ds_controller', 'signal_generator', 'hardware_bridge', 'daq_emulator')}
 
 
+@pytest.mark.process
 @pytest.mark.parametrize('args,match', [
     (['--plant', 'hil'], "--plant 'hil' is refused: allowed 'sim' or 'rig'"),
     (['--rig', '127.0.0.1:5000'], '--rig needs --plant rig'),

@@ -9,6 +9,8 @@ import pytest
 
 from helpers import REPO
 
+pytestmark = pytest.mark.process          # each check imports in a fresh interpreter
+
 CHECK = """
 import importlib, pkgutil, sys
 package = importlib.import_module({package!r})
