@@ -5,7 +5,12 @@ notation of the sweep files, ``node.parameter: value``). The cases run in parall
 in-process runner; each case's frequency response (`analyze`), valve command, program command
 and time-history metrics are kept, plotted in the style of the paper's figure and judged by
 the checks the analysis issue sets. ``docs/reproduction.md`` is written with the figures and a
-table of metrics, each beside what the dissertation reports.
+table of metrics, each beside what the dissertation reports; each family ends with its verdict
+table (issue 18): the paper's statements with their sections, the simulation's numbers, the
+verdict (`AGREES`, `QUALITATIVELY`, `DISAGREES`; the bounds in the report) and, for each
+verdict short of agreement, its cause as the runs measure it (a twin run, a trip's reason), or
+"not established". ``reproduction/results.json`` holds the same numbers for a reader or a
+test: every case's scalar metrics and peaks, the checks and the verdicts (`results_json`).
 
 1. AMD alone, 1-DOF VS 5-40 Hz, knobs (1, 0) and (1, 9) (Figs. 4.7-4.9), the linear plant
    (checked against the sampled-data prediction of the design, and run as a `ds-sweep`
@@ -32,6 +37,7 @@ table of metrics, each beside what the dissertation reports.
 import argparse
 import concurrent.futures
 import dataclasses
+import json
 import math
 import os
 import sys
@@ -53,7 +59,7 @@ from .analyze import compare_frf, frf_cases
 from .build import build_ds_controller, build_vs, interlock_limits, interlock_rating, testbed_models
 from .excitation import build_excitation
 from .frf import butter_filtfilt, periodic_frf
-from .metrics import estimate_delay, nrmse_j2, peak_error_j3, peak_errors
+from .metrics import PeakErrors, estimate_delay, nrmse_j2, peak_error_j3, peak_errors
 from .process import process_pool
 from .report import ds_metrics
 from .runner import run_scenario
@@ -150,11 +156,11 @@ def cases():
     out.append(dataclasses.replace(three, label=three.label + ', friction off',
                                    overrides=three.overrides +
                                    (('plant_sim.amd.friction_force', 0.0),)))
-    for f, amp, f_max in FAMILY5_MULTISINE:
+    for f, amp, f_max in FAMILY5_MULTISINE:     # twin: the linear plant (the peaks' cause)
+        common = (('ds_controller.vs.f_hz', f), ('signal_generator.table.amplitude', amp * G),
+                  ('signal_generator.table.f_max', f_max))
         out.append(Case(5, f'{f:g} Hz VS, multisine {amp:g} g', 'ds_multisine.yaml',
-                        (('ds_controller.vs.f_hz', f), ('signal_generator.table.amplitude',
-                                                        amp * G),
-                         ('signal_generator.table.f_max', f_max), nonlinear)))
+                        common + (nonlinear,), twin=common + (('plant_sim.fidelity', 'linear'),)))
     for f, amp in ((5.0, 0.9), (7.0, 1.4), (7.0, 1.2), (10.0, 1.4)):
         out.append(Case(5, f'{f:g} Hz VS, El Centro {amp:g} g', 'ds_default.yaml',
                         (('ds_controller.vs.f_hz', f), ('signal_generator.table.amplitude',
@@ -253,8 +259,14 @@ def run_case(case):
             vs_f = float(build_vs(*result.resolved['ds_controller']).natural_frequencies()[0])
             out.update(freq=est.freq, H=H, V=V, e=e, mag_db=mag.max, phase_deg=ph.max,
                        band=band)
-            if 0.7 * vs_f >= est.freq[0]:          # the peak's neighbourhood was excited
+            if case.family in (5, 7):     # on the PS: the imitated system's two modes
+                out['modes'] = mode_peaks(H, V, est.freq)
+            elif 0.7 * vs_f >= est.freq[0]:        # the peak's neighbourhood was excited
                 out['peak'] = peak_errors(H, V, est.freq, vs_f, 0.3 * vs_f)
+            if case.family == 4:          # both modes of the 2-DOF VS, each within 25 %
+                out['vs_modes'] = [peak_errors(H, V, est.freq, float(f), 0.25 * float(f))
+                                   for f in build_vs(*result.resolved['ds_controller'])
+                                   .natural_frequencies() if 1.25 * f <= est.freq[-1]]
             third = (est.freq >= 2.8 * vs_f) & (est.freq <= 3.2 * vs_f)
             if case.family == 2 and third.any():
                 out['third_harmonic_db'] = float(np.max(20 * np.log10(np.abs(H[third]) /
@@ -269,6 +281,8 @@ def run_case(case):
             out.update(_time_histories(result))
         if case.family == 6:
             out.update(_limit_cycle(result, run_scenario(case.scenario(case.twin))))
+        if case.family == 5 and case.twin:
+            out.update(_twin_modes(run_scenario(case.scenario(case.twin))))
         if case.family == 7:
             out.update(_linear_bearings_twin(result, run_scenario(case.scenario(case.twin)), out))
     except (ParameterError, ValueError, KeyError) as exc:
@@ -399,20 +413,24 @@ def mode_peaks(H, V, freq, band=(1.0, 20.0), modes=2):
     return [peak_errors(H, V, freq, float(freq[i]), 0.25 * float(freq[i])) for i in tops[:modes]]
 
 
+def _twin_modes(twin):
+    """`twin_modes` (`mode_peaks`) and `twin_H` of a twin run, where it finished."""
+    frfs = frf_cases(twin) if twin.status == 'finished' else []
+    if not frfs:
+        return {}
+    _, _, _, _, est, H, V = compare_frf(twin, frfs[0])
+    return {'twin_modes': mode_peaks(H, V, est.freq), 'twin_H': H}
+
+
 def _linear_bearings_twin(result, twin, out):
     """Family 7's DS tests: the same test on linear bearings (its VS peak error and time
     histories), and the measured VS peak against the imitated system with K_H = 6000 lb/in
     (the paper's value under shaking) instead of the small-amplitude 7000."""
-    extra = {}
+    extra = _twin_modes(twin)
     if twin.status == 'finished':
-        frfs = frf_cases(twin)
-        if frfs:
-            _, _, _, _, est, H, V = compare_frf(twin, frfs[0])
-            extra['twin_modes'] = mode_peaks(H, V, est.freq)
-            extra['twin_H'] = H
         extra.update({f'twin_{k}': v for k, v in _time_histories(twin).items()
                       if not k.endswith('_series') and k != 'series_fs'})
-    if 'peak' in out:
+    if 'modes' in out:
         plant_p, plant_g = result.resolved['plant_sim']
         _, ps = testbed_models(plant_p, plant_g)
         vs = build_vs(*result.resolved['ds_controller'])
@@ -420,7 +438,6 @@ def _linear_bearings_twin(result, twin, out):
                                                  bearing_reference_displacement=0.0))[0, 0]
         V6 = np.squeeze(control.c2d(softer, 1.0 / result.fs, 'zoh')(
             np.exp(2j * math.pi * out['freq'] / result.fs)))
-        extra['modes'] = mode_peaks(out['H'], out['V'], out['freq'])
         extra['modes_6000'] = mode_peaks(out['H'], V6, out['freq'])
         extra['V_6000'] = V6
     return extra
@@ -625,9 +642,37 @@ def statement_verdicts(runs):
     return out
 
 
+def _trips(runs, keys):
+    return [f"{k[0]:g} Hz {k[1]:g} % knob {k[2]}: {runs[k]['status']} on "
+            f"{runs[k]['reason'].split(' at sample')[0]}"
+            for k in keys if runs[k]['status'] != 'finished']
+
+
+def reading_causes(runs):
+    """For each of `STATEMENTS`, what one reading's family-2 results `runs` measure of why
+    it may fail: the trips, the valve's growth from 5 to 2 % (the table motion only scales
+    it), the target force against the rating."""
+    five, two = [(5, 5, 0), (5, 5, 9)], [(5, 2, 0), (5, 2, 9)]
+    growth = ', '.join(f"x{runs[b]['valve_peak_v'] / runs[a]['valve_peak_v']:.2f}"
+                       for a, b in zip(five, two))
+    pair = (f'the valve peak grows {growth} from 5 to 2 % (knob 0, 9), where 50 % at 5 % and '
+            f'saturation at 2 % need x{100.0 / HALF_VALVE[1]:.2f} or more; the reading only '
+            'scales the table motion')
+    fast = [(35, 5, 0), (40, 5, 0)]
+    force = ', '.join(f"{runs[k]['vs_force_peak'] / 1e3:.1f}" for k in fast)
+    texts = [[pair], [pair], [], [], [f'the target force ({force} kN) is proportional to '
+                                      'the table motion of the reading']]
+    for i, keys in enumerate((five, two, [(5, 1, 9), (5, 2, 9)], [(2, 5, 0), (2, 2, 9)], fast)):
+        texts[i] = _trips(runs, keys) + texts[i]
+        if not texts[i]:
+            texts[i] = ['the table motion of the reading: saturation grows with it (the '
+                        'readings\' rows)']
+    return ['; '.join(t) for t in texts]
+
+
 def readings_table(results):
-    """Markdown rows [statement (in its first row), reading, measured, verdict] of every
-    reading in `results`."""
+    """Markdown rows [statement (in its first row), reading, measured, verdict, cause] of every
+    reading in `results` (the cause where the verdict is not `AGREES`)."""
     by_reading = {}
     for r in _by(results, 2):
         o = dict(r['case'].overrides)
@@ -636,9 +681,11 @@ def readings_table(results):
         by_reading.setdefault(r['case'].label.split('; ')[1], {})[key] = r
     rows = []
     verdicts = {reading: statement_verdicts(runs) for reading, runs in by_reading.items()}
+    causes = {reading: reading_causes(runs) for reading, runs in by_reading.items()}
     for i, statement in enumerate(STATEMENTS):
         for j, (reading, found) in enumerate(verdicts.items()):
-            rows.append([statement if j == 0 else '', reading, *found[i]])
+            rows.append([statement if j == 0 else '', reading, *found[i],
+                         '' if found[i][1] == AGREES else causes[reading][i]])
     return rows
 
 
@@ -661,7 +708,7 @@ def _largest_shift(modes):
 
 
 def bearing_verdicts(results):
-    """[(statement, measured, verdict)] of family 7."""
+    """[(statement, simulation, verdict, cause)] of family 7."""
     runs = _by(results, 7)
     out = []
     tests = {key: next((r for r in runs if key in r['case'].label), None)
@@ -669,13 +716,15 @@ def bearing_verdicts(results):
     for key, paper in (('AMD-driven', K_SMALL), ('table 0.5 g', K_SHAKING)):
         r = tests[key]
         if r is None or 'k_equivalent' not in r:
-            out.append(('not run' if r is None else f"{r['status']} {r['reason']}", DISAGREES))
+            out.append(('not run' if r is None else f"{r['status']} {r['reason']}", DISAGREES,
+                        ''))
             continue
         k, rel = r['k_equivalent'], abs(r['k_equivalent'] / paper - 1.0)
+        verdict = (AGREES if rel <= STIFFNESS_TOLERANCE else
+                   QUALITATIVELY if rel <= 2 * STIFFNESS_TOLERANCE else DISAGREES)
         out.append((f"{k / LB_PER_IN:.0f} lb/in (PS peak {r['ps_peak_hz']:.2f} Hz, linear "
-                    f"bearings {r['ps_peak_hz_linear']:.2f} Hz)",
-                    AGREES if rel <= STIFFNESS_TOLERANCE else
-                    QUALITATIVELY if rel <= 2 * STIFFNESS_TOLERANCE else DISAGREES))
+                    f"bearings {r['ps_peak_hz_linear']:.2f} Hz)", verdict,
+                    '' if verdict == AGREES else 'not established'))
     done = [tests[k] for k in ('AMD-driven', 'table 0.5 g')]
     if all(r is not None and 'peak_ratio' in r for r in done):
         ps = done[1]['ps']
@@ -686,21 +735,26 @@ def bearing_verdicts(results):
             f'{100 * x:.1f} %' for x in xi) + ' at ' + ', '.join(
             f'{1e3 * a:g}' for a in CYCLE_AMPLITUDES) + ' mm; PS peak / linear bearings\' '
             f'{ratios[0]:.2f} (AMD-driven), {ratios[1]:.2f} (table)',
-            AGREES if rising else DISAGREES))
+            AGREES if rising else DISAGREES, '' if rising else 'not established'))
     else:
-        out.append(('not run', DISAGREES))
+        out.append(('not run', DISAGREES, ''))
     multi = [r for r in runs if 'multisine' in r['case'].label and 'bearings:' not in
              r['case'].label]
     if multi and all('modes' in r for r in multi):
         shifts = [_largest_shift(r['modes']) for r in multi]
         twins = [_largest_shift(r.get('twin_modes', ())) for r in multi]
+        softer = [_largest_shift(r.get('modes_6000', ())[:1]) for r in multi]
         out.append(('; '.join(f"{r['case'].label.split(',')[0]}: {s:+.2f} Hz (linear bearings "
                               f"{t:+.2f} Hz)" for r, s, t in zip(multi, shifts, twins)),
                     AGREES if all(SHIFT_RANGE[0] <= abs(x) <= SHIFT_RANGE[1] for x in shifts)
                     and all(abs(t) < NO_SHIFT for t in twins if not math.isnan(t)) else
-                    QUALITATIVELY if any(abs(x) >= NO_SHIFT for x in shifts) else DISAGREES))
+                    QUALITATIVELY if any(abs(x) >= NO_SHIFT for x in shifts) else DISAGREES,
+                    'against the imitated system with 6000 lb/in, the first mode is off by '
+                    + ', '.join(f'{x:+.2f}' for x in softer) + ' Hz: the shift is the bearings\' '
+                    'softening under shaking against the 7000 lb/in of the model'))
     else:
-        out.append(('; '.join(f"{r['case'].label}: {r['status']}" for r in multi), DISAGREES))
+        out.append(('; '.join(f"{r['case'].label}: {r['status']}" for r in multi), DISAGREES,
+                    ''))
     quake = [r for r in runs if 'El Centro' in r['case'].label]
     if quake and all('ps_accel_j2' in r and 'twin_ps_accel_j2' in r for r in quake):
         worse = all(r['ps_accel_j2'] >= 1.5 * r['twin_ps_accel_j2'] for r in quake)
@@ -709,11 +763,24 @@ def bearing_verdicts(results):
                               f"({r['twin_ps_accel_j2']:.0f} % linear bearings), force J2 "
                               f"{r['force_j2']:.0f} % ({r['twin_force_j2']:.0f} %)"
                               for r in quake),
-                    AGREES if worse and force else QUALITATIVELY if worse else DISAGREES))
+                    AGREES if worse and force else QUALITATIVELY if worse else DISAGREES,
+                    _bearing_damping_cause(multi)))
     else:
         out.append(('; '.join(f"{r['case'].label}: {r['status']} {r['reason']}"
-                              for r in quake), DISAGREES))
-    return list(zip(BEARING_STATEMENTS, *zip(*out)))
+                              for r in quake), DISAGREES, ''))
+    return [(statement, *row) for statement, row in zip(BEARING_STATEMENTS, out)]
+
+
+def _bearing_damping_cause(multi):
+    """What family 7's multisine runs measure of the mismatch's size: the height of the modes
+    against the imitated system, with the hysteretic bearings and with linear ones."""
+    heights = [p.height_error_db for r in multi for p in r.get('modes', ())]
+    twins = [p.height_error_db for r in multi for p in r.get('twin_modes', ())]
+    if not heights or not twins:
+        return ''
+    return (f'the hysteretic loops\' damping: in the multisine tests the modes\' peaks are '
+            f'{min(heights):+.0f} to {max(heights):+.0f} dB against the imitated system '
+            f'(linear bearings {min(twins):+.0f} to {max(twins):+.0f} dB)')
 
 
 FRICTION_STATEMENTS = (
@@ -723,23 +790,320 @@ FRICTION_STATEMENTS = (
 
 
 def friction_verdicts(results):
-    """[(statement, measured, verdict)] of family 8."""
+    """[(statement, simulation, verdict, cause)] of family 8."""
     runs = [r for r in _by(results, 8) if 'friction_dp' in r]
     if len(runs) != len(FRICTION_VELOCITIES):
-        return [(s, 'not run', DISAGREES) for s in FRICTION_STATEMENTS]
+        return [(s, 'not run', DISAGREES, '') for s in FRICTION_STATEMENTS]
     dp = [r['friction_dp'] / LB for r in runs]
     lc = [r['friction_lc'] / LB for r in runs]
     corner = [(r['peak_dp'] - r['friction_dp']) / LB for r in runs]
     v = ', '.join(f"{r['velocity'] / INCH:.0f}" for r in runs) + ' in/s'
     return [(FRICTION_STATEMENTS[0], 'ΔP ' + ', '.join(f'{x:.0f}' for x in dp) + ' lb, load cells '
              + ', '.join(f'{x:.0f}' for x in lc) + f' lb at {v}',
-             AGREES if all(a > b for a, b in zip(dp, lc)) else DISAGREES),
+             AGREES if all(a > b for a, b in zip(dp, lc)) else DISAGREES,
+             'the seal friction (amd.seal_friction), the part the load cells do not see, is an '
+             'assumed half of the 100 lb: the paper gives no split'),
             (FRICTION_STATEMENTS[1], 'ΔP ' + ', '.join(f'{x:.0f}' for x in dp)
              + " lb (the model's input: amd.friction_force = 100 lb)",
-             AGREES if all(abs(x / 100.0 - 1.0) <= 0.1 for x in dp) else DISAGREES),
+             AGREES if all(abs(x / 100.0 - 1.0) <= 0.1 for x in dp) else DISAGREES,
+             'the input, measured back: no evidence of its own'),
             (FRICTION_STATEMENTS[2], 'ΔP peak above the friction ' + ', '.join(
                 f'{x:.0f}' for x in corner) + f' lb at {v}',
-             AGREES if all(b > a for a, b in zip(corner, corner[1:])) else DISAGREES)]
+             AGREES if all(b > a for a, b in zip(corner, corner[1:])) else DISAGREES,
+             '' if all(b > a for a, b in zip(corner, corner[1:])) else 'not established')]
+
+
+# --------------------------------------------------------------------------- families 1, 3-6
+# Bounds of the verdicts of the paper's qualitative statements (their text in the report):
+# a peak "represented well" is within PEAK_DB and PEAK_REL of the target's, qualitatively
+# within 3 times that; a deviation of the magnitude is "significant" from DEVIATION_DB; a PS
+# acceleration "mismatch" is a J2 of at least MISMATCH_J2, a force that "matches" one of at
+# most FORCE_MATCH_J2.
+PEAK_DB, PEAK_REL = 1.0, 0.05
+DEVIATION_DB = 3.0                  # dB (x1.41)
+OIL_COLUMN_BAND = (20.0, 40.0)      # Hz: "at frequencies over 20Hz", around the 27 Hz column
+MISMATCH_J2, FORCE_MATCH_J2 = 10.0, 20.0     # %
+
+
+def band_deviation_db(r, lo, hi):
+    """The rms over the lines of [lo, hi] [Hz] within a result's excited band of the
+    magnitude error 20 log10 |H/V| [dB] (nan when there are none): a band's deviation, which
+    the largest line's error (the tables' "|H| err max", one harmonic) does not measure."""
+    if 'H' not in r or r.get('band') is None:
+        return math.nan
+    f = r['freq']
+    m = (f >= max(lo, r['band'][0])) & (f <= min(hi, r['band'][1]))
+    if not m.any():
+        return math.nan
+    return float(np.sqrt(np.mean((20.0 * np.log10(np.abs(r['H'][m]) / np.abs(r['V'][m])))
+                                 ** 2)))
+
+
+def _peak_verdict(peaks):
+    """The verdict of "represented well" for `PeakErrors` `peaks`, and the worst errors."""
+    db = max((abs(p.height_error_db) for p in peaks), default=math.nan)
+    rel = max((abs(p.freq_error_rel) for p in peaks), default=math.nan)
+    verdict = (AGREES if db <= PEAK_DB and rel <= PEAK_REL else
+               QUALITATIVELY if db <= 3 * PEAK_DB and rel <= 3 * PEAK_REL else DISAGREES)
+    return verdict, f'worst peak height err {db:.2f} dB, frequency err {100 * rel:.1f} %'
+
+
+def _vs_f(r):
+    return float(dict(r['case'].overrides)['ds_controller.vs.f_hz'])
+
+
+def _knob(r):
+    return int(dict(r['case'].overrides).get('/**.hydraulic.kp_knob', 0))
+
+
+def family1_verdicts(results):
+    """[(statement, simulation, verdict, cause)] of family 1 (section 4.4.1), on the
+    nonlinear plant."""
+    runs = [r for r in _by(results, 1) if r['case'].label.endswith(', nonlinear')]
+    if not runs or not all('peak' in r for r in runs):
+        return [(s, 'not run', DISAGREES, '') for s in FAMILY1_STATEMENTS]
+    out = []
+    linear = {(_vs_f(r), _knob(r)): r for r in _by(results, 1)
+              if r['case'].label.endswith(', linear') and 'peak' in r}
+    verdict, worst = _peak_verdict([r['peak'] for r in runs])
+    bad = max(runs, key=lambda r: abs(r['peak'].height_error_db))
+    twin = linear.get((_vs_f(bad), _knob(bad)))
+    out.append((FAMILY1_STATEMENTS[0], f'{len(runs)} runs at 0.2 g: {worst}', verdict,
+                '' if verdict == AGREES else 'not established' if twin is None else
+                f"the nonlinear model's: the worst, {bad['case'].label.rsplit(',', 1)[0]}, is "
+                f"{bad['peak'].height_error_db:+.2f} dB, on the linear plant "
+                f"{twin['peak'].height_error_db:+.2f} dB"))
+    dev = {(_vs_f(r), _knob(r)): band_deviation_db(r, *OIL_COLUMN_BAND) for r in runs}
+    low = (5.0, 10.0, 15.0)
+    lower = [dev[(f, 9)] < dev[(f, 0)] for f in low]
+    significant = [dev[(f, 0)] >= DEVIATION_DB for f in low]
+    out.append((FAMILY1_STATEMENTS[1], 'rms |H| err over 20-40 Hz: ' + ', '.join(
+        f'{f:g} Hz {dev[(f, 0)]:.1f} dB (knob 9: {dev[(f, 9)]:.1f})' for f in low),
+        AGREES if all(lower) and all(significant) else
+        QUALITATIVELY if any(lower) and any(significant) else DISAGREES, ''))
+    mid = [(f, k) for f in (20.0, 25.0, 30.0) for k in (0, 9)]
+    key = max(mid, key=dev.get)
+    verdict = (AGREES if dev[key] < DEVIATION_DB else
+               QUALITATIVELY if dev[key] < min(dev[(f, 0)] for f in low) else DISAGREES)
+    out.append((FAMILY1_STATEMENTS[2], 'rms |H| err over 20-40 Hz: ' + ', '.join(
+        f'{f:g} Hz knob {k} {dev[(f, k)]:.1f} dB' for f, k in mid),
+        verdict, '' if verdict == AGREES else 'not established' if key not in linear else
+        f"the nonlinear model's: {key[0]:g} Hz knob {key[1]} on the linear plant "
+        f"{band_deviation_db(linear[key], *OIL_COLUMN_BAND):.1f} dB"))
+    sides = {(_vs_f(r), _knob(r)): (band_deviation_db(r, 0.5 * _vs_f(r), 0.95 * _vs_f(r)),
+                                    band_deviation_db(r, 1.05 * _vs_f(r), 1.5 * _vs_f(r)))
+             for r in runs if _vs_f(r) >= 35.0}
+    left = [a > b for a, b in sides.values()]
+    right = [(key, a, b) for key, (a, b) in sides.items() if a <= b]
+    out.append((FAMILY1_STATEMENTS[3], 'rms |H| err at 0.5-0.95 f_VS against 1.05-1.5 f_VS: '
+                + ', '.join(f'{f:g} Hz knob {k} {a:.1f} / {b:.1f} dB'
+                            for (f, k), (a, b) in sides.items()),
+                AGREES if all(left) else QUALITATIVELY if any(left) else DISAGREES,
+                '; '.join(f'{f:g} Hz knob {k}: no significant deviation on either side '
+                          f'({max(a, b):.1f} dB < {DEVIATION_DB:g} dB)' if max(a, b) <
+                          DEVIATION_DB else f'{f:g} Hz knob {k}: not established'
+                          for (f, k), a, b in right)))
+    return out
+
+
+FAMILY1_STATEMENTS = (
+    'every VS and knob: "the amplitude and phase response near the natural frequency are '
+    'represented well" (4.4.1, Figs. 4.7-4.9)',
+    '5-15 Hz, K_p 0: the response "deviates ... at frequencies over 20Hz"; with K_p 9 "the '
+    'discrepancy at least in the amplitude response decreases" (4.4.1, Fig. 4.7)',
+    '20-30 Hz: "there is not a significant deviation" (4.4.1, Fig. 4.8)',
+    '35-40 Hz: "the deviation begins to appear to the left of the natural frequency" (4.4.1, '
+    'Fig. 4.9)')
+FAMILY3_STATEMENT = ('designed without the servovalve (eq. 3.13): "The main dynamic '
+                     'characteristics of the VSs are still represented closely" (4.4.1.2, '
+                     'Fig. 4.14)')
+FAMILY4_STATEMENTS = (
+    'realistic 2-DOF: "The first mode is well-represented" (4.4.2, Fig. 4.15)',
+    'realistic 2-DOF: "the second peak is about 100 times less than the first" (4.4.2)',
+    'exaggerated 2-DOF: "Both modes are represented well" (4.4.2, Fig. 4.16)',
+    'exaggerated 3 and 5 Hz: "the peaks in the measured frequency response are shorter '
+    'because of greater flow demand" (4.4.2, Figs. 4.16a-b)',
+    'exaggerated 5 and 10 Hz: the harmonics near the oil column (knob 0) are "mitigated by '
+    'using a higher ΔP gain" (4.4.2, Figs. 4.16c-f)')
+FAMILY5_STATEMENTS = (
+    'multisine: "the match is still good" (4.5.2, Fig. 4.19)',
+    'multisine: the VS peak "a little off (in the order of 0.5Hz)" (4.5.2, Fig. 4.19)',
+    'El Centro: PS acceleration "mismatch is observed, especially in the transient response" '
+    '(4.5.3, Fig. 4.20)',
+    'El Centro: the AMD force against the VS force "the match is satisfactory"; the '
+    'high-frequency content goes with a 25 Hz low-pass (4.5.3, Figs. 4.21-4.22)',
+    'El Centro "of 1.4g amplitude for the experiments with 7 and 10Hz" (4.5.3)')
+FAMILY6_STATEMENTS = (
+    'low K_p, small excitation: "self sustained oscillations (limit cycles) are observed" '
+    '(4.5.4, Figs. 4.23-4.24)',
+    '"significantly decreased when the ΔP gain is of high value" (4.5.4)',
+    'the source is the friction: the model with 100 lb friction shows "a similar effect" '
+    '(4.5.4, Fig. 4.24)')
+
+
+def family3_verdicts(results):
+    """[(statement, simulation, verdict, cause)] of family 3."""
+    runs = [r for r in _by(results, 3) if 'peak' in r]
+    if not runs:
+        return [(FAMILY3_STATEMENT, 'not run', DISAGREES, '')]
+    verdict, worst = _peak_verdict([r['peak'] for r in runs])
+    cause = 'not established'
+    worst_run = max(runs, key=lambda r: abs(r['peak'].height_error_db))
+    twin = [r for r in _by(results, 1) if r['case'].label == f'{_vs_f(worst_run):g} Hz, K_p '
+            'knob 0, linear' and 'peak' in r]
+    if twin:
+        cause = (f"the model without the servovalve: the {_vs_f(worst_run):g} Hz VS designed "
+                 f"with it (family 1, linear plant) is {twin[0]['peak'].height_error_db:+.2f} dB "
+                 f"against {worst_run['peak'].height_error_db:+.2f} dB")
+    return [(FAMILY3_STATEMENT, f'{len(runs)} VS: {worst}; e ' + ', '.join(
+        _pct(r['e']) for r in runs) + ' (an uncancelled resonance near the oil column)',
+        verdict, '' if verdict == AGREES else cause)]
+
+
+def family4_verdicts(results):
+    """[(statement, simulation, verdict, cause)] of family 4 (section 4.4.2)."""
+    runs = [r for r in _by(results, 4) if 'vs_modes' in r]
+    real = [r for r in runs if r['case'].label.startswith('realistic')]
+    exag = [r for r in runs if r['case'].label.startswith('exaggerated')
+            and 'friction off' not in r['case'].label]
+    if not real or not exag:
+        return [(s, 'not run', DISAGREES, '') for s in FAMILY4_STATEMENTS]
+    out = []
+    verdict, worst = _peak_verdict([r['vs_modes'][0] for r in real])
+    out.append((FAMILY4_STATEMENTS[0], worst, verdict, '' if verdict == AGREES else
+                'not established'))
+    two = [r for r in real if len(r['vs_modes']) > 1]
+    ratio = [r['vs_modes'][1].peak_V / r['vs_modes'][0].peak_V for r in two]
+    heights = [r['vs_modes'][1].height_error_db for r in two]
+    out.append((FAMILY4_STATEMENTS[1], 'target: ' + ', '.join(
+        f"{r['case'].label.split(',')[0]} 1/{1 / x:.0f}" for r, x in zip(two, ratio))
+        + '; measured: ' + ', '.join(
+            f"1/{r['vs_modes'][0].peak_F / r['vs_modes'][1].peak_F:.0f}" for r in two),
+        AGREES if two and all(1 / 200 <= x <= 1 / 50 for x in ratio) else
+        QUALITATIVELY if two and all(x <= 1 / 10 for x in ratio) else DISAGREES,
+        'the target\'s own ratio (the realistic VS as configured); the measured second peak '
+        'is the harmonics\' (height err ' + ', '.join(f'{h:+.1f}' for h in heights) + ' dB)'
+        if two else 'the second mode is beyond the excited band'))
+    off = next((r for r in _by(results, 4) if 'friction off' in r['case'].label
+                and 'vs_modes' in r), None)
+    friction = '' if off is None else (
+        f"{_vs_f(off):g} Hz, knob {_knob(off)} with friction off: first peak "
+        f"{off['vs_modes'][0].height_error_db:+.1f} dB: the 100 lb friction makes it taller at "
+        '0.2 g')
+    verdict, worst = _peak_verdict([p for r in exag for p in r['vs_modes']])
+    bad = max(exag, key=lambda r: max(abs(p.height_error_db) for p in r['vs_modes']))
+    out.append((FAMILY4_STATEMENTS[2], worst + f" ({bad['case'].label})", verdict,
+                '' if verdict == AGREES else friction if off is not None
+                and _vs_f(bad) == _vs_f(off) else 'not established'))
+    slow = [r for r in exag if _vs_f(r) in (3.0, 5.0)]
+    height = {(_vs_f(r), _knob(r)): r['vs_modes'][0].height_error_db for r in slow}
+    shorter = [h < 0.0 for h in height.values()]
+    cause = friction if not all(shorter) else ''
+    out.append((FAMILY4_STATEMENTS[3], 'first peak height err ' + ', '.join(
+        f'{f:g} Hz knob {k} {h:+.1f} dB' for (f, k), h in height.items()),
+        AGREES if all(shorter) else QUALITATIVELY if any(shorter) else DISAGREES, cause))
+    dev = {(_vs_f(r), _knob(r)): band_deviation_db(r, *OIL_COLUMN_BAND) for r in exag}
+    pairs = [f for f in (5.0, 10.0) if (f, 0) in dev and (f, 9) in dev]   # Figs. 4.16c-f
+    lower = [dev[(f, 9)] < dev[(f, 0)] for f in pairs]
+    out.append((FAMILY4_STATEMENTS[4], 'rms |H| err over 20-40 Hz, knob 0 -> 9: ' + ', '.join(
+        f'{f:g} Hz {dev[(f, 0)]:.1f} -> {dev[(f, 9)]:.1f} dB' for f in pairs),
+        AGREES if pairs and all(lower) else QUALITATIVELY if any(lower) else DISAGREES,
+        '' if all(lower) else 'not established'))
+    return out
+
+
+def family5_verdicts(results):
+    """[(statement, simulation, verdict, cause)] of family 5 (sections 4.5.2-4.5.3), with the
+    shift family 7's hysteretic bearings give, where it ran, as the cause of the missing
+    one."""
+    runs = _by(results, 5)
+    multi = [r for r in runs if 'multisine' in r['case'].label and 'modes' in r]
+    quake = [r for r in runs if 'El Centro' in r['case'].label and 'force_j2' in r]
+    if not multi or not quake:
+        return [(s, 'not run', DISAGREES, '') for s in FAMILY5_STATEMENTS]
+    out = []
+    verdict, worst = _peak_verdict([p for r in multi for p in r['modes']])
+    linear = [r for r in multi if len(r.get('twin_modes', ())) == len(r['modes'])]
+    out.append((FAMILY5_STATEMENTS[0], 'e ' + ', '.join(_pct(r['e']) for r in multi)
+                + f'; both modes: {worst}', verdict, '' if verdict == AGREES else
+                'the second (VS) mode\'s height err ' + ', '.join(
+                    f"{r['modes'][1].height_error_db:+.1f}" for r in linear) + ' dB; on the '
+                'linear plant (the same tests) ' + ', '.join(
+                    f"{r['twin_modes'][1].height_error_db:+.1f}" for r in linear) + ' dB: the '
+                'linear loop\'s part, the rest the nonlinear AMD\'s' if linear else
+                'not established'))
+    shifts = [_largest_shift(r['modes']) for r in multi]
+    bearings = [r for r in _by(results, 7) if 'multisine' in r['case'].label and 'modes' in r
+                and 'bearings:' not in r['case'].label]
+    out.append((FAMILY5_STATEMENTS[1], 'largest peak shift of the two modes ' + ', '.join(
+        f"{r['case'].label.split(',')[0]} {s:+.2f} Hz" for r, s in zip(multi, shifts)),
+        AGREES if all(SHIFT_RANGE[0] <= abs(s) <= SHIFT_RANGE[1] for s in shifts) else
+        QUALITATIVELY if any(abs(s) >= NO_SHIFT for s in shifts) else DISAGREES,
+        'the PS is its own model here (linear bearings, the imitated system\'s K_H)' + (
+            '; on the linear plant the largest shift is ' + ', '.join(
+                f"{_largest_shift(r['twin_modes']):+.2f}" for r in linear) + ' Hz'
+            if linear else '') + (
+            '; with the hysteretic bearings (family 7) the first mode moves ' + ', '.join(
+                f"{r['modes'][0].freq_error_hz:+.2f}" for r in bearings) + ' Hz'
+            if bearings else '')))
+    j2 = [r['ps_accel_j2'] for r in quake]
+    mismatch = [x >= MISMATCH_J2 for x in j2]
+    out.append((FAMILY5_STATEMENTS[2], 'PS accel J2 ' + ', '.join(f'{x:.0f} %' for x in j2),
+                AGREES if all(mismatch) else QUALITATIVELY if any(mismatch) else DISAGREES,
+                'the paper\'s cause is the bearings; here the PS is its own model, so the '
+                'mismatch is the AMD\'s imitation error (force J2 ' + ', '.join(
+                    f"{r['force_j2']:.0f}" for r in quake) + ' %)'))
+    match = [r['force_j2'] <= FORCE_MATCH_J2 for r in quake]
+    filtered = [r['force_25hz_j3'] < r['force_j3'] for r in quake]
+    out.append((FAMILY5_STATEMENTS[3], 'force J2 ' + ', '.join(
+        f"{r['force_j2']:.0f}" for r in quake) + ' %; J3 raw -> 25 Hz ' + ', '.join(
+        f"{r['force_j3']:.0f} -> {r['force_25hz_j3']:.0f}" for r in quake) + ' %',
+        AGREES if all(match) and all(filtered) else
+        QUALITATIVELY if any(match) and any(filtered) else DISAGREES, ''))
+    paper = [r for r in runs if 'El Centro 1.4 g' in r['case'].label]
+    tripped = [r for r in paper if r['status'] != 'finished']
+    out.append((FAMILY5_STATEMENTS[4], ', '.join(
+        f"{r['case'].label.split(',')[0]}: {r['status']}" for r in paper),
+        AGREES if not tripped else DISAGREES, '; '.join(
+            f"{r['case'].label.split(',')[0]}: {r['reason']}" for r in tripped)))
+    return out
+
+
+def family6_verdicts(results):
+    """[(statement, simulation, verdict, cause)] of family 6 (section 4.5.4)."""
+    try:
+        osc = {(f, k, a, fr): _find(results, 6, f'{f} Hz', f'knob {k}', f'{a} g', fr)[
+            'u_oscillation_rms'] for f in (1, 3) for k in (0, 9) for a, fr in (
+                ('0.001', '100 lb'), ('0.001', 'off'), ('0.01', '100 lb'))}
+    except KeyError:
+        return [(s, 'not run', DISAGREES, '') for s in FAMILY6_STATEMENTS]
+    mm = 1e3
+    cycle = [osc[(f, 0, '0.001', '100 lb')] >= 20 * osc[(f, 0, '0.001', 'off')] for f in (1, 3)]
+    out = [(FAMILY6_STATEMENTS[0], 'knob 0, 0.001 g: u - u_linear rms ' + ', '.join(
+        f"{f} Hz {mm * osc[(f, 0, '0.001', '100 lb')]:.3f} mm" for f in (1, 3))
+        + ' in the last 4 s', AGREES if all(cycle) else DISAGREES, '')]
+    small = [osc[(f, 9, '0.001', '100 lb')] < osc[(f, 0, '0.001', '100 lb')] for f in (1, 3)]
+    large = [osc[(f, 9, '0.01', '100 lb')] < osc[(f, 0, '0.01', '100 lb')] for f in (1, 3)]
+    bigger = [f for f, ok in zip((1, 3), large) if not ok]
+    out.append((FAMILY6_STATEMENTS[1], 'knob 0 -> 9: ' + '; '.join(
+        f"{f} Hz {mm * osc[(f, 0, a, '100 lb')]:.3f} -> {mm * osc[(f, 9, a, '100 lb')]:.3f} mm "
+        f"at {a} g" for a in ('0.001', '0.01') for f in (1, 3)),
+        AGREES if all(small) and all(large) else QUALITATIVELY if all(small) else DISAGREES,
+        '; '.join(f"{f} Hz, knob 9: at rest after 0.001 g "
+                  f"({mm * osc[(f, 9, '0.001', '100 lb')]:.4f} mm), in a cycle after 0.01 g: "
+                  'the loop with friction has more than one attractor, and which it ends in '
+                  'depends on its state when the excitation stops' for f in bigger)))
+    off = max(osc[(f, k, '0.001', 'off')] for f in (1, 3) for k in (0, 9))
+    out.append((FAMILY6_STATEMENTS[2], f'friction off: {mm * off:.5f} mm rms at most',
+                AGREES if all(cycle) else DISAGREES, ''))
+    return out
+
+
+def verdict_table(rows):
+    """Markdown of [(statement, simulation, verdict, cause)] rows (issue 18: every family
+    ends with one)."""
+    return _table(['statement (section)', 'simulation', 'verdict', 'cause of the difference'],
+                  rows)
 
 
 # --------------------------------------------------------------------------- figures
@@ -979,8 +1343,10 @@ def _pct(x):
 
 
 def _table(headers, rows):
-    lines = ['| ' + ' | '.join(headers) + ' |', '|' + '---|' * len(headers)]
-    lines += ['| ' + ' | '.join(str(c) for c in row) + ' |' for row in rows]
+    def cell(c):
+        return str(c).replace('|', '\\|')        # |H| in a cell is not a column
+    lines = ['| ' + ' | '.join(cell(h) for h in headers) + ' |', '|' + '---|' * len(headers)]
+    lines += ['| ' + ' | '.join(cell(c) for c in row) + ' |' for row in rows]
     return '\n'.join(lines)
 
 
@@ -1021,8 +1387,6 @@ def _section(family, results, out_dir, sweep_rows):
         text += ['', f'The same 16 linear runs through `ds-sweep {SWEEP_FILE}` '
                  f'({len(sweep_rows)} rows, `reproduction/sweep_results.csv`).']
     elif family == 2:
-        readings = _table(['statement (section)', 'reading of "0.5 g"', 'simulation', 'verdict'],
-                          readings_table(results))
         runs = [r for r in runs if r['case'].label.endswith('; ' + DEFAULT_READING)]
         for knob, fig in ((0, '4_11'), (9, '4_12')):
             name = f'fig{fig}_kp{knob}.png'
@@ -1054,8 +1418,8 @@ def _section(family, results, out_dir, sweep_rows):
                  "the target force within the interlock's rating and both runs finishing. "
                  'Agrees qualitatively: 5 % unsaturated; 2 % saturating; 1 % saturating more '
                  'than 2 % with a lower peak and a larger third harmonic than 5 %; a 2 Hz panel '
-                 'saturating, both finishing; the target force within A_p P_S.', '',
-                 readings]
+                 'saturating, both finishing; the target force within A_p P_S. The verdicts '
+                 'are the last table.']
     elif family in (3, 4):
         name = 'fig4_14.png' if family == 3 else 'fig4_15-4_16.png'
         frf_grid([[r] for r in runs], fig_dir / name, ncols=4, db=(family == 4))
@@ -1068,7 +1432,18 @@ def _section(family, results, out_dir, sweep_rows):
                  ylabel='|a_PS / a_g| [-]')
         time_rows([r for r in quake if 'force_series' in r], fig_dir / 'fig4_20-4_21.png')
         figures += ['fig4_19.png', 'fig4_20-4_21.png']
-        text += [_table(FRF_HEADERS, [_frf_row(r) for r in multi]), '',
+        text += [_table(['case', 'e', '|H| err max [dB]', 'phase err max [deg]', 'mode',
+                         'target [Hz]', 'measured [Hz]', 'shift [Hz]', 'height err [dB]'],
+                        [([r['case'].label, _pct(r['e']), f"{r['mag_db']:.2f}",
+                           f"{r['phase_deg']:.1f}"] if i == 0 else [''] * 4)
+                         + [i + 1, f'{p.f_peak_V:.2f}', f'{p.f_peak_F:.2f}',
+                            f'{p.freq_error_hz:+.2f}', f'{p.height_error_db:+.2f}']
+                         for r in multi for i, p in enumerate(r.get('modes', ()))]
+                        + [[r['case'].label, f"{r['status']} {r['reason']}"] + [''] * 7
+                           for r in multi if 'modes' not in r]), '',
+                 'Each mode of the imitated system (eq. 4.25: a 1-DOF VS on the PS has two), '
+                 'its peak found among the target\'s local maxima and measured within 25 % of '
+                 'its frequency (`mode_peaks`).', '',
                  _table(['case', 'PS accel J2', 'PS accel J3', 'force J2 raw', 'force J3 raw',
                          'force J2 25 Hz', 'force J3 25 Hz', 'force delay [ms]'],
                         [[r['case'].label] + ([f"{r[k]:.1f} %" for k in (
@@ -1108,18 +1483,14 @@ def _section(family, results, out_dir, sweep_rows):
                             'ps_accel_j2', 'ps_accel_j3', 'twin_ps_accel_j2', 'twin_ps_accel_j3',
                             'force_j2', 'twin_force_j2')] if 'twin_force_j2' in r and
                             'force_j2' in r else [f"{r['status']} {r['reason']}"] + [''] * 5)
-                         for r in quake]), '',
-                 _table(['statement (section)', 'simulation', 'verdict'],
-                        bearing_verdicts(results))]
+                         for r in quake])]
     elif family == 8:
         friction_loops(runs, fig_dir / 'fig3_33.png')
         figures.append('fig3_33.png')
         text += [_table(['ramp velocity', 'friction from A_p ΔP [lb]', 'from the load cells '
                          '[lb]', 'peak A_p ΔP [lb]', 'peak load cells [lb]'],
                         [[r['case'].label] + [f"{r.get(k, math.nan) / LB:.1f}" for k in (
-                            'friction_dp', 'friction_lc', 'peak_dp', 'peak_lc')] for r in runs]),
-                 '', _table(['statement (section)', 'simulation', 'verdict'],
-                            friction_verdicts(results))]
+                            'friction_dp', 'friction_lc', 'peak_dp', 'peak_lc')] for r in runs])]
     elif family == 6:
         limit_cycle_grid(runs, fig_dir / 'fig4_24.png')
         figures.append('fig4_24.png')
@@ -1129,7 +1500,86 @@ def _section(family, results, out_dir, sweep_rows):
                              f"{r.get('u_oscillation_hz', math.nan):.2f}",
                              f"{r.get('valve_peak_v', math.nan):.2f}"] for r in runs]))
     text += [''] + [f'![{name}](reproduction/{name})' for name in figures] + ['']
+    text += [f'**Verdicts, family {family}.** ' + VERDICT_BOUNDS.get(family, ''), '',
+             verdict_table(family_verdicts(family, results)), '']
     return text
+
+
+def family_verdicts(family, results):
+    """[(statement, simulation, verdict, cause)] of `family` (family 2: one row per statement
+    and reading, the reading prefixed to the simulation); a verdict short of agreement whose
+    cause the runs do not measure says so ("not established")."""
+    if family == 2:
+        rows = [(statement, f'{reading}: {measured}', verdict, cause)
+                for statement, reading, measured, verdict, cause in readings_table(results)]
+    else:
+        rows = {1: family1_verdicts, 3: family3_verdicts, 4: family4_verdicts,
+                5: family5_verdicts, 6: family6_verdicts, 7: bearing_verdicts,
+                8: friction_verdicts}[family](results)
+    return [(s, m, v, c or ('' if v == AGREES else 'not established')) for s, m, v, c in rows]
+
+
+VERDICT_BOUNDS = {
+    1: f'On the nonlinear plant. A peak is represented well within {PEAK_DB:g} dB and '
+       f'{100 * PEAK_REL:g} % of its frequency (qualitatively within 3 times that); a band\'s '
+       'deviation is the rms of the magnitude error over its lines (`band_deviation_db`), '
+       f'significant from {DEVIATION_DB:g} dB.',
+    3: f'A peak within {PEAK_DB:g} dB and {100 * PEAK_REL:g} % (qualitatively 3 times that).',
+    4: f'Peaks within {PEAK_DB:g} dB and {100 * PEAK_REL:g} % (qualitatively 3 times that); '
+       '"about 100 times": 50-200 (qualitatively at least 10); the harmonics: the rms of the '
+       'magnitude error over 20-40 Hz.',
+    5: f'Peaks within {PEAK_DB:g} dB and {100 * PEAK_REL:g} % (qualitatively 3 times that); '
+       f'a shift "in the order of 0.5Hz": {SHIFT_RANGE[0]:g}-{SHIFT_RANGE[1]:g} Hz '
+       f'(qualitatively from {NO_SHIFT:g} Hz); a mismatch: J2 of at least {MISMATCH_J2:g} %; '
+       f'a match: force J2 of at most {FORCE_MATCH_J2:g} %.',
+    6: 'A limit cycle: u - u_linear over the last 4 s at least 20 times its rms with friction '
+       'off.',
+    7: f'K_H within {100 * STIFFNESS_TOLERANCE:g} % (qualitatively twice that); a shift '
+       f'{SHIFT_RANGE[0]:g}-{SHIFT_RANGE[1]:g} Hz with the linear-bearing twin\'s below '
+       f'{NO_SHIFT:g} Hz.'}
+
+
+def _json_value(value):
+    """A result's value as JSON (None for what is not a scalar or a peak: series, arrays,
+    models); nan as None."""
+    if isinstance(value, PeakErrors):
+        return {k: _json_value(v) for k, v in dataclasses.asdict(value).items()}
+    if isinstance(value, (list, tuple)) and value and all(isinstance(v, PeakErrors)
+                                                          for v in value):
+        return [_json_value(v) for v in value]
+    if isinstance(value, tuple) and value and all(
+            isinstance(v, (int, float, np.integer, np.floating)) for v in value):
+        return [_json_value(v) for v in value]          # a band (lo, hi) [Hz]
+    if isinstance(value, (bool, str)) or value is None:
+        return value
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        x = float(value)
+        return None if math.isnan(x) else int(value) if isinstance(
+            value, (int, np.integer)) else x
+    return None
+
+
+def results_json(results, found, families):
+    """Everything the report's numbers come from, for a reader or a test: each case (its
+    family, label, scenario, overrides, status and reason) with its scalar metrics (SI units
+    but the names ending in _pct, _db, _ms, _hz, _v) and peaks (`PeakErrors` fields: `peak` at
+    f_VS, `modes` of the imitated system, `vs_modes` of a 2-DOF VS, `twin_modes` of family 7's
+    linear-bearing twin, `modes_6000` against the imitated system with 6000 lb/in), the
+    checks, and each family's verdicts."""
+    cases_out = []
+    for r in results:
+        c = r['case']
+        metrics = {k: _json_value(v) for k, v in r.items() if k != 'case'}
+        cases_out.append({'family': c.family, 'label': c.label, 'scenario': c.base,
+                          'overrides': dict(c.overrides), 'twin': dict(c.twin),
+                          **{k: v for k, v in metrics.items() if v is not None or k in (
+                              'status', 'reason')}})
+    return {'cases': cases_out,
+            'checks': [{'family': f, 'check': what, 'passed': ok, 'measured': detail}
+                       for f, what, ok, detail in found],
+            'verdicts': {str(f): [dict(zip(('statement', 'simulation', 'verdict', 'cause'),
+                                           row)) for row in family_verdicts(f, results)]
+                         for f in families}}
 
 
 def write_report(results, sweep_rows, found, out_dir, families):
@@ -1138,7 +1588,9 @@ def write_report(results, sweep_rows, found, out_dir, families):
     text = ['# Chapter 4 regenerated in simulation', '',
             'Written by `scripts/reproduce.sh` (`ds-reproduce`); do not edit by hand. '
             'The discussion of where simulation and paper differ is in '
-            '[reproduction_notes.md](reproduction_notes.md).', '',
+            '[reproduction_notes.md](reproduction_notes.md). Every case\'s metrics, the checks '
+            'and the verdicts are also in `reproduction/results.json` '
+            '(`reproduction.results_json`).', '',
             'Metrics (docs/analysis.md): e = max|F - V| / max|V| over the excited band, '
             'against the target discretised with a zero-order hold (the simulator holds its '
             'inputs); peak errors at the first VS mode; J2 = 100 std(x_m - x_t)/std(x_t), '
@@ -1150,6 +1602,8 @@ def write_report(results, sweep_rows, found, out_dir, families):
         text += _section(family, results, out_dir, sweep_rows)
     path = out_dir / 'reproduction.md'
     path.write_text('\n'.join(text))
+    (out_dir / 'reproduction' / 'results.json').write_text(
+        json.dumps(results_json(results, found, families), indent=1, ensure_ascii=False) + '\n')
     return path
 
 

@@ -1,14 +1,18 @@
 """The chapter-4 reproduction: its checks can fail, its cases are the paper's, and the whole
-command runs end to end with every check holding (the analysis issue's acceptance)."""
+command runs end to end with every check holding (the analysis issue's acceptance); the tests
+that read its outputs share one run (`reproduced`)."""
+import json
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from ds_sim.amd_ps import imitated_two_dof
 from ds_sim.units import G
 from ds_testbed import reproduction
 from ds_testbed.reproduction import (AGREES, DEFAULT_READING, DISAGREES, QUALITATIVELY, READINGS,
                                      Case, cases, checks, statement_verdicts)
+from ds_testbed.build import build_vs, testbed_models
 from ds_testbed.runner import resolve_scenario, run_scenario
 
 
@@ -165,6 +169,41 @@ def test_family6_checks_pass_and_fail_on_the_right_evidence():
     assert not all(_verdicts(_family6(2e-4, 1e-6, 5e-5)))     # oscillation without friction
 
 
+def _family6_verdicts(changes=None):
+    """Family 6's verdicts from results with the rms of u - u_linear [m] the paper's findings
+    give (a cycle with knob 0, smaller with knob 9, none without friction), with `changes`."""
+    rms = {(k, a, fr): {0: 2e-4, 9: 1e-6}[k] if fr == '100 lb' else 1e-8
+           for k in (0, 9) for a, fr in (('0.001', '100 lb'), ('0.001', 'off'),
+                                         ('0.01', '100 lb'))}
+    rms.update(changes or {})
+    results = [_result(6, f'{f} Hz, K_p knob {k}, {a} g, friction {fr}', u_oscillation_rms=x)
+               for f in (1, 3) for (k, a, fr), x in rms.items()]
+    return reproduction.family6_verdicts(results)
+
+
+def test_family6_verdicts_follow_the_evidence_and_name_the_cause():
+    assert [v for _s, _m, v, _c in _family6_verdicts()] == [AGREES] * 3
+    # knob 9 ends in a larger cycle after the larger excitation: qualitative, with its cause
+    later = _family6_verdicts({(9, '0.01', '100 lb'): 6e-4})[1]
+    assert later[2] == QUALITATIVELY and 'attractor' in later[3]
+    # an oscillation as large without friction: friction is not the source
+    assert _family6_verdicts({(0, '0.001', 'off'): 1e-4})[0][2] == DISAGREES
+
+
+def test_band_deviation_is_the_rms_of_the_magnitude_error_in_the_band():
+    freq = np.arange(1.0, 50.0, 0.25)
+    V = np.ones(freq.size, dtype=complex)
+    H = V.copy()
+    H[(freq >= 20) & (freq <= 40)] = 10 ** (6 / 20)       # +6 dB over the whole band
+    H[np.argmin(np.abs(freq - 30))] = 10 ** (40 / 20)     # one harmonic line
+    r = {'H': H, 'V': V, 'freq': freq, 'band': (1.0, 49.75)}
+    n = np.count_nonzero((freq >= 20) & (freq <= 40))
+    expected = np.sqrt(((n - 1) * 6.0 ** 2 + 40.0 ** 2) / n)
+    assert reproduction.band_deviation_db(r, 20, 40) == pytest.approx(expected, rel=1e-9)
+    assert reproduction.band_deviation_db(r, 1, 10) == pytest.approx(0.0, abs=1e-12)
+    assert np.isnan(reproduction.band_deviation_db(r, 60, 70))
+
+
 def test_family1_prediction_and_sweep_table_checks():
     rows, results = [], []
     for f, knob, e in ((5.0, 0, 0.02), (40.0, 9, 0.15)):
@@ -204,32 +243,85 @@ def test_bad_arguments_exit_2(argv, capsys):
     assert ('families' in err) or ('workers' in err)
 
 
-def test_hysteretic_bearings_shift_the_ps_peak_down_and_linear_bearings_do_not():
+@pytest.fixture(scope='module')
+def reproduced(tmp_path_factory):
+    """One run of the whole reproduction (`ds-reproduce --out DIR`), shared by the tests that
+    read its report and `reproduction/results.json`."""
+    out = tmp_path_factory.mktemp('reproduction')
+    code = reproduction.main(['--out', str(out)])
+    return SimpleNamespace(code=code, out=out, report=(out / 'reproduction.md').read_text(),
+                           results=json.loads((out / 'reproduction' / 'results.json')
+                                              .read_text()))
+
+
+def _case(reproduced, family, label):
+    found = [c for c in reproduced.results['cases'] if c['family'] == family
+             and c['label'] == label]
+    assert len(found) == 1, (family, label)
+    return found[0]
+
+
+def test_the_reproduction_runs_end_to_end_and_its_checks_hold(reproduced):
+    assert reproduced.code == 0, reproduced.report
+    assert 'FAIL' not in reproduced.report
+    for name in ('fig4_7-4_9_kp0.png', 'fig4_11_kp0.png', 'fig4_13.png', 'fig4_14.png',
+                 'fig4_15-4_16.png', 'fig4_19.png', 'fig4_20-4_21.png', 'fig4_24.png',
+                 'bearings_fig4_19.png', 'fig3_33.png'):
+        assert (reproduced.out / 'reproduction' / name).stat().st_size > 10_000, name
+    # 16 prediction checks, the sweep table, 4 saturation/peak and 4 limit-cycle checks
+    assert reproduced.report.count('| pass |') >= 25
+    # results.json holds every case the command ran, with its outcome
+    assert [(c['family'], c['label']) for c in reproduced.results['cases']] == \
+        [(c.family, c.label) for c in cases()]
+    assert all(c['status'] in ('finished', 'tripped') for c in reproduced.results['cases'])
+
+
+def test_every_family_ends_with_its_verdict_table_and_each_difference_has_a_cause(reproduced):
+    """Issue 18: each family's last table gives the paper's statement with its section, the
+    simulation's number, the verdict and, for every verdict short of agreement, a cause."""
+    sections = reproduced.report.split('\n## ')[2:]          # after the title and the checks
+    assert [int(s.split('.')[0]) for s in sections] == sorted(reproduction.TITLES)
+    for section in sections:
+        tables = [block for block in section.split('\n\n') if block.startswith('| ')]
+        assert tables[-1].startswith('| statement (section) | simulation | verdict | cause'), \
+            section[:60]
+        assert section.rstrip().endswith('|'), section[:60]   # nothing after the table
+    for family, rows in reproduced.results['verdicts'].items():
+        assert rows, family
+        for row in rows:
+            assert row['verdict'] in (AGREES, QUALITATIVELY, DISAGREES), row
+            assert row['verdict'] == AGREES or row['cause'], (family, row)
+            assert row['statement'] == '' or '(' in row['statement'], row     # its section
+
+
+def test_family5_peaks_are_the_modes_of_the_imitated_system(reproduced):
+    """The multisine tests' peaks are measured at each resonance of the imitated system
+    (eq. 4.25), not at the edge of a window around f_VS: a 1-DOF VS on the PS has two, which
+    the target's own model places."""
+    for case in (c for c in cases() if c.family == 5 and 'multisine' in c.label):
+        resolved = resolve_scenario(case.scenario())
+        _, ps = testbed_models(*resolved['plant_sim'])
+        target = imitated_two_dof(build_vs(*resolved['ds_controller']), ps)[0, 0]
+        fine = np.linspace(1.0, 20.0, 19001)
+        mag = np.abs(np.squeeze(target(2j * np.pi * fine)))
+        tops = fine[1:-1][(mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])]
+        modes = _case(reproduced, 5, case.label)['modes']
+        assert len(modes) == 2 == len(tops), case.label
+        for mode, top in zip(modes, tops):
+            assert mode['f_peak_V'] == pytest.approx(top, abs=0.05), case.label
+
+
+def test_hysteretic_bearings_shift_the_ps_peak_down_and_linear_bearings_do_not(reproduced):
     """Family 7, 5 Hz VS under the 0.5 g multisine (Fig. 4.19): against the imitated system
     of the small-amplitude model (7000 lb/in) the hysteretic bearings move the PS-dominated
     resonance down (softer under shaking) by a measurable part of a Hz, the same test on
     linear bearings of 7000 lb/in does not move it; the equivalent K_H of the table test is
-    the fitted 6000 lb/in and that of the AMD-driven test near 7000."""
-    by_label = {c.label: c for c in cases() if c.family == 7}
-    out = reproduction.run_case(by_label['5 Hz VS, multisine 0.5 g'])
-    assert out['status'] == 'finished', out['reason']
-    shift = reproduction._largest_shift(out['modes'][:1])
-    twin = reproduction._largest_shift(out['twin_modes'][:1])
-    assert shift < -0.1 and abs(twin) < reproduction.NO_SHIFT
-    table = reproduction.run_case(by_label['bearings: table 0.5 g multisine, AMD resting '
-                                           '(Figs. 3.42, 3.52)'])
+    the fitted 6000 lb/in, with a lower PS peak than on linear bearings (more damping)."""
+    run = _case(reproduced, 7, '5 Hz VS, multisine 0.5 g')
+    assert run['status'] == 'finished', run['reason']
+    assert run['modes'][0]['freq_error_hz'] < -0.1
+    assert abs(run['twin_modes'][0]['freq_error_hz']) < reproduction.NO_SHIFT
+    table = _case(reproduced, 7, 'bearings: table 0.5 g multisine, AMD resting '
+                                 '(Figs. 3.42, 3.52)')
     assert table['k_equivalent'] == pytest.approx(reproduction.K_SHAKING, rel=0.05)
-    assert table['peak_ratio'] < 1.0                       # more damping under shaking
-
-
-def test_the_reproduction_runs_end_to_end_and_its_checks_hold(tmp_path):
-    code = reproduction.main(['--out', str(tmp_path)])
-    report = (tmp_path / 'reproduction.md').read_text()
-    assert code == 0, report
-    assert 'FAIL' not in report
-    for name in ('fig4_7-4_9_kp0.png', 'fig4_11_kp0.png', 'fig4_13.png', 'fig4_14.png',
-                 'fig4_15-4_16.png', 'fig4_19.png', 'fig4_20-4_21.png', 'fig4_24.png',
-                 'bearings_fig4_19.png', 'fig3_33.png'):
-        assert (tmp_path / 'reproduction' / name).stat().st_size > 10_000, name
-    # 16 prediction checks, the sweep table, 4 saturation/peak and 4 limit-cycle checks
-    assert report.count('| pass |') >= 25
+    assert table['peak_ratio'] < 1.0
