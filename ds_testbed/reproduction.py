@@ -61,7 +61,7 @@ from .excitation import build_excitation
 from .frf import butter_filtfilt, periodic_frf
 from .metrics import PeakErrors, estimate_delay, nrmse_j2, peak_error_j3, peak_errors
 from .process import process_pool
-from .report import ds_metrics
+from .report import _simulate, ds_metrics
 from .runner import run_scenario
 from .scenario import config_dir
 from .sweep import _scenario_with, _write as write_sweep, load_sweep, run_sweep
@@ -414,12 +414,14 @@ def mode_peaks(H, V, freq, band=(1.0, 20.0), modes=2):
 
 
 def _twin_modes(twin):
-    """`twin_modes` (`mode_peaks`) and `twin_H` of a twin run, where it finished."""
+    """A twin run's `twin_status` and `twin_reason`, and its `twin_modes` (`mode_peaks`) and
+    `twin_H` where it finished."""
+    out = {'twin_status': twin.status, 'twin_reason': twin.reason}
     frfs = frf_cases(twin) if twin.status == 'finished' else []
-    if not frfs:
-        return {}
-    _, _, _, _, est, H, V = compare_frf(twin, frfs[0])
-    return {'twin_modes': mode_peaks(H, V, est.freq), 'twin_H': H}
+    if frfs:
+        _, _, _, _, est, H, V = compare_frf(twin, frfs[0])
+        out.update(twin_modes=mode_peaks(H, V, est.freq), twin_H=H)
+    return out
 
 
 def _linear_bearings_twin(result, twin, out):
@@ -430,13 +432,19 @@ def _linear_bearings_twin(result, twin, out):
     if twin.status == 'finished':
         extra.update({f'twin_{k}': v for k, v in _time_histories(twin).items()
                       if not k.endswith('_series') and k != 'series_fs'})
+    if result.status != 'finished':
+        return extra
+    plant_p, plant_g = result.resolved['plant_sim']
+    _, ps = testbed_models(plant_p, plant_g)
+    vs = build_vs(*result.resolved['ds_controller'])
+    softer = imitated_two_dof(vs, ps.replace(horizontal_stiffness=K_SHAKING,
+                                             bearing_reference_displacement=0.0))
+    # the PS acceleration against the imitated system with 6000 lb/in: what of the mismatch
+    # the bearings' stiffness under shaking explains
+    extra['ps_accel_j2_6000'] = nrmse_j2(result.channel('ps_accel'), _simulate(
+        softer, result.channel('table_accel'), result.fs)[:, 0])
     if 'modes' in out:
-        plant_p, plant_g = result.resolved['plant_sim']
-        _, ps = testbed_models(plant_p, plant_g)
-        vs = build_vs(*result.resolved['ds_controller'])
-        softer = imitated_two_dof(vs, ps.replace(horizontal_stiffness=K_SHAKING,
-                                                 bearing_reference_displacement=0.0))[0, 0]
-        V6 = np.squeeze(control.c2d(softer, 1.0 / result.fs, 'zoh')(
+        V6 = np.squeeze(control.c2d(softer[0, 0], 1.0 / result.fs, 'zoh')(
             np.exp(2j * math.pi * out['freq'] / result.fs)))
         extra['modes_6000'] = mode_peaks(out['H'], V6, out['freq'])
         extra['V_6000'] = V6
@@ -745,13 +753,12 @@ def bearing_verdicts(results):
         twins = [_largest_shift(r.get('twin_modes', ())) for r in multi]
         softer = [_largest_shift(r.get('modes_6000', ())[:1]) for r in multi]
         out.append(('; '.join(f"{r['case'].label.split(',')[0]}: {s:+.2f} Hz (linear bearings "
-                              f"{t:+.2f} Hz)" for r, s, t in zip(multi, shifts, twins)),
+                              + (f"{t:+.2f} Hz)" if not math.isnan(t) else
+                                 f"{_twin_outcome(r)})") for r, s, t in zip(multi, shifts, twins)),
                     AGREES if all(SHIFT_RANGE[0] <= abs(x) <= SHIFT_RANGE[1] for x in shifts)
                     and all(abs(t) < NO_SHIFT for t in twins if not math.isnan(t)) else
                     QUALITATIVELY if any(abs(x) >= NO_SHIFT for x in shifts) else DISAGREES,
-                    'against the imitated system with 6000 lb/in, the first mode is off by '
-                    + ', '.join(f'{x:+.2f}' for x in softer) + ' Hz: the shift is the bearings\' '
-                    'softening under shaking against the 7000 lb/in of the model'))
+                    _softening_cause(multi, softer)))
     else:
         out.append(('; '.join(f"{r['case'].label}: {r['status']}" for r in multi), DISAGREES,
                     ''))
@@ -764,23 +771,48 @@ def bearing_verdicts(results):
                               f"{r['force_j2']:.0f} % ({r['twin_force_j2']:.0f} %)"
                               for r in quake),
                     AGREES if worse and force else QUALITATIVELY if worse else DISAGREES,
-                    _bearing_damping_cause(multi)))
+                    _bearing_damping_cause(multi, quake)))
     else:
         out.append(('; '.join(f"{r['case'].label}: {r['status']} {r['reason']}"
                               for r in quake), DISAGREES, ''))
     return [(statement, *row) for statement, row in zip(BEARING_STATEMENTS, out)]
 
 
-def _bearing_damping_cause(multi):
-    """What family 7's multisine runs measure of the mismatch's size: the height of the modes
-    against the imitated system, with the hysteretic bearings and with linear ones."""
-    heights = [p.height_error_db for r in multi for p in r.get('modes', ())]
-    twins = [p.height_error_db for r in multi for p in r.get('twin_modes', ())]
-    if not heights or not twins:
-        return ''
-    return (f'the hysteretic loops\' damping: in the multisine tests the modes\' peaks are '
-            f'{min(heights):+.0f} to {max(heights):+.0f} dB against the imitated system '
-            f'(linear bearings {min(twins):+.0f} to {max(twins):+.0f} dB)')
+def _twin_outcome(r):
+    return f"{r.get('twin_status', 'not run')}: {r.get('twin_reason', '').split(' at sample')[0]}"
+
+
+def _softening_cause(multi, softer):
+    """Which first-mode shifts the imitated system with 6000 lb/in (the bearings' stiffness
+    under shaking) removes, and the height of the first peak of those it does not."""
+    gone = [r['case'].label.split(',')[0] for r, x in zip(multi, softer) if abs(x) < NO_SHIFT]
+    kept = [(r, x) for r, x in zip(multi, softer) if not abs(x) < NO_SHIFT]
+    text = ('against the imitated system with 6000 lb/in the first mode is off by '
+            + ', '.join(f'{x:+.2f}' for x in softer) + ' Hz')
+    if gone:
+        text += f": {', '.join(gone)}: the bearings' softening under shaking"
+    if kept:
+        text += '; ' + ', '.join(f"{r['case'].label.split(',')[0]}: not the softening, cause not "
+                                 f"established (its first peak {r['modes'][0].height_error_db:+.1f}"
+                                 ' dB against the target\'s)' for r, _ in kept)
+    return text
+
+
+def _bearing_damping_cause(multi, quake):
+    """What family 7 measures of the El Centro mismatch's size: the PS acceleration's J2
+    against the imitated system with 6000 lb/in (the stiffness under shaking), and the first
+    (PS) mode's peak against the imitated system in the multisine tests, with the hysteretic
+    bearings and with linear ones."""
+    stiff = [r.get('ps_accel_j2_6000', math.nan) for r in quake]
+    text = ('PS J2 against the imitated system with 6000 lb/in ' + ', '.join(
+        f'{x:.0f}' for x in stiff) + ' % (with 7000: ' + ', '.join(
+        f"{r['ps_accel_j2']:.0f}" for r in quake) + ' %)')
+    heights = [f"{r['modes'][0].height_error_db:+.1f}" for r in multi if r.get('modes')]
+    twins = [f"{r['twin_modes'][0].height_error_db:+.1f}" for r in multi if r.get('twin_modes')]
+    if heights:
+        text += ('; the multisine tests\' first (PS) peak ' + ', '.join(heights) + ' dB against '
+                 'the imitated system (linear bearings ' + ', '.join(twins) + ' dB)')
+    return text
 
 
 FRICTION_STATEMENTS = (
@@ -1473,7 +1505,7 @@ def _section(family, results, out_dir, sweep_rows):
                          'height err [dB]'],
                         [[r['case'].label, i + 1, f'{p.f_peak_V:.2f}', f'{p.f_peak_F:.2f}',
                           f'{p.freq_error_hz:+.2f}', f"{r['twin_modes'][i].freq_error_hz:+.2f}"
-                          if i < len(r.get('twin_modes', ())) else '',
+                          if i < len(r.get('twin_modes', ())) else _twin_outcome(r),
                           f"{r['modes_6000'][i].freq_error_hz:+.2f}"
                           if i < len(r.get('modes_6000', ())) else '', f'{p.height_error_db:+.1f}']
                          for r in multi for i, p in enumerate(r.get('modes', ()))]), '',

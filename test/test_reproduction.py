@@ -12,7 +12,7 @@ from ds_sim.units import G
 from ds_testbed import reproduction
 from ds_testbed.reproduction import (AGREES, DEFAULT_READING, DISAGREES, QUALITATIVELY, READINGS,
                                      Case, cases, checks, statement_verdicts)
-from ds_testbed.build import build_vs, testbed_models
+from ds_testbed import build
 from ds_testbed.runner import resolve_scenario, run_scenario
 
 
@@ -300,8 +300,8 @@ def test_family5_peaks_are_the_modes_of_the_imitated_system(reproduced):
     the target's own model places."""
     for case in (c for c in cases() if c.family == 5 and 'multisine' in c.label):
         resolved = resolve_scenario(case.scenario())
-        _, ps = testbed_models(*resolved['plant_sim'])
-        target = imitated_two_dof(build_vs(*resolved['ds_controller']), ps)[0, 0]
+        _, ps = build.testbed_models(*resolved['plant_sim'])  # (a test_ name: not imported)
+        target = imitated_two_dof(build.build_vs(*resolved['ds_controller']), ps)[0, 0]
         fine = np.linspace(1.0, 20.0, 19001)
         mag = np.abs(np.squeeze(target(2j * np.pi * fine)))
         tops = fine[1:-1][(mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])]
