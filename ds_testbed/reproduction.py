@@ -666,6 +666,9 @@ def reading_causes(runs):
     pair = (f'the valve peak grows {growth} from 5 to 2 % (knob 0, 9), where 50 % at 5 % and '
             f'saturation at 2 % need x{100.0 / HALF_VALVE[1]:.2f} or more; the reading only '
             'scales the table motion')
+    if any(runs[k]['saturated_pct'] > 0.0 for k in five):
+        pair = ('the 5 % valve saturates already: the table motion of the reading is too large '
+                'for statements 1 and 2')
     fast = [(35, 5, 0), (40, 5, 0)]
     force = ', '.join(f"{runs[k]['vs_force_peak'] / 1e3:.1f}" for k in fast)
     texts = [[pair], [pair], [], [], [f'the target force ({force} kN) is proportional to '
@@ -1465,13 +1468,17 @@ def _section(family, results, out_dir, sweep_rows):
         time_rows([r for r in quake if 'force_series' in r], fig_dir / 'fig4_20-4_21.png')
         figures += ['fig4_19.png', 'fig4_20-4_21.png']
         text += [_table(['case', 'e', '|H| err max [dB]', 'phase err max [deg]', 'mode',
-                         'target [Hz]', 'measured [Hz]', 'shift [Hz]', 'height err [dB]'],
+                         'target [Hz]', 'measured [Hz]', 'shift [Hz]', 'height err [dB]',
+                         'linear plant: shift [Hz]', 'height err [dB]'],
                         [([r['case'].label, _pct(r['e']), f"{r['mag_db']:.2f}",
                            f"{r['phase_deg']:.1f}"] if i == 0 else [''] * 4)
                          + [i + 1, f'{p.f_peak_V:.2f}', f'{p.f_peak_F:.2f}',
                             f'{p.freq_error_hz:+.2f}', f'{p.height_error_db:+.2f}']
+                         + ([f"{r['twin_modes'][i].freq_error_hz:+.2f}",
+                             f"{r['twin_modes'][i].height_error_db:+.2f}"]
+                            if i < len(r.get('twin_modes', ())) else [_twin_outcome(r), ''])
                          for r in multi for i, p in enumerate(r.get('modes', ()))]
-                        + [[r['case'].label, f"{r['status']} {r['reason']}"] + [''] * 7
+                        + [[r['case'].label, f"{r['status']} {r['reason']}"] + [''] * 9
                            for r in multi if 'modes' not in r]), '',
                  'Each mode of the imitated system (eq. 4.25: a 1-DOF VS on the PS has two), '
                  'its peak found among the target\'s local maxima and measured within 25 % of '
@@ -1509,13 +1516,14 @@ def _section(family, results, out_dir, sweep_rows):
                           f"{r['modes_6000'][i].freq_error_hz:+.2f}"
                           if i < len(r.get('modes_6000', ())) else '', f'{p.height_error_db:+.1f}']
                          for r in multi for i, p in enumerate(r.get('modes', ()))]), '',
-                 _table(['DS test', 'PS accel J2', 'J3', 'linear bearings J2', 'J3',
-                         'force J2', 'linear bearings force J2'],
-                        [[r['case'].label] + ([f"{r[k]:.1f} %" for k in (
-                            'ps_accel_j2', 'ps_accel_j3', 'twin_ps_accel_j2', 'twin_ps_accel_j3',
-                            'force_j2', 'twin_force_j2')] if 'twin_force_j2' in r and
-                            'force_j2' in r else [f"{r['status']} {r['reason']}"] + [''] * 5)
-                         for r in quake])]
+                 _table(['DS test', 'PS accel J2', 'J3', 'J2 against 6000 lb/in',
+                         'linear bearings J2', 'J3', 'force J2', 'linear bearings force J2'],
+                        [[r['case'].label] + ([f"{r.get(k, math.nan):.1f} %" for k in (
+                            'ps_accel_j2', 'ps_accel_j3', 'ps_accel_j2_6000', 'twin_ps_accel_j2',
+                            'twin_ps_accel_j3', 'force_j2', 'twin_force_j2')]
+                            if 'twin_force_j2' in r and 'force_j2' in r else
+                            [f"{r['status']} {r['reason']} (twin: {_twin_outcome(r)})"]
+                            + [''] * 6) for r in quake])]
     elif family == 8:
         friction_loops(runs, fig_dir / 'fig3_33.png')
         figures.append('fig3_33.png')
@@ -1564,11 +1572,15 @@ VERDICT_BOUNDS = {
        f'a shift "in the order of 0.5Hz": {SHIFT_RANGE[0]:g}-{SHIFT_RANGE[1]:g} Hz '
        f'(qualitatively from {NO_SHIFT:g} Hz); a mismatch: J2 of at least {MISMATCH_J2:g} %; '
        f'a match: force J2 of at most {FORCE_MATCH_J2:g} %.',
+    2: 'The bounds of each verdict: the text above.',
     6: 'A limit cycle: u - u_linear over the last 4 s at least 20 times its rms with friction '
        'off.',
     7: f'K_H within {100 * STIFFNESS_TOLERANCE:g} % (qualitatively twice that); a shift '
        f'{SHIFT_RANGE[0]:g}-{SHIFT_RANGE[1]:g} Hz with the linear-bearing twin\'s below '
-       f'{NO_SHIFT:g} Hz.'}
+       f'{NO_SHIFT:g} Hz.',
+    8: 'Friction: half the difference of the mean readings on the rising and the falling ramps '
+       '(their middle half); "about 100lb": within 10 %; the corners: the peak above the '
+       'friction growing with the velocity.'}
 
 
 def _json_value(value):
