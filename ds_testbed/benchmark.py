@@ -23,6 +23,7 @@ real-time factor is test time over the wall time of the loop (first frame to the
 test); the wall time with start-up is given beside it. Nothing here is asserted by the tests.
 """
 import datetime
+import json
 import os
 import platform
 import subprocess
@@ -248,6 +249,38 @@ def _box_on_the_wall_clock(tmp):
     return path
 
 
+def wall_pair(tmp):
+    """The AMD on the PS, then the laminar box, 60 s each on the wall clock (`wall_clock`,
+    misses counted, not tripped: BOX_MEASURE): [(plant, scenario, stats, samples, exit)]."""
+    rows = []
+    for plant, scenario in (('AMD on the PS', REPO / 'config' / 'ds_realtime.yaml'),
+                            ('laminar box', _box_on_the_wall_clock(tmp))):
+        code, result, _ = wall_clock(scenario, Path(tmp) / plant.replace(' ', '_'),
+                                     BOX_MEASURE)
+        rows.append((plant, str(scenario), result.statistics, len(result.frames),
+                     _status_cell(result, code)))
+    return rows
+
+
+RT_PRIORITY = 20       # as scripts/ds_test.sh runs the loop's processes on the wall clock
+
+
+def wall_pair_at_real_time(tmp):
+    """`wall_pair` in a process at real-time priority (SCHED_FIFO RT_PRIORITY, its recorder
+    too; one BLAS thread, as ds_test.sh), or [] where this user may not set it."""
+    if subprocess.run(['chrt', '-f', str(RT_PRIORITY), 'true'],
+                      capture_output=True).returncode != 0:
+        return []
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='1', OMP_NUM_THREADS='1',
+               MKL_NUM_THREADS='1')
+    out = subprocess.run(['chrt', '-f', str(RT_PRIORITY), sys.executable, '-m',
+                          'ds_testbed.benchmark', '--wall-pair', str(Path(tmp) / 'rt')],
+                         capture_output=True, text=True, timeout=900, env=env)
+    if out.returncode != 0:
+        raise RuntimeError(f'the wall-clock pair at real-time priority failed: {out.stderr}')
+    return json.loads(out.stdout.splitlines()[-1])
+
+
 def box_cost(layers=LAYERS, piles=PILES, seconds=2.0):
     """Rows (layers, piles, pile nodes, DOFs, p-y springs, sub-steps, us per sample): the
     laminar box alone (`LaminarBox.step`, the fastest of three runs of `seconds` of a 3 Hz,
@@ -309,9 +342,9 @@ def box_section(tmp, when=''):
     sfsi_wall = time.perf_counter() - start
     print('laminar box 4/5 the wall clock: the AMD on the PS, then the laminar box ...',
           flush=True)
-    clocked = [(plant, scenario, *wall_clock(scenario, Path(tmp) / plant, BOX_MEASURE))
-               for plant, scenario in (('AMD on the PS', REPO / 'config' / 'ds_realtime.yaml'),
-                                       ('laminar box', _box_on_the_wall_clock(tmp)))]
+    clocked = wall_pair(tmp)
+    print('laminar box 4b/5 the same at real-time priority ...', flush=True)
+    at_rt = wall_pair_at_real_time(tmp)
     print('laminar box 5/5 cost as the model grows ...', flush=True)
     cost = box_cost()
     speed.append(_python_speed())
@@ -335,13 +368,13 @@ def box_section(tmp, when=''):
         'count every miss (bench mode); the laminar box under '
         '`config/sfsi_ds_2dof.yaml` (the DS of a 2-DOF superstructure on the cap) with '
         '`clock: wall` and 58.5 s of shaking.', '',
-        '| plant | status | frame -> valve command latency p50 / p99 / max | missed ticks | '
-        'samples |', '|---|---|---|---|---|']
-    for plant, scenario, code, result, _ in clocked:
-        st = result.statistics
-        lines.append(
-            f"| {plant} (`{Path(scenario).name}`) | {_status_cell(result, code)} | "
-            f"{_tail_cell(st)} | {st.get('missed', '?')} | {len(result.frames)} |")
+        '| plant | priority | status | frame -> valve command latency p50 / p99 / max | '
+        'missed ticks | samples |', '|---|---|---|---|---|---|']
+    for priority, rows in (('normal', clocked), (f'SCHED_FIFO {RT_PRIORITY}', at_rt)):
+        for plant, scenario, st, samples, status in rows:
+            lines.append(
+                f"| {plant} (`{Path(scenario).name}`) | {priority} | {status} | "
+                f"{_tail_cell(st)} | {st.get('missed', '?')} | {samples} |")
     lines += [
         '', 'The box alone (`LaminarBox.step`, fastest of 3 runs of 2 s of 3 Hz, 0.1 g) as the '
         'model grows: the same 4.72 m of soil in more or fewer layers, more or fewer piles (the '
@@ -357,6 +390,10 @@ def box_section(tmp, when=''):
 
 def main(argv=None):
     argv = argv or []
+    if argv[:1] == ['--wall-pair']:           # wall_pair_at_real_time's process
+        Path(argv[1]).mkdir(parents=True, exist_ok=True)
+        print(json.dumps(wall_pair(argv[1])))
+        return 0
     default = REPO / 'config' / 'ds_default.yaml'
     realtime = REPO / 'config' / 'ds_realtime.yaml'
     out = REPO / 'docs' / 'benchmarks.md'
