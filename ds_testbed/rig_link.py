@@ -12,20 +12,18 @@ and then two paths that meet under one lock:
 
 Fault rules (each a count in `counts`, all reported at the end of the test):
 
-======================  ===============================================================
-duplicates, out_of_order  a frame not newer than the last published: dropped
-skipped                 frames never received (lost or too late): counted on the next one
-checksum_errors,        a datagram that does not decode, or is not a sensor frame of this
-malformed               rig's channels: dropped
-nan_frames              a frame with a non-finite value: not published, trips the interlock
-missed                  a tick where the rig had no fresh command (its frame says which it
-                        applied); `max_missed` in a row trip the interlock
-late_commands           a command after its tick; older than `max_command_age` ticks it is
-                        not sent at all (the rig holds its last one)
-frame_timeout           no frame for that long: the link is lost (STOP, the test fails)
-unauthenticated         `MAX_UNAUTHENTICATED` datagrams with a wrong tag end the link
-command_volts           a command beyond it (or NaN) trips the interlock
-======================  ===============================================================
+- duplicates, out_of_order: a frame not newer than the last published: dropped;
+- skipped: frames never received (lost, or too late), counted on the next one;
+- checksum_errors, malformed: a datagram that does not decode, or is not a sensor frame of
+  this rig's channels: dropped;
+- nan_frames: a frame with a non-finite value: not published, trips the interlock;
+- missed: a tick where the rig had no fresh command (its frame says which it applied);
+  `max_missed` in a row trip the interlock;
+- late_commands: a command after its tick; older than `max_command_age` ticks it is not sent
+  at all (the rig holds its last one);
+- no frame for `frame_timeout`: the link is lost (STOP, the test fails);
+- `MAX_UNAUTHENTICATED` datagrams with a wrong tag end the link;
+- a command beyond `command_volts`, or not a number, trips the interlock.
 
 A trip latches, STOPs the rig (which ramps its command to zero over the limits' ramp_time)
 and ends the test as failed. With ``controller_location: target`` the DS controller's
