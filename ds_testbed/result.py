@@ -1,5 +1,5 @@
 """The sample data of a test, wherever it comes from: the in-process runner, a bag
-(`recorder.read_bag`), the live analyser's frames, the rig model. Plain numpy: a module that
+(`bag.read_bag`), the live analyser's frames, the rig model. Plain numpy: a module that
 reads a test needs nothing of the blocks that make one (it keeps python-control, scipy.signal and
 matplotlib out of the recorder's start-up)."""
 import dataclasses

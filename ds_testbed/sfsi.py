@@ -14,7 +14,7 @@ From the sensor frame of a ``laminar_box`` test (soil channels named by depth,
   (Fig. 5.9).
 
 The functions on arrays are ROS-free; `sfsi_run` and `write_sfsi` are the glue to a
-`RunResult` (in process or `recorder.read_bag`). Depths come from the channel names, so they
+`RunResult` (in process or `bag.read_bag`). Depths come from the channel names, so they
 are rounded to the millimetre.
 """
 import csv
