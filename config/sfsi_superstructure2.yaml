@@ -1,9 +1,12 @@
 # SFSI open-loop protocol (section 5.3.3), case (c): superstructure 2. The laminar box shaken
 # at its base by a 3 Hz, 0.1 g harmonic as config/sfsi_rigid.yaml, and the AMD on the pile cap
 # driven open loop at the same frequency with an amplitude and a phase offset that stand for
-# a superstructure above 3 Hz: the AMD stroke in antiphase with the base acceleration (a 1-DOF
-# structure below resonance moves against the load), 0.8 in at 3 Hz, the equivalent of about
-# 3.5 Hz with the proof mass (docs/sfsi.md)
+# a superstructure above 3 Hz: 0.8 in at 3 Hz (section 5.4), the stroke of a structure of M_t at
+# about 3.5 Hz with the cap's acceleration of the rigid case, and a phase offset to the base
+# acceleration of 27 deg, at which the stroke leads the cap's own acceleration by 162 deg, the
+# phase of a 3.5 Hz, 5 % structure's relative displacement (measured by the phase sweep
+# config/sweeps/sfsi_phase.yaml: the cap lags the base, so an offset to the base of 180 is not
+# a structure above 3 Hz; docs/sfsi.md)
 /**:
   ros__parameters:
     fs: 1024.0
@@ -32,7 +35,7 @@ signal_generator:
     reference.type: harmonic    # sample-aligned with the base harmonic
     reference.frequency: 3.0
     reference.amplitude: 0.02032          # m = 0.8 in (section 5.4)
-    reference.phase_offset_deg: 180.0
+    reference.phase_offset_deg: 27.0
     reference.duration: 10.0
     reference.fade_in: 1.0
     reference.fade_out: 1.0

@@ -11,7 +11,10 @@ From the sensor frame of a ``laminar_box`` test (soil channels named by depth,
 - the system frequency and damping from free vibration (Fig. 5.10b): in each window where the
   base is quiet, a damped sinusoid fitted to the cap's ring-down after a kick;
 - the accelerations at the cap and at the layer nearest 3 ft and r_u at a few depths
-  (Fig. 5.9).
+  (Fig. 5.9);
+- the four numbers chapter 5 compares between superstructures (`open_loop_metrics`: the peak
+  cap and 3 ft accelerations, the CSR of the upper layer and over the profile), which are also
+  the columns of a `ds-sweep` of laminar-box tests.
 
 The functions on arrays are ROS-free; `sfsi_run` and `write_sfsi` are the glue to a
 `RunResult` (in process or `bag.read_bag`). Depths come from the channel names, so they
@@ -35,11 +38,13 @@ from .build import soil_model
 __all__ = ['PLANT', 'ONSET_CSR', 'DEPTH_3FT', 'RU_DEPTHS', 'QUIET_ACCEL', 'MIN_QUIET_S',
            'depth_channels', 'nearest_channel', 'CSRProfile', 'csr_profile', 'quiet_windows',
            'DampedSine', 'fit_damped_sine', 'fit_damped_sines', 'RingDown', 'free_vibrations',
-           'SFSIRun', 'is_sfsi', 'sfsi_run', 'run_csr', 'run_free_vibrations', 'write_sfsi']
+           'SFSIRun', 'is_sfsi', 'sfsi_run', 'run_csr', 'open_loop_metrics',
+           'run_free_vibrations', 'write_sfsi']
 
 PLANT = 'laminar_box'
 ONSET_CSR = 0.2                 # onset of liquefaction for the paper's sand and cycles (5.4)
 DEPTH_3FT = 0.9144              # [m]: the soil accelerometer of Fig. 5.9d, about 3 ft deep
+UPPER_LAYER = 0.3               # [m]: "the upper layer of the soil" where the CSR is read (5.4)
 RU_DEPTHS = (0.9144, 1.8288, 3.048)     # [m]: r_u shown at 3, 6 and 10 ft
 QUIET_ACCEL = 0.005 * G         # [m/s^2]: the base is quiet below 0.005 g ...
 MIN_QUIET_S = 1.0               # ... for at least this long [s]
@@ -301,6 +306,29 @@ def run_csr(run):
                           for n in (t.replace('soil_tau_', 'soil_ru_', 1) for t in tau)])
     return csr_profile(layer_depth, _columns(result, accel), spring_depth, _columns(result, tau),
                        ru, run.soil)
+
+
+def open_loop_metrics(run):
+    """What section 5.4 compares between superstructures, of one run: ``cap_accel_peak`` and
+    ``soil_accel_3ft_peak`` (the layer nearest `DEPTH_3FT`) [m/s^2], ``csr_upper`` (the largest
+    eq. 5.1 CSR of the layers above `UPPER_LAYER`) and ``csr_max`` (over the profile) [-]; and
+    ``stroke_phase_deg``, the AMD stroke's phase to the cap's acceleration at the base's
+    frequency (its largest spectral line) [deg, in (-180, 180], positive: the stroke leads]. A
+    passive superstructure's relative displacement leads the acceleration of its base by 0 to
+    180 degrees: near 0 well below the excitation frequency, near 180 well above it."""
+    r, p = run.result, run_csr(run)
+    cap, stroke = r.channel('cap_accel'), r.channel('lvdt')
+    n = len(cap)
+    f = np.fft.rfftfreq(n, 1.0 / r.fs)[int(np.argmax(np.abs(np.fft.rfft(r.channel(
+        'table_accel')))))]
+    line = np.exp(-2j * np.pi * f * np.arange(n) / r.fs)
+    return {'cap_accel_peak': float(np.max(np.abs(cap))),
+            'soil_accel_3ft_peak': float(np.max(np.abs(r.channel(
+                nearest_channel(r.channels, 'accel', DEPTH_3FT))))),
+            'csr_upper': float(np.max(p.csr[p.layer_depth <= UPPER_LAYER])),
+            'csr_max': float(np.max(p.csr)),
+            'stroke_phase_deg': float(np.degrees(np.angle(np.dot(stroke, line) /
+                                                          np.dot(cap, line))))}
 
 
 def run_free_vibrations(run, **options):

@@ -16,7 +16,10 @@ of its own, 101-232, with discovery on this machine only; the row is computed fr
 the same way). Its row holds the varied values,
 the status, and the metrics that fit the test: the frequency-response errors of `ds-analyze`
 (complex error, magnitude and phase errors) and the time-history ones of `ds-report` (force and
-PS-acceleration NRMSE, peak valve command). A case that fails is reported in its row, not fatal.
+PS-acceleration NRMSE, peak valve command) and, for a laminar-box test, the numbers
+section 5.4 compares (`sfsi.open_loop_metrics`: peak cap and 3 ft accelerations in g, the CSR
+of the upper 0.3 m and over the profile, the AMD stroke's phase to the cap's acceleration). A
+case that fails is reported in its row, not fatal.
 Writes ``results.csv`` and ``summary.png`` (first metric against the first grid parameter, one
 line per value of the second).
 """
@@ -33,6 +36,7 @@ from pathlib import Path
 import yaml
 
 from ds_sim.params import ParameterError
+from ds_sim.units import G
 from .process import process_pool
 from .scenario import parameter_unit
 
@@ -40,8 +44,16 @@ __all__ = ['load_sweep', 'run_case', 'run_sweep', 'main']
 
 # a row's metric -> (its results.csv column, named with its unit; the factor from the row's
 # value to it; the axis label of summary.png). Rows hold the fractions of ds-analyze/ds-report;
-# the CSV and the plot use the units of every printout
+# the CSV and the plot use the units of every printout; summary.png shows the first a row has
+# (a laminar-box sweep's cap acceleration, else the FRF error)
 METRICS = {
+    'cap_accel_peak': ('cap_accel_peak_g', 1.0 / G, 'peak pile-cap acceleration [g]'),
+    'soil_accel_3ft_peak': ('soil_accel_3ft_peak_g', 1.0 / G,
+                            'peak soil acceleration near 3 ft [g]'),
+    'csr_upper': ('csr_upper', 1.0, 'CSR (eq. 5.1), upper 0.3 m [-]'),
+    'csr_max': ('csr_max', 1.0, 'CSR (eq. 5.1), max over the profile [-]'),
+    'stroke_phase_deg': ('stroke_phase_deg', 1.0, 'AMD stroke phase to the cap acceleration '
+                         '[deg]'),
     'frf_complex_error': ('frf_complex_error_pct', 100.0, 'FRF complex error e [%]'),
     'frf_magnitude_error_db': ('frf_magnitude_error_max_db', 1.0,
                                'FRF magnitude error, max [dB]'),
@@ -116,6 +128,7 @@ def _row(case, result):
     """The row of a case from its sample data (in process or from the bag of a graph run)."""
     from .analyze import compare_frf, frf_cases
     from .report import ds_metrics
+    from .sfsi import is_sfsi, open_loop_metrics, sfsi_run
     row = dict(case)
     row['status'] = result.status if result.status == 'finished' else \
         f'{result.status}: {result.reason}'
@@ -128,6 +141,8 @@ def _row(case, result):
         e, mag, ph, _band, _est, _H, _V = compare_frf(result, frfs[0])
         row.update(frf_complex_error=e, frf_magnitude_error_db=mag.max,
                    frf_phase_error_deg=ph.max)
+    if is_sfsi(result):
+        row.update(open_loop_metrics(sfsi_run(result, 'sweep case')))
     return row
 
 

@@ -9,6 +9,8 @@
 # Cases: the open-loop protocol of section 5.3.3 at 3 Hz, 0.1 g (rigid superstructure,
 # superstructure 1 below 3 Hz, superstructure 2 above), the free-vibration series (Fig.
 # 5.10b) and the closed-loop DS with a 1-DOF (El Centro) and a 2-DOF (harmonic) superstructure.
+# The open-loop protocol over the AMD's phase offset is a sweep of its own (docs/sfsi.md):
+#   ds-sweep config/sweeps/sfsi_phase.yaml --out docs/sfsi/phase_offset
 # Runs go to runs/<timestamp>_<case>/ (scenario.yaml, bag/ with summary.md, ds-graph.log).
 # Exit status: 0 if every test and analysis succeeded, 1 otherwise, 2 on bad arguments, 130
 # interrupted (the running test's bag closed).

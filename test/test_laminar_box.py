@@ -243,7 +243,8 @@ REFERENCE_STRIDE = 16         # every 16th sample kept (64 Hz): the state carrie
 
 def _reference_scenarios():
     """Short SFSI scenarios, 3-3.5 s each: the open loop (config/sfsi_superstructure1.yaml:
-    3 Hz, 0.1 g under the box, the AMD driven at 0.8 in), free vibration
+    3 Hz, 0.1 g under the box, the AMD driven at 0.8 in in phase with the base acceleration,
+    the scenario's phase when the reference was recorded), free vibration
     (config/sfsi_free_vibration.yaml: a kick at 0.3 s, 1.5 s of 3 Hz at 0.2 g, a kick at
     2.8 s) and the closed-loop DS (config/sfsi_ds_2dof.yaml)."""
     short = {'duration': 2.0, 'fade_in': 0.5, 'fade_out': 0.5, 'pre_roll': 0.5,
@@ -252,6 +253,7 @@ def _reference_scenarios():
     generator = open_loop['signal_generator']['ros__parameters']
     for signal in ('table', 'reference'):
         generator.update({f'{signal}.{k}': v for k, v in short.items()})
+    generator['reference.phase_offset_deg'] = 0.0       # as recorded
     closed = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
     closed['signal_generator']['ros__parameters'].update(
         {f'table.{k}': v for k, v in short.items()})

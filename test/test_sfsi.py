@@ -83,6 +83,33 @@ def test_eq_5_1_per_layer_equals_the_hand_computation():
     assert p.spring_depth[-1] == pytest.approx(4.686, abs=1e-9)      # H - h/4, to the mm
 
 
+@pytest.mark.parametrize('lead_deg', [40.0, 170.0, -60.0])
+def test_open_loop_metrics_read_the_strokes_phase_to_the_cap_not_to_the_base(lead_deg):
+    """3 Hz: the cap lags the base by 100 deg, the stroke leads the cap by `lead_deg`; the
+    layers' peaks grow with depth (`_profile_run`'s profile), so the upper layer's CSR is the
+    CSR of the deepest layer above 0.3 m."""
+    soil = SoilParams(**SOIL)
+    layers, _ = _depth_mm(soil)
+    t = np.arange(int(4.0 * FS)) / FS
+    phase = 2 * math.pi * 3.0 * t
+    cap_lag = math.radians(-100.0)
+    a_max = 0.1 * G * (1 + layers / 1000 / soil.depth)
+    run = _laminar_run(0.1 * G * np.sin(phase), 0.2 * G * np.sin(phase + cap_lag),
+                       np.sin(phase)[:, None] * a_max, np.ones((len(t), len(layers))),
+                       np.zeros((len(t), len(layers))))
+    run.frames[:, run.channels.index('lvdt')] = 0.02 * np.sin(
+        phase + cap_lag + math.radians(lead_deg))
+    m = sfsi.open_loop_metrics(sfsi.sfsi_run(run, 'synthetic'))
+    assert m['stroke_phase_deg'] == pytest.approx(lead_deg, abs=0.01)
+    assert m['cap_accel_peak'] == pytest.approx(0.2 * G, rel=1e-4)
+    three_ft = int(np.argmin(np.abs(layers / 1000 - sfsi.DEPTH_3FT)))
+    assert m['soil_accel_3ft_peak'] == pytest.approx(a_max[three_ft], rel=1e-4)
+    p = sfsi.run_csr(sfsi.sfsi_run(run, 'synthetic'))
+    upper = int(np.flatnonzero(p.layer_depth <= sfsi.UPPER_LAYER)[-1])
+    assert m['csr_upper'] == pytest.approx(p.csr[upper]) and m['csr_upper'] < m['csr_max']
+    assert m['csr_max'] == pytest.approx(p.csr[-1])
+
+
 def test_depths_are_parsed_from_the_names_in_any_order_and_count():
     channels = ('cap_accel', 'soil_accel_1372mm', 'soil_tau_305mm', 'soil_accel_76mm',
                 'soil_accel_x', 'soil_accelmm', 'soil_ru_305mm', 'soil_accel_686mm')

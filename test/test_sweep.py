@@ -99,3 +99,28 @@ def test_the_summary_axis_names_the_swept_key_in_its_unit(key, unit):
     no unit rather than a guessed one."""
     from ds_testbed.scenario import parameter_unit
     assert parameter_unit(key) == unit
+
+
+def test_a_laminar_box_case_has_the_numbers_chapter_5_compares(tmp_path):
+    """The open-loop SFSI sweep's base shortened to 1 s of 3 Hz: the row carries the
+    `sfsi.open_loop_metrics` of its run, and results.csv the accelerations in g."""
+    from ds_sim.units import G
+    from ds_testbed.runner import run_scenario
+    from ds_testbed.sfsi import open_loop_metrics, sfsi_run
+    from ds_testbed.sweep import _scenario_with, _write, run_case
+    short = {f'signal_generator.{s}.{k}': v for s in ('table', 'reference') for k, v in
+             (('duration', 1.0), ('fade_in', 0.25), ('fade_out', 0.25), ('pre_roll', 0.25),
+              ('post_roll', 0.25))}
+    base, _, _ = load_sweep(CONFIG / 'sweeps' / 'sfsi_phase.yaml')
+    case = {**short, 'signal_generator.reference.phase_offset_deg': 90.0}
+    row = run_case(base, case)
+    assert row['status'] == 'finished'
+    expected = open_loop_metrics(sfsi_run(run_scenario(_scenario_with(base, case)), 'case'))
+    assert {k: row[k] for k in expected} == expected
+    _write([row], [], tmp_path)
+    header, values = [line.split(',') for line in
+                      (tmp_path / 'results.csv').read_text().splitlines()]
+    assert float(values[header.index('cap_accel_peak_g')]) == pytest.approx(
+        row['cap_accel_peak'] / G, rel=1e-5)
+    assert float(values[header.index('stroke_phase_deg')]) == pytest.approx(
+        row['stroke_phase_deg'], rel=1e-5)
