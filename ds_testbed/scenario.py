@@ -36,7 +36,10 @@ def parameter_unit(key):
     for n in (2, 1):
         if len(parts) >= n and '.'.join(parts[-n:]) in _KEY_UNITS:
             return _KEY_UNITS['.'.join(parts[-n:])]
-    return 'Hz' if parts[-1].endswith('_hz') else None
+    for suffix, unit in (('_hz', 'Hz'), ('_deg', 'deg')):
+        if parts[-1].endswith(suffix):
+            return unit
+    return None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -91,6 +91,7 @@ def test_too_many_graph_workers_are_refused_by_name(tmp_path):
                                       ('ds_controller.fast_pole_hz', 'Hz'),
                                       ('signal_generator.table.amplitude', 'm/s^2'),
                                       ('signal_generator.reference.amplitude', 'm'),
+                                      ('signal_generator.reference.phase_offset_deg', 'deg'),
                                       ('/**.hydraulic.kp_knob', '-'),
                                       ('ds_controller.vs.mass', 'kg'),
                                       ('plant_sim.seed', None)])
