@@ -25,6 +25,12 @@ BIN = Path(sys.executable).parent
 NODES = ('recorder', 'hydraulic_controller', 'ds_controller', 'signal_generator', 'plant_sim')
 
 
+# a 2 s sine under the default test, for the tests of how processes start, fail and end
+SHORT_SINE = {'table.type': 'sine', 'table.frequency': 3.0, 'table.amplitude': 1.0,
+              'table.duration': 2.0, 'table.fade_in': 0.25, 'table.fade_out': 0.25,
+              'table.pre_roll': 0.25, 'table.post_roll': 0.5}
+
+
 def _short_default(tmp_path, signal=None):
     data = yaml.safe_load((REPO / 'config' / 'ds_default.yaml').read_text())
     data['signal_generator']['ros__parameters'] = signal or {
@@ -215,7 +221,7 @@ def test_a_node_hung_in_its_teardown_is_bounded_named_and_the_bag_intact(tmp_pat
     (SIGSTOP) only by the script's escalation after its post-test deadline. Each run ends, the
     node is named in exit_codes.txt, and the bag has every frame."""
     post = 25                    # s: the frf_analyzer plots within it on a loaded machine
-    scenario = _short_default(tmp_path)
+    scenario = _short_default(tmp_path, SHORT_SINE)
     out, run_dir = ds_test(scenario, timeout=400,
                            env={'DS_TESTBED_HANG_IN_TEARDOWN': f'{node}:{how}',
                                 'DS_TEST_POST_DEADLINE': str(post)})
@@ -376,7 +382,7 @@ def test_soak_on_the_wall_clock_runs_plant_sim_on_the_wall_clock(tmp_path):
     test suite), so only where it ran is asserted: the run's line carries plant_sim's
     wall-clock misses, which only a wall-clock plant has, and the run did not hang."""
     out = run(['bash', REPO / 'scripts' / 'soak.sh', '1', '--clock', 'wall', '--scenario',
-               _short_default(tmp_path)], 300)
+               _short_default(tmp_path, SHORT_SINE)], 300)
     for report in (REPO / 'runs').glob('soak_*_short_default_sim_wall.txt'):
         report.unlink()
     assert re.search(r'run 1/1: (finished|failed) \(exit \d+, \d+ s so far\), \d+ ticks '
