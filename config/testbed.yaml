@@ -32,6 +32,11 @@ ps:                               # elastomeric-bearing physical subsystem (Tabl
   h3: 0.3683                      # m         h_3 = 14.5 in
   eccentricity: 0.0               # m         e (Fig. 3.20; not tabulated, taken as 0)
   bearing_reference_displacement: 0.0  # m      x_r of the hysteretic bearings (hyperbolic Masing, initial stiffness K_H); 0: linear. Fitted: 0.033 m (1.3 in) with K_H = 7000 lb/in, the x_r at which the 0.5 g table multisine (Figs. 3.42, 3.52) gives the PS peak of K_H = 6000 lb/in ("closer to 6000lb/in", 3.3.1.1; bisected on ds-reproduce family 7's measure, which reports it)
+  # the table extension's rotation (ds_sim.table; section 3.5.3, Figs. 3.42, 3.46; 3.5.4, Fig. 3.52): not in the paper, which measures alpha_g and models none
+  table_rotation_frequency: 0.0   # Hz        f_e of its rocking mode; 0: no rotation (alpha_g = 0, a_g = table acceleration); else in [1, 500]. Fitted: 45.0 (config/ps_characterisation_table.yaml), where the extra peak of Fig. 3.42 lands at the paper's ~45 Hz (45.03 Hz with the values below; ds-reproduce family 10 reports it)
+  table_rotation_damping: 0.02    # -         zeta_e in [0, 1]: assumed (a bolted steel frame)
+  table_percussion_height: 30.0   # m         r = J_O / (m d) > 0 of the rocking body (alpha_g -> a_t / r above f_e; it sets the extra peak's height): assumed; with H below, a_g at the PS base differs from a_t by 4 % rms under the 0.5 g multisine (the paper: "slightly different", Fig. 3.46d)
+  table_extension_height: 0.3     # m         H in [0, r): the PS base above the rotation axis (a_g = a_t - H alpha_g): assumed (about a foot of extension frame)
 
 hydraulic:                        # MTS 458 gains (eq. 3.12); knob settings or engineering units
   ke_knob: 1                      # Table 3.7: 12.24 V/in = 481.89 V/m

@@ -4,7 +4,9 @@ system of section 4.5.1.
 Degrees of freedom of eq. 3.15 (Fig. 3.20): ``x`` proof-mass stroke relative to the PS (LVDT),
 ``x_ps`` horizontal PS displacement, ``theta`` rotation of PS and AMD, ``z`` vertical PS
 displacement. Base inputs: translational acceleration ``a_g`` [m/s^2] and rotational
-acceleration ``alpha_g`` [rad/s^2] of the shake table.
+acceleration ``alpha_g`` [rad/s^2] of the shake table, at the PS base; with
+``table_rotation_frequency`` > 0 the testbed makes both from the table's acceleration through
+the rotating table extension of `ds_sim.table` (sections 3.5.3-3.5.4), otherwise alpha_g = 0.
 
 Amplitude-dependent bearings (section 3.3.1.1: K_H about 7000 lb/in at the small motions of
 the AMD-driven tests, closer to 6000 lb/in under shaking, the damping rising with amplitude):
@@ -23,13 +25,15 @@ import control
 import numpy as np
 
 from .amd import AMDParams, close_hydraulic_loop
-from .params import ParameterError, TestbedSection, check_nonnegative, check_positive
+from .params import (ParameterError, TestbedSection, check_finite, check_nonnegative,
+                     check_positive, check_range)
 
 __all__ = ['PSParams', 'ps_matrices', 'bearing_springs', 'bearing_reference_for',
            'bearing_cycle', 'amd_ps_open_loop', 'amd_ps_linear', 'amd_ps_locked',
            'imitated_system', 'imitated_two_dof', 'PS_DOFS']
 
 PS_DOFS = ('x', 'x_ps', 'theta', 'z')
+TABLE_ROTATION_BAND = (1.0, 500.0)            # Hz, f_e of a rotating table extension
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,11 +59,27 @@ class PSParams(TestbedSection):
     h3: float = 0.3683                       # [m]
     eccentricity: float = 0.0                # e [m]
     bearing_reference_displacement: float = 0.0  # x_r [m]; 0: linear bearings (K_H, C_H)
+    # the table extension's rotation (`ds_sim.table`): f_e [Hz], 0: none; zeta_e; r, H [m]
+    table_rotation_frequency: float = 0.0
+    table_rotation_damping: float = 0.02
+    table_percussion_height: float = 30.0
+    table_extension_height: float = 0.3
 
     def __post_init__(self):
+        f_e = check_finite('table_rotation_frequency', self.table_rotation_frequency)
+        if f_e != 0.0 and not TABLE_ROTATION_BAND[0] <= f_e <= TABLE_ROTATION_BAND[1]:
+            raise ParameterError('table_rotation_frequency', f_e,
+                                 f'0 (no rotation) or in {list(TABLE_ROTATION_BAND)}')
+        check_range('table_rotation_damping', self.table_rotation_damping, 0.0, 1.0)
+        r = check_positive('table_percussion_height', self.table_percussion_height)
+        H = check_nonnegative('table_extension_height', self.table_extension_height)
+        if H >= r:
+            raise ParameterError('table_extension_height', H,
+                                 f'in [0, table_percussion_height = {r:g}) (the PS base below '
+                                 "the extension's centre of percussion)")
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if f.name in ('eccentricity',):
+            if f.name == 'eccentricity' or f.name.startswith('table_'):
                 continue
             if f.name.endswith('damping') or f.name.startswith('vertical_damping') \
                     or f.name == 'bearing_reference_displacement':
@@ -71,6 +91,11 @@ class PSParams(TestbedSection):
     def hysteretic_bearings(self):
         """True when the horizontal bearing force is the hysteretic spring (x_r > 0)."""
         return self.bearing_reference_displacement > 0.0
+
+    @property
+    def table_rotates(self):
+        """True when the table extension rotates (`ds_sim.table`, f_e > 0)."""
+        return self.table_rotation_frequency > 0.0
 
 
 def bearing_springs(ps):

@@ -25,6 +25,12 @@ proof mass.
 
 Amplitude-dependent bearings (``ps.bearing_reference_displacement`` > 0, `ds_sim.amd_ps`)
 need the nonlinear ``amd_ps`` plant, which integrates them.
+
+The rotating table extension (``ps.table_rotation_frequency`` > 0, `ds_sim.table`; off by
+default) needs a linear plant on the PS (``amd_ps`` or ``amd_ps_locked``): the table
+acceleration the block is given is then the platform's, a_t; the PS is driven by a_g and
+alpha_g at its base, and the frame's ``table_accel`` is a_g there (the paper's accelerometer at
+the base of the PS, Fig. 3.46d).
 """
 import numpy as np
 
@@ -35,6 +41,7 @@ from .blocks import LinearPlant
 from .channels import PLANT_CHANNELS
 from .laminar_box import LaminarBox, channel_names
 from .params import ParameterError, check_nonnegative
+from .table import TableRotation
 
 __all__ = ['TestbedPlant', 'plant_channels']
 
@@ -92,6 +99,7 @@ class TestbedPlant:
             raise ParameterError('fidelity', fidelity, "'linear' or 'nonlinear'")
         self.plant, self.fidelity, self.fs = plant, fidelity, fs
         self.model = self._model(plant, fidelity, amd, ps, fs, servovalve, substeps, soil, pile)
+        self._table = TableRotation(ps, fs) if ps is not None and ps.table_rotates else None
         self.piston_area = amd.piston_area
         self._seal = amd.seal_friction > 0.0         # the load cell is not A_p dP
         self._noise = self._per_channel('noise', noise)
@@ -134,6 +142,11 @@ class TestbedPlant:
                                  ps.bearing_reference_displacement,
                                  "0 (linear bearings) unless plant is 'amd_ps' with fidelity "
                                  "'nonlinear', which integrates the hysteretic bearings")
+        if ps is not None and ps.table_rotates and (
+                plant not in ('amd_ps', 'amd_ps_locked') or fidelity != 'linear'):
+            raise ParameterError('ps.table_rotation_frequency', ps.table_rotation_frequency,
+                                 "0 (no table rotation) unless plant is 'amd_ps' or "
+                                 "'amd_ps_locked' with fidelity 'linear', which take alpha_g")
         if plant == 'laminar_box':
             return LaminarBox(soil, pile, amd, fs, substeps, amd_fidelity=fidelity,
                               servovalve=servovalve)
@@ -178,13 +191,19 @@ class TestbedPlant:
     def reset(self, table_accel=0.0):
         self._rng = np.random.default_rng(self._seed)
         y = self.model.reset()
+        if self._table is not None:
+            table_accel = self._table.reset(table_accel)
         return self._frame(y, table_accel, 0.0)
 
     def step(self, valve_command, table_accel, next_table_accel):
+        alpha_g = 0.0                                    # no table rotation
+        if self._table is not None:     # a_t -> a_g, alpha_g at the PS base (ds_sim.table)
+            table_accel, alpha_g, next_table_accel = self._table.step(table_accel,
+                                                                      next_table_accel)
         if self.plant == 'amd_ps_locked':
-            u = (table_accel, 0.0)
+            u = (table_accel, alpha_g)
         elif self._n_inputs == 3:
-            u = (valve_command, table_accel, 0.0)        # alpha_g = 0: no table rocking
+            u = (valve_command, table_accel, alpha_g)
         else:
             u = (valve_command, table_accel)
         if self._frame_matrix is None:
