@@ -33,6 +33,10 @@ test: every case's scalar metrics and peaks, the checks and the verdicts (`resul
 8. The load cell against A_p dP in the friction test of 3.5.1 (Fig. 3.33; issue 18, 3.4):
    constant-velocity ramps of 1, 2 and 4 in/s, the actuator's internal (seal) friction seen by
    the dP cell and not by the load cells.
+10. The rotating shake-table extension (3.5.3-3.5.4; issue 18, 3.3; `ds_sim.table`): the PS
+   characterisation with the proof mass locked (Fig. 3.42) and resting on the PS with the
+   hydraulics on (Fig. 3.52), each with and without the rotation: the extra peak near 45 Hz
+   and the high-frequency discrepancy.
 """
 import argparse
 import concurrent.futures
@@ -52,8 +56,9 @@ import yaml
 
 from ds_controller.design import matching_error
 from ds_sim.amd import amd_sampled
-from ds_sim.amd_ps import amd_ps_linear, bearing_cycle, imitated_two_dof
+from ds_sim.amd_ps import amd_ps_linear, amd_ps_locked, bearing_cycle, imitated_two_dof
 from ds_sim.params import ParameterError
+from ds_sim.table import TableRotation
 from ds_sim.units import G, INCH, LB, LB_PER_IN
 from .analyze import compare_frf, frf_cases
 from .build import build_ds_controller, build_vs, interlock_limits, interlock_rating, testbed_models
@@ -201,7 +206,7 @@ def cases():
     for v in FRICTION_VELOCITIES:
         out.append(Case(8, f'{v:g} in/s', 'load_cell_friction.yaml',
                         (('signal_generator.reference.frequency', v / 4.0),)))   # 1 in triangle
-    return out
+    return out + table_cases()
 
 
 def sampled_loop_prediction(result, freq, design=None):
@@ -239,6 +244,10 @@ def run_case(case):
             return out
         if case.family == 8:
             out.update(status=result.status, reason=result.reason, **_friction_test(result))
+            return out
+        if case.family == 10:
+            twin = run_scenario(case.scenario(case.twin))
+            out.update(status=result.status, reason=result.reason, **_table_test(result, twin))
             return out
         out.update(status=result.status, reason=result.reason, fs=result.fs)
         valve = result.channel('valve_command')
@@ -362,13 +371,7 @@ def _ps_peak(result, inp, model_input):
     u = result.program_command if inp == 'program_command' else result.channel(inp)
     est = periodic_frf(u, result.channel('ps_accel'), meta['period_samples'],
                        meta['excited_bins'], 1, result.fs, meta['first_period_start'])
-    freq, mag = est.freq, np.abs(np.squeeze(est.H))
-    m = (freq >= PS_PEAK_BAND[0]) & (freq <= PS_PEAK_BAND[1])
-    i = np.flatnonzero(m)[np.argmax(mag[m])]
-    ym, y0, yp = 20.0 * np.log10(mag[i - 1:i + 2])
-    delta = 0.5 * (ym - yp) / (ym - 2.0 * y0 + yp)
-    f_peak = float(freq[i] + delta * (freq[1] - freq[0]))
-    height = float(10.0 ** ((y0 - 0.25 * (ym - yp) * delta) / 20.0))
+    f_peak, height = _parabolic_peak(est.freq, np.abs(np.squeeze(est.H)), PS_PEAK_BAND)
     amd, ps = testbed_models(*result.resolved['plant_sim'])
     gains = hydraulic_gains(*result.resolved['hydraulic_controller'])
     fine = np.linspace(*PS_PEAK_BAND, 3001)
@@ -383,6 +386,18 @@ def _ps_peak(result, inp, model_input):
     k = scipy.optimize.brentq(model_peak, 3000 * LB_PER_IN, 9000 * LB_PER_IN,
                               xtol=0.5 * LB_PER_IN)
     return f_peak, height, float(k)
+
+
+def _parabolic_peak(freq, mag, band):
+    """The largest of the magnitudes `mag` at the lines `freq` within `band` [Hz]: its
+    frequency [Hz] and height, refined by the parabola through the three dB values at the
+    top."""
+    m = (freq >= band[0]) & (freq <= band[1])
+    i = np.flatnonzero(m)[np.argmax(mag[m])]
+    ym, y0, yp = 20.0 * np.log10(mag[i - 1:i + 2])
+    delta = 0.5 * (ym - yp) / (ym - 2.0 * y0 + yp)
+    return (float(freq[i] + delta * (freq[1] - freq[0])),
+            float(10.0 ** ((y0 - 0.25 * (ym - yp) * delta) / 20.0)))
 
 
 def _bearing_test(result, twin):
@@ -846,6 +861,257 @@ def friction_verdicts(results):
                 f'{x:.0f}' for x in corner) + f' lb at {v}',
              AGREES if all(b > a for a, b in zip(corner, corner[1:])) else DISAGREES,
              '' if all(b > a for a, b in zip(corner, corner[1:])) else 'not established')]
+
+
+# --------------------------------------------------------------------------- family 10
+# The rotating table extension (ds_sim.table; issue 18, 3.3): each test of
+# config/ps_characterisation_table.yaml (f_e fitted to the paper's 45 Hz, the rest assumed)
+# and its twin without rotation (the paper's model), 3 periods of 4 s (the first discarded)
+TABLE_SCENARIO = 'ps_characterisation_table.yaml'
+TABLE_TESTS = (('AMD locked (Fig. 3.42)', 'amd_ps_locked', ('ps_accel', 'amd_accel')),
+               ('AMD resting, hydraulics on, K_p knob 0 (Fig. 3.52)', 'amd_ps',
+                ('ps_accel', 'amd_accel', 'lvdt', 'delta_p')))
+EXTRA_PEAK_BAND = (35.0, 55.0)    # Hz: where the extra peak is looked for (the paper's ~45 Hz)
+EXTRA_PEAK_HZ = 45.0              # "an additional peak at approximately 45 Hz" (3.5.3)
+EXTRA_PEAK_DB = 10.0              # dB over the test without rotation: a peak of its own
+LOW_BAND, HIGH_BAND = (0.25, 10.0), (20.0, 100.0)   # Hz: Fig. 3.52's "high frequencies", not
+SLIGHT_DIFFERENCE = 0.2           # "slightly different" accelerations: rms(a_g - a_t) <= 20 %
+VERY_GOOD_J2 = 5.0                # %: "very good agreement" of two accelerations
+CHANNEL_LABELS = {'ps_accel': 'PS accel', 'amd_accel': 'proof-mass accel', 'lvdt': 'LVDT',
+                  'delta_p': 'ΔP'}
+
+
+def table_cases():
+    """Family 10's cases: each test with the table extension rotating, its twin without."""
+    out = []
+    for label, plant, _ in TABLE_TESTS:
+        common = (('plant_sim.plant', plant), ('signal_generator.table.periods', 3))
+        out.append(Case(10, label, TABLE_SCENARIO, common,
+                        twin=common + (('plant_sim.ps.table_rotation_frequency', 0.0),)))
+    return out
+
+
+def _table_frf(result, outputs):
+    """a_g (the frame's table_accel, at the PS base) -> `outputs`, period-synchronous."""
+    meta = build_excitation(*result.resolved['signal_generator']).signals['table'].metadata
+    est = periodic_frf(result.channel('table_accel'),
+                       np.column_stack([result.channel(c) for c in outputs]),
+                       meta['period_samples'], meta['excited_bins'], 1, result.fs,
+                       meta['first_period_start'])
+    return est.freq, np.asarray(est.H).reshape(est.freq.size, len(outputs))
+
+
+def _band_peak(freq, mag, band):
+    """`_parabolic_peak` in `band`, or (nan, nan) when the largest line is at the band's edge
+    (no peak inside it)."""
+    inside = np.flatnonzero((freq >= band[0]) & (freq <= band[1]))
+    top = inside[np.argmax(mag[inside])]
+    if top in (inside[0], inside[-1]):
+        return math.nan, math.nan
+    return _parabolic_peak(freq, mag, band)
+
+
+def _db(x):
+    return 20.0 * math.log10(x) if x > 0.0 else math.nan
+
+
+def _db_rms(x, freq, band):
+    m = (freq >= band[0]) & (freq <= band[1])
+    return float(np.sqrt(np.mean(x[m] ** 2)))
+
+
+def _table_test(result, twin):
+    """Family 10: the a_g -> outputs responses with and without the rotation; per output the
+    largest peak in `EXTRA_PEAK_BAND` of each and the excess 20 log10 |H / H_twin| there, its
+    rms over `LOW_BAND` and `HIGH_BAND`; the PS mode of each; the rotation itself (alpha_g by
+    the plant's own block from the platform's a_t, and a_g - a_t at the PS base); the
+    proof-mass against the PS acceleration (J2), raw and 6-pole 25 Hz zero-phase low-passed
+    (Figs. 3.43-3.44); for the locked test, the twin against eq. 3.19 (ZOH) in the band."""
+    if result.status != 'finished' or twin.status != 'finished':
+        return {'reason': result.reason or twin.reason}
+    plant_p, plant_g = result.resolved['plant_sim']
+    outputs = next(o for _, plant, o in TABLE_TESTS if plant == plant_p['plant'])
+    freq, H = _table_frf(result, outputs)
+    _, H0 = _table_frf(twin, outputs)
+    excess = 20.0 * np.log10(np.abs(H / H0))
+    out = {'outputs': outputs, 'freq': freq, 'H': H, 'H_twin': H0}
+    for j, name in enumerate(outputs):
+        f, height = _band_peak(freq, np.abs(H[:, j]), EXTRA_PEAK_BAND)
+        out[f'{name}_peak_hz'], out[f'{name}_peak'] = f, height
+        out[f'{name}_peak_hz_twin'], out[f'{name}_peak_twin'] = _band_peak(
+            freq, np.abs(H0[:, j]), EXTRA_PEAK_BAND)
+        out[f'{name}_excess_db'] = float(np.interp(f, freq, excess[:, j]))
+        out[f'{name}_low_db'] = _db_rms(excess[:, j], freq, LOW_BAND)
+        out[f'{name}_high_db'] = _db_rms(excess[:, j], freq, HIGH_BAND)
+    ps_col = outputs.index('ps_accel')
+    out['ps_mode_hz'], out['ps_mode_hz_twin'] = (
+        _parabolic_peak(freq, np.abs(h[:, ps_col]), PS_PEAK_BAND)[0] for h in (H, H0))
+    amd, ps = testbed_models(plant_p, plant_g)
+    out['rotation_hz'] = ps.table_rotation_frequency
+    a_t = build_excitation(*result.resolved['signal_generator']).table[:len(result.frames)]
+    block = TableRotation(ps, result.fs)
+    block.reset(a_t[0])
+    alpha_g = [block.step(a, b)[1] for a, b in zip(a_t[:-1], a_t[1:])]
+    out['alpha_g_rms'] = float(np.sqrt(np.mean(np.square(alpha_g))))
+    out['base_difference'] = float(np.std(result.channel('table_accel') - a_t) / np.std(a_t))
+    out['ps_accel_j2_twin'] = nrmse_j2(result.channel('ps_accel'), twin.channel('ps_accel'))
+    for run, tag in ((result, ''), (twin, '_twin')):
+        a, p = run.channel('amd_accel'), run.channel('ps_accel')
+        out['levels_j2' + tag] = nrmse_j2(a, p)
+        out['levels_j2_25hz' + tag] = nrmse_j2(butter_filtfilt(a, 25.0, run.fs),
+                                               butter_filtfilt(p, 25.0, run.fs))
+    if plant_p['plant'] == 'amd_ps_locked':
+        z = np.exp(2j * math.pi * freq / result.fs)
+        model = np.squeeze(control.c2d(amd_ps_locked(ps, amd), 1.0 / result.fs, 'zoh')[:, 0](z))
+        m = (freq >= EXTRA_PEAK_BAND[0]) & (freq <= EXTRA_PEAK_BAND[1])
+        out['twin_model_db'] = float(np.max(np.abs(20.0 * np.log10(np.abs(H0[m] / model.T[m])))))
+    return out
+
+
+def _twin_peak(r, c):
+    """The largest peak of output `c` in `EXTRA_PEAK_BAND` without rotation, as text."""
+    if math.isnan(r[f'{c}_peak_hz_twin']):
+        return 'none (the band\'s edge)'
+    return f"{_db(r[f'{c}_peak_twin']):.1f} dB at {r[f'{c}_peak_hz_twin']:.1f} Hz"
+
+
+def _table_run(results, plant):
+    label = next(label for label, p, _ in TABLE_TESTS if p == plant)
+    found = [r for r in _by(results, 10) if r['case'].label == label and 'H' in r]
+    return found[0] if found else None
+
+
+TABLE_STATEMENTS = (
+    '"the fundamental frequency of the physical subsystem is well predicted" (3.5.3, Fig. 3.42)',
+    '"there is an additional peak at approximately 45 Hz" in the proof-mass and PS '
+    'accelerations (3.5.3, Fig. 3.42)',
+    'the accelerations carry "high frequency components"; low-passed at 25 Hz, the proof-mass '
+    'and PS accelerations are in "very good agreement" (3.5.3, Figs. 3.43-3.44)',
+    'the extension\'s and the table\'s accelerations are "slightly different"; their '
+    'difference over the height is a "rotational acceleration of significant amplitude" '
+    '(3.5.3, Fig. 3.46)',
+    'AMD resting, hydraulics on: "predicting the frequency of the system well, however there '
+    'is discrepancy at high frequencies", from "rotation of the shake table extension" (3.5.4, '
+    'Fig. 3.52)')
+
+
+def _mode_verdict(r):
+    shift = abs(r['ps_mode_hz'] / r['ps_mode_hz_twin'] - 1.0)
+    return AGREES if shift <= PEAK_REL else QUALITATIVELY if shift <= 3 * PEAK_REL else DISAGREES
+
+
+def table_verdicts(results):
+    """[(statement, simulation, verdict, cause)] of family 10."""
+    locked, resting = _table_run(results, 'amd_ps_locked'), _table_run(results, 'amd_ps')
+    rows = []
+    if locked is None:
+        rows += [(s, 'not run', DISAGREES, '') for s in TABLE_STATEMENTS[:4]]
+    else:
+        r = locked
+        rows.append((TABLE_STATEMENTS[0], f"PS peak {r['ps_mode_hz']:.3f} Hz with the rotation, "
+                     f"{r['ps_mode_hz_twin']:.3f} Hz without (the model)", _mode_verdict(r), ''))
+        peaks = [(CHANNEL_LABELS[c], r[f'{c}_peak_hz'], r[f'{c}_peak'], r[f'{c}_excess_db'])
+                 for c in r['outputs']]
+        near = all(abs(f / EXTRA_PEAK_HZ - 1.0) <= PEAK_REL for _, f, _, _ in peaks)
+        own = all(x >= EXTRA_PEAK_DB for _, _, _, x in peaks)
+        rows.append((TABLE_STATEMENTS[1], '; '.join(
+            f'{name}: {f:.2f} Hz, |H| {h:.2f} ({x:+.1f} dB over the test without rotation)'
+            for name, f, h, x in peaks) + " (f_e = 45 Hz fitted to it); without rotation the "
+            "largest in " + f'{EXTRA_PEAK_BAND[0]:g}-{EXTRA_PEAK_BAND[1]:g} Hz is '
+            + ', '.join(_twin_peak(r, c) for c in r['outputs'])
+            + f" (eq. 3.19's rocking; the run is eq. 3.19 within {r['twin_model_db']:.2f} dB "
+            'there)', AGREES if near and own else QUALITATIVELY if own else DISAGREES,
+            '' if near or not own else f"not established (f_e = {r['rotation_hz']:g} Hz; "
+            'without rotation the largest response there: ' + _twin_peak(r, 'ps_accel') + ')'))
+        raw, low = r['levels_j2'], r['levels_j2_25hz']
+        rows.append((TABLE_STATEMENTS[2], f'proof-mass against PS acceleration: J2 {raw:.1f} % '
+                     f'raw, {low:.2f} % low-passed (without rotation {r["levels_j2_twin"]:.1f} '
+                     f'%, {r["levels_j2_25hz_twin"]:.2f} %)',
+                     AGREES if low <= VERY_GOOD_J2 < raw else QUALITATIVELY if low < raw
+                     else DISAGREES, '' if low <= VERY_GOOD_J2 < raw else
+                     'the raw accelerations already agree within the bound' if low < raw
+                     else 'not established'))
+        slight = r['base_difference'] <= SLIGHT_DIFFERENCE
+        rows.append((TABLE_STATEMENTS[3], f"a_g at the PS base and the platform's a_t differ by "
+                     f"{100 * r['base_difference']:.1f} % rms; alpha_g {r['alpha_g_rms']:.2f} "
+                     f"rad/s^2 rms, which moves the PS acceleration by J2 "
+                     f"{r['ps_accel_j2_twin']:.1f} % and gives the extra peak (r and H assumed)",
+                     AGREES if slight and own else QUALITATIVELY if own else DISAGREES,
+                     '' if slight and own else 'the assumed r and H (config/testbed.yaml)'))
+    if resting is None:
+        rows.append((TABLE_STATEMENTS[4], 'not run', DISAGREES, ''))
+    else:
+        r = resting
+        high = {c: r[f'{c}_high_db'] for c in r['outputs']}
+        low = max(r[f'{c}_low_db'] for c in r['outputs'])
+        split = all(x >= DEVIATION_DB for x in high.values()) and low < 1.0
+        verdict = _mode_verdict(r)
+        rows.append((TABLE_STATEMENTS[4], f"PS peak {r['ps_mode_hz']:.3f} Hz with the rotation, "
+                     f"{r['ps_mode_hz_twin']:.3f} Hz without; rms |H| change over "
+                     f'{HIGH_BAND[0]:g}-{HIGH_BAND[1]:g} Hz: ' + ', '.join(
+                         f'{CHANNEL_LABELS[c]} {x:.1f} dB' for c, x in high.items())
+                     + f'; over {LOW_BAND[0]:g}-{LOW_BAND[1]:g} Hz at most {low:.2f} dB',
+                     verdict if split else QUALITATIVELY if verdict != DISAGREES else DISAGREES,
+                     '' if split and verdict == AGREES else 'the outputs below '
+                     f'{DEVIATION_DB:g} dB: ' + ', '.join(c for c, x in high.items()
+                                                         if x < DEVIATION_DB)))
+    return rows
+
+
+def table_frf_grid(results, path):
+    """Each output over a_g with and without the table extension's rotation, in dB (the
+    paper's view of Figs. 3.42 and 3.52)."""
+    plt = _pyplot()
+    runs = [r for r in _by(results, 10) if 'H' in r]
+    ncols = max((len(r['outputs']) for r in runs), default=1)
+    fig, axes = plt.subplots(max(len(runs), 1), ncols, figsize=(3.4 * ncols, 2.8 * len(runs)),
+                             squeeze=False)
+    for row, r in zip(axes, runs):
+        for ax, j in zip(row, range(len(r['outputs']))):
+            name = r['outputs'][j]
+            ax.semilogx(r['freq'], 20 * np.log10(np.abs(r['H'][:, j])), color='tab:red',
+                        lw=0.8, label='table rotating')
+            ax.semilogx(r['freq'], 20 * np.log10(np.abs(r['H_twin'][:, j])), '--',
+                        color='tab:blue', lw=0.8, label='no rotation (the model)')
+            ax.axvspan(*EXTRA_PEAK_BAND, color='0.93')
+            figure = r['case'].label[r['case'].label.rindex('(') + 1:-1]
+            ax.set_title(f'{figure}: {CHANNEL_LABELS[name]} / a_g', fontsize=8)
+            ax.set_xlabel('frequency [Hz]', fontsize=7)
+            ax.grid(True, which='both', alpha=0.3)
+            ax.tick_params(labelsize=7)
+        for ax in row[len(r['outputs']):]:
+            ax.set_visible(False)
+        row[0].set_ylabel('|H| [dB, SI units]', fontsize=7)
+    axes[0, 0].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def table_section(runs, fig_dir):
+    """Family 10's table and figure (names of the figures written into `fig_dir`)."""
+    table_frf_grid(runs, fig_dir / 'table_rotation_fig3_42_3_52.png')
+    rows = []
+    for r in runs:
+        if 'H' not in r:
+            rows.append([r['case'].label, f"{r['status']} {r['reason']}".strip()] + [''] * 5)
+            continue
+        for i, c in enumerate(r['outputs']):
+            rows.append([r['case'].label if i == 0 else '', CHANNEL_LABELS[c],
+                         f"{r[f'{c}_peak_hz']:.2f}", f"{_db(r[f'{c}_peak']):.1f}",
+                         f"{r[f'{c}_excess_db']:+.1f}", _twin_peak(r, c),
+                         f"{r[f'{c}_high_db']:.1f} / {r[f'{c}_low_db']:.2f}"])
+    text = ['Each test of `config/ps_characterisation_table.yaml` (the table extension rocking '
+            'at f_e = 45 Hz, fitted; ζ_e, r and H assumed: `ps.table_*` of '
+            '`config/testbed.yaml`, `ds_sim.table`) and its twin without rotation (the '
+            "paper's model), 3 periods of the 0.5 g multisine; a_g is the acceleration at "
+            'the PS base.', '',
+            _table(['test', 'output / a_g', f'peak in {EXTRA_PEAK_BAND[0]:g}-'
+                    f'{EXTRA_PEAK_BAND[1]:g} Hz [Hz]', 'height [dB]',
+                    'over no rotation [dB]', 'no rotation: its peak in the band',
+                    f'rms change {HIGH_BAND[0]:g}-{HIGH_BAND[1]:g} / '
+                    f'{LOW_BAND[0]:g}-{LOW_BAND[1]:g} Hz [dB]'], rows)]
+    return text, ['table_rotation_fig3_42_3_52.png']
 
 
 # --------------------------------------------------------------------------- families 1, 3-6
@@ -1360,6 +1626,16 @@ PAPER = {
        'suggesting that there is friction internally in the actuator. The magnitude of the '
        'friction is about 100lb"; "for larger velocities, acceleration effects begin to appear '
        'at the corners of the hysteresis loops".',
+    10: '3.5.3, Fig. 3.42 (proof mass locked, table multisine 0.5 g): "While the fundamental '
+        'frequency of the physical subsystem is well predicted, there is an additional peak at '
+        'approximately 45 Hz"; the accelerations carry high-frequency components, which a '
+        '25 Hz low-pass removes (Figs. 3.43-3.44); the extension\'s accelerometer reads '
+        '"slightly different", and (extension acceleration - table acceleration)/height shows '
+        'a "rotational acceleration of significant amplitude" (Fig. 3.46); eq. 3.15a driven by '
+        'it reproduces the measurement (Fig. 3.47). 3.5.4, Fig. 3.52 (AMD resting, hydraulics '
+        'on, K_p knob 0): the frequency predicted well, a discrepancy at high frequencies, '
+        'attributed to the same rotation. The paper gives no model of the rotation and none of '
+        'its parameters.',
 }
 
 TITLES = {1: 'AMD alone, 1-DOF VS 5-40 Hz (Figs. 4.7-4.9)',
@@ -1370,7 +1646,9 @@ TITLES = {1: 'AMD alone, 1-DOF VS 5-40 Hz (Figs. 4.7-4.9)',
           6: 'Limit cycles from friction (Figs. 4.23-4.24)',
           7: 'Amplitude-dependent bearings: the peak shift and the El Centro mismatch '
              '(3.3.1.1, Figs. 4.19-4.20)',
-          8: 'The load cell against A_p dP: the friction test (Fig. 3.33)'}
+          8: 'The load cell against A_p dP: the friction test (Fig. 3.33)',
+          10: 'The rotating table extension: the extra peak near 45 Hz (3.5.3-3.5.4, Figs. 3.42, '
+              '3.52)'}
 
 
 def _pct(x):
@@ -1531,6 +1809,10 @@ def _section(family, results, out_dir, sweep_rows):
                          '[lb]', 'peak A_p ΔP [lb]', 'peak load cells [lb]'],
                         [[r['case'].label] + [f"{r.get(k, math.nan) / LB:.1f}" for k in (
                             'friction_dp', 'friction_lc', 'peak_dp', 'peak_lc')] for r in runs])]
+    elif family == 10:
+        more, names = table_section(runs, fig_dir)
+        text += more
+        figures += names
     elif family == 6:
         limit_cycle_grid(runs, fig_dir / 'fig4_24.png')
         figures.append('fig4_24.png')
@@ -1555,7 +1837,7 @@ def family_verdicts(family, results):
     else:
         rows = {1: family1_verdicts, 3: family3_verdicts, 4: family4_verdicts,
                 5: family5_verdicts, 6: family6_verdicts, 7: bearing_verdicts,
-                8: friction_verdicts}[family](results)
+                8: friction_verdicts, 10: table_verdicts}[family](results)
     return [(s, m, v, c or ('' if v == AGREES else 'not established')) for s, m, v, c in rows]
 
 
@@ -1580,7 +1862,15 @@ VERDICT_BOUNDS = {
        f'{NO_SHIFT:g} Hz.',
     8: 'Friction: half the difference of the mean readings on the rising and the falling ramps '
        '(their middle half); "about 100lb": within 10 %; the corners: the peak above the '
-       'friction growing with the velocity.'}
+       'friction growing with the velocity.',
+    10: f'The PS mode within {100 * PEAK_REL:g} % of the test without rotation (qualitatively '
+        f'3 times that); the extra peak: the largest in {EXTRA_PEAK_BAND[0]:g}-'
+        f'{EXTRA_PEAK_BAND[1]:g} Hz, at least {EXTRA_PEAK_DB:g} dB over the test without '
+        f'rotation, within {100 * PEAK_REL:g} % of {EXTRA_PEAK_HZ:g} Hz; "very good agreement": '
+        f'J2 at most {VERY_GOOD_J2:g} %; "slightly different": rms(a_g - a_t) at most '
+        f'{100 * SLIGHT_DIFFERENCE:g} % of rms(a_t); a "discrepancy at high frequencies": the rms '
+        f'|H| change over {HIGH_BAND[0]:g}-{HIGH_BAND[1]:g} Hz at least {DEVIATION_DB:g} dB '
+        f'for every output, under 1 dB over {LOW_BAND[0]:g}-{LOW_BAND[1]:g} Hz.'}
 
 
 def _json_value(value):
@@ -1699,7 +1989,8 @@ def main(argv=None):
     p.add_argument('--out', type=Path, default=Path('docs'),
                    help='directory for reproduction.md and reproduction/ (default: docs)')
     p.add_argument('--families', type=_families, default=tuple(TITLES),
-                   help='comma-separated families to run (default: all, 1-8)')
+                   help='comma-separated families to run (default: all, '
+                        f'{", ".join(map(str, TITLES))})')
     p.add_argument('--workers', type=int, default=None,
                    help='worker processes (default: one per core)')
     args = p.parse_args(argv)

@@ -335,3 +335,58 @@ def test_hysteretic_bearings_shift_the_ps_peak_down_and_linear_bearings_do_not(r
                                  '(Figs. 3.42, 3.52)')
     assert table['k_equivalent'] == pytest.approx(reproduction.K_SHAKING, rel=0.05)
     assert table['peak_ratio'] < 1.0
+
+
+def _table_results(peak_hz=45.0, excess_db=30.0, mode_hz=3.95, high_db=8.0):
+    """Family-10 results as the paper describes its tests (3.5.3-3.5.4)."""
+    locked = {'outputs': ('ps_accel', 'amd_accel'), 'ps_mode_hz': mode_hz,
+              'ps_mode_hz_twin': 3.95, 'levels_j2': 40.0, 'levels_j2_25hz': 0.5,
+              'levels_j2_twin': 2.0, 'levels_j2_25hz_twin': 0.5, 'base_difference': 0.04,
+              'alpha_g_rms': 0.5, 'ps_accel_j2_twin': 15.0, 'twin_model_db': 0.1,
+              'rotation_hz': 45.0}
+    resting = {'outputs': ('ps_accel', 'amd_accel', 'lvdt', 'delta_p'), 'ps_mode_hz': 3.9,
+               'ps_mode_hz_twin': 3.9}
+    for c in locked['outputs']:
+        locked.update({f'{c}_peak_hz': peak_hz, f'{c}_peak': 0.7, f'{c}_excess_db': excess_db,
+                       f'{c}_peak_hz_twin': 42.0, f'{c}_peak_twin': 0.03})
+    for c in resting['outputs']:
+        resting.update({f'{c}_peak_hz': peak_hz, f'{c}_high_db': high_db, f'{c}_low_db': 0.01})
+    return [_result(10, label, H=np.ones(1), **values) for (label, _, _), values in
+            zip(reproduction.TABLE_TESTS, (locked, resting))]
+
+
+def test_table_verdicts_follow_the_evidence():
+    def verdicts(**changes):
+        return [v for _s, _m, v, _c in reproduction.table_verdicts(_table_results(**changes))]
+    assert verdicts() == [AGREES] * 5
+    # the peak at the PS rocking mode (41.8 Hz, 7 % off): qualitatively; no peak of its own
+    assert verdicts(peak_hz=41.8)[1] == QUALITATIVELY
+    assert verdicts(excess_db=3.0)[1] == DISAGREES
+    # the PS mode moved by 10 %; no high-frequency discrepancy on the resting AMD
+    assert verdicts(mode_hz=4.35)[0] == QUALITATIVELY
+    assert verdicts(high_db=1.0)[4] == QUALITATIVELY
+
+
+@pytest.mark.slow
+@pytest.mark.process          # the shared run: ds-reproduce, over a process pool
+def test_the_table_rotation_gives_the_extra_peak_and_leaves_the_ps_mode(reproduced):
+    """Family 10 (3.5.3, Fig. 3.42): with the table extension rotating, the locked test's PS
+    and proof-mass accelerations over a_g peak between 35 and 55 Hz, at least 10 dB over the
+    same test without rotation and 20 dB over its own largest response there, which is
+    eq. 3.19's (no extra peak); the PS mode does not move. On the resting AMD (Fig. 3.52)
+    every output changes above 20 Hz and not below 10 Hz."""
+    locked = _case(reproduced, 10, 'AMD locked (Fig. 3.42)')
+    assert locked['status'] == 'finished', locked['reason']
+    for c in ('ps_accel', 'amd_accel'):
+        assert 35.0 < locked[f'{c}_peak_hz'] < 55.0
+        assert locked[f'{c}_excess_db'] > 10.0
+        assert 20 * np.log10(locked[f'{c}_peak'] / locked[f'{c}_peak_twin']) > 20.0
+    assert locked['twin_model_db'] < 0.5
+    assert locked['ps_mode_hz'] == pytest.approx(locked['ps_mode_hz_twin'], rel=1e-3)
+    resting = _case(reproduced, 10, 'AMD resting, hydraulics on, K_p knob 0 (Fig. 3.52)')
+    assert resting['status'] == 'finished', resting['reason']
+    for c in ('ps_accel', 'amd_accel', 'lvdt', 'delta_p'):
+        assert 35.0 < resting[f'{c}_peak_hz'] < 55.0
+        assert resting[f'{c}_high_db'] > 3.0 and resting[f'{c}_low_db'] < 0.1
+    figure = reproduced.out / 'reproduction' / 'table_rotation_fig3_42_3_52.png'
+    assert figure.stat().st_size > 10_000
