@@ -380,6 +380,11 @@ def ps_frfs(result, skip_periods=None, settling_time=0.0):
         raise IdentificationError('PS identification needs the DS controller off '
                                   f"(controller 'none'); this test has "
                                   f"{ds_p.get('controller')!r}")
+    rotation = _known_testbed(result, None, ())[1].table_rotation_frequency
+    if rotation > 0.0:
+        raise IdentificationError('PS identification fits eq. 3.19 without table rotation; this '
+                                  f'test ran ps.table_rotation_frequency = {rotation:g} Hz '
+                                  '(ds_sim.table)')
     signal = _multisine(result, 'table')
     data = _channels(result, ('table_accel',) + PS_OUTPUTS)
     return _estimate(data[:, 0], data[:, 1:], signal, result.fs, skip_periods,

@@ -320,6 +320,10 @@ def test_wrong_tests_are_refused(tmp_path):
         identify_ps(sine)
     with pytest.raises(IdentificationError, match="the AMD on the table"):
         identify_amd(_ps_run(tmp_path))
+    # the table extension rotating (ds_sim.table): eq. 3.19 without alpha_g does not fit it
+    rotating = _ps_run(tmp_path, extra={'ps.table_rotation_frequency': 45.0})
+    with pytest.raises(IdentificationError, match='ps.table_rotation_frequency = 45 Hz'):
+        identify_ps(rotating)
 
 
 def test_ps_noise_free_and_noisy(tmp_path):
