@@ -874,7 +874,8 @@ TABLE_TESTS = (('AMD locked (Fig. 3.42)', 'amd_ps_locked', ('ps_accel', 'amd_acc
 EXTRA_PEAK_BAND = (35.0, 55.0)    # Hz: where the extra peak is looked for (the paper's ~45 Hz)
 EXTRA_PEAK_HZ = 45.0              # "an additional peak at approximately 45 Hz" (3.5.3)
 EXTRA_PEAK_DB = 10.0              # dB over the test without rotation: a peak of its own
-LOW_BAND, HIGH_BAND = (0.25, 10.0), (20.0, 100.0)   # Hz: Fig. 3.52's "high frequencies", not
+# Hz: a band below Fig. 3.52's discrepancy, and its "high frequencies"
+LOW_BAND, HIGH_BAND = (0.25, 10.0), (20.0, 100.0)
 SLIGHT_DIFFERENCE = 0.2           # "slightly different" accelerations: rms(a_g - a_t) <= 20 %
 VERY_GOOD_J2 = 5.0                # %: "very good agreement" of two accelerations
 CHANNEL_LABELS = {'ps_accel': 'PS accel', 'amd_accel': 'proof-mass accel', 'lvdt': 'LVDT',
@@ -1016,8 +1017,8 @@ def table_verdicts(results):
         own = all(x >= EXTRA_PEAK_DB for _, _, _, x in peaks)
         rows.append((TABLE_STATEMENTS[1], '; '.join(
             f'{name}: {f:.2f} Hz, |H| {h:.2f} ({x:+.1f} dB over the test without rotation)'
-            for name, f, h, x in peaks) + " (f_e = 45 Hz fitted to it); without rotation the "
-            "largest in " + f'{EXTRA_PEAK_BAND[0]:g}-{EXTRA_PEAK_BAND[1]:g} Hz is '
+            for name, f, h, x in peaks) + f" (f_e = {r['rotation_hz']:g} Hz fitted to it); "
+            f'without rotation the largest in {EXTRA_PEAK_BAND[0]:g}-{EXTRA_PEAK_BAND[1]:g} Hz is '
             + ', '.join(_twin_peak(r, c) for c in r['outputs'])
             + f" (eq. 3.19's rocking; the run is eq. 3.19 within {r['twin_model_db']:.2f} dB "
             'there)', AGREES if near and own else QUALITATIVELY if own else DISAGREES,
@@ -1044,17 +1045,19 @@ def table_verdicts(results):
         r = resting
         high = {c: r[f'{c}_high_db'] for c in r['outputs']}
         low = max(r[f'{c}_low_db'] for c in r['outputs'])
-        split = all(x >= DEVIATION_DB for x in high.values()) and low < 1.0
+        flat = [CHANNEL_LABELS[c] for c, x in high.items() if x < DEVIATION_DB]
+        split = not flat and low < 1.0
         verdict = _mode_verdict(r)
+        shortfall = ([f'below {DEVIATION_DB:g} dB over {HIGH_BAND[0]:g}-{HIGH_BAND[1]:g} Hz: '
+                      + ', '.join(flat)] if flat else []) + (
+            [f'{low:.2f} dB over {LOW_BAND[0]:g}-{LOW_BAND[1]:g} Hz'] if low >= 1.0 else [])
         rows.append((TABLE_STATEMENTS[4], f"PS peak {r['ps_mode_hz']:.3f} Hz with the rotation, "
                      f"{r['ps_mode_hz_twin']:.3f} Hz without; rms |H| change over "
                      f'{HIGH_BAND[0]:g}-{HIGH_BAND[1]:g} Hz: ' + ', '.join(
                          f'{CHANNEL_LABELS[c]} {x:.1f} dB' for c, x in high.items())
                      + f'; over {LOW_BAND[0]:g}-{LOW_BAND[1]:g} Hz at most {low:.2f} dB',
                      verdict if split else QUALITATIVELY if verdict != DISAGREES else DISAGREES,
-                     '' if split and verdict == AGREES else 'the outputs below '
-                     f'{DEVIATION_DB:g} dB: ' + ', '.join(c for c, x in high.items()
-                                                         if x < DEVIATION_DB)))
+                     '; '.join(shortfall) and f"not established ({'; '.join(shortfall)})"))
     return rows
 
 
@@ -1067,8 +1070,7 @@ def table_frf_grid(results, path):
     fig, axes = plt.subplots(max(len(runs), 1), ncols, figsize=(3.4 * ncols, 2.8 * len(runs)),
                              squeeze=False)
     for row, r in zip(axes, runs):
-        for ax, j in zip(row, range(len(r['outputs']))):
-            name = r['outputs'][j]
+        for j, (ax, name) in enumerate(zip(row, r['outputs'])):
             ax.semilogx(r['freq'], 20 * np.log10(np.abs(r['H'][:, j])), color='tab:red',
                         lw=0.8, label='table rotating')
             ax.semilogx(r['freq'], 20 * np.log10(np.abs(r['H_twin'][:, j])), '--',
