@@ -33,6 +33,12 @@ test: every case's scalar metrics and peaks, the checks and the verdicts (`resul
 8. The load cell against A_p dP in the friction test of 3.5.1 (Fig. 3.33; issue 18, 3.4):
    constant-velocity ramps of 1, 2 and 4 in/s, the actuator's internal (seal) friction seen by
    the dP cell and not by the load cells.
+9. The linear against the nonlinear AMD model (3.5.2-3.5.4; issue 18, 3.2): the
+   characterisation tests at knobs (1, 0), (2, 5), (1, 9) (Figs. 3.35-3.40), H_Fu and H_Fw
+   (Fig. 3.41), the AMD on the bearings (Figs. 3.48-3.51) and resting on them under table
+   motion (Fig. 3.52), each on the nonlinear plant (the rig's stand-in), the nonlinear model
+   without friction (the paper's) and the linear plant with and without the servovalve
+   (eq. 3.14, 3.13); the nonlinear model's amplitude misfit at K_p 0 at 0.1 and 0.025 in.
 """
 import argparse
 import concurrent.futures
@@ -96,6 +102,16 @@ FAMILY5_MULTISINE = ((5.0, 0.5, 100.0), (7.0, 0.7, 30.0), (10.0, 0.5, 100.0))
 # family 8: ramp velocities [in/s] of the friction test (the triangle's 1 in amplitude)
 FRICTION_VELOCITIES = (1.0, 2.0, 4.0)
 RAMP_CORE = 0.5          # the middle half of each ramp is its constant-velocity part
+# family 9: the knob settings (K_e, K_p) of 3.5.2.2 and the program-command amplitudes [in]
+# (0.1 in: the characterisation scenario's, half of Fig. 3.34's 0.2 in, at which every
+# setting trips on the program-command rate; 0.025 in: the small-amplitude reference)
+KNOB_SETTINGS = ((1, 0), (2, 5), (1, 9))
+CHARACTERISATION_AMPLITUDES = (0.1, 0.025)
+MODELS = ('rig', 'model', 'eq_3_14', 'eq_3_13')     # family 9's runs of each test
+MODEL_LABELS = {'rig': 'nonlinear plant, 100 lb friction (the rig)',
+                'model': 'nonlinear model, eq. 3.4 (no friction)',
+                'eq_3_14': 'linear, eq. 3.14', 'eq_3_13': 'linear, eq. 3.13 (no servovalve)'}
+OIL_COLUMN_SEARCH = (15.0, 60.0)      # Hz, where u -> dP's oil-column peak is looked for
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,7 +136,7 @@ def saturation_label(f_hz, zeta_pct, knob, reading):
 
 
 def cases():
-    """Every case of the six families, in the order of the chapter."""
+    """Every case of the families, in their order."""
     out = []
     _, grid, _ = load_sweep(config_dir() / SWEEP_FILE)
     for fidelity in ('linear', 'nonlinear'):
@@ -201,6 +217,39 @@ def cases():
     for v in FRICTION_VELOCITIES:
         out.append(Case(8, f'{v:g} in/s', 'load_cell_friction.yaml',
                         (('signal_generator.reference.frequency', v / 4.0),)))   # 1 in triangle
+    out += model_cases()
+    return out
+
+
+def _knobs(ke, kp):
+    return (('/**.hydraulic.ke_knob', ke), _kp(kp))
+
+
+def model_cases():
+    """Family 9 (3.5.2-3.5.4): each test on the nonlinear plant (the rig's stand-in), its twin
+    the linear plant (eq. 3.14; `run_case` adds eq. 3.13 and, for the AMD alone, the nonlinear
+    model without friction). The FRFs are of the last whole period: two for the AMD alone,
+    three on the PS (its 3.9 Hz, 5 % mode's transient needs two)."""
+    out = []
+    programmed = (('signal_generator.reference.periods', 2),)
+    shaken = (('signal_generator.table.periods', 2),)
+    on_ps = (('plant_sim.plant', 'amd_ps'),)
+    tests = [(f'AMD alone, knobs ({ke}, {kp}), u {a:g} in', 'amd_characterisation.yaml',
+              _knobs(ke, kp) + (('signal_generator.reference.amplitude', a * INCH),)
+              + programmed)
+             for a in CHARACTERISATION_AMPLITUDES for ke, kp in KNOB_SETTINGS
+             if a == CHARACTERISATION_AMPLITUDES[0] or kp == 0]
+    tests += [(f'AMD alone, knobs ({ke}, {kp}), table 0.5 g', 'ps_characterisation.yaml',
+               _knobs(ke, kp) + (('plant_sim.plant', 'amd_on_table'),) + shaken)
+              for ke, kp in KNOB_SETTINGS if ke == 1]                           # Fig. 3.41
+    tests += [(f'AMD on the PS, knobs ({ke}, {kp}), u 0.1 in', 'amd_characterisation.yaml',
+               _knobs(ke, kp) + on_ps + (('signal_generator.reference.periods', 3),))
+              for ke, kp in KNOB_SETTINGS if ke == 1]                       # Figs. 3.48-3.51
+    tests.append(('AMD resting on the PS, knobs (1, 0), table 0.5 g', 'ps_characterisation.yaml',
+                  _knobs(1, 0) + on_ps + (('signal_generator.table.periods', 3),)))  # Fig. 3.52
+    for label, base, common in tests:
+        out.append(Case(9, label, base, common + (('plant_sim.fidelity', 'nonlinear'),),
+                        twin=common + (('plant_sim.fidelity', 'linear'),)))
     return out
 
 
@@ -239,6 +288,9 @@ def run_case(case):
             return out
         if case.family == 8:
             out.update(status=result.status, reason=result.reason, **_friction_test(result))
+            return out
+        if case.family == 9:
+            out.update(status=result.status, reason=result.reason, **_model_runs(case, result))
             return out
         out.update(status=result.status, reason=result.reason, fs=result.fs)
         valve = result.channel('valve_command')
@@ -362,13 +414,7 @@ def _ps_peak(result, inp, model_input):
     u = result.program_command if inp == 'program_command' else result.channel(inp)
     est = periodic_frf(u, result.channel('ps_accel'), meta['period_samples'],
                        meta['excited_bins'], 1, result.fs, meta['first_period_start'])
-    freq, mag = est.freq, np.abs(np.squeeze(est.H))
-    m = (freq >= PS_PEAK_BAND[0]) & (freq <= PS_PEAK_BAND[1])
-    i = np.flatnonzero(m)[np.argmax(mag[m])]
-    ym, y0, yp = 20.0 * np.log10(mag[i - 1:i + 2])
-    delta = 0.5 * (ym - yp) / (ym - 2.0 * y0 + yp)
-    f_peak = float(freq[i] + delta * (freq[1] - freq[0]))
-    height = float(10.0 ** ((y0 - 0.25 * (ym - yp) * delta) / 20.0))
+    f_peak, height = parabolic_peak(est.freq, np.squeeze(est.H), PS_PEAK_BAND)
     amd, ps = testbed_models(*result.resolved['plant_sim'])
     gains = hydraulic_gains(*result.resolved['hydraulic_controller'])
     fine = np.linspace(*PS_PEAK_BAND, 3001)
@@ -383,6 +429,22 @@ def _ps_peak(result, inp, model_input):
     k = scipy.optimize.brentq(model_peak, 3000 * LB_PER_IN, 9000 * LB_PER_IN,
                               xtol=0.5 * LB_PER_IN)
     return f_peak, height, float(k)
+
+
+def parabolic_peak(freq, H, band):
+    """The largest peak of |H| within `band` [Hz] on evenly spaced lines `freq`: its frequency
+    [Hz] and height, from the parabola through the dB values of the top line and its two
+    neighbours (a line's fraction of resolution). (nan, nan) when the maximum is at the
+    band's edge, which is no peak."""
+    freq, mag = np.asarray(freq), np.abs(np.asarray(H))
+    inside = np.flatnonzero((freq >= band[0]) & (freq <= band[1]))
+    i = inside[np.argmax(mag[inside])]
+    if i in (inside[0], inside[-1]) or i in (0, freq.size - 1):
+        return math.nan, math.nan
+    ym, y0, yp = 20.0 * np.log10(mag[i - 1:i + 2])
+    delta = 0.5 * (ym - yp) / (ym - 2.0 * y0 + yp)
+    return (float(freq[i] + delta * (freq[1] - freq[0])),
+            float(10.0 ** ((y0 - 0.25 * (ym - yp) * delta) / 20.0)))
 
 
 def _bearing_test(result, twin):
@@ -479,6 +541,68 @@ def _friction_test(result):
     return out
 
 
+def _characterisation_frf(result):
+    """Family 9: the period-synchronous FRFs of a characterisation test from its input (the
+    program command u, or the table's a_g when u = 0) to each of lvdt, delta_p, amd_accel
+    (and ps_accel on the PS), from its last whole period (the simulation is deterministic:
+    the others are the transient): (input, freq, {output: H})."""
+    excitation = build_excitation(*result.resolved['signal_generator'])
+    name = 'reference' if 'reference' in excitation.signals else 'table'
+    meta = excitation.signals[name].metadata
+    u = result.program_command if name == 'reference' else result.channel('table_accel')
+    outputs = [c for c in ('lvdt', 'delta_p', 'amd_accel', 'ps_accel') if c in result.channels]
+    est = periodic_frf(u, np.column_stack([result.channel(c) for c in outputs]),
+                       meta['period_samples'], meta['excited_bins'], meta['periods'] - 1,
+                       result.fs, meta['first_period_start'])
+    return ('u' if name == 'reference' else 'a_g'), est.freq, dict(zip(outputs, est.H.T))
+
+
+FAMILY9_BANDS = {'err': (1.0, math.inf), 'low': (1.0, 10.0), 'high': (20.0, math.inf)}   # Hz
+
+
+def _model_runs(case, rig):
+    """Family 9: the test on the nonlinear plant (`rig`, the rig's stand-in, its 100 lb
+    friction included), its twins on the linear plant with (eq. 3.14) and without (eq. 3.13)
+    the servovalve and, for the AMD alone and the table-driven tests, on the nonlinear model
+    without friction (eq. 3.4 with the servovalve, as the paper's: 3.2.2.1).
+
+    Per run m: its status (``m_status``), the oil-column peak of its delta_p response
+    (``m_oil_hz``, ``m_oil``) and on the PS its mode in the ps_accel one (``m_ps_hz``); per
+    model m and output o: the rms of 20 log10 |H_m / H_rig| over `FAMILY9_BANDS`
+    (``m_o_err_db``, ``m_o_low_db``, ``m_o_high_db``) and the J2 [%] of its lvdt, delta_p and
+    valve command against the rig's (``m_o_j2``); the FRFs (``frf``)."""
+    overrides = {'rig': case.overrides, 'eq_3_14': case.twin,
+                 'eq_3_13': case.twin + (('plant_sim.servovalve', False),)}
+    plant = rig.resolved['plant_sim'][0]['plant']
+    if plant == 'amd_on_table' or 'table' in build_excitation(
+            *rig.resolved['signal_generator']).signals:
+        overrides['model'] = case.overrides + (('plant_sim.amd.friction_force', 0.0),)
+    results = {m: rig if m == 'rig' else run_scenario(case.scenario(o))
+               for m, o in overrides.items()}
+    out = {f'{m}_status': r.status for m, r in results.items()}
+    out['piston_area'] = testbed_models(*rig.resolved['plant_sim'])[0].piston_area
+    done = {m: r for m, r in results.items() if r.status == 'finished'}
+    if 'rig' not in done:
+        return out
+    frf = {m: _characterisation_frf(r) for m, r in done.items()}
+    out['input'] = frf['rig'][0]
+    out['frf'] = {m: (freq, H) for m, (_, freq, H) in frf.items()}
+    freq, rig_H = out['frf']['rig']
+    for m, (_, H) in out['frf'].items():
+        out[f'{m}_oil_hz'], out[f'{m}_oil'] = parabolic_peak(freq, H['delta_p'],
+                                                              OIL_COLUMN_SEARCH)
+        if 'ps_accel' in H:
+            out[f'{m}_ps_hz'] = parabolic_peak(freq, H['ps_accel'], PS_PEAK_BAND)[0]
+        if m == 'rig':
+            continue
+        for o in H:
+            for key, (lo, hi) in FAMILY9_BANDS.items():
+                out[f'{m}_{o}_{key}_db'] = rms_db_error(freq, H[o], rig_H[o], lo, hi)
+        for o in ('lvdt', 'delta_p', 'valve_command'):
+            out[f'{m}_{o}_j2'] = nrmse_j2(done[m].channel(o), rig.channel(o))
+    return out
+
+
 def _limit_cycle(result, linear):
     """Fig. 4.24: the part of the program command the linear plant does not explain,
     d = u - u_linear, over the last `TAIL_S` seconds, long after the excitation stopped: a
@@ -559,8 +683,9 @@ def checks(results, sweep_rows):
         check(6, f'{f} Hz VS, 0.001 g: no oscillation with friction off (< 5 % of friction on, '
               'knob 0)', worst_off < 0.05 * osc[(0, '100 lb')],
               f'rms {1e3 * worst_off:.5f} mm at most with friction off')
+    out += [(9, what, ok, detail) for what, ok, detail in model_checks(_by(results, 9))]
     for r in results:       # a trip is a result (reported in the tables), an error is not
-        if r['case'].family in (3, 4, 5, 7, 8) and r['status'] not in ('finished', 'tripped'):
+        if r['case'].family in (3, 4, 5, 7, 8, 9) and r['status'] not in ('finished', 'tripped'):
             check(r['case'].family, f"{r['case'].label} runs", False,
                   f"{r['status']}: {r['reason']}")
     return out
@@ -848,6 +973,220 @@ def friction_verdicts(results):
              '' if all(b > a for a, b in zip(corner, corner[1:])) else 'not established')]
 
 
+# --------------------------------------------------------------------------- family 9
+MODEL_STATEMENTS = (
+    'Figs. 3.35, 3.37, 3.39: "the addition of the servovalve dynamics in the model '
+    'significantly improves the ability of the model to represent the response" (3.5.2.2)',
+    '"only the oil column frequency is apparent in the range of frequencies up to 100Hz" '
+    '(3.5.2.2)',
+    '"good agreement between the linear analytical model and the experimental results for all '
+    'three different gain value sets" (3.5.2.2, Figs. 3.36, 3.38, 3.40)',
+    'the nonlinear model, K_p 0: "the oil column frequency is correctly estimated, however the '
+    'amplitude is not predicted well", "more obvious" than at higher K_p (3.5.2.2, Fig. 3.36)',
+    '"as the ΔP gain increases ... the nonlinear and linear model become similar" (3.5.2.2, '
+    'Figs. 3.38, 3.40)',
+    'eq. 3.14 "provides a more accurate prediction for a larger range of frequencies" of H_Fu '
+    'and H_Fw (3.5.2.3, Fig. 3.41)',
+    'AMD on the bearings: with the servovalve "the prediction is much better, especially for '
+    'the case with higher ΔP gain, K_p = 9" (3.5.4, Figs. 3.48-3.51)',
+    'Fig. 3.52, u = 0: "the analytical model is predicting the frequency of the system well, '
+    'however there is discrepancy at high frequencies", from the table\'s rotation (3.5.4)')
+RESONANCE_PROMINENCE = 10.0     # dB: a resonance; the distortion's lines above 70 Hz reach 7 dB
+SMALL_AMPLITUDE_DB = 0.5        # dB: the nonlinear model against eq. 3.14 at 0.025 in
+
+
+def _model_test(runs, words):
+    return next((r for r in runs if r['case'].label.startswith(words) and 'frf' in r), None)
+
+
+def _setting(ke, kp, amplitude=CHARACTERISATION_AMPLITUDES[0]):
+    return f'AMD alone, knobs ({ke}, {kp}), u {amplitude:g} in'
+
+
+def _height_db(r, m, ref='rig'):
+    """The oil-column peak of run `m` against that of `ref` [dB]."""
+    return 20.0 * math.log10(r[f'{m}_oil'] / r[f'{ref}_oil'])
+
+
+def _worst_err(r, m, key='err'):
+    """The largest over the outputs of run `m`'s rms |H| error against the rig [dB]."""
+    return max(r[f'{m}_{o}_{key}_db'] for o in r['frf']['rig'][1])
+
+
+def _knob_text(r):
+    o = dict(r['case'].overrides)
+    return f"({o['/**.hydraulic.ke_knob']}, {o['/**.hydraulic.kp_knob']})"
+
+
+def resonances(freq, H, band=(1.0, 100.0), prominence=RESONANCE_PROMINENCE):
+    """The frequencies [Hz] of the peaks of 20 log10 |H| within `band` standing out by
+    `prominence` [dB] or more (`scipy.signal.find_peaks`): the resonances an FRF shows, not
+    the single lines nonlinear distortion raises."""
+    m = (np.asarray(freq) >= band[0]) & (np.asarray(freq) <= band[1])
+    peaks, _ = scipy.signal.find_peaks(20.0 * np.log10(np.abs(H[m])), prominence=prominence)
+    return [float(f) for f in np.asarray(freq)[m][peaks]]
+
+
+def model_checks(runs):
+    """[(what, passed, detail)] of family 9: where the physics fixes the answer."""
+    small = _model_test(runs, _setting(1, 0, CHARACTERISATION_AMPLITUDES[1]))
+    large = _model_test(runs, _setting(1, 0))
+    if small is None or large is None or 'model' not in small['frf']:
+        return [] if not runs else [('the AMD-alone tests at knobs (1, 0) run', False, 'not run')]
+    freq, model = small['frf']['model']
+    linear = small['frf']['eq_3_14'][1]
+    err = {o: rms_db_error(freq, model[o], linear[o], 1.0, math.inf) for o in model}
+    same = max(rms_db_error(freq, large['frf']['eq_3_14'][1][o], linear[o], 1.0, math.inf)
+               for o in linear)
+    a = [f'{x:g} in' for x in CHARACTERISATION_AMPLITUDES]
+    return [(f'knobs (1, 0), {a[1]}: the nonlinear model without friction is within '
+             f'{SMALL_AMPLITUDE_DB:g} dB rms of eq. 3.14 in every output (its mid-stroke '
+             'linearisation is eq. 3.10)', max(err.values()) <= SMALL_AMPLITUDE_DB,
+             ', '.join(f'{o} {e:.2f} dB' for o, e in err.items())),
+            (f'knobs (1, 0): the linear plant\'s FRFs at {a[0]} and {a[1]} agree within 0.01 dB; '
+             'the nonlinear model\'s oil-column peak is lower at the larger amplitude',
+             same <= 0.01 and large['model_oil'] < small['model_oil'],
+             f'linear {same:.4f} dB apart; nonlinear model peak against eq. 3.14 '
+             f"{_height_db(small, 'model', 'eq_3_14'):+.2f} dB ({a[1]}), "
+             f"{_height_db(large, 'model', 'eq_3_14'):+.2f} dB ({a[0]})")]
+
+
+def model_verdicts(results):
+    """[(statement, simulation, verdict, cause)] of family 9 (sections 3.5.2-3.5.4)."""
+    runs = _by(results, 9)
+    settings = [_model_test(runs, _setting(ke, kp)) for ke, kp in KNOB_SETTINGS]
+    small = _model_test(runs, _setting(1, 0, CHARACTERISATION_AMPLITUDES[1]))
+    table = [_model_test(runs, f'AMD alone, knobs ({ke}, {kp}), table')
+             for ke, kp in KNOB_SETTINGS if ke == 1]
+    on_ps = [_model_test(runs, f'AMD on the PS, knobs ({ke}, {kp})')
+             for ke, kp in KNOB_SETTINGS if ke == 1]
+    resting = _model_test(runs, 'AMD resting on the PS')
+    if any(r is None for r in settings + table + on_ps + [small, resting]):
+        return [(s, 'not run', DISAGREES, '') for s in MODEL_STATEMENTS]
+    names = [f'({ke}, {kp})' for ke, kp in KNOB_SETTINGS]
+    out = []
+    worse = [(_worst_err(r, 'eq_3_13'), _worst_err(r, 'eq_3_14')) for r in settings]
+    every = all(r[f'eq_3_14_{o}_err_db'] < r[f'eq_3_13_{o}_err_db'] for r in settings
+                for o in r['frf']['rig'][1])
+    out.append(('largest rms |H| err over 1-128 Hz, eq. 3.13 -> 3.14: ' + ', '.join(
+        f'{n} {a:.1f} -> {b:.1f} dB' for n, (a, b) in zip(names, worse)),
+        AGREES if every and all(a >= DEVIATION_DB > b for a, b in worse) else
+        QUALITATIVELY if every else DISAGREES,
+        "the plant's servovalve is eq. 3.14's first-order lag (30 Hz): the better fit is built "
+        'in'))
+    found = [(n, {o: resonances(*_pair(r, 'rig', o)) for o in ('delta_p', 'amd_accel')})
+             for n, r in zip(names, settings)]
+    single = all(len(f) == 1 and abs(f[0] / r['eq_3_14_oil_hz'] - 1.0) <= PEAK_REL
+                 for (_, peaks), r in zip(found, settings) for f in peaks.values())
+    out.append((f'resonances (>= {RESONANCE_PROMINENCE:g} dB prominence) of u -> dP, u -> '
+                'acceleration in 1-100 Hz: ' + '; '.join(
+                    f"{n} " + ', '.join(f'{x:.1f}' for x in peaks['delta_p']) + ' / '
+                    + ', '.join(f'{x:.1f}' for x in peaks['amd_accel']) + ' Hz'
+                    for n, peaks in found),
+                AGREES if single else DISAGREES,
+                'the simulated proof mass is rigid (no platform mode): one resonance by '
+                'construction'))
+    heights = [_height_db(r, 'eq_3_14') for r in settings]
+    shifts = [r['eq_3_14_oil_hz'] / r['rig_oil_hz'] - 1.0 for r in settings]
+    verdict = _verdict(max(map(abs, heights)), max(map(abs, shifts)),
+                       max(b for _, b in worse))
+    out.append(('eq. 3.14 against the rig, oil-column peak height / frequency: ' + ', '.join(
+        f'{n} {h:+.2f} dB / {100 * x:+.1f} %' for n, h, x in zip(names, heights, shifts))
+        + '; largest rms |H| err ' + ', '.join(f'{b:.1f}' for _, b in worse) + ' dB',
+        verdict, '' if verdict == AGREES else
+        'the rig\'s two nonlinearities, each measured: the nonlinear model without friction '
+        'against eq. 3.14 ' + ', '.join(f"{_height_db(r, 'model', 'eq_3_14'):+.2f}"
+                                        for r in settings)
+        + ' dB (the orifice flow; at 0.025 in, knobs (1, 0): '
+        f"{_height_db(small, 'model', 'eq_3_14'):+.2f} dB); the rig against it "
+        + ', '.join(f"{-_height_db(r, 'model'):+.2f}" for r in settings) + ' dB (the 100 lb '
+        'friction)'))
+    model_h = [_height_db(r, 'model') for r in settings + [small]]
+    model_f = [r['model_oil_hz'] / r['rig_oil_hz'] - 1.0 for r in settings + [small]]
+    frequency = abs(model_f[0]) <= PEAK_REL
+    most = abs(model_h[0]) > max(abs(h) for h in model_h[1:3])
+    amp = ', '.join(f'{x:g} in' for x in CHARACTERISATION_AMPLITUDES)
+    out.append(('the nonlinear model (no friction) against the rig, peak height / frequency: '
+                + ', '.join(f'{n} {h:+.2f} dB / {100 * x:+.1f} %' for n, h, x in
+                            zip(names, model_h, model_f))
+                + f'; (1, 0) at {CHARACTERISATION_AMPLITUDES[1]:g} in {model_h[3]:+.2f} dB / '
+                f'{100 * model_f[3]:+.1f} %. Against eq. 3.14 at (1, 0), {amp}: '
+                f"{_height_db(settings[0], 'model', 'eq_3_14'):+.2f}, "
+                f"{_height_db(small, 'model', 'eq_3_14'):+.2f} dB (eq. 3.14 cannot change "
+                'with amplitude)',
+                AGREES if frequency and most and abs(model_h[0]) > PEAK_DB else
+                QUALITATIVELY if frequency and most else DISAGREES,
+                '' if abs(model_h[0]) > PEAK_DB else
+                f'the model is the rig without its friction: at {CHARACTERISATION_AMPLITUDES[0]:g}'
+                f' in the friction lowers the peak by {model_h[0]:.2f} dB only, at '
+                f'{CHARACTERISATION_AMPLITUDES[1]:g} in by {model_h[3]:.2f} dB; the paper\'s '
+                'rig agreed with eq. 3.14 (0.2 in), ours is off it by '
+                f'{-heights[0]:+.2f} dB at 0.1 in (statement 3)'))
+    gap = [_height_db(r, 'model', 'eq_3_14') for r in settings]
+    low = [r['eq_3_14_lvdt_low_db'] for r in settings]
+    shrinking = all(abs(b) < abs(a) for a, b in zip(gap, gap[1:]))
+    out.append(('the nonlinear model against eq. 3.14, oil-column peak: ' + ', '.join(
+        f'{n} {g:+.2f} dB' for n, g in zip(names, gap)) + '; the rig\'s (with friction) '
+        'u -> LVDT against eq. 3.14 over 1-10 Hz ' + ', '.join(f'{x:.2f}' for x in low)
+        + ' dB rms', AGREES if shrinking else DISAGREES,
+        'the friction\'s low-frequency error grows with K_p: the nonlinear model without it is '
+        'off eq. 3.14 over 1-10 Hz by ' + ', '.join(
+            f"{rms_db_error(*_pair(r, 'model', 'lvdt'), _pair(r, 'eq_3_14', 'lvdt')[1], 1, 10):.2f}"
+            for r in settings) + ' dB' if low[-1] > low[0] else ''))
+    fu = [(r, 'H_Fu') for r in settings if r['case'].label.startswith('AMD alone, knobs (1, ')]
+    fw = [(r, 'H_Fw') for r in table]
+    pairs = [(f'{name} {_knob_text(r)}', r['eq_3_13_delta_p_err_db'],
+              r['eq_3_14_delta_p_err_db']) for r, name in fu + fw]
+    out.append(('rms |H| err, eq. 3.13 -> 3.14: ' + ', '.join(
+        f'{n} {a:.1f} -> {b:.1f} dB' for n, a, b in pairs),
+        AGREES if all(b < a for _, a, b in pairs) else DISAGREES, ''))
+    ps = [(_worst_err(r, 'eq_3_13'), _worst_err(r, 'eq_3_14')) for r in on_ps]
+    better = all(r[f'eq_3_14_{o}_err_db'] < r[f'eq_3_13_{o}_err_db'] for r in on_ps
+                 for o in r['frf']['rig'][1])
+    gain = [a - b for a, b in ps]
+    out.append(('largest rms |H| err over 1-128 Hz, eq. 3.13 -> 3.14: ' + ', '.join(
+        f'{_knob_text(r)} {a:.1f} -> {b:.1f} dB' for r, (a, b) in
+        zip(on_ps, ps)), AGREES if better and gain[-1] > gain[0] else
+        QUALITATIVELY if better else DISAGREES,
+        '' if gain[-1] > gain[0] else f'the improvement is {gain[0]:.1f} dB at K_p 0, '
+        f'{gain[-1]:.1f} dB at K_p 9 (eq. 3.14\'s residual {ps[0][1]:.1f}, {ps[-1][1]:.1f} dB): '
+        'cause not established'))
+    r = resting
+    shift = r['eq_3_14_ps_hz'] / r['rig_ps_hz'] - 1.0
+    high = {o: r[f'eq_3_14_{o}_high_db'] for o in r['frf']['rig'][1]}
+    quiet = {o: r[f'model_{o}_high_db'] for o in high} if 'model_ps_accel_high_db' in r else {}
+    linear = {o: rms_db_error(*_pair(r, 'eq_3_14', o), _pair(r, 'model', o)[1], 20.0, math.inf)
+              for o in quiet}
+    seen = abs(shift) <= PEAK_REL and max(high.values()) >= DEVIATION_DB
+    out.append((f"PS peak {r['rig_ps_hz']:.2f} Hz, eq. 3.14 {r['eq_3_14_ps_hz']:.2f} Hz "
+                f'({100 * shift:+.1f} %); rms |H| err over 20-100 Hz ' + ', '.join(
+                    f'{o} {x:.1f}' for o, x in high.items()) + ' dB',
+                QUALITATIVELY if seen else DISAGREES,
+                'the paper\'s cause, the table\'s rotation, is not simulated (alpha_g = 0); the '
+                'discrepancy here is the friction\'s: the nonlinear model without it is off the '
+                'rig by ' + ', '.join(f'{o} {x:.1f}' for o, x in quiet.items())
+                + ' dB, eq. 3.14 off the model by ' + ', '.join(
+                    f'{o} {x:.1f}' for o, x in linear.items()) + ' dB'
+                if quiet else 'not established'))
+    return [(statement, *row) for statement, row in zip(MODEL_STATEMENTS, out)]
+
+
+def _pair(r, m, o):
+    """(freq, H) of run `m`'s FRF to output `o` of a family-9 result."""
+    freq, H = r['frf'][m]
+    return freq, H[o]
+
+
+def _verdict(height_db, freq_rel, band_db):
+    """AGREES within `PEAK_DB`, `PEAK_REL` and a band error below `DEVIATION_DB`,
+    QUALITATIVELY within 3 times each, else DISAGREES."""
+    if height_db <= PEAK_DB and freq_rel <= PEAK_REL and band_db < DEVIATION_DB:
+        return AGREES
+    if height_db <= 3 * PEAK_DB and freq_rel <= 3 * PEAK_REL and band_db < 3 * DEVIATION_DB:
+        return QUALITATIVELY
+    return DISAGREES
+
+
 # --------------------------------------------------------------------------- families 1, 3-6
 # Bounds of the verdicts of the paper's qualitative statements (their text in the report):
 # a peak "represented well" is within PEAK_DB and PEAK_REL of the target's, qualitatively
@@ -860,18 +1199,23 @@ OIL_COLUMN_BAND = (20.0, 40.0)      # Hz: "at frequencies over 20Hz", around the
 MISMATCH_J2, FORCE_MATCH_J2 = 10.0, 20.0     # %
 
 
-def band_deviation_db(r, lo, hi):
-    """The rms over the lines of [lo, hi] [Hz] within a result's excited band of the
-    magnitude error 20 log10 |H/V| [dB] (nan when there are none): a band's deviation, which
-    the largest line's error (the tables' "|H| err max", one harmonic) does not measure."""
-    if 'H' not in r or r.get('band') is None:
-        return math.nan
-    f = r['freq']
-    m = (f >= max(lo, r['band'][0])) & (f <= min(hi, r['band'][1]))
+def rms_db_error(freq, H, V, lo, hi):
+    """The rms over the lines of [lo, hi] [Hz] of the magnitude error 20 log10 |H/V| [dB]
+    (nan when there are none)."""
+    m = (np.asarray(freq) >= lo) & (np.asarray(freq) <= hi)
     if not m.any():
         return math.nan
-    return float(np.sqrt(np.mean((20.0 * np.log10(np.abs(r['H'][m]) / np.abs(r['V'][m])))
-                                 ** 2)))
+    return float(np.sqrt(np.mean((20.0 * np.log10(np.abs(H[m]) / np.abs(V[m]))) ** 2)))
+
+
+def band_deviation_db(r, lo, hi):
+    """`rms_db_error` of a result's H against its target V over [lo, hi] [Hz] within its
+    excited band: a band's deviation, which the largest line's error (the tables' "|H| err
+    max", one harmonic) does not measure."""
+    if 'H' not in r or r.get('band') is None:
+        return math.nan
+    return rms_db_error(r['freq'], r['H'], r['V'], max(lo, r['band'][0]),
+                        min(hi, r['band'][1]))
 
 
 def _peak_verdict(peaks):
@@ -1295,6 +1639,61 @@ def friction_loops(results, path):
     _panel_row(results, path, 'loop_series', draw, 'stroke [in]', 'force [lb]')
 
 
+MODEL_STYLES = {'rig': ('-', 'tab:red', 0.9), 'model': ('-', 'tab:green', 0.6),
+                'eq_3_14': ('--', 'tab:blue', 0.9), 'eq_3_13': (':', 'k', 0.9)}
+
+
+def transfer_grid(columns, rows, path):
+    """Magnitude above phase per row, one column per test (Figs. 3.35-3.52): `columns` =
+    [(title, family-9 result)], `rows` = [(output, ylabel, factor)] (factor: e.g. -A_p for
+    the force from delta_p); the runs of `MODELS` each test has, styled by `MODEL_STYLES`."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2 * len(rows), len(columns), squeeze=False,
+                             figsize=(3.6 * len(columns), 2.0 * len(rows) + 0.6))
+    for j, (title, r) in enumerate(columns):
+        axes[0, j].set_title(title, fontsize=8)
+        for i, (o, ylabel, factor) in enumerate(rows):
+            ax_mag, ax_ph = axes[2 * i, j], axes[2 * i + 1, j]
+            for m in MODELS:
+                if m not in r.get('frf', {}):
+                    continue
+                freq, H = r['frf'][m]
+                ls, color, lw = MODEL_STYLES[m]
+                h = factor(r) * H[o]
+                ax_mag.loglog(freq, np.abs(h), ls, color=color, lw=lw, label=MODEL_LABELS[m])
+                ax_ph.semilogx(freq, np.degrees(np.angle(h)), ls, color=color, lw=lw)
+            ax_mag.set_ylabel(ylabel, fontsize=7)
+            ax_ph.set_ylabel('phase [deg]', fontsize=7)
+            ax_ph.set_ylim(-200, 200)
+            for ax in (ax_mag, ax_ph):
+                ax.grid(True, which='both', alpha=0.3)
+                ax.tick_params(labelsize=7)
+        axes[-1, j].set_xlabel('frequency [Hz]', fontsize=7)
+    axes[0, 0].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def amplitude_panel(results, path):
+    """|u -> dP| near the oil column at knobs (1, 0), the rig and the nonlinear model at each
+    amplitude against eq. 3.14 (the nonlinear model's amplitude misfit, Fig. 3.36)."""
+    def draw(ax, _):
+        for r, lw in zip(results, (1.0, 0.6)):
+            amplitude = r['case'].label.rsplit(' u ', 1)[1]
+            for m in ('rig', 'model'):
+                freq, H = r['frf'][m]
+                band = (freq >= 5.0) & (freq <= 100.0)
+                ax.loglog(freq[band], np.abs(H['delta_p'][band]), MODEL_STYLES[m][0],
+                          color=MODEL_STYLES[m][1], lw=lw, label=f'{MODEL_LABELS[m]}, {amplitude}')
+        freq, H = results[0]['frf']['eq_3_14']
+        band = (freq >= 5.0) & (freq <= 100.0)
+        ax.loglog(freq[band], np.abs(H['delta_p'][band]), '--', color='tab:blue', lw=0.9,
+                  label=MODEL_LABELS['eq_3_14'])
+
+    _panel_row(results[:1], path, 'frf', draw, 'frequency [Hz]', '|ΔP / u| [Pa/m]')
+
+
 def limit_cycle_grid(results, path):
     """Program command with the nonlinear plant against the linear plant's (Fig. 4.24)."""
     plt = _pyplot()
@@ -1360,6 +1759,18 @@ PAPER = {
        'suggesting that there is friction internally in the actuator. The magnitude of the '
        'friction is about 100lb"; "for larger velocities, acceleration effects begin to appear '
        'at the corners of the hysteresis loops".',
+    9: '3.5.2.2, u a 0.2 in multisine to 128 Hz, knobs (K_e, K_p) = (1, 0), (2, 5), (1, 9): '
+       'u -> ΔP, LVDT and acceleration against eq. 3.13 and 3.14 (Figs. 3.35, 3.37, 3.39): '
+       '"the addition of the servovalve dynamics in the model significantly improves" the '
+       'fit, "only the oil column frequency is apparent" up to 100 Hz. Figs. 3.36, 3.38, 3.40: '
+       'the linear model agrees with the experiment for all three; the nonlinear model (eq. '
+       '3.4 with the servovalve) does not, "more obvious" at K_p 0: "the oil column frequency '
+       'is correctly estimated, however the amplitude is not predicted well"; as K_p grows the '
+       'nonlinear and linear model "become similar". 3.5.2.3, Fig. 3.41: H_Fu and H_Fw at '
+       '(1, 0), (1, 9) against eq. 3.14. 3.5.4, Figs. 3.48-3.51: the AMD on the bearings, '
+       '(1, 0) and (1, 9), "much better" with the servovalve, "especially" at K_p 9; Fig. '
+       '3.52: u = 0, a 0.5 g table multisine to 100 Hz, (1, 0): the frequency predicted well, '
+       'a discrepancy at high frequencies (the table\'s rotation).',
 }
 
 TITLES = {1: 'AMD alone, 1-DOF VS 5-40 Hz (Figs. 4.7-4.9)',
@@ -1370,7 +1781,13 @@ TITLES = {1: 'AMD alone, 1-DOF VS 5-40 Hz (Figs. 4.7-4.9)',
           6: 'Limit cycles from friction (Figs. 4.23-4.24)',
           7: 'Amplitude-dependent bearings: the peak shift and the El Centro mismatch '
              '(3.3.1.1, Figs. 4.19-4.20)',
-          8: 'The load cell against A_p dP: the friction test (Fig. 3.33)'}
+          8: 'The load cell against A_p dP: the friction test (Fig. 3.33)',
+          9: 'The linear against the nonlinear AMD model, knobs (1, 0), (2, 5), (1, 9) '
+             '(Figs. 3.35-3.41, 3.48-3.52)'}
+
+
+def _number(x, spec):
+    return '' if math.isnan(x) else format(x, spec)
 
 
 def _pct(x):
@@ -1531,6 +1948,32 @@ def _section(family, results, out_dir, sweep_rows):
                          '[lb]', 'peak A_p ΔP [lb]', 'peak load cells [lb]'],
                         [[r['case'].label] + [f"{r.get(k, math.nan) / LB:.1f}" for k in (
                             'friction_dp', 'friction_lc', 'peak_dp', 'peak_lc')] for r in runs])]
+    elif family == 9:
+        figures += _model_figures(runs, fig_dir)
+        text += ['The rig is the nonlinear plant with its 100 lb friction (section 3.5.1), the '
+                 '"experimental data" of the figures; the nonlinear model is the same without '
+                 'friction (eq. 3.4 with the servovalve: the paper\'s model has none, 3.2.2.1); '
+                 'eq. 3.14 and eq. 3.13 are the linear plant with and without the servovalve. '
+                 'Errors: the rms over the lines of 20 log10 |H_model / H_rig|; peaks: the '
+                 'oil-column peak of u -> ΔP (a_g -> ΔP when u = 0) and the PS mode of the '
+                 'ps_accel response. The paper\'s 0.2 in trips every setting on the '
+                 'program-command rate (2 m/s): the tests run at the scenario\'s 0.1 in, and '
+                 'at 0.025 in for the amplitude dependence.', '',
+                 _table(['test', 'run', 'oil column [Hz]', 'peak against the rig [dB]',
+                         'PS mode [Hz]', 'rms |H| err, whole band: lvdt, ΔP, accel (, PS) [dB]',
+                         '1-10 Hz', 'from 20 Hz', 'J2 ΔP'],
+                        [[r['case'].label if i == 0 else '', MODEL_LABELS[m],
+                          _number(r[f'{m}_oil_hz'], '.2f'),
+                          '' if m == 'rig' else _number(_height_db(r, m), '+.2f'),
+                          _number(r.get(f'{m}_ps_hz', math.nan), '.2f')]
+                         + (['', '', '', ''] if m == 'rig' else [
+                             ', '.join(f"{r[f'{m}_{o}_{k}_db']:.1f}" for o in r['frf']['rig'][1])
+                             for k in FAMILY9_BANDS] + [f"{r[f'{m}_delta_p_j2']:.1f} %"])
+                         for r in runs if 'frf' in r for i, m in enumerate(
+                             m for m in MODELS if f'{m}_oil_hz' in r)]
+                        + [[r['case'].label, ', '.join(f"{m}: {r.get(f'{m}_status', '')}"
+                                                       for m in MODELS)] + [''] * 7
+                           for r in runs if 'frf' not in r])]
     elif family == 6:
         limit_cycle_grid(runs, fig_dir / 'fig4_24.png')
         figures.append('fig4_24.png')
@@ -1545,6 +1988,38 @@ def _section(family, results, out_dir, sweep_rows):
     return text
 
 
+def _model_figures(runs, fig_dir):
+    """Family 9's figures, written into `fig_dir`; returns their names."""
+    def unit(r):
+        return 1.0
+
+    def force(r):
+        return -r['piston_area']
+
+    alone = [(r['case'].label[10:], r) for r in runs
+             if r['case'].label.startswith('AMD alone') and r['case'].label.endswith(' 0.1 in')]
+    fig41 = [(f'H_Fu {_knob_text(r)}', r) for _, r in alone if _knob_text(r) != '(2, 5)'] + \
+        [(f'H_Fw {_knob_text(r)}', r) for r in runs if 'table' in r['case'].label
+         and r['case'].label.startswith('AMD alone')]
+    ps = [(r['case'].label, r) for r in runs if 'PS' in r['case'].label]
+    amd = [('delta_p', '|ΔP / input|', unit), ('lvdt', '|LVDT / input|', unit),
+           ('amd_accel', '|accel / input|', unit)]
+    out = []
+    for name, columns, rows in (
+            ('fig3_35-3_40.png', alone, amd),
+            ('fig3_41.png', fig41, [('delta_p', '|F / input| [N/m, kg]', force)]),
+            ('fig3_48-3_52.png', ps, amd + [('ps_accel', '|PS accel / input|', unit)])):
+        columns = [c for c in columns if 'frf' in c[1]]
+        if columns:
+            transfer_grid(columns, rows, fig_dir / name)
+            out.append(name)
+    pair = [_model_test(runs, _setting(1, 0, a)) for a in CHARACTERISATION_AMPLITUDES]
+    if all(r is not None and 'model' in r['frf'] for r in pair):
+        amplitude_panel(pair, fig_dir / 'fig3_36_amplitude.png')
+        out.append('fig3_36_amplitude.png')
+    return out
+
+
 def family_verdicts(family, results):
     """[(statement, simulation, verdict, cause)] of `family` (family 2: one row per statement
     and reading, the reading prefixed to the simulation); a verdict short of agreement whose
@@ -1555,7 +2030,7 @@ def family_verdicts(family, results):
     else:
         rows = {1: family1_verdicts, 3: family3_verdicts, 4: family4_verdicts,
                 5: family5_verdicts, 6: family6_verdicts, 7: bearing_verdicts,
-                8: friction_verdicts}[family](results)
+                8: friction_verdicts, 9: model_verdicts}[family](results)
     return [(s, m, v, c or ('' if v == AGREES else 'not established')) for s, m, v, c in rows]
 
 
@@ -1580,7 +2055,14 @@ VERDICT_BOUNDS = {
        f'{NO_SHIFT:g} Hz.',
     8: 'Friction: half the difference of the mean readings on the rising and the falling ramps '
        '(their middle half); "about 100lb": within 10 %; the corners: the peak above the '
-       'friction growing with the velocity.'}
+       'friction growing with the velocity.',
+    9: f'"Good agreement": the oil-column peak within {PEAK_DB:g} dB and {100 * PEAK_REL:g} % '
+       f'and the rms |H| error below {DEVIATION_DB:g} dB (qualitatively 3 times each); '
+       f'"significantly improves": eq. 3.13 off by {DEVIATION_DB:g} dB or more, eq. 3.14 by '
+       f'less; "not predicted well": more than {PEAK_DB:g} dB (qualitatively: the largest at '
+       'K_p 0); a resonance: a peak of at least '
+       f'{RESONANCE_PROMINENCE:g} dB prominence; a discrepancy: an rms error of '
+       f'{DEVIATION_DB:g} dB or more.'}
 
 
 def _json_value(value):
@@ -1699,7 +2181,7 @@ def main(argv=None):
     p.add_argument('--out', type=Path, default=Path('docs'),
                    help='directory for reproduction.md and reproduction/ (default: docs)')
     p.add_argument('--families', type=_families, default=tuple(TITLES),
-                   help='comma-separated families to run (default: all, 1-8)')
+                   help=f'comma-separated families to run (default: all, 1-{max(TITLES)})')
     p.add_argument('--workers', type=int, default=None,
                    help='worker processes (default: one per core)')
     args = p.parse_args(argv)

@@ -30,8 +30,13 @@ def test_the_cases_are_the_papers_experiments():
     assert all(dict(c.overrides)['ds_controller.servovalve'] is False for c in by_family[3])
     assert sorted(dict(c.overrides)['ds_controller.vs.f_hz'] for c in by_family[5]) == \
         [5, 5, 7, 7, 7, 10, 10]
-    # family 6: every nonlinear run has a linear twin with the same excitation and gains
-    for case in by_family[6]:
+    # family 9: the three knob settings of 3.5.2.2 on the AMD alone, K_p 0 and 9 on the PS
+    knobs = {(c.label.split(',')[0], dict(c.overrides)['/**.hydraulic.ke_knob'],
+              dict(c.overrides)['/**.hydraulic.kp_knob']) for c in by_family[9]}
+    assert {(k, p) for where, k, p in knobs if where == 'AMD alone'} == {(1, 0), (2, 5), (1, 9)}
+    assert {(k, p) for where, k, p in knobs if where == 'AMD on the PS'} == {(1, 0), (1, 9)}
+    # families 6 and 9: every nonlinear run has a linear twin with the same excitation and gains
+    for case in by_family[6] + by_family[9]:
         run, twin = dict(case.overrides), dict(case.twin)
         assert run['plant_sim.fidelity'] == 'nonlinear' and twin['plant_sim.fidelity'] == 'linear'
         assert {k: v for k, v in run.items() if k in twin and k != 'plant_sim.fidelity'} == \
@@ -206,6 +211,26 @@ def test_band_deviation_is_the_rms_of_the_magnitude_error_in_the_band():
     assert np.isnan(reproduction.band_deviation_db(r, 60, 70))
 
 
+def _second_order(freq, f_n, zeta):
+    s = 2j * np.pi * freq
+    w = 2 * np.pi * f_n
+    return w ** 2 / (s ** 2 + 2 * zeta * w * s + w ** 2)
+
+
+def test_parabolic_peak_and_resonances_find_the_modes_not_the_distortion_lines():
+    freq = np.arange(0.25, 128.0, 0.25)
+    H = _second_order(freq, 27.1, 0.14) + 0.05 * _second_order(freq, 60.0, 0.02)
+    f_peak, height = reproduction.parabolic_peak(freq, H, (15.0, 45.0))
+    fine = np.linspace(15.0, 45.0, 300001)
+    exact = np.abs(_second_order(fine, 27.1, 0.14) + 0.05 * _second_order(fine, 60.0, 0.02))
+    assert f_peak == pytest.approx(fine[np.argmax(exact)], abs=0.02)
+    assert height == pytest.approx(exact.max(), rel=1e-3)
+    assert all(np.isnan(reproduction.parabolic_peak(freq, H, (30.0, 45.0))))   # an edge
+    distorted = H * np.where((freq > 70) & (np.arange(freq.size) % 2 == 0), 10 ** (7 / 20), 1)
+    found = reproduction.resonances(freq, distorted)
+    assert found == pytest.approx([26.5, 60.0], abs=0.5)
+
+
 def test_family1_prediction_and_sweep_table_checks():
     rows, results = [], []
     for f, knob, e in ((5.0, 0, 0.02), (40.0, 9, 0.15)):
@@ -236,7 +261,7 @@ def test_sampled_loop_prediction_matches_a_short_linear_run():
     assert np.max(np.abs(out['H'][m] - predicted[m])) / np.max(np.abs(out['V'][m])) < 2e-3
 
 
-@pytest.mark.parametrize('argv', [['--families', '9'], ['--families', 'x'], ['--workers', '0']])
+@pytest.mark.parametrize('argv', [['--families', '10'], ['--families', 'x'], ['--workers', '0']])
 def test_bad_arguments_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         reproduction.main(argv)
@@ -270,7 +295,8 @@ def test_the_reproduction_runs_end_to_end_and_its_checks_hold(reproduced):
     assert 'FAIL' not in reproduced.report
     for name in ('fig4_7-4_9_kp0.png', 'fig4_11_kp0.png', 'fig4_13.png', 'fig4_14.png',
                  'fig4_15-4_16.png', 'fig4_19.png', 'fig4_20-4_21.png', 'fig4_24.png',
-                 'bearings_fig4_19.png', 'fig3_33.png'):
+                 'bearings_fig4_19.png', 'fig3_33.png', 'fig3_35-3_40.png', 'fig3_41.png',
+                 'fig3_48-3_52.png', 'fig3_36_amplitude.png'):
         assert (reproduced.out / 'reproduction' / name).stat().st_size > 10_000, name
     # 16 prediction checks, the sweep table, 4 saturation/peak and 4 limit-cycle checks
     assert reproduced.report.count('| pass |') >= 25
@@ -335,3 +361,32 @@ def test_hysteretic_bearings_shift_the_ps_peak_down_and_linear_bearings_do_not(r
                                  '(Figs. 3.42, 3.52)')
     assert table['k_equivalent'] == pytest.approx(reproduction.K_SHAKING, rel=0.05)
     assert table['peak_ratio'] < 1.0
+
+
+def _db(a, b):
+    return 20 * np.log10(a / b)
+
+
+@pytest.mark.slow
+@pytest.mark.process          # the shared run: ds-reproduce, over a process pool
+def test_nonlinear_model_meets_the_linear_one_at_small_amplitude_and_loses_peak_with_it(
+        reproduced):
+    """Family 9 (3.5.2.2, Fig. 3.36). The nonlinear model without friction linearises at
+    mid-stroke to eq. 3.10, so at 0.025 in its oil-column peak is eq. 3.14's within 0.5 dB
+    and 2 %; at 0.1 in the orifice flow's gain falls with |dP| and the peak is lower than the
+    linear model's (the paper's text gives the misfit no sign: this is ours), at the same
+    frequency within 5 % ("correctly estimated"), and the misfit shrinks as K_p grows; the
+    rig (the same with 100 lb friction) has a lower peak still."""
+    small = _case(reproduced, 9, 'AMD alone, knobs (1, 0), u 0.025 in')
+    assert abs(_db(small['model_oil'], small['eq_3_14_oil'])) < 0.5
+    assert small['model_oil_hz'] == pytest.approx(small['eq_3_14_oil_hz'], rel=0.02)
+    gaps = []
+    for knobs in ('(1, 0)', '(2, 5)', '(1, 9)'):
+        run = _case(reproduced, 9, f'AMD alone, knobs {knobs}, u 0.1 in')
+        assert run['model_oil_hz'] == pytest.approx(run['eq_3_14_oil_hz'], rel=0.05), knobs
+        assert run['rig_oil'] < run['model_oil'] < run['eq_3_14_oil'], knobs
+        gaps.append(_db(run['eq_3_14_oil'], run['model_oil']))
+        # the servovalve's model fits every output better (Figs. 3.35, 3.37, 3.39)
+        for output in ('lvdt', 'delta_p', 'amd_accel'):
+            assert run[f'eq_3_14_{output}_err_db'] < run[f'eq_3_13_{output}_err_db'] - 3.0
+    assert gaps[0] > 1.0 and gaps[0] > gaps[1] > gaps[2] > 0.0
