@@ -991,7 +991,7 @@ MODEL_STATEMENTS = (
     'the case with higher ΔP gain, K_p = 9" (3.5.4, Figs. 3.48-3.51)',
     'Fig. 3.52, u = 0: "the analytical model is predicting the frequency of the system well, '
     'however there is discrepancy at high frequencies", from the table\'s rotation (3.5.4)')
-RESONANCE_PROMINENCE = 10.0     # dB: a resonance; the distortion's lines above 70 Hz reach 7 dB
+RESONANCE_PROMINENCE = 10.0     # dB: a resonance; friction's distortion lines reach 7.1 dB
 SMALL_AMPLITUDE_DB = 0.5        # dB: the nonlinear model against eq. 3.14 at 0.025 in
 
 
