@@ -231,6 +231,29 @@ def test_parabolic_peak_and_resonances_find_the_modes_not_the_distortion_lines()
     assert found == pytest.approx([26.5, 60.0], abs=0.5)
 
 
+def _family9_pair(small_off_db=0.0, large_peak=0.9):
+    """Family 9's two AMD-alone tests at knobs (1, 0) as `model_checks` reads them: the
+    nonlinear model `small_off_db` off eq. 3.14 at 0.025 in, its peak at 0.1 in `large_peak`
+    times that at 0.025 in; eq. 3.14 the same at both amplitudes."""
+    freq = np.arange(0.25, 128.0, 0.25)
+    linear = {o: _second_order(freq, 27.0, 0.14) for o in ('lvdt', 'delta_p', 'amd_accel')}
+    out = []
+    for amplitude, off in ((0.1, 0.0), (0.025, small_off_db)):
+        model = {o: H * 10 ** (off / 20) for o, H in linear.items()}
+        out.append(_result(9, reproduction._setting(1, 0, amplitude), frf={
+            'rig': (freq, model), 'model': (freq, model), 'eq_3_14': (freq, linear)},
+            model_oil=large_peak if amplitude == 0.1 else 1.0, eq_3_14_oil=1.0))
+    return out
+
+
+def test_family9_checks_pass_and_fail_on_the_right_evidence():
+    assert [ok for *_, ok, _ in reproduction.model_checks(_family9_pair())] == [True, True]
+    # the model off the linear one at small amplitude; its peak not falling with amplitude
+    assert [ok for *_, ok, _ in reproduction.model_checks(_family9_pair(1.0))] == [False, True]
+    assert [ok for *_, ok, _ in reproduction.model_checks(_family9_pair(0.0, 1.1))] == \
+        [True, False]
+
+
 def test_family1_prediction_and_sweep_table_checks():
     rows, results = [], []
     for f, knob, e in ((5.0, 0, 0.02), (40.0, 9, 0.15)):
