@@ -1669,7 +1669,7 @@ def transfer_grid(columns, rows, path):
                 ax.grid(True, which='both', alpha=0.3)
                 ax.tick_params(labelsize=7)
         axes[-1, j].set_xlabel('frequency [Hz]', fontsize=7)
-    axes[0, 0].legend(fontsize=6)
+        axes[0, j].legend(fontsize=5)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)

@@ -254,6 +254,62 @@ def test_family9_checks_pass_and_fail_on_the_right_evidence():
         [True, False]
 
 
+def _family9_tests(changes=None):
+    """Family 9's nine tests as `model_verdicts` reads them, with the numbers the paper
+    describes (eq. 3.14 within 1 dB of the rig, eq. 3.13 well off, the nonlinear model's
+    peak 2 dB off at K_p 0 and less as K_p grows, a discrepancy over 20-100 Hz under table
+    motion); `changes` = {label: {key: value}}."""
+    freq = np.arange(0.25, 128.0, 0.25)
+    out = []
+    for case in reproduction.model_cases():
+        knobs = reproduction._knob_text({'case': case})
+        outputs = ('lvdt', 'delta_p', 'amd_accel') + (('ps_accel',) if 'PS' in case.label
+                                                      else ())
+        H = {o: _second_order(freq, 27.0, 0.14) for o in outputs}
+        r = {'frf': {m: (freq, H) for m in reproduction.MODELS}, 'rig_oil': 1.0,
+             'rig_oil_hz': 27.0, 'rig_ps_hz': 3.9, 'eq_3_14_ps_hz': 3.9}
+        for m, err in (('model', 1.0), ('eq_3_14', 1.0), ('eq_3_13', 8.0)):
+            gap = {'(1, 0)': 2.0, '(2, 5)': 1.5, '(1, 9)': 1.2}[knobs] if m == 'model' else 0.5
+            r.update({f'{m}_oil': 10 ** (gap / 20), f'{m}_oil_hz': 27.0})
+            r.update({f'{m}_{o}_{band}_db': err for o in outputs for band in ('err', 'low')})
+            r.update({f'{m}_{o}_high_db': 6.0 for o in outputs})
+        r['eq_3_13_delta_p_err_db'] += 1.0 if '(1, 9)' in knobs else 0.0
+        r['eq_3_13_lvdt_err_db'] += 3.0 if '(1, 9)' in knobs and 'on the PS' in case.label \
+            else 0.0
+        r.update((changes or {}).get(case.label, {}))
+        out.append(_result(9, case.label, **r))
+        out[-1]['case'] = case
+    return out
+
+
+def _family9_verdicts(changes=None):
+    return [v for _s, _m, v, _c in reproduction.model_verdicts(_family9_tests(changes))]
+
+
+def test_family9_verdicts_follow_the_evidence():
+    assert _family9_verdicts() == [AGREES] * 7 + [QUALITATIVELY]     # rotation: not simulated
+    alone = reproduction._setting(1, 0)
+    # eq. 3.13 better in one output; a second resonance; the rig 2 dB off eq. 3.14
+    assert _family9_verdicts({alone: {'eq_3_13_lvdt_err_db': 0.5}})[0] == DISAGREES
+    freq = np.arange(0.25, 128.0, 0.25)
+    two = {o: _second_order(freq, 27.0, 0.14) + _second_order(freq, 70.0, 0.01)
+           for o in ('lvdt', 'delta_p', 'amd_accel')}
+    assert _family9_verdicts({alone: {'frf': {m: (freq, two) for m in reproduction.MODELS}}}
+                             )[1] == DISAGREES
+    assert _family9_verdicts({alone: {'eq_3_14_oil': 10 ** (2 / 20)}})[2] == QUALITATIVELY
+    # the nonlinear model's misfit within 1 dB, or no smaller at higher K_p
+    within = {reproduction._setting(*k): {'model_oil': 10 ** (db / 20)}
+              for k, db in (((1, 0), 0.9), ((2, 5), 0.7), ((1, 9), 0.5))}
+    assert _family9_verdicts(within)[3] == QUALITATIVELY
+    assert _family9_verdicts({alone: {'model_oil': 10 ** (1.4 / 20)}})[3] == DISAGREES
+    assert _family9_verdicts({reproduction._setting(1, 9): {'model_oil': 10 ** (1.6 / 20)}}
+                             )[4] == DISAGREES
+    # on the bearings, eq. 3.14 improving less at K_p 9 than at 0
+    assert _family9_verdicts({'AMD on the PS, knobs (1, 9), u 0.1 in': {
+        f'eq_3_13_{o}_err_db': 6.0 for o in ('lvdt', 'delta_p', 'amd_accel', 'ps_accel')}}
+        )[6] == QUALITATIVELY
+
+
 def test_family1_prediction_and_sweep_table_checks():
     rows, results = [], []
     for f, knob, e in ((5.0, 0, 0.02), (40.0, 9, 0.15)):
