@@ -227,9 +227,10 @@ def _knobs(ke, kp):
 
 def model_cases():
     """Family 9 (3.5.2-3.5.4): each test on the nonlinear plant (the rig's stand-in), its twin
-    the linear plant (eq. 3.14; `run_case` adds eq. 3.13 and, for the AMD alone, the nonlinear
-    model without friction). The FRFs are of the last whole period: two for the AMD alone,
-    three on the PS (its 3.9 Hz, 5 % mode's transient needs two)."""
+    the linear plant (eq. 3.14; `run_case` adds eq. 3.13 and, for the AMD alone and the
+    table-driven tests, the nonlinear model without friction). The FRFs are of the last whole
+    period: two for the AMD alone, three on the PS (its 3.9 Hz, 5 % mode's transient needs
+    two)."""
     out = []
     programmed = (('signal_generator.reference.periods', 2),)
     shaken = (('signal_generator.table.periods', 2),)
