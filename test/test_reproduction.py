@@ -30,8 +30,13 @@ def test_the_cases_are_the_papers_experiments():
     assert all(dict(c.overrides)['ds_controller.servovalve'] is False for c in by_family[3])
     assert sorted(dict(c.overrides)['ds_controller.vs.f_hz'] for c in by_family[5]) == \
         [5, 5, 7, 7, 7, 10, 10]
-    # family 6: every nonlinear run has a linear twin with the same excitation and gains
-    for case in by_family[6]:
+    # family 9: the three knob settings of 3.5.2.2 on the AMD alone, K_p 0 and 9 on the PS
+    knobs = {(c.label.split(',')[0], dict(c.overrides)['/**.hydraulic.ke_knob'],
+              dict(c.overrides)['/**.hydraulic.kp_knob']) for c in by_family[9]}
+    assert {(k, p) for where, k, p in knobs if where == 'AMD alone'} == {(1, 0), (2, 5), (1, 9)}
+    assert {(k, p) for where, k, p in knobs if where == 'AMD on the PS'} == {(1, 0), (1, 9)}
+    # families 6 and 9: every nonlinear run has a linear twin with the same excitation and gains
+    for case in by_family[6] + by_family[9]:
         run, twin = dict(case.overrides), dict(case.twin)
         assert run['plant_sim.fidelity'] == 'nonlinear' and twin['plant_sim.fidelity'] == 'linear'
         assert {k: v for k, v in run.items() if k in twin and k != 'plant_sim.fidelity'} == \
@@ -206,6 +211,105 @@ def test_band_deviation_is_the_rms_of_the_magnitude_error_in_the_band():
     assert np.isnan(reproduction.band_deviation_db(r, 60, 70))
 
 
+def _second_order(freq, f_n, zeta):
+    s = 2j * np.pi * freq
+    w = 2 * np.pi * f_n
+    return w ** 2 / (s ** 2 + 2 * zeta * w * s + w ** 2)
+
+
+def test_parabolic_peak_and_resonances_find_the_modes_not_the_distortion_lines():
+    freq = np.arange(0.25, 128.0, 0.25)
+    H = _second_order(freq, 27.1, 0.14) + 0.05 * _second_order(freq, 60.0, 0.02)
+    f_peak, height = reproduction.parabolic_peak(freq, H, (15.0, 45.0))
+    fine = np.linspace(15.0, 45.0, 300001)
+    exact = np.abs(_second_order(fine, 27.1, 0.14) + 0.05 * _second_order(fine, 60.0, 0.02))
+    assert f_peak == pytest.approx(fine[np.argmax(exact)], abs=0.02)
+    assert height == pytest.approx(exact.max(), rel=1e-3)
+    assert all(np.isnan(reproduction.parabolic_peak(freq, H, (30.0, 45.0))))   # an edge
+    distorted = H * np.where((freq > 70) & (np.arange(freq.size) % 2 == 0), 10 ** (7 / 20), 1)
+    found = reproduction.resonances(freq, distorted)
+    assert found == pytest.approx([26.5, 60.0], abs=0.5)
+
+
+def _family9_pair(small_off_db=0.0, large_peak=0.9):
+    """Family 9's two AMD-alone tests at knobs (1, 0) as `model_checks` reads them: the
+    nonlinear model `small_off_db` off eq. 3.14 at 0.025 in, its peak at 0.1 in `large_peak`
+    times that at 0.025 in; eq. 3.14 the same at both amplitudes."""
+    freq = np.arange(0.25, 128.0, 0.25)
+    linear = {o: _second_order(freq, 27.0, 0.14) for o in ('lvdt', 'delta_p', 'amd_accel')}
+    out = []
+    for amplitude, off in ((0.1, 0.0), (0.025, small_off_db)):
+        model = {o: H * 10 ** (off / 20) for o, H in linear.items()}
+        out.append(_result(9, reproduction._setting(1, 0, amplitude), frf={
+            'rig': (freq, model), 'model': (freq, model), 'eq_3_14': (freq, linear)},
+            model_oil=large_peak if amplitude == 0.1 else 1.0, eq_3_14_oil=1.0))
+    return out
+
+
+def test_family9_checks_pass_and_fail_on_the_right_evidence():
+    assert [ok for *_, ok, _ in reproduction.model_checks(_family9_pair())] == [True, True]
+    # the model off the linear one at small amplitude; its peak not falling with amplitude
+    assert [ok for *_, ok, _ in reproduction.model_checks(_family9_pair(1.0))] == [False, True]
+    assert [ok for *_, ok, _ in reproduction.model_checks(_family9_pair(0.0, 1.1))] == \
+        [True, False]
+
+
+def _family9_tests(changes=None):
+    """Family 9's nine tests as `model_verdicts` reads them, with the numbers the paper
+    describes (eq. 3.14 within 1 dB of the rig, eq. 3.13 well off, the nonlinear model's
+    peak 2 dB off at K_p 0 and less as K_p grows, a discrepancy over 20-100 Hz under table
+    motion); `changes` = {label: {key: value}}."""
+    freq = np.arange(0.25, 128.0, 0.25)
+    out = []
+    for case in reproduction.model_cases():
+        knobs = reproduction._knob_text({'case': case})
+        outputs = ('lvdt', 'delta_p', 'amd_accel') + (('ps_accel',) if 'PS' in case.label
+                                                      else ())
+        H = {o: _second_order(freq, 27.0, 0.14) for o in outputs}
+        r = {'frf': {m: (freq, H) for m in reproduction.MODELS}, 'rig_oil': 1.0,
+             'rig_oil_hz': 27.0, 'rig_ps_hz': 3.9, 'eq_3_14_ps_hz': 3.9}
+        for m, err in (('model', 1.0), ('eq_3_14', 1.0), ('eq_3_13', 8.0)):
+            gap = {'(1, 0)': 2.0, '(2, 5)': 1.5, '(1, 9)': 1.2}[knobs] if m == 'model' else 0.5
+            r.update({f'{m}_oil': 10 ** (gap / 20), f'{m}_oil_hz': 27.0})
+            r.update({f'{m}_{o}_{band}_db': err for o in outputs for band in ('err', 'low')})
+            r.update({f'{m}_{o}_high_db': 6.0 for o in outputs})
+        r['eq_3_13_delta_p_err_db'] += 1.0 if '(1, 9)' in knobs else 0.0
+        r['eq_3_13_lvdt_err_db'] += 3.0 if '(1, 9)' in knobs and 'on the PS' in case.label \
+            else 0.0
+        r.update((changes or {}).get(case.label, {}))
+        out.append(_result(9, case.label, **r))
+        out[-1]['case'] = case
+    return out
+
+
+def _family9_verdicts(changes=None):
+    return [v for _s, _m, v, _c in reproduction.model_verdicts(_family9_tests(changes))]
+
+
+def test_family9_verdicts_follow_the_evidence():
+    assert _family9_verdicts() == [AGREES] * 7 + [QUALITATIVELY]     # rotation: not simulated
+    alone = reproduction._setting(1, 0)
+    # eq. 3.13 better in one output; a second resonance; the rig 2 dB off eq. 3.14
+    assert _family9_verdicts({alone: {'eq_3_13_lvdt_err_db': 0.5}})[0] == DISAGREES
+    freq = np.arange(0.25, 128.0, 0.25)
+    two = {o: _second_order(freq, 27.0, 0.14) + _second_order(freq, 70.0, 0.01)
+           for o in ('lvdt', 'delta_p', 'amd_accel')}
+    assert _family9_verdicts({alone: {'frf': {m: (freq, two) for m in reproduction.MODELS}}}
+                             )[1] == DISAGREES
+    assert _family9_verdicts({alone: {'eq_3_14_oil': 10 ** (2 / 20)}})[2] == QUALITATIVELY
+    # the nonlinear model's misfit within 1 dB, or no smaller at higher K_p
+    within = {reproduction._setting(*k): {'model_oil': 10 ** (db / 20)}
+              for k, db in (((1, 0), 0.9), ((2, 5), 0.7), ((1, 9), 0.5))}
+    assert _family9_verdicts(within)[3] == QUALITATIVELY
+    assert _family9_verdicts({alone: {'model_oil': 10 ** (1.4 / 20)}})[3] == DISAGREES
+    assert _family9_verdicts({reproduction._setting(1, 9): {'model_oil': 10 ** (1.6 / 20)}}
+                             )[4] == DISAGREES
+    # on the bearings, eq. 3.14 improving less at K_p 9 than at 0
+    assert _family9_verdicts({'AMD on the PS, knobs (1, 9), u 0.1 in': {
+        f'eq_3_13_{o}_err_db': 6.0 for o in ('lvdt', 'delta_p', 'amd_accel', 'ps_accel')}}
+        )[6] == QUALITATIVELY
+
+
 def test_family1_prediction_and_sweep_table_checks():
     rows, results = [], []
     for f, knob, e in ((5.0, 0, 0.02), (40.0, 9, 0.15)):
@@ -236,7 +340,7 @@ def test_sampled_loop_prediction_matches_a_short_linear_run():
     assert np.max(np.abs(out['H'][m] - predicted[m])) / np.max(np.abs(out['V'][m])) < 2e-3
 
 
-@pytest.mark.parametrize('argv', [['--families', '9'], ['--families', 'x'], ['--workers', '0']])
+@pytest.mark.parametrize('argv', [['--families', '11'], ['--families', 'x'], ['--workers', '0']])
 def test_bad_arguments_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         reproduction.main(argv)
@@ -270,7 +374,8 @@ def test_the_reproduction_runs_end_to_end_and_its_checks_hold(reproduced):
     assert 'FAIL' not in reproduced.report
     for name in ('fig4_7-4_9_kp0.png', 'fig4_11_kp0.png', 'fig4_13.png', 'fig4_14.png',
                  'fig4_15-4_16.png', 'fig4_19.png', 'fig4_20-4_21.png', 'fig4_24.png',
-                 'bearings_fig4_19.png', 'fig3_33.png'):
+                 'bearings_fig4_19.png', 'fig3_33.png', 'fig3_35-3_40.png', 'fig3_41.png',
+                 'fig3_48-3_52.png', 'fig3_36_amplitude.png'):
         assert (reproduced.out / 'reproduction' / name).stat().st_size > 10_000, name
     # 16 prediction checks, the sweep table, 4 saturation/peak and 4 limit-cycle checks
     assert reproduced.report.count('| pass |') >= 25
@@ -365,6 +470,35 @@ def test_table_verdicts_follow_the_evidence():
     # the PS mode moved by 10 %; no high-frequency discrepancy on the resting AMD
     assert verdicts(mode_hz=4.35)[0] == QUALITATIVELY
     assert verdicts(high_db=1.0)[4] == QUALITATIVELY
+
+
+def _db(a, b):
+    return 20 * np.log10(a / b)
+
+
+@pytest.mark.slow
+@pytest.mark.process          # the shared run: ds-reproduce, over a process pool
+def test_nonlinear_model_meets_the_linear_one_at_small_amplitude_and_loses_peak_with_it(
+        reproduced):
+    """Family 9 (3.5.2.2, Fig. 3.36). The nonlinear model without friction linearises at
+    mid-stroke to eq. 3.10, so at 0.025 in its oil-column peak is eq. 3.14's within 0.5 dB
+    and 2 %; at 0.1 in the orifice flow's gain falls with |dP| and the peak is lower than the
+    linear model's (the paper's text gives the misfit no sign: this is ours), at the same
+    frequency within 5 % ("correctly estimated"), and the misfit shrinks as K_p grows; the
+    rig (the same with 100 lb friction) has a lower peak still."""
+    small = _case(reproduced, 9, 'AMD alone, knobs (1, 0), u 0.025 in')
+    assert abs(_db(small['model_oil'], small['eq_3_14_oil'])) < 0.5
+    assert small['model_oil_hz'] == pytest.approx(small['eq_3_14_oil_hz'], rel=0.02)
+    gaps = []
+    for knobs in ('(1, 0)', '(2, 5)', '(1, 9)'):
+        run = _case(reproduced, 9, f'AMD alone, knobs {knobs}, u 0.1 in')
+        assert run['model_oil_hz'] == pytest.approx(run['eq_3_14_oil_hz'], rel=0.05), knobs
+        assert run['rig_oil'] < run['model_oil'] < run['eq_3_14_oil'], knobs
+        gaps.append(_db(run['eq_3_14_oil'], run['model_oil']))
+        # the servovalve's model fits every output better (Figs. 3.35, 3.37, 3.39)
+        for output in ('lvdt', 'delta_p', 'amd_accel'):
+            assert run[f'eq_3_14_{output}_err_db'] < run[f'eq_3_13_{output}_err_db'] - 3.0
+    assert gaps[0] > 1.0 and gaps[0] > gaps[1] > gaps[2] > 0.0
 
 
 @pytest.mark.slow
