@@ -1,12 +1,13 @@
 # SFSI open-loop protocol (section 5.3.3), case (c): superstructure 2. The laminar box shaken
 # at its base by a 3 Hz, 0.1 g harmonic as config/sfsi_rigid.yaml, and the AMD on the pile cap
 # driven open loop at the same frequency with an amplitude and a phase offset that stand for
-# a superstructure above 3 Hz: 0.8 in at 3 Hz (section 5.4), the stroke of a structure of M_t at
-# about 3.5 Hz with the cap's acceleration of the rigid case, and a phase offset to the base
-# acceleration of 27 deg, at which the stroke leads the cap's own acceleration by 162 deg, the
-# phase of a 3.5 Hz, 5 % structure's relative displacement (measured by the phase sweep
-# config/sweeps/sfsi_phase.yaml: the cap lags the base, so an offset to the base of 180 is not
-# a structure above 3 Hz; docs/sfsi.md)
+# a superstructure above 3 Hz: 0.8 in commanded (section 5.4; about 18.3 mm achieved, the
+# relative displacement of a 5 % structure of about 3.3 Hz at the rigid case's 3 Hz cap
+# acceleration), at a phase offset to the base acceleration of 27 deg, where the stroke leads
+# the cap's own steady 3 Hz acceleration by 158 deg, the phase of a 3.4 Hz, 5 % structure's
+# relative displacement (`stroke_phase_deg`, config/sweeps/sfsi_phase.yaml: the cap lags the
+# base by about 100 deg, so an offset to the base of 180 is not a structure above 3 Hz;
+# docs/sfsi.md)
 /**:
   ros__parameters:
     fs: 1024.0

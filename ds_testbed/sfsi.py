@@ -308,27 +308,43 @@ def run_csr(run):
                        ru, run.soil)
 
 
+def _steady_base_line(result):
+    """(f [Hz], mask of samples) of a harmonic base excitation at full amplitude: the
+    generator's frequency, and where the base acceleration's rms over one period is within
+    1 % of its largest (fades, pre- and post-roll left out); None for any other base."""
+    table = result.resolved.get('signal_generator', ({}, {}))[1].get('table', {})
+    if table.get('type') not in ('sine', 'harmonic'):
+        return None
+    f = float(table['frequency'])
+    period = max(1, int(round(result.fs / f)))
+    rms = np.sqrt(scipy.ndimage.uniform_filter1d(result.channel('table_accel') ** 2, period))
+    return f, rms >= 0.99 * rms.max()
+
+
 def open_loop_metrics(run):
     """What section 5.4 compares between superstructures, of one run: ``cap_accel_peak`` and
     ``soil_accel_3ft_peak`` (the layer nearest `DEPTH_3FT`) [m/s^2], ``csr_upper`` (the largest
     eq. 5.1 CSR of the layers above `UPPER_LAYER`) and ``csr_max`` (over the profile) [-]; and
-    ``stroke_phase_deg``, the AMD stroke's phase to the cap's acceleration at the base's
-    frequency (its largest spectral line) [deg, in (-180, 180], positive: the stroke leads]. A
-    passive superstructure's relative displacement leads the acceleration of its base by 0 to
-    180 degrees: near 0 well below the excitation frequency, near 180 well above it."""
+    for a harmonic base ``stroke_phase_deg``, the AMD stroke's phase to the cap's acceleration
+    at the base's frequency over its full-amplitude samples [deg, in (-180, 180], positive: the
+    stroke leads; NaN for another base]. A passive superstructure's relative displacement leads
+    the acceleration of its base by 0 to 180 degrees: near 0 well below the excitation
+    frequency, near 180 well above it."""
     r, p = run.result, run_csr(run)
-    cap, stroke = r.channel('cap_accel'), r.channel('lvdt')
-    n = len(cap)
-    f = np.fft.rfftfreq(n, 1.0 / r.fs)[int(np.argmax(np.abs(np.fft.rfft(r.channel(
-        'table_accel')))))]
-    line = np.exp(-2j * np.pi * f * np.arange(n) / r.fs)
+    cap = r.channel('cap_accel')
+    phase = math.nan
+    line = _steady_base_line(r)
+    if line is not None:
+        f, steady = line
+        k = np.flatnonzero(steady)              # Hann-weighted: no leakage of -f into f
+        e = np.hanning(k.size) * np.exp(-2j * np.pi * f * k / r.fs)
+        phase = float(np.degrees(np.angle(np.dot(r.channel('lvdt')[k], e) / np.dot(cap[k], e))))
     return {'cap_accel_peak': float(np.max(np.abs(cap))),
             'soil_accel_3ft_peak': float(np.max(np.abs(r.channel(
                 nearest_channel(r.channels, 'accel', DEPTH_3FT))))),
             'csr_upper': float(np.max(p.csr[p.layer_depth <= UPPER_LAYER])),
             'csr_max': float(np.max(p.csr)),
-            'stroke_phase_deg': float(np.degrees(np.angle(np.dot(stroke, line) /
-                                                          np.dot(cap, line))))}
+            'stroke_phase_deg': phase}
 
 
 def run_free_vibrations(run, **options):

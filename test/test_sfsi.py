@@ -85,9 +85,10 @@ def test_eq_5_1_per_layer_equals_the_hand_computation():
 
 @pytest.mark.parametrize('lead_deg', [40.0, 170.0, -60.0])
 def test_open_loop_metrics_read_the_strokes_phase_to_the_cap_not_to_the_base(lead_deg):
-    """3 Hz: the cap lags the base by 100 deg, the stroke leads the cap by `lead_deg`; the
-    layers' peaks grow with depth (`_profile_run`'s profile), so the upper layer's CSR is the
-    CSR of the deepest layer above 0.3 m."""
+    """3 Hz: the cap lags the base by 100 deg, the stroke leads the cap by `lead_deg` once the
+    base shakes (its first second, a pre-roll, has the stroke at another phase and is left
+    out); the layers' peaks grow with depth (`_profile_run`'s profile), so the upper layer's
+    CSR is the CSR of the deepest layer above 0.3 m."""
     soil = SoilParams(**SOIL)
     layers, _ = _depth_mm(soil)
     t = np.arange(int(4.0 * FS)) / FS
@@ -98,7 +99,8 @@ def test_open_loop_metrics_read_the_strokes_phase_to_the_cap_not_to_the_base(lea
                        np.sin(phase)[:, None] * a_max, np.ones((len(t), len(layers))),
                        np.zeros((len(t), len(layers))))
     run.frames[:, run.channels.index('lvdt')] = 0.02 * np.sin(
-        phase + cap_lag + math.radians(lead_deg))
+        phase + cap_lag + math.radians(lead_deg) + np.where(t < 1.0, 2.0, 0.0))
+    run.frames[t < 1.0, run.channels.index('table_accel')] = 0.0
     m = sfsi.open_loop_metrics(sfsi.sfsi_run(run, 'synthetic'))
     assert m['stroke_phase_deg'] == pytest.approx(lead_deg, abs=0.01)
     assert m['cap_accel_peak'] == pytest.approx(0.2 * G, rel=1e-4)
