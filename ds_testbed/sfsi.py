@@ -317,7 +317,8 @@ def _steady_base_line(result):
         return None
     f = float(table['frequency'])
     period = max(1, int(round(result.fs / f)))
-    rms = np.sqrt(scipy.ndimage.uniform_filter1d(result.channel('table_accel') ** 2, period))
+    mean_square = scipy.ndimage.uniform_filter1d(result.channel('table_accel') ** 2, period)
+    rms = np.sqrt(np.maximum(mean_square, 0.0))     # the running sum's rounding: not below 0
     return f, rms >= 0.99 * rms.max()
 
 

@@ -1,4 +1,5 @@
 """Parametric sweeps with the in-process runner."""
+import math
 from pathlib import Path
 
 import pytest
@@ -118,6 +119,7 @@ def test_a_laminar_box_case_has_the_numbers_chapter_5_compares(tmp_path):
     assert row['status'] == 'finished'
     expected = open_loop_metrics(sfsi_run(run_scenario(_scenario_with(base, case)), 'case'))
     assert {k: row[k] for k in expected} == expected
+    assert math.isfinite(row['stroke_phase_deg'])      # a harmonic base: the phase is read
     _write([row], [], tmp_path)
     header, values = [line.split(',') for line in
                       (tmp_path / 'results.csv').read_text().splitlines()]
