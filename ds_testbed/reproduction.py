@@ -1104,10 +1104,10 @@ def model_verdicts(results):
         f'{n} {h:+.2f} dB / {100 * x:+.1f} %' for n, h, x in zip(names, heights, shifts))
         + '; largest rms |H| err ' + ', '.join(f'{b:.1f}' for _, b in worse) + ' dB',
         verdict, '' if verdict == AGREES else
-        'the rig\'s two nonlinearities, each measured: the nonlinear model without friction '
-        'against eq. 3.14 ' + ', '.join(f"{_height_db(r, 'model', 'eq_3_14'):+.2f}"
-                                        for r in settings)
-        + ' dB (the orifice flow; at 0.025 in, knobs (1, 0): '
+        'two effects, each measured by a twin: the nonlinear model without friction against '
+        'eq. 3.14 ' + ', '.join(f"{_height_db(r, 'model', 'eq_3_14'):+.2f}" for r in settings)
+        + ' dB (its nonlinearities together; the orifice flow as the main one is argued, not '
+        'measured; at 0.025 in, knobs (1, 0): '
         f"{_height_db(small, 'model', 'eq_3_14'):+.2f} dB); the rig against it "
         + ', '.join(f"{-_height_db(r, 'model'):+.2f}" for r in settings) + ' dB (the 100 lb '
         'friction)'))
@@ -1347,7 +1347,8 @@ def table_verdicts(results):
             + ', '.join(_twin_peak(r, c) for c in r['outputs'])
             + f" (eq. 3.19's rocking; the run is eq. 3.19 within {r['twin_model_db']:.2f} dB "
             'there)', AGREES if near and own else QUALITATIVELY if own else DISAGREES,
-            '' if near or not own else f"not established (f_e = {r['rotation_hz']:g} Hz; "
+            'by construction: f_e is fitted to the paper\'s 45 Hz' if near and own else
+            '' if not own else f"not established (f_e = {r['rotation_hz']:g} Hz; "
             'without rotation the largest response there: ' + _twin_peak(r, 'ps_accel') + ')'))
         raw, low = r['levels_j2'], r['levels_j2_25hz']
         rows.append((TABLE_STATEMENTS[2], f'proof-mass against PS acceleration: J2 {raw:.1f} % '
@@ -1363,7 +1364,9 @@ def table_verdicts(results):
                      f"rad/s^2 rms, which moves the PS acceleration by J2 "
                      f"{r['ps_accel_j2_twin']:.1f} % and gives the extra peak (r and H assumed)",
                      AGREES if slight and own else QUALITATIVELY if own else DISAGREES,
-                     '' if slight and own else 'the assumed r and H (config/testbed.yaml)'))
+                     'by construction: r chosen so that a_g is "slightly different" from a_t, '
+                     'H assumed' if slight and own else 'the assumed r and H '
+                     '(config/testbed.yaml)'))
     if resting is None:
         rows.append((TABLE_STATEMENTS[4], 'not run', DISAGREES, ''))
     else:
@@ -2222,9 +2225,11 @@ def _section(family, results, out_dir, sweep_rows):
                  'eq. 3.14 and eq. 3.13 are the linear plant with and without the servovalve. '
                  'Errors: the rms over the lines of 20 log10 |H_model / H_rig|; peaks: the '
                  'oil-column peak of u -> ΔP (a_g -> ΔP when u = 0) and the PS mode of the '
-                 'ps_accel response. The paper\'s 0.2 in trips every setting on the '
-                 'program-command rate (2 m/s): the tests run at the scenario\'s 0.1 in, and '
-                 'at 0.025 in for the amplitude dependence.', '',
+                 'ps_accel response (for the resting test, whose models have no ΔP peak in '
+                 'the band, the rig\'s ΔP peak is not an oil column). The paper\'s 0.2 in '
+                 'trips every setting on the program-command rate (2 m/s; a one-off run, not a '
+                 'case of the family): the tests run at the scenario\'s 0.1 in, and at 0.025 '
+                 'in for the amplitude dependence.', '',
                  _table(['test', 'run', 'oil column [Hz]', 'peak against the rig [dB]',
                          'PS mode [Hz]', 'rms |H| err, whole band: lvdt, ΔP, accel (, PS) [dB]',
                          '1-10 Hz', 'from 20 Hz', 'J2 ΔP'],
@@ -2331,14 +2336,22 @@ VERDICT_BOUNDS = {
        f'"significantly improves": eq. 3.13 off by {DEVIATION_DB:g} dB or more, eq. 3.14 by '
        f'less; "not predicted well": more than {PEAK_DB:g} dB (qualitatively: the largest at '
        'K_p 0); a resonance: a peak of at least '
-       f'{RESONANCE_PROMINENCE:g} dB prominence; a discrepancy: an rms error of '
-       f'{DEVIATION_DB:g} dB or more.',
+       f'{RESONANCE_PROMINENCE:g} dB prominence, "only the oil column": one per response, '
+       f'within {100 * PEAK_REL:g} % of eq. 3.14\'s oil column; a discrepancy: an rms error of '
+       f'{DEVIATION_DB:g} dB or more; "become similar": the model\'s gap to eq. 3.14 smaller '
+       'at each setting in turn; "more accurate" (Fig. 3.41): a smaller rms error with eq. '
+       '3.14 in each; "much better, especially" at K_p 9: every output better (qualitatively) '
+       'and the gain larger at K_p 9 than at 0; Fig. 3.52: at most qualitatively, as the '
+       'table\'s rotation, the paper\'s cause, is off in this family.',
     10: f'The PS mode within {100 * PEAK_REL:g} % of the test without rotation (qualitatively '
         f'3 times that); the extra peak: the largest in {EXTRA_PEAK_BAND[0]:g}-'
         f'{EXTRA_PEAK_BAND[1]:g} Hz, at least {EXTRA_PEAK_DB:g} dB over the test without '
         f'rotation, within {100 * PEAK_REL:g} % of {EXTRA_PEAK_HZ:g} Hz; "very good agreement": '
-        f'J2 at most {VERY_GOOD_J2:g} %; "slightly different": rms(a_g - a_t) at most '
-        f'{100 * SLIGHT_DIFFERENCE:g} % of rms(a_t); a "discrepancy at high frequencies": the rms '
+        f'J2 at most {VERY_GOOD_J2:g} % low-passed, with the high-frequency components the raw '
+        f'J2 above it; "slightly different": rms(a_g - a_t) at most '
+        f'{100 * SLIGHT_DIFFERENCE:g} % of rms(a_t); a rotation "of significant amplitude": one '
+        f'that gives the extra peak its {EXTRA_PEAK_DB:g} dB; a "discrepancy at high '
+        'frequencies": the rms '
         f'|H| change over {HIGH_BAND[0]:g}-{HIGH_BAND[1]:g} Hz at least {DEVIATION_DB:g} dB '
         f'for every output, under 1 dB over {LOW_BAND[0]:g}-{LOW_BAND[1]:g} Hz.'}
 
