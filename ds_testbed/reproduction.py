@@ -414,16 +414,25 @@ def _time_histories(result):
     return out
 
 
+def _period_frf(result, signal, u, outputs, skip=1):
+    """The period-synchronous FRF (`periodic_frf`) of a test whose generator's `signal`
+    ('table' or 'reference') is a multisine, from the samples `u` to the channels `outputs`,
+    the first `skip` periods left out (None: all but the last)."""
+    meta = build_excitation(*result.resolved['signal_generator']).signals[signal].metadata
+    return periodic_frf(u, np.column_stack([result.channel(c) for c in outputs]),
+                        meta['period_samples'], meta['excited_bins'],
+                        meta['periods'] - 1 if skip is None else skip, result.fs,
+                        meta['first_period_start'])
+
+
 def _ps_peak(result, inp, model_input):
     """The PS mode of a characterisation test: its peak frequency [Hz] and height in the
     a_g (or u) -> PS acceleration response (period-synchronous, parabola through the three dB
     values at the top), and the K_H [N/m] of the linear model (eq. 3.16, linear bearings,
     the test's gains) whose peak is there."""
-    excitation = build_excitation(*result.resolved['signal_generator'])
-    meta = excitation.signals['table' if inp == 'table_accel' else 'reference'].metadata
     u = result.program_command if inp == 'program_command' else result.channel(inp)
-    est = periodic_frf(u, result.channel('ps_accel'), meta['period_samples'],
-                       meta['excited_bins'], 1, result.fs, meta['first_period_start'])
+    est = _period_frf(result, 'table' if inp == 'table_accel' else 'reference', u,
+                      ['ps_accel'])
     f_peak, height = parabolic_peak(est.freq, np.squeeze(est.H), PS_PEAK_BAND)
     amd, ps = testbed_models(*result.resolved['plant_sim'])
     gains = hydraulic_gains(*result.resolved['hydraulic_controller'])
@@ -558,12 +567,9 @@ def _characterisation_frf(result):
     the others are the transient): (input, freq, {output: H})."""
     excitation = build_excitation(*result.resolved['signal_generator'])
     name = 'reference' if 'reference' in excitation.signals else 'table'
-    meta = excitation.signals[name].metadata
     u = result.program_command if name == 'reference' else result.channel('table_accel')
     outputs = [c for c in ('lvdt', 'delta_p', 'amd_accel', 'ps_accel') if c in result.channels]
-    est = periodic_frf(u, np.column_stack([result.channel(c) for c in outputs]),
-                       meta['period_samples'], meta['excited_bins'], meta['periods'] - 1,
-                       result.fs, meta['first_period_start'])
+    est = _period_frf(result, name, u, outputs, skip=None)
     return ('u' if name == 'reference' else 'a_g'), est.freq, dict(zip(outputs, est.H.T))
 
 
@@ -1229,21 +1235,12 @@ def table_cases():
 
 def _table_frf(result, outputs):
     """a_g (the frame's table_accel, at the PS base) -> `outputs`, period-synchronous."""
-    meta = build_excitation(*result.resolved['signal_generator']).signals['table'].metadata
-    est = periodic_frf(result.channel('table_accel'),
-                       np.column_stack([result.channel(c) for c in outputs]),
-                       meta['period_samples'], meta['excited_bins'], 1, result.fs,
-                       meta['first_period_start'])
+    est = _period_frf(result, 'table', result.channel('table_accel'), outputs)
     return est.freq, np.asarray(est.H).reshape(est.freq.size, len(outputs))
 
 
 def _db(x):
     return 20.0 * math.log10(x) if x > 0.0 else math.nan
-
-
-def _db_rms(x, freq, band):
-    m = (freq >= band[0]) & (freq <= band[1])
-    return float(np.sqrt(np.mean(x[m] ** 2)))
 
 
 def _table_test(result, twin):
@@ -1267,8 +1264,8 @@ def _table_test(result, twin):
         out[f'{name}_peak_hz_twin'], out[f'{name}_peak_twin'] = parabolic_peak(
             freq, np.abs(H0[:, j]), EXTRA_PEAK_BAND)
         out[f'{name}_excess_db'] = float(np.interp(f, freq, excess[:, j]))
-        out[f'{name}_low_db'] = _db_rms(excess[:, j], freq, LOW_BAND)
-        out[f'{name}_high_db'] = _db_rms(excess[:, j], freq, HIGH_BAND)
+        out[f'{name}_low_db'] = rms_db_error(freq, H[:, j], H0[:, j], *LOW_BAND)
+        out[f'{name}_high_db'] = rms_db_error(freq, H[:, j], H0[:, j], *HIGH_BAND)
     ps_col = outputs.index('ps_accel')
     out['ps_mode_hz'], out['ps_mode_hz_twin'] = (
         parabolic_peak(freq, h[:, ps_col], PS_PEAK_BAND)[0] for h in (H, H0))
