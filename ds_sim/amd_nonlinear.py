@@ -29,7 +29,9 @@ import math
 import numpy as np
 
 from .amd import AMDParams
+from .kernels import AMD_CONSTANTS, amd_derivative, amd_springs, amd_substeps
 from .params import ParameterError, check_finite, check_nonnegative, check_positive
+from .soil import MasingSprings
 
 __all__ = ['AMDNonlinear', 'Mechanics', 'HydraulicCoefficients', 'hydraulic_coefficients',
            'orifice_opening', 'port_flow']
@@ -483,20 +485,15 @@ class AMDNonlinear:
         minv = np.linalg.inv(mechanics.M)
         self._minv_b, self._minv_g = minv @ mechanics.b, minv @ mechanics.g
         self._minv_c, self._minv_k = minv @ mechanics.C, minv @ mechanics.K
-        self._springs = None
-        if mechanics.hysteretic is not None:
-            R, k, _ = mechanics.hysteretic
-            self._minv_rt = minv @ R.T
-            # over each sub-step the springs' force is linearised about its start: force
-            # f_0 + k_t (d - d_0), k_t the chord stiffness of the sub-step before
-            self._spring_force, self._spring_d = np.zeros(len(k)), np.zeros(len(k))
-            self._spring_kt = np.array(k, dtype=float)
+        # over each sub-step the hysteretic springs' force is linearised about its start:
+        # f_0 + k_t (d - d_0), k_t the chord stiffness of the sub-step before (none: m = 0)
+        R, k, x_r = mechanics.hysteretic or (np.zeros((0, n)), np.zeros(0), np.zeros(0))
+        self._spring_r, self._spring_k, self._spring_ref = (np.ascontiguousarray(v, dtype=float)
+                                                            for v in (R, k, x_r))
+        self._minv_rt = minv @ R.T
+        self._spring_force, self._spring_d = np.zeros(len(k)), np.zeros(len(k))
+        self._spring_kt = np.array(k, dtype=float)
         self._check_step()
-        self._actuator = self._build_actuator()
-        self._rhs = self._build_scalar_rhs() if n == 1 else self._build_array_rhs()
-        self._simple_outputs = n == 1 and not mechanics.output_names
-        self._e0, self._acc0 = float(mechanics.e_stroke[0]), float(mechanics.accel_row[0])
-        self._accw, self._ap = float(mechanics.accel_w), params.piston_area
         self.reset()
 
     # -- public API ---------------------------------------------------------------------------
@@ -517,13 +514,11 @@ class AMDNonlinear:
             Outputs with zero inputs, ordered as `output_names`.
         """
         z = self.equilibrium() if state is None else self._check_state(state)
-        if self.mechanics.hysteretic is not None:
-            from .soil import MasingSprings          # numba: imported only when used
-            self._springs = MasingSprings(len(self._spring_force))
-            self._spring_kt[:] = self.mechanics.hysteretic[1]
-            self._advance_springs(z, first=True)
-        self._z = z                      # array state (n > 1)
-        self._zs = list(map(float, z))   # float state of the n = 1 fast path
+        self._springs = MasingSprings(len(self._spring_force))
+        self._spring_kt[:] = self._spring_k
+        self._kernel = self._kernel_arguments()
+        amd_springs(z, self._kernel[2], MasingSprings.MEMORY, True)
+        self._z = np.array(z, dtype=float)
         self.time = 0.0
         self.saturated = 0
         return self.outputs(z, (0.0, 0.0))
@@ -531,7 +526,7 @@ class AMDNonlinear:
     @property
     def state(self):
         """Copy of the current state vector."""
-        return np.array(self._zs) if self.n == 1 else self._z.copy()
+        return self._z.copy()
 
     def step(self, inputs):
         """Advance one sample: inputs held (ZOH), RK4 over `substeps`; outputs at the new sample.
@@ -548,47 +543,12 @@ class AMDNonlinear:
             Outputs at t + 1/fs, ordered as `output_names`.
         """
         uc, w = self._check_inputs(inputs)
-        rhs, h = self._rhs, self._h
-        hh, h6 = 0.5 * h, h / 6.0
         self.time += 1.0 / self.fs
-        if self.n == 1:
-            z0, z1, z2, z3, z4 = self._zs
-            for _ in range(self.substeps):
-                a0, a1, a2, a3, a4 = rhs(z0, z1, z2, z3, z4, uc, w)
-                b0, b1, b2, b3, b4 = rhs(z0 + hh * a0, z1 + hh * a1, z2 + hh * a2,
-                                         z3 + hh * a3, z4 + hh * a4, uc, w)
-                c0, c1, c2, c3, c4 = rhs(z0 + hh * b0, z1 + hh * b1, z2 + hh * b2,
-                                         z3 + hh * b3, z4 + hh * b4, uc, w)
-                d0, d1, d2, d3, d4 = rhs(z0 + h * c0, z1 + h * c1, z2 + h * c2,
-                                         z3 + h * c3, z4 + h * c4, uc, w)
-                z0 += h6 * (a0 + 2.0 * (b0 + c0) + d0)
-                z1 += h6 * (a1 + 2.0 * (b1 + c1) + d1)
-                z2 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
-                z3 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
-                z4 += h6 * (a4 + 2.0 * (b4 + c4) + d4)
-            if not math.isfinite(z0 + z1 + z2 + z3 + z4):
-                self._diverged()
-            self._zs = [z0, z1, z2, z3, z4]
-            if self._simple_outputs:
-                dp = z2 - z3
-                acc = rhs(z0, z1, z2, z3, z4, uc, w)[1]
-                return np.array((self._e0 * z0, dp, self._acc0 * acc + self._accw * w,
-                                 -self._ap * dp))
-            return self._outputs_array(np.array(self._zs), uc, w)
-        z = self._z
-        springs = self._springs is not None
-        for _ in range(self.substeps):
-            k1 = rhs(z, uc, w)
-            k2 = rhs(z + hh * k1, uc, w)
-            k3 = rhs(z + hh * k2, uc, w)
-            k4 = rhs(z + h * k3, uc, w)
-            z = z + h6 * (k1 + 2.0 * (k2 + k3) + k4)
-            if springs:
-                self._advance_springs(z)
-        if not np.all(np.isfinite(z)):
+        z, y = self._z.copy(), np.empty(len(self.output_names))
+        if not amd_substeps(z, uc, w, self._h, self.substeps, *self._kernel, y):
             self._diverged()
         self._z = z
-        return self._outputs_array(z, uc, w)
+        return y
 
     def derivatives(self, state, inputs):
         """Right-hand side of the state equation (eq. 3.4 with mechanics, valve, friction, stops).
@@ -605,15 +565,17 @@ class AMDNonlinear:
         """
         z = self._check_state(state)
         uc, w = self._check_inputs(inputs, count=False)
-        if self.n == 1:
-            return np.array(self._rhs(*z.tolist(), uc, w))
-        return self._rhs(z, uc, w)
+        out = np.empty(z.size)
+        amd_derivative(z, uc, w, *self._kernel[:3], out)
+        return out
 
     def outputs(self, state, inputs):
         """Outputs (`output_names`) for a state and inputs (inputs enter amd_accel only)."""
         z = self._check_state(state)
         uc, w = self._check_inputs(inputs, count=False)
-        return self._outputs_array(z, uc, w)
+        y = np.empty(len(self.output_names))
+        amd_substeps(z.copy(), uc, w, self._h, 0, *self._kernel, y)
+        return y
 
     def seal_friction(self, state=None):
         """The part of the friction inside the actuator (``params.seal_friction``, between the
@@ -630,24 +592,9 @@ class AMDNonlinear:
     def bearing_dissipated(self):
         """Energy the hysteretic springs have dissipated so far [J] (the area of their closed
         loops, `ds_sim.soil.MasingSprings.dissipated`); 0 without them."""
-        return 0.0 if self._springs is None else float(np.sum(self._springs.dissipated))
+        return float(np.sum(self._springs.dissipated))
 
     # -- internals ----------------------------------------------------------------------------
-
-    def _advance_springs(self, z, first=False):
-        """Move the hysteretic springs to the deformations of state z. Over the next sub-step
-        the right-hand side takes their force as f_0 + k_t (d - d_0) about this point, k_t the
-        chord stiffness of the sub-step just done (second order in the sub-step but at a
-        reversal, where the chord is the branch before it for one sub-step)."""
-        R, k, x_r = self.mechanics.hysteretic
-        d = R @ z[:self.n]
-        f = self._springs.advance(d, k, x_r)
-        if not first:
-            move = d - self._spring_d
-            moved = np.abs(move) > 1e-12 * x_r
-            self._spring_kt[moved] = np.clip((f - self._spring_force)[moved] / move[moved],
-                                             0.0, k[moved])
-        self._spring_force[:], self._spring_d[:] = f, d
 
     def _check_inputs(self, inputs, count=True):
         try:
@@ -708,119 +655,38 @@ class AMDNonlinear:
                 f'>= {need} at fs = {self.fs} Hz: the fastest mode of the model, |lambda| = '
                 f'{lam:.4g} rad/s, needs |lambda| h <= {_RK4_LIMIT} for the fixed-step RK4')
 
-    def _build_actuator(self):
-        """The hydraulic actuator on Python floats: (P_1', P_2', spool', F_act).
-
-        Arguments (x, xd, p1, p2, s, uc): stroke [m], stroke rate [m/s], chamber pressures
-        [Pa], spool and (clipped) valve command [V]. Plain floats and closure constants, no
-        numpy: this is called 4 * substeps times per sample.
-        """
-        p, hc = self.params, self.coefficients
-        ap, kap, kl = p.piston_area, hc.bulk_modulus, hc.leakage
-        v_mid, v_min = p.piston_area * p.mid_stroke + hc.dead_volume, hc.min_volume
-        ps, pr, pt2 = p.supply_pressure, p.return_pressure, hc.transition_pressure ** 2
-        inv_u, half_n = 1.0 / hc.full_opening, hc.saturation_order // 2
-        inv_n, c4 = -1.0 / hc.saturation_order, 4.0 * hc.underlap ** 2
-        kvn, alpha = hc.valve_coefficient * 0.5 / hc.opening_scale, p.alpha_s
-        fc = p.friction_force if self.friction else 0.0
-        inv_veps, xs = 1.0 / self.friction_velocity, self.stop_position
-        ks, cs = self.stop_stiffness, self._stop_c
-        sqrt, tanh = math.sqrt, math.tanh
-
-        def actuator(x, xd, p1, p2, s, uc):
-            v1 = v_mid + ap * x
-            v2 = v_mid - ap * x
-            if v1 < v_min:
-                v1 = v_min
-            if v2 < v_min:
-                v2 = v_min
-            # a_o(+-s) = (big +- sig)/(2N), sig the stroke-limited spool (orifice_opening)
-            r = s * inv_u
-            sig = s * (1.0 + (r * r) ** half_n) ** inv_n
-            big = sqrt(sig * sig + c4)
-            # regularised roots r(dP) of the four port drops (port_flow)
-            d = ps - p1
-            r_s1 = d * (d * d + pt2) ** -0.25
-            d = p1 - pr
-            r_1r = d * (d * d + pt2) ** -0.25
-            d = ps - p2
-            r_s2 = d * (d * d + pt2) ** -0.25
-            d = p2 - pr
-            r_2r = d * (d * d + pt2) ** -0.25
-            # valve flows into chambers 1 and 2 (eq. 3.1), leakage, piston displacement
-            q1 = kvn * (big * (r_s1 - r_1r) + sig * (r_s1 + r_1r))
-            q2 = kvn * (big * (r_s2 - r_2r) - sig * (r_s2 + r_2r))
-            leak = kl * (p1 - p2)
-            disp = ap * xd
-            force = ap * (p1 - p2)
-            if fc:
-                force -= fc * tanh(xd * inv_veps)
-            if x > xs:
-                stop = ks * (x - xs) + cs * xd
-                if stop > 0.0:
-                    force -= stop
-            elif x < -xs:
-                stop = ks * (-xs - x) - cs * xd
-                if stop > 0.0:
-                    force += stop
-            return (kap / v1 * (q1 - leak - disp), kap / v2 * (q2 + leak + disp),
-                    alpha * (uc - s), force)
-
-        return actuator
-
-    def _build_scalar_rhs(self):
-        """The n = 1 right-hand side on floats: (q', q'', P_1', P_2', spool')."""
-        actuator = self._actuator
-        mech = self.mechanics
-        e, bm, gm = float(mech.e_stroke[0]), float(self._minv_b[0]), float(self._minv_g[0])
-        cm, km = float(self._minv_c[0, 0]), float(self._minv_k[0, 0])
-
-        def rhs(q, qd, p1, p2, s, uc, w):
-            dp1, dp2, ds, force = actuator(e * q, e * qd, p1, p2, s, uc)
-            return qd, bm * force + gm * w - cm * qd - km * q, dp1, dp2, ds
-
-        return rhs
-
-    def _build_array_rhs(self):
-        """The n > 1 right-hand side on a state array."""
-        actuator, n = self._actuator, self.n
-        mech = self.mechanics
-        # mechanics in first-order form [q; q']' = A_m [q; q'] + b_m F_act + g_m w
-        A_m = np.block([[np.zeros((n, n)), np.eye(n)], [-self._minv_k, -self._minv_c]])
-        b_m = np.concatenate([np.zeros(n), self._minv_b])
-        g_m = np.concatenate([np.zeros(n), self._minv_g])
-        E = np.zeros((2, 2 * n))
-        E[0, :n] = E[1, n:] = mech.e_stroke                  # [x, x'] = E [q; q']
-
-        def rhs(z, uc, w):
-            zm = z[:2 * n]
-            x, xd = (E @ zm).tolist()
-            p1, p2, s = z[2 * n:].tolist()
-            dp1, dp2, ds, force = actuator(x, xd, p1, p2, s, uc)
-            out = np.empty(2 * n + 3)
-            out[:2 * n] = A_m @ zm + b_m * force + g_m * w
-            out[2 * n:] = dp1, dp2, ds
-            return out
-
-        if mech.hysteretic is None:
-            return rhs
-        linear, minv_rt, R = rhs, self._minv_rt, mech.hysteretic[0]
-        f0, d0, kt = self._spring_force, self._spring_d, self._spring_kt     # in place
-
-        def rhs_springs(z, uc, w):
-            out = linear(z, uc, w)
-            out[n:2 * n] -= minv_rt @ (f0 + kt * (R @ z[:n] - d0))
-            return out
-
-        return rhs_springs
-
-    def _outputs_array(self, z, uc, w):
-        n, mech = self.n, self.mechanics
-        zdot = np.array(self._rhs(*z.tolist(), uc, w)) if n == 1 else self._rhs(z, uc, w)
-        q, qd, qdd = z[:n], z[n:2 * n], zdot[n:2 * n]
-        dp = z[2 * n] - z[2 * n + 1]
-        y = [float(mech.e_stroke @ q), dp, float(mech.accel_row @ qdd) + mech.accel_w * w,
-             -self.params.piston_area * dp]
-        if mech.output_names:
-            y.extend(mech.output_matrix @ np.concatenate([q, qd, qdd]) + mech.output_w * w)
-        return np.array(y, dtype=float)
+    def _kernel_arguments(self):
+        """`ds_sim.kernels.amd_substeps`' arguments after (z, uc, w, h, steps): hyd, mech,
+        springs (this block's arrays, which the kernels change in place), limit, outputs."""
+        p, hc, mech, n = self.params, self.coefficients, self.mechanics, self.n
+        hyd = dict(
+            piston_area=p.piston_area, bulk_modulus=hc.bulk_modulus, leakage=hc.leakage,
+            mid_volume=hc.mid_volume, min_volume=hc.min_volume,
+            supply_pressure=p.supply_pressure, return_pressure=p.return_pressure,
+            transition_pressure_squared=hc.transition_pressure ** 2,
+            inverse_full_opening=1.0 / hc.full_opening,
+            half_saturation_order=hc.saturation_order // 2,
+            minus_inverse_order=-1.0 / hc.saturation_order,
+            four_underlap_squared=4.0 * hc.underlap ** 2,
+            half_valve_coefficient_per_scale=hc.valve_coefficient * 0.5 / hc.opening_scale,
+            alpha_s=p.alpha_s, friction_force=p.friction_force if self.friction else 0.0,
+            inverse_friction_velocity=1.0 / self.friction_velocity,
+            stop_position=self.stop_position, stop_stiffness=self.stop_stiffness,
+            stop_damping_coefficient=self._stop_c)
+        hyd = np.array([hyd[name] for name in AMD_CONSTANTS], dtype=float)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-self._minv_k, -self._minv_c]])
+        b = np.concatenate([np.zeros(n), self._minv_b])
+        g = np.concatenate([np.zeros(n), self._minv_g])
+        # y = Y [q; q'; q''; dP] + y_w w: lvdt = e.q, delta_p, amd_accel = accel_row.q'' +
+        # accel_w w, force = -A_p dP, then the mechanics' own outputs
+        rows = len(self.output_names)
+        Y, y_w = np.zeros((rows, 3 * n + 1)), np.zeros(rows)
+        Y[0, :n], Y[1, 3 * n], Y[3, 3 * n] = mech.e_stroke, 1.0, -p.piston_area
+        Y[2, 2 * n:3 * n], y_w[2] = mech.accel_row, mech.accel_w
+        Y[4:, :3 * n], y_w[4:] = mech.output_matrix, mech.output_w
+        masing = self._springs
+        springs = (self._minv_rt, self._spring_r, self._spring_force, self._spring_kt,
+                   self._spring_d, self._spring_k, self._spring_ref, masing.state,
+                   masing.reversals, masing.memory)
+        return hyd, (A, b, g, np.array(mech.e_stroke, dtype=float)), springs, \
+            MasingSprings.MEMORY, (Y, y_w)

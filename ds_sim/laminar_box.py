@@ -31,8 +31,8 @@ Integration: one explicit central-difference (velocity Verlet) step of the soil,
 per sub-step, `substeps` per sample, checked against every mode (`ds_sim.soil.check_substeps`);
 the AMD advances one sub-step with the cap acceleration of the previous sub-step, and its
 force is held over the sub-step (a staggered coupling, one sub-step of lag). The sub-steps run
-in the compiled kernels of `ds_sim.soil`, the linear AMD's state-space step with them; the
-nonlinear AMD is Python, stepped between them.
+in the compiled kernels of `ds_sim.kernels`, the linear AMD's state-space step with them; the
+nonlinear AMD (its own compiled RK4) is stepped between them.
 """
 import dataclasses
 import math

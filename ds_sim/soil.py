@@ -28,17 +28,19 @@ gamma = (u_above - u_below) / h, stress tau, force F = tau A:
 
 Integration: explicit central differences (velocity Verlet) at `substeps` per sample; the step
 is checked against every mode at the start (`check_substeps`). The sub-steps and the Masing
-rules are compiled (numba): see "the compiled kernels" below.
+rules are compiled (numba, `ds_sim.kernels`).
 """
 import dataclasses
 import math
 
-import numba
 import numpy as np
 import scipy.optimize
 
 from .params import ParameterError, TestbedSection, check_nonnegative, check_positive, check_range
 from .units import G
+from .kernels import (_DIRECTION, _DISSIPATED, _F, _K, _X, _X_REF, elastic_forces,
+                      masing_advance, masing_backbone, masing_deformation, verlet_substeps,
+                      viscous_forces)
 
 __all__ = ['SoilParams', 'SoilColumn', 'profile', 'MasingSprings', 'check_substeps',
            'cyclic_stress_ratio', 'cycles_to_liquefaction', 'ru_alpha_for', 'overburden',
@@ -209,259 +211,6 @@ def check_substeps(mass, stiffness, damping, fs, substeps):
                              f'{w[worst] / 2 / math.pi:.4g} Hz (explicit integration)')
 
 
-# ---------------------------------------------------------------- the compiled kernels
-# The sub-step loop of the column, and of the pile group tied to it (`ds_sim.laminar_box`),
-# is small arithmetic on a few dozen springs: numba compiles it (issue 19). These functions
-# are its only implementation; with NUMBA_DISABLE_JIT=1 they run as plain Python, slowly, for
-# debugging. They are all in this file because numba's cache notices a change of the file of
-# the function it compiled, not of the functions that one calls. The cache is __pycache__
-# beside this file, or the user's cache directory where that is read-only (NUMBA_CACHE_DIR
-# chooses another). `SoilColumn.reset` and `LaminarBox.reset` run the sub-step kernel (for no
-# sub-step), so a compile happens when a column or a box is built, never in its loop. They
-# release the GIL (nogil): plant_sim's tick thread steps the box while its executor runs.
-_X, _F, _DIRECTION, _DISSIPATED, _HYSTERESIS, _K, _X_REF = range(7)   # MasingSprings.state
-_LENGTH, _G_MAX, _GAMMA_REF, _SIGMA, _DAMPING = range(5)     # per spring of the column
-_AREA, _N_EXP, _ALPHA, _BETA, _RU_MAX, _FRICTION, _V_EPS = range(7)   # the column's scalars
-_PY_K, _PY_REF, _PY_C = range(3)                             # per p-y spring
-_INPUT, _VISCOUS, _SOIL, _PY = range(4)                      # energies [J]
-_jit = numba.njit(cache=True, nogil=True)
-
-
-@_jit
-def _backbone(x, k, x_ref, shape):
-    """f = k x_r b(x / x_r), b(s) = s / (1 + |s|) (shape 0, hyperbolic) or tanh s (1)."""
-    s = x / x_ref
-    return k * x_ref * (s / (1.0 + abs(s)) if shape == 0 else math.tanh(s))
-
-
-@_jit
-def _inverse(y, shape):
-    """b^-1(y); NaN beyond the strength (|y| >= 1)."""
-    if not abs(y) < 1.0:
-        return math.nan
-    return y / (1.0 - abs(y)) if shape == 0 else math.atanh(y)
-
-
-@_jit
-def _reverse(i, new, by_force, state, count, memory, limit):
-    """Spring i's memory of reversals, in place, as it moves from its state to `new` (a
-    deformation, or a force if `by_force`): a reversal is pushed (ignored when `limit` are
-    held: the spring retraces its curve), then the loops the move closes are unwound."""
-    move = np.sign(new - state[_F if by_force else _X, i])
-    c, direction = count[i], state[_DIRECTION, i]
-    if move != 0.0:
-        if direction != 0.0 and move != direction:
-            if c == limit:
-                move = direction
-            else:
-                memory[0, i, c], memory[1, i, c] = state[_X, i], state[_F, i]
-                c += 1
-        direction = move
-    values = memory[1 if by_force else 0, i]
-    while c >= 1:            # past the reversal before (the only one: past its mirror image)
-        before = values[c - 2] if c >= 2 else -values[0]
-        if not direction * (new - before) > 0.0:
-            break
-        c = max(c - 2, 0)
-    count[i], state[_DIRECTION, i] = c, direction
-
-
-@_jit
-def _curve(x, k, x_ref, c, x_rev, f_rev, shape):
-    """The force at x on the branch after c reversals: the backbone, or from the last reversal
-    the backbone scaled by 2."""
-    if c == 0:
-        return _backbone(x, k, x_ref, shape)
-    return f_rev[c - 1] + 2.0 * _backbone(0.5 * (x - x_rev[c - 1]), k, x_ref, shape)
-
-
-@_jit
-def _advance(i, x, k, x_ref, state, count, memory, limit, shape):
-    """`MasingSprings.advance` of spring i; returns its force."""
-    _reverse(i, x, False, state, count, memory, limit)
-    c, x_rev, f_rev = count[i], memory[0, i], memory[1, i]
-    k_was, x_ref_was = state[_K, i], state[_X_REF, i]
-    if math.isnan(k_was) or (k == k_was and x_ref == x_ref_was):       # first, or the same
-        k_was, x_ref_was = k, x_ref
-        f = f_was = _curve(x, k, x_ref, c, x_rev, f_rev, shape)
-    else:                      # the remembered reversals follow the degradation
-        f_was = _curve(x, k_was, x_ref_was, c, x_rev, f_rev, shape)
-        scale_x, scale_f = x_ref / x_ref_was, k * x_ref / (k_was * x_ref_was)
-        for j in range(c):
-            x_rev[j] *= scale_x
-            f_rev[j] *= scale_f
-        f = _curve(x, k, x_ref, c, x_rev, f_rev, shape)
-    x_before, f_before = state[_X, i], state[_F, i]
-    work = 0.5 * (f_was + f_before) * (x - x_before)
-    stored = 0.5 * (f_was * f_was - f_before * f_before) / k_was
-    state[_HYSTERESIS, i] += work - stored
-    state[_DISSIPATED, i] = max(state[_DISSIPATED, i], state[_HYSTERESIS, i])
-    state[_X, i], state[_F, i], state[_K, i], state[_X_REF, i] = x, f, k, x_ref
-    return f
-
-
-@_jit
-def _advances(x, k, x_ref, state, count, memory, limit, shape):
-    f = np.empty(x.size)
-    for i in range(x.size):
-        f[i] = _advance(i, x[i], k[i], x_ref[i], state, count, memory, limit, shape)
-    return f
-
-
-@_jit
-def _deformations(f, k, x_ref, state, count, memory, limit, shape):
-    """`MasingSprings.deformation`; changes the state passed (a copy)."""
-    x = np.empty(f.size)
-    for i in range(f.size):
-        _reverse(i, f[i], True, state, count, memory, limit)
-        c, strength = count[i], k[i] * x_ref[i]
-        if c == 0:
-            x[i] = x_ref[i] * _inverse(f[i] / strength, shape)
-        else:
-            x[i] = memory[0, i, c - 1] + 2.0 * (x_ref[i] * _inverse(
-                0.5 * (f[i] - memory[1, i, c - 1]) / strength, shape))
-    return x
-
-
-@_jit
-def _at(matrix, i, x):
-    """Row i of a sparse `matrix` (`_sparse`) times x."""
-    columns, weights = matrix
-    total = 0.0
-    for k in range(columns.shape[1]):
-        total += weights[i, k] * x[columns[i, k]]
-    return total
-
-
-@_jit
-def _spread(force, p, nodes, soil_at, n):
-    """Adds to `force` the p-y springs' forces p: -p on their pile nodes, p on the n soil
-    layers, interpolated (`soil_at` @ x: the soil's x at the springs)."""
-    columns, weights = soil_at
-    on_layer = np.zeros(n)
-    for i in range(nodes.size):
-        force[nodes[i]] -= p[i]
-        for k in range(columns.shape[1]):
-            on_layer[columns[i, k]] += weights[i, k] * p[i]
-    for j in range(n):
-        force[j] += on_layer[j]
-
-
-@_jit
-def elastic_forces(q, force, column, piles, limit, nonlinear, energy):
-    """Forces on the DOFs (the soil layers top first, then the pile nodes) of the soil
-    springs, the pile beam and the p-y springs at displacements q, the hysteretic states and
-    r_u advanced to q (`SoilColumn`, `ds_sim.laminar_box.LaminarBox`)."""
-    soil, props, ru, springs, count, memory = column
-    pile_k, soil_at, springs_at, nodes, ties, py, py_count, py_memory = piles
-    n, area, work = ru.size, props[_AREA], 0.0
-    for j in range(n):                   # gamma = (u_above - u_below) / h, the base 0
-        gamma = (q[j] - (q[j + 1] if j + 1 < n else 0.0)) / soil[_LENGTH, j]
-        gamma_before, tau_before = springs[_X, j], springs[_F, j]
-        if nonlinear:                    # degraded by r_u: G sqrt(1 - r_u), (1 - r_u)^n
-            effective = 1.0 - ru[j]
-            tau = _advance(j, gamma, soil[_G_MAX, j] * math.sqrt(effective),
-                           soil[_GAMMA_REF, j] * effective ** props[_N_EXP],
-                           springs, count, memory, limit, 0)
-            energy_ratio = springs[_DISSIPATED, j] / soil[_SIGMA, j]  # as numpy: 0.5 by sqrt
-            ru[j] = min(props[_ALPHA] * (math.sqrt(energy_ratio) if props[_BETA] == 0.5 else
-                                         energy_ratio ** props[_BETA]), props[_RU_MAX])
-        else:
-            tau = soil[_G_MAX, j] * gamma
-            springs[_X, j], springs[_F, j] = gamma, tau
-        work += 0.5 * (tau + tau_before) * (gamma - gamma_before) * area * soil[_LENGTH, j]
-    energy[_SOIL] += work
-    for j in range(n):                   # spring j pulls mass j back and mass j + 1 along
-        force[j] = -(springs[_F, j] * area)
-        if j > 0:
-            force[j] += springs[_F, j - 1] * area
-    for i in range(pile_k.shape[0]):          # the beam: - K q
-        bending = 0.0
-        for j in range(pile_k.shape[0]):
-            bending += pile_k[i, j] * q[n + j]
-        force[n + i] = -bending
-    work = 0.0
-    for i in range(nodes.size):          # y = pile - soil at the node
-        y = q[nodes[i]] - _at(soil_at, i, q)
-        y_before, p_before = py[_X, i], py[_F, i]
-        if nonlinear:                    # k degraded by the local (1 - r_u)
-            effective = 1.0 - _at(springs_at, i, ru)
-            p = _advance(i, y, ties[_PY_K, i] * effective, ties[_PY_REF, i], py, py_count,
-                         py_memory, limit, 1)
-        else:
-            p = ties[_PY_K, i] * y
-            py[_X, i], py[_F, i] = y, p
-        work += 0.5 * (p + p_before) * (y - y_before)
-    energy[_PY] += work
-    _spread(force, py[_F], nodes, soil_at, n)
-
-
-@_jit
-def _viscous(v, force, column, piles):
-    """Damping forces on the DOFs at velocities v, into `force`: the p-y dashpots, and in the
-    soil -beta K_0 dv (stiffness-proportional on the small-strain stiffness) and the
-    laminates' friction F tanh(dv / v_eps) per interface."""
-    soil, props = column[0], column[1]
-    soil_at, nodes, ties = piles[1], piles[3], piles[4]
-    force[:] = 0.0
-    dashpot = np.empty(nodes.size)
-    for i in range(nodes.size):
-        dashpot[i] = ties[_PY_C, i] * (v[nodes[i]] - _at(soil_at, i, v))
-    _spread(force, dashpot, nodes, soil_at, soil.shape[1])
-    pulled = 0.0                         # the interface above's force on this layer
-    for j in range(soil.shape[1]):
-        dv = v[j] - (v[j + 1] if j + 1 < soil.shape[1] else 0.0)
-        interface = soil[_DAMPING, j] * dv
-        if props[_FRICTION] != 0.0:
-            interface += props[_FRICTION] * math.tanh(dv / props[_V_EPS])
-        force[j] += -interface + pulled if j > 0 else -interface
-        pulled = interface
-
-
-@_jit
-def verlet_substeps(steps, a_g, command, cap_load, q, v, elastic, accel, mass, dt, column,
-                    piles, actuator, limit, nonlinear, energy):
-    """`steps` explicit central-difference (velocity Verlet) steps of
-    m q'' = F(q) + F_v(q') + load, load = -m a_g held, and on the DOF `cap` of the `actuator`
-    (`kernel_actuator`) the reaction of its proof mass, -M_t a_proof: of its linear model,
-    stepped first with `command` and the cap's acceleration of the step before, or without
-    one -`cap_load`, held. q, v, `elastic` (F at q) and `accel` (the absolute accelerations)
-    change in place; the work of the load and the viscous dissipation add to `energy`."""
-    ab, output, x, cap, proof_mass = actuator
-    n, states = q.size, x.size
-    load, damping, v_half, dq = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    xu = np.empty(states + 2)
-    for i in range(n):
-        load[i] = -mass[i] * a_g
-    for _ in range(steps):
-        if cap >= 0:
-            if states > 0:               # x <- [A_d B_d] [x; command, a_cap]
-                xu[:states], xu[states], xu[states + 1] = x, command, accel[cap]
-                for i in range(states):
-                    x[i] = 0.0
-                    for j in range(states + 2):
-                        x[i] += ab[i, j] * xu[j]
-                cap_load = proof_mass * _at((np.arange(states).reshape(1, -1),
-                                             output.reshape(1, -1)), 0, x)
-            load[cap] = -mass[cap] * a_g - cap_load
-        _viscous(v, damping, column, piles)
-        for i in range(n):
-            v_half[i] = v[i] + 0.5 * dt * (elastic[i] + damping[i] + load[i]) / mass[i]
-            moved = q[i] + dt * v_half[i]
-            dq[i], q[i] = moved - q[i], moved
-        elastic_forces(q, elastic, column, piles, limit, nonlinear, energy)
-        _viscous(v_half, damping, column, piles)
-        supplied, dissipated = 0.0, 0.0
-        for i in range(n):
-            total = elastic[i] + damping[i] + load[i]
-            v[i] = v_half[i] + 0.5 * dt * total / mass[i]
-            accel[i] = total / mass[i] + a_g
-            supplied += load[i] * dq[i]
-            dissipated -= damping[i] * dq[i]
-        energy[_INPUT] += supplied
-        energy[_VISCOUS] += dissipated
-
-
 def kernel_actuator(cap=-1, proof_mass=0.0, plant=None, output=0):
     """The kernels' `actuator`: on the DOF `cap` (none if < 0), of `proof_mass` [kg], its
     accelerations the `output` of a `ds_sim.blocks.LinearPlant` of inputs (command, the cap's
@@ -533,7 +282,7 @@ class MasingSprings:
 
     def backbone(self, x, k, x_ref):
         """The backbone's force at a deformation x (scalars)."""
-        return _backbone(x, k, x_ref, self.shape)
+        return masing_backbone(x, k, x_ref, self.shape)
 
     def _per_spring(self, *values):
         return (np.array(np.broadcast_to(v, self.reversals.shape), dtype=float) for v in values)
@@ -542,7 +291,7 @@ class MasingSprings:
         """The deformations at which the springs, moving from their present state, carry the
         forces f; NaN where f is beyond the strength k x_ref of the curve (the state is not
         changed: `advance` to the result)."""
-        return _deformations(*self._per_spring(f, k, x_ref), self.state.copy(),
+        return masing_deformation(*self._per_spring(f, k, x_ref), self.state.copy(),
                              self.reversals.copy(), self.memory.copy(), self.MEMORY, self.shape)
 
     def advance(self, x, k, x_ref):
@@ -550,7 +299,7 @@ class MasingSprings:
         The step's dissipation is measured on the curve of the previous k and x_ref: the drop
         of force when the caller degrades the spring releases stored energy, which is not
         hysteresis (counting it would feed pore pressure with its own softening)."""
-        return _advances(*self._per_spring(x, k, x_ref), self.state, self.reversals,
+        return masing_advance(*self._per_spring(x, k, x_ref), self.state, self.reversals,
                          self.memory, self.MEMORY, self.shape)
 
 
@@ -652,7 +401,7 @@ class SoilColumn:
         """Per layer (top first): relative displacement [m], absolute acceleration [m/s^2],
         shear stress at the interface below [Pa], r_u [-]."""
         damping = np.empty(len(self.mass))
-        _viscous(self.v, damping, self.kernel_column, self._piles)
+        viscous_forces(self.v, damping, self.kernel_column, self._piles)
         return {'displacement': self.u.copy(),
                 'acceleration': (self._force + damping) / self.mass,
                 'shear_stress': self.springs.f, 'ru': self.ru.copy()}

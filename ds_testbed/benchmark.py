@@ -354,7 +354,7 @@ def box_section(tmp, when=''):
         'the load average {:.1f} and {:.1f}. '.format(*(x for pair in zip(*speed) for x in pair)) +
         f'`config/{BOX.name}`: {test_s:.1f} s of test, soil (31 layers), six piles and '
         'the cap at 12 sub-steps per sample, the AMD, the MTS loop and the DS controller (off); '
-        'the sub-steps in compiled kernels (numba, `ds_sim/soil.py`).', '',
+        'the sub-steps in compiled kernels (numba, `ds_sim/kernels.py`).', '',
         '| how | real-time factor | wall time | per sample | target |', '|---|---|---|---|---|',
         f'| in-process runner (no ROS), fastest of 3 | {rtf:.2f}x | {wall:.2f} s | '
         f'{wall / (test_s * 1024) * 1e6:.0f} us | >= 4x |',

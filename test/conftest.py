@@ -35,7 +35,9 @@ def _hold_free_domain():
                        'set ROS_DOMAIN_ID')
 
 
-if not os.environ.get('ROS_DOMAIN_ID'):
+# a pytest-xdist worker takes a domain of its own even when one is set: the workers' graphs
+# run at the same time and must not see each other's topics
+if not os.environ.get('ROS_DOMAIN_ID') or os.environ.get('PYTEST_XDIST_WORKER'):
     os.environ['ROS_DOMAIN_ID'], _DOMAIN_LOCK = _hold_free_domain()    # held until we exit
 os.environ.setdefault('MPLBACKEND', 'Agg')
 # every process the suite starts inherits this mark: the session fixture below finds leftovers

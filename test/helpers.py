@@ -9,6 +9,7 @@ The suite's session fixture (`conftest.py`) checks that nothing it started is le
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -87,6 +88,17 @@ def run(cmd, timeout, **kwargs):
             raise AssertionError(f'{cmd} still running after {timeout} s (killed)\n'
                                  f'{out}\n{err}') from None
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def uncompiled(code, inputs, tmp_path, timeout=600):
+    """The outputs of `code` (Python reading an input array from the .npy file sys.argv[1]
+    and saving its outputs to sys.argv[2]) run in a process of its own with the compiled
+    kernels uncompiled (NUMBA_DISABLE_JIT=1, `ds_sim.kernels`)."""
+    np.save(tmp_path / 'inputs.npy', inputs)
+    out = run([sys.executable, '-c', code, tmp_path / 'inputs.npy', tmp_path / 'outputs.npy'],
+              timeout, env={**os.environ, 'NUMBA_DISABLE_JIT': '1'})
+    assert out.returncode == 0, out.stderr
+    return np.load(tmp_path / 'outputs.npy')
 
 
 def ds_test(*args, timeout=600, env=None):

@@ -11,7 +11,10 @@ from ds_sim.amd import AMDParams, amd_linear, amd_open_loop, close_hydraulic_loo
     oil_column_frequency
 from ds_sim.amd_nonlinear import AMDNonlinear, Mechanics, hydraulic_coefficients, \
     orifice_opening, port_flow
+from ds_sim.amd_ps import PSParams
 from ds_sim.params import ParameterError
+from ds_sim.testbed import TestbedPlant
+from helpers import uncompiled
 
 PAPER = AMDParams.paper()
 FS = 1024.0
@@ -399,3 +402,34 @@ def test_refuses_inconsistent_mechanics():
                   g=[0.0, 0.0], e_stroke=2)
     with pytest.raises(ParameterError, match='mechanics'):
         AMDNonlinear(PAPER, mechanics=np.eye(1))
+
+
+UNCOMPILED = """
+import sys
+import numpy as np
+from ds_sim.amd import AMDParams
+from ds_sim.amd_ps import PSParams
+from ds_sim.testbed import TestbedPlant
+plant = TestbedPlant('amd_ps', 'nonlinear', AMDParams(), PSParams(
+    bearing_reference_displacement=0.002), 1024.0)
+plant.reset(0.0)
+inputs = np.load(sys.argv[1])
+np.save(sys.argv[2], np.array([plant.step(*row) for row in inputs]))
+"""
+
+
+@pytest.mark.process
+def test_the_amd_kernels_uncompiled_compute_the_same_numbers(tmp_path):
+    """The nonlinear AMD's compiled RK4 (`ds_sim.kernels`) is its Python source: run
+    uncompiled in a process of its own, 96 samples of the AMD on the PS with hysteretic
+    bearings, its valve driven past saturation at 8 Hz and the table at 0.5 g and 6 Hz
+    (friction reversing, bearing loops closing), give the compiled kernel's frames."""
+    t = np.arange(97) / 1024.0
+    a_g = 0.5 * 9.80665 * np.sin(2 * math.pi * 6.0 * t)
+    inputs = np.column_stack([12.0 * np.sin(2 * math.pi * 8.0 * t[:-1]), a_g[:-1], a_g[1:]])
+    plant = TestbedPlant('amd_ps', 'nonlinear', AMDParams(), PSParams(
+        bearing_reference_displacement=0.002), 1024.0)
+    plant.reset(0.0)
+    compiled = np.array([plant.step(*row) for row in inputs])
+    assert plant.model.saturated > 0 and np.ptp(compiled) > 0.0
+    np.testing.assert_array_equal(uncompiled(UNCOMPILED, inputs, tmp_path), compiled)

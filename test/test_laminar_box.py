@@ -3,8 +3,6 @@ energy balance with the AMD on the cap, the system's softening after shaking, an
 as plant_sim runs it."""
 import csv
 import math
-import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +19,7 @@ from ds_testbed.build import build_plant, sensor_channels
 from ds_testbed.bag import check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import run_scenario
-from helpers import ds_test, run, short_free_vibration
+from helpers import ds_test, short_free_vibration, uncompiled
 
 FS = 1024.0
 REPO = Path(__file__).resolve().parent.parent
@@ -141,12 +139,8 @@ def test_the_kernels_uncompiled_compute_the_same_numbers(tmp_path):
     t = np.arange(48) / FS
     inputs = np.column_stack([2.0 * np.sin(2 * math.pi * 40.0 * t),
                               G * np.sin(2 * math.pi * 50.0 * t)])
-    np.save(tmp_path / 'inputs.npy', inputs)
-    out = run([sys.executable, '-c', UNCOMPILED, tmp_path / 'inputs.npy',
-               tmp_path / 'outputs.npy'], 600, env={**os.environ, 'NUMBA_DISABLE_JIT': '1'})
-    assert out.returncode == 0, out.stderr
-    compiled = _run(_box(), *inputs.T)
-    np.testing.assert_array_equal(np.load(tmp_path / 'outputs.npy'), compiled)
+    np.testing.assert_array_equal(uncompiled(UNCOMPILED, inputs, tmp_path),
+                                  _run(_box(), *inputs.T))
 
 
 def test_plant_sim_frame_names_every_channel_by_depth():
