@@ -24,6 +24,7 @@ refuses unknown keys, unknown types and bad values with `ds_sim.params.Parameter
 the key. `SignalStreamer` hands the samples out in chunks.
 """
 import dataclasses
+import functools
 import inspect
 import io
 import math
@@ -444,7 +445,15 @@ def multisine_period(period_samples=4096, fs=DEFAULT_FS, f_min=0.0, f_max=None, 
     kind = _choice('phases', phases, PHASES)
     seed = _integer('seed', seed, 0)
     bins = _excited_bins(n, fs, f_min, f_max, lines)
+    return _optimised_period(n, int(bins[0]), int(bins[-1]), iterations, kind, seed)
 
+
+@functools.lru_cache(maxsize=32)
+def _optimised_period(n, k_lo, k_hi, iterations, kind, seed):
+    """`multisine_period` on the bins k_lo..k_hi, cached (its arrays read-only): the
+    reproduction and the sweeps build the same period for many cases, and its 200
+    crest-factor iterations take about 0.5 s."""
+    bins = np.arange(k_lo, k_hi + 1)
     phases = _start_phases(kind, bins.size, seed)
     x = _synthesise(bins, phases, n)
     initial_cf = best_cf = crest_factor(x)
@@ -459,6 +468,8 @@ def multisine_period(period_samples=4096, fs=DEFAULT_FS, f_min=0.0, f_max=None, 
     x = _synthesise(bins, best_phases, n)
     peak = float(np.max(np.abs(x)))
     x = x / peak
+    for array in (x, bins, best_phases):
+        array.flags.writeable = False
     return MultisinePeriod(samples=x, bins=bins, phases=best_phases,
                            crest_factor=crest_factor(x), initial_crest_factor=initial_cf,
                            line_amplitude=2.0 / n / peak)

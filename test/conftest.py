@@ -197,6 +197,40 @@ def no_process_left():
         '; '.join(f'{pid}: {cmd}' for pid, cmd in left)
 
 
+# -- pytest-xdist: the tests that share a run, in one worker ------------------------------
+_TESTS = Path(__file__).resolve().parent
+
+
+def pytest_collection_modifyitems(config, items):
+    """Marks each test with the `xdist_group` of the tests it shares a module or session
+    fixture of this folder with (the connected sets of tests joined by the fixtures), so that
+    with `--dist loadgroup` (scripts/test.sh) every shared run is made once, in one worker;
+    without pytest-xdist the mark does nothing."""
+    import inspect
+    parent = {}
+
+    def root(key):
+        while parent.setdefault(key, key) != key:
+            key = parent[key]
+        return key
+
+    shared_of = {}
+    for item in items:
+        info = getattr(item, '_fixtureinfo', None)
+        shared = []
+        for name in (info.names_closure if info else ()):
+            for fixture in info.name2fixturedefs.get(name, ())[-1:]:
+                if fixture.scope in ('module', 'session') and not name.startswith('no_') \
+                        and Path(inspect.getfile(fixture.func)).resolve().parent == _TESTS:
+                    shared.append((fixture.baseid, name))
+        shared_of[item] = shared
+        for other in shared[1:]:
+            parent[root(other)] = root(shared[0])
+    for item, shared in shared_of.items():
+        if shared:
+            item.add_marker(pytest.mark.xdist_group('+'.join(root(shared[0]))))
+
+
 # -- runs shared by the tests that only read them (copy a bag before writing into it) --------
 @pytest.fixture(scope='session')
 def short_default(tmp_path_factory):
