@@ -1195,13 +1195,8 @@ def _pair(r, m, o):
 
 
 def _verdict(height_db, freq_rel, band_db):
-    """AGREES within `PEAK_DB`, `PEAK_REL` and a band error below `DEVIATION_DB`,
-    QUALITATIVELY within 3 times each, else DISAGREES."""
-    if height_db <= PEAK_DB and freq_rel <= PEAK_REL and band_db < DEVIATION_DB:
-        return AGREES
-    if height_db <= 3 * PEAK_DB and freq_rel <= 3 * PEAK_REL and band_db < 3 * DEVIATION_DB:
-        return QUALITATIVELY
-    return DISAGREES
+    """`bounded_verdict` of a peak height, a peak frequency and a band error."""
+    return bounded_verdict((height_db, PEAK_DB), (freq_rel, PEAK_REL), (band_db, DEVIATION_DB))
 
 
 # --------------------------------------------------------------------------- family 10
@@ -1319,8 +1314,7 @@ TABLE_STATEMENTS = (
 
 
 def _mode_verdict(r):
-    shift = abs(r['ps_mode_hz'] / r['ps_mode_hz_twin'] - 1.0)
-    return AGREES if shift <= PEAK_REL else QUALITATIVELY if shift <= 3 * PEAK_REL else DISAGREES
+    return bounded_verdict((abs(r['ps_mode_hz'] / r['ps_mode_hz_twin'] - 1.0), PEAK_REL))
 
 
 def table_verdicts(results):
@@ -1472,13 +1466,22 @@ def band_deviation_db(r, lo, hi):
                         min(hi, r['band'][1]))
 
 
+def bounded_verdict(*errors):
+    """AGREES when every (error, bound) pair has its error within the bound, QUALITATIVELY
+    when within 3 times each, else DISAGREES (a NaN error: DISAGREES)."""
+    if all(error <= bound for error, bound in errors):
+        return AGREES
+    if all(error <= 3 * bound for error, bound in errors):
+        return QUALITATIVELY
+    return DISAGREES
+
+
 def _peak_verdict(peaks):
     """The verdict of "represented well" for `PeakErrors` `peaks`, and the worst errors."""
     db = max((abs(p.height_error_db) for p in peaks), default=math.nan)
     rel = max((abs(p.freq_error_rel) for p in peaks), default=math.nan)
-    verdict = (AGREES if db <= PEAK_DB and rel <= PEAK_REL else
-               QUALITATIVELY if db <= 3 * PEAK_DB and rel <= 3 * PEAK_REL else DISAGREES)
-    return verdict, f'worst peak height err {db:.2f} dB, frequency err {100 * rel:.1f} %'
+    return bounded_verdict((db, PEAK_DB), (rel, PEAK_REL)), \
+        f'worst peak height err {db:.2f} dB, frequency err {100 * rel:.1f} %'
 
 
 def _vs_f(r):
