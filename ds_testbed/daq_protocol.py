@@ -49,6 +49,11 @@ MAGIC = b'DSTB'
 HEADER = struct.Struct('<4sHBBIqqqHH')
 CRC = struct.Struct('<I')
 MAX_PACKET = 65507                       # the largest UDP payload
+# Linux's SO_TIMESTAMPNS (Python's socket module does not name it): the kernel stamps each
+# datagram with its CLOCK_REALTIME receive time, which recvmsg hands over beside it
+SO_TIMESTAMPNS = getattr(socket, 'SO_TIMESTAMPNS', 35)
+_TIMESPEC = struct.Struct('qq')
+_STAMP_SPACE = socket.CMSG_SPACE(_TIMESPEC.size)
 
 HELLO, DESCRIPTION, START, STOP, SENSORS, COMMAND, END, CONFIGURE, ACK, REFUSED = range(1, 11)
 TYPE_NAMES = {HELLO: 'hello', DESCRIPTION: 'description', START: 'start', STOP: 'stop',
@@ -265,11 +270,13 @@ class Transport:
     `close()`, and `lock_peer()` (a target's: from now on only the peer of the session; a link
     whose peer is fixed already keeps this no-op). `session`: the session's nonces
     (`session_of`), which an authenticated link tags with; `unauthenticated`: the datagrams it
-    dropped for a wrong tag. Implementations must allow `send` and `receive` from two
-    threads."""
+    dropped for a wrong tag; `arrived_ns`: the kernel's receive time of the last datagram
+    `receive` returned [ns, CLOCK_REALTIME], or None on a link without one. Implementations
+    must allow `send` and `receive` from two threads."""
 
     session = b''
     unauthenticated = 0
+    arrived_ns = None
 
     def lock_peer(self):
         pass
@@ -294,6 +301,10 @@ class UdpTransport(Transport):
     def __init__(self, bind=('127.0.0.1', 0), peer=None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        except OSError:
+            pass                            # not Linux: arrived_ns stays None
         self.sock.bind(bind)
         if peer is not None:
             self.sock.connect(peer)
@@ -313,7 +324,7 @@ class UdpTransport(Transport):
         self.sock.settimeout(timeout)
         while True:
             try:
-                data, sender = self.sock.recvfrom(MAX_PACKET)
+                data, ancillary, _, sender = self.sock.recvmsg(MAX_PACKET, _STAMP_SPACE)
             except (socket.timeout, BlockingIOError):
                 return None
             except ConnectionRefusedError:
@@ -325,6 +336,12 @@ class UdpTransport(Transport):
             elif sender != self.peer:
                 self.foreign += 1           # a locked server: not the peer of the session
                 continue
+            self.arrived_ns = None
+            for level, kind, raw in ancillary:
+                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and \
+                        len(raw) >= _TIMESPEC.size:
+                    seconds, nanoseconds = _TIMESPEC.unpack_from(raw)
+                    self.arrived_ns = seconds * 1_000_000_000 + nanoseconds
             return data
 
     def lock_peer(self):
@@ -400,6 +417,10 @@ class AuthenticatedTransport(Transport):
     @property
     def foreign(self):
         return self.transport.foreign
+
+    @property
+    def arrived_ns(self):
+        return self.transport.arrived_ns
 
     def _tag(self, data):
         return self.key.tag(b'' if _handshake(data) else self.session, data)

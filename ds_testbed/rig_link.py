@@ -104,7 +104,7 @@ class RigLink:
         self.published = 0                   # frames published (the rest were lost or bad)
         self.frame = None                    # its values in SI
         self.received_at = {}                # sample -> perf_counter at arrival
-        self.arrivals = array('d')          # perf_counter at arrival of published frames
+        self.arrivals = array('d')          # arrival of published frames [s] (on_frame)
         self.arrival_k = array('q')         # ... and their sample indices
         self.answer_time = LatencyLog()      # frame received -> its command sent [s]
         self.applied = {}                   # sample -> volts the target applied (target)
@@ -263,7 +263,7 @@ class RigLink:
                 self.counts['malformed'] += 1
                 continue
             last = now
-            self.on_frame(packet, now)
+            self.on_frame(packet, now, self.transport.arrived_ns)
 
     def _on_end(self, text):
         """The target's END: the record played, or the ramp after a STOP done. On the target,
@@ -285,10 +285,12 @@ class RigLink:
         else:
             self._end('finished', '', 0)
 
-    def on_frame(self, packet, now):
-        """Check, count and publish one sensor frame that arrived at `now` (perf_counter). The
-        frame is published after the lock is released: the command for the previous frame
-        does not wait for two publishes."""
+    def on_frame(self, packet, now, arrived_ns=None):
+        """Check, count and publish one sensor frame that arrived at `now` (perf_counter; the
+        kernel's receive time `arrived_ns` [ns, CLOCK_REALTIME] where the link has it, for the
+        rig's clock drift: a receive thread that falls behind, as on a loaded machine, stamps
+        its frames late with `now`, the kernel does not). The frame is published after the lock
+        is released: the command for the previous frame does not wait for two publishes."""
         k, counts = packet.sample, self.counts
         if k <= self.k:
             counts['duplicates' if k == self.k else 'out_of_order'] += 1
@@ -319,7 +321,7 @@ class RigLink:
                 self.frame = values
                 self.received_at[k] = now
                 self.received_at.pop(k - 4 - self.latency, None)
-                self.arrivals.append(now)
+                self.arrivals.append(now if arrived_ns is None else arrived_ns * 1e-9)
                 self.arrival_k.append(k)
             if self.interlock.tripped:
                 self._ramp_down(k)

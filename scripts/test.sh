@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Run the test suite (creates .venv and installs everything first if needed).
-# Extra arguments go to pytest, e.g. scripts/test.sh -k design -x
-# --fast (first): only the tests marked neither ros, process nor slow (setup.cfg), spread over
-# every core (pytest-xdist -n auto), e.g. scripts/test.sh --fast -x; with no test left to run
-# that is a pass, not pytest's exit 5. The full suite runs in one process: its ROS and process
-# tests start graphs and nodes of their own, and wall-clock ones must not share the cores.
-# Both end with the 20 slowest tests (pytest --durations), so CI's log shows where time goes.
+# Extra arguments go to pytest, e.g. scripts/test.sh -k design -x (-n 0: in one process).
+# Both lanes run over pytest-xdist workers (--dist loadgroup: the tests that share a run go to
+# one worker, test/conftest.py). The full suite: DS_TEST_WORKERS workers (default two per core:
+# its ROS and process tests spend most of their time waiting for the graphs and the processes
+# they start). --fast (first): only the tests marked neither ros, process nor slow (setup.cfg),
+# one worker per core, e.g. scripts/test.sh --fast -x; with no test left to run that is a
+# pass, not pytest's exit 5. Both end with the 20 slowest tests (pytest --durations), so CI's
+# log shows where time goes.
 source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
 cd "$REPO"
 # numpy's BLAS on one thread: the suite's matrices are small, and two BLAS threads on this
@@ -13,12 +15,13 @@ cd "$REPO"
 # took 3-5 times as long with two, 2026-12-22, under load; ds_test.sh does the same)
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 if [ "${1:-}" != --fast ]; then
-    exec "$PY" -m pytest -q --durations=20 "$@"
+    workers=${DS_TEST_WORKERS:-$((2 * $(nproc)))}
+    exec "$PY" -m pytest -q --durations=20 -n "$workers" --dist loadgroup "$@"
 fi
 shift
 status=0
-"$PY" -m pytest -q --durations=20 -n auto -m 'not ros and not process and not slow' "$@" \
-    || status=$?
+"$PY" -m pytest -q --durations=20 -n auto --dist loadgroup \
+    -m 'not ros and not process and not slow' "$@" || status=$?
 if [ "$status" -eq 5 ]; then
     echo "test.sh: --fast: no test without the ros, process and slow markers was selected" >&2
     exit 0

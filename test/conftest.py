@@ -198,14 +198,24 @@ def no_process_left():
 
 
 # -- pytest-xdist: the tests that share a run, in one worker ------------------------------
+# scripts/test.sh runs the suite over pytest-xdist workers with `--dist loadgroup`. Its own
+# loadgroup (the xdist_group mark) is a no-op under pytest 9 (it renames the node ids through
+# an attribute pytest 9 no longer reads), so the scheduler is this file's: the tests that
+# share a module or session fixture of this folder (connected through the fixtures they use)
+# are one unit of work, run by one worker, so that each shared run is made once; every other
+# test is a unit of its own. The workers, which collect, write the groups to a file the
+# controller's scheduler reads. Fixtures too cheap to be worth a worker's queue are not
+# shared runs: their tests spread, each worker making its own.
 _TESTS = Path(__file__).resolve().parent
+_NOT_SHARED_RUNS = {'no_process_left',                        # autouse: every test has it
+                    'sine', 'sine_on_target', 'fig334', 'example'}     # a file, a signal
+if not os.environ.get('PYTEST_XDIST_WORKER'):                         # the controller
+    os.environ['DS_TESTBED_XDIST_GROUPS'] = os.path.join(
+        __import__('tempfile').gettempdir(), f'ds_testbed_groups_{os.getpid()}.json')
 
 
-def pytest_collection_modifyitems(config, items):
-    """Marks each test with the `xdist_group` of the tests it shares a module or session
-    fixture of this folder with (the connected sets of tests joined by the fixtures), so that
-    with `--dist loadgroup` (scripts/test.sh) every shared run is made once, in one worker;
-    without pytest-xdist the mark does nothing."""
+def _shared_run_groups(items):
+    """{node id: group} of the tests that share a run (see above)."""
     import inspect
     parent = {}
 
@@ -220,15 +230,44 @@ def pytest_collection_modifyitems(config, items):
         shared = []
         for name in (info.names_closure if info else ()):
             for fixture in info.name2fixturedefs.get(name, ())[-1:]:
-                if fixture.scope in ('module', 'session') and not name.startswith('no_') \
+                if fixture.scope in ('module', 'session') and name not in _NOT_SHARED_RUNS \
                         and Path(inspect.getfile(fixture.func)).resolve().parent == _TESTS:
-                    shared.append((fixture.baseid, name))
-        shared_of[item] = shared
+                    shared.append(f'{fixture.baseid}::{name}')
+        shared_of[item.nodeid] = shared
         for other in shared[1:]:
             parent[root(other)] = root(shared[0])
-    for item, shared in shared_of.items():
-        if shared:
-            item.add_marker(pytest.mark.xdist_group('+'.join(root(shared[0]))))
+    return {nodeid: root(shared[0]) for nodeid, shared in shared_of.items() if shared}
+
+
+def pytest_collection_modifyitems(config, items):
+    path = os.environ.get('DS_TESTBED_XDIST_GROUPS')
+    if os.environ.get('PYTEST_XDIST_WORKER') and path:
+        scratch = f"{path}.{os.environ['PYTEST_XDIST_WORKER']}"
+        with open(scratch, 'w', encoding='utf-8') as stream:
+            json.dump(_shared_run_groups(items), stream)
+        os.replace(scratch, path)
+
+
+def pytest_xdist_make_scheduler(config, log):
+    if config.getvalue('dist') != 'loadgroup':
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class SharedRunScheduling(LoadScopeScheduling):
+        """LoadScopeScheduling whose scopes are the shared-run groups: those go out first
+        (the most tests first), then one test at a time."""
+        groups = None
+
+        def _split_scope(self, nodeid):
+            if self.groups is None:
+                try:
+                    with open(os.environ['DS_TESTBED_XDIST_GROUPS'], encoding='utf-8') as f:
+                        self.groups = json.load(f)
+                except (KeyError, OSError, ValueError):
+                    self.groups = {}
+            return self.groups.get(nodeid, nodeid)
+
+    return SharedRunScheduling(config, log)
 
 
 # -- runs shared by the tests that only read them (copy a bag before writing into it) --------

@@ -1,5 +1,6 @@
 """The DAQ link protocol and the rig model, without ROS."""
 import struct
+import time
 import zlib
 
 import numpy as np
@@ -8,6 +9,7 @@ import pytest
 from ds_testbed.daq_emulator import (DaqEmulator, FaultPlan, RigModel, _Sender,
                                      run_rig_in_process)
 from ds_testbed.daq_protocol import (ACK, COMMAND, DESCRIPTION, HELLO, REFUSED, SENSORS,
+                                     AuthenticatedTransport, LinkKey,
                                      TABLE_3_2, VERSION, LinkSetup, Packet, ProtocolError,
                                      RigDescription, TargetFilter, Transport, UdpTransport,
                                      decode, encode)
@@ -103,6 +105,26 @@ def test_udp_transport_on_loopback_answers_its_last_sender():
         server.send(b'pong')
         assert client.receive(2.0) == b'pong'
         assert client.receive(0.01) is None
+    finally:
+        server.close()
+        client.close()
+
+
+def test_udp_transport_stamps_a_datagram_with_its_kernel_receive_time():
+    """arrived_ns is when the datagram reached the socket, not when it was read: a receiver
+    that reads 0.3 s late (a loaded machine) still gets the time it came, to the ms."""
+    server = UdpTransport()
+    client = AuthenticatedTransport(UdpTransport(peer=server.address), LinkKey(bytes(16)))
+    try:
+        sent_ns = time.time_ns()
+        client.transport.send(b'x' * 8)
+        time.sleep(0.3)
+        assert server.receive(2.0) == b'x' * 8
+        read_ns = time.time_ns()
+        assert sent_ns - 1e6 <= server.arrived_ns <= sent_ns + 0.1e9 < read_ns - 0.1e9
+        server.send(b'y' * 8 + LinkKey(bytes(16)).tag(b'', b'y' * 8))
+        assert client.receive(2.0) == b'y' * 8
+        assert client.arrived_ns == client.transport.arrived_ns >= read_ns - 1e6
     finally:
         server.close()
         client.close()

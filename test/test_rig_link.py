@@ -246,3 +246,15 @@ def test_the_setup_is_loaded_only_on_the_ack_of_its_own_checksum():
                             encode(Packet(REFUSED, aux=setup.checksum(), text='no such filter')))
     with pytest.raises(ProtocolError, match='no such filter'):
         rig.load_setup(setup)
+
+
+def test_the_rig_clock_drift_is_measured_from_the_kernels_receive_times():
+    """Frames of a rig clock 2 % slow, read by a receive thread that fell 1 s behind and then
+    read them all at once (as on a loaded machine): from the kernel's receive times the drift
+    is the rig's 2 %; from the read times alone it would be the thread's own rate."""
+    rig = link()
+    read_at = time.perf_counter()
+    for k in range(3 * int(FS)):
+        came_ns = int(1e18 + k / FS * 1.02e9)
+        rig.on_frame(decode(frame(k)), read_at + 1e-6 * k, came_ns)
+    assert float(rig.statistics()['rig_clock_ppm']) == pytest.approx(20000, abs=50)
