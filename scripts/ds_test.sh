@@ -205,6 +205,10 @@ write_codes() {   # exit_codes.txt: "<node> <status> [note]" for every node star
 }
 interrupted() {
     trap - INT TERM    # a second Ctrl-C ends the script at once
+    # best effort, always to the end and exit 130: nothing failing on the way may end it
+    # through set -e (in the suite over 4 workers the run twice ended with status 1 here,
+    # before exit_codes.txt was written; the failing command was not pinned down)
+    set +e
     echo "ds_test.sh: interrupted, stopping the nodes" >&2
     stop_all
     write_codes

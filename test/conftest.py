@@ -240,12 +240,21 @@ def _shared_run_groups(items):
 
 
 def pytest_collection_modifyitems(config, items):
+    """In a worker: the groups to the controller's file, and the tests in the order they
+    are to be handed out (the scheduler keeps it): the shared runs first, the largest group
+    first, then the tests marked slow, then the rest, so that the last minutes of the suite
+    are not one long test on one worker while the others idle."""
     path = os.environ.get('DS_TESTBED_XDIST_GROUPS')
-    if os.environ.get('PYTEST_XDIST_WORKER') and path:
-        scratch = f"{path}.{os.environ['PYTEST_XDIST_WORKER']}"
-        with open(scratch, 'w', encoding='utf-8') as stream:
-            json.dump(_shared_run_groups(items), stream)
-        os.replace(scratch, path)
+    if not (os.environ.get('PYTEST_XDIST_WORKER') and path):
+        return
+    groups = _shared_run_groups(items)
+    size = {group: list(groups.values()).count(group) for group in set(groups.values())}
+    items.sort(key=lambda item: (0, -size[groups[item.nodeid]], groups[item.nodeid])
+               if item.nodeid in groups else (1 if item.get_closest_marker('slow') else 2,))
+    scratch = f"{path}.{os.environ['PYTEST_XDIST_WORKER']}"
+    with open(scratch, 'w', encoding='utf-8') as stream:
+        json.dump(groups, stream)
+    os.replace(scratch, path)
 
 
 def pytest_xdist_make_scheduler(config, log):
@@ -254,8 +263,8 @@ def pytest_xdist_make_scheduler(config, log):
     from xdist.scheduler import LoadScopeScheduling
 
     class SharedRunScheduling(LoadScopeScheduling):
-        """LoadScopeScheduling whose scopes are the shared-run groups: those go out first
-        (the most tests first), then one test at a time."""
+        """LoadScopeScheduling whose scopes are the shared-run groups, and every other test
+        one of its own."""
         groups = None
 
         def _split_scope(self, nodeid):
@@ -267,6 +276,7 @@ def pytest_xdist_make_scheduler(config, log):
                     self.groups = {}
             return self.groups.get(nodeid, nodeid)
 
+    config.option.loadscopereorder = False          # the workers' order (above)
     return SharedRunScheduling(config, log)
 
 
