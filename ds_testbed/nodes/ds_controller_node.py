@@ -49,7 +49,7 @@ class DSControllerNode(LoopController):
         self.area = self.build(testbed_models)[0].piston_area
         self.pub = self.create_publisher(JointState, PROGRAM_COMMAND, LOOP_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
-        self.create_frame_subscription(self._on_frame)
+        self.frames = self.create_frame_subscription(self._on_frame)
         if self.params['use_reference']:
             self.create_loop_subscription(JointTrajectory, EXCITATION, self._on_excitation,
                                           EXCITATION_QOS)
@@ -100,7 +100,7 @@ class DSControllerNode(LoopController):
         if self._wait_timer is not None:
             self._wait_timer.cancel()
         self._ready = True
-        self.announce_ready(self.pub, 1)              # hardware_bridge/hydraulic_controller
+        self.announce_ready(self.pub, 1, self.frames)  # hardware_bridge/hydraulic_controller
 
     def _design(self, delay, location):
         """Design for the master's loop, log and publish the controller."""
@@ -166,8 +166,8 @@ class DSControllerNode(LoopController):
         k = self.frame_sample(frame.k)
         if k is None:
             return
-        if k > due and self._last_w is not None:
-            self.block.skip(self._last_w, k - due)      # frames never taken (wall clock)
+        if k > due:            # frames never taken (wall clock); before the first, at rest
+            self.block.skip(0.0 if self._last_w is None else self._last_w, k - due)
         if self.inputs is None:
             try:
                 self.inputs = FrameInputs(frame.names, self.params['measured_channel'],

@@ -27,7 +27,7 @@ class HydraulicControllerNode(LoopController):
         super().__init__(name, spec_name='hydraulic_controller', **kwargs)
         self.block = self.build(build_hydraulic)
         self.pub = self.create_publisher(JointState, VALVE_COMMAND, LOOP_QOS)
-        self.create_frame_subscription(self._on_frame)
+        self.frames = self.create_frame_subscription(self._on_frame)
         self.create_loop_subscription(JointState, PROGRAM_COMMAND, self._on_command, LOOP_QOS)
         self.create_subscription(String, CONFIG, self._on_config, CONFIG_QOS)
         self._msg = self.loop_message(JointState(name=['amd_servovalve']))
@@ -48,7 +48,7 @@ class HydraulicControllerNode(LoopController):
         except (KeyError, TypeError, ValueError):
             self.fail(f"plant_sim's config has no link latency: {body.get('link')!r}")
             return
-        self.announce_ready(self.pub, 1)              # plant_sim (+ recorder)
+        self.announce_ready(self.pub, 1, self.frames)  # plant_sim (+ recorder)
 
     def _on_frame(self, frame):
         if self.done:
