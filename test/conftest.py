@@ -152,8 +152,6 @@ def pytest_runtest_makereport(item, call):
         item.stash[_SETUP_CALL_S] = call.duration
     if call.when == 'teardown':
         took = item.stash.get(_SETUP_CALL_S, 0.0)
-        if took > _SLOW_S and 'slow' not in marked:
-            _UNMARKED_SLOW.append((item.nodeid, took))
         if os.environ.get('DS_TESTBED_MARKS'):
             with open(os.environ['DS_TESTBED_MARKS'], 'a', encoding='utf-8') as log:
                 log.write(json.dumps({'test': item.nodeid, 'started': sorted(_STARTED),
@@ -168,6 +166,20 @@ _CHECKED = pytest.StashKey[bool]()
 _CPU_AT_SETUP = [0.0]          # time.process_time() at the running test's start
 _SETUP_CALL_S = pytest.StashKey[float]()
 _UNMARKED_SLOW = []
+
+
+_TOOK = {}                     # node id -> its setup and call seconds so far
+
+
+def pytest_runtest_logreport(report):
+    """Setup and call seconds of each test, from its reports: in the process that prints the
+    summary, pytest-xdist's controller included (its workers send it their reports)."""
+    if report.when in ('setup', 'call'):
+        _TOOK[report.nodeid] = _TOOK.get(report.nodeid, 0.0) + report.duration
+    elif report.when == 'teardown':
+        took = _TOOK.pop(report.nodeid, 0.0)
+        if took > _SLOW_S and 'slow' not in report.keywords:
+            _UNMARKED_SLOW.append((report.nodeid, took))
 
 
 def pytest_terminal_summary(terminalreporter):

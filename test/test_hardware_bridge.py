@@ -569,10 +569,16 @@ def test_malformed_datagrams_never_crash_the_bridge(sine, tmp_path):
 @pytest.mark.slow
 @pytest.mark.process
 @pytest.mark.ros
-def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(sine_on_target,
-                                                                     tmp_path):
+def test_a_rig_that_stops_sending_trips_the_watchdog_and_ramps_down(tmp_path):
+    """The rig silent from 2 s: the bridge's watchdog trips at 2.5 s and sends STOP, and the
+    target ramps down on its own tick. 3 s of quiet after the 4 s record, so that the ramp is
+    played whole even when the STOP reaches a target starved on a loaded machine late (1.6 s
+    late seen over 6 workers): the target ends the test once it is done."""
+    quiet = {'table.post_roll': 3.0, 'reference.post_roll': 3.0}
+    scenario = _open_loop(tmp_path, name='on_target.yaml', signal_generator=quiet,
+                          hardware_bridge={'controller_location': 'target'})
     code, result, bridge, emulator, _, bag = rig_run(
-        sine_on_target, tmp_path, '--stop-at', '2.0', '--stop-for', '3.0',
+        scenario, tmp_path, '--stop-at', '2.0', '--stop-for', '6.0',
         overrides=LIFTED + ('hardware_bridge:frame_timeout:=0.5',))
     assert code == 1 and result.status == 'failed'
     assert 'no sensor frame for 0.5 s' in result.reason and 'STOP sent' in result.reason
