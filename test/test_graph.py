@@ -244,14 +244,15 @@ def test_a_trip_whose_ramp_outlasts_the_test_still_fails_it(tmp_path):
 def test_wall_clock_run_reports_latency_and_misses(tmp_path):
     """clock: wall: the plant ticks on its own; every tick is a frame, late commands are held
     and counted, and the latency statistics reach the bag (values are not asserted). Misses
-    and the force limit lifted: on a loaded machine held commands can push the DS loop past
-    24.5 kN (24.6 kN once in a clean-clone CI), which is not what this test is about (bench
-    mode). At 256 Hz:
+    and the force and rate limits lifted: on a loaded machine held commands can push the DS
+    loop past 24.5 kN (24.6 kN once in a clean-clone CI) and 2 m/s (2.08 m/s in the suite over
+    5 workers), which is not what this test is about (bench mode). At 256 Hz:
     on a slow machine (2026-12-17: 1.05x real time for this graph in lockstep at 1024 Hz) the
     one-process graph missed 2272 of 2465 ticks at 1024 Hz and tripped the stroke limit; this
     test checks the wall-clock plumbing, the rate the machine sustains is the benchmark's."""
     path = scenario_file(tmp_path, base='ds_realtime.yaml', plant_sim={'max_missed': 100000},
-                     ds_controller={'limit.force': 1.0e9, 'bench_mode': True},
+                     ds_controller={'limit.force': 1.0e9, 'limit.rate': 1.0e3,
+                                    'bench_mode': True},
                      signal_generator={'table.periods': 1, 'table.period_samples': 1024},
                      **{'/**': {'fs': 256.0}})
     bag = tmp_path / 'bag'
