@@ -166,8 +166,11 @@ class DSControllerNode(LoopController):
         k = self.frame_sample(frame.k)
         if k is None:
             return
-        if k > due:            # frames never taken (wall clock); before the first, at rest
-            self.block.skip(0.0 if self._last_w is None else self._last_w, k - due)
+        # frames never taken (wall clock): the filter and the rate check span them. Not before
+        # the first frame: a controller that joins late trips on its first command (a step
+        # from the rig's 0), the safe side; the start handshake (`announce_ready`) prevents it
+        if k > due and self._last_w is not None:
+            self.block.skip(self._last_w, k - due)
         if self.inputs is None:
             try:
                 self.inputs = FrameInputs(frame.names, self.params['measured_channel'],
