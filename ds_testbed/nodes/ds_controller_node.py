@@ -100,7 +100,11 @@ class DSControllerNode(LoopController):
         if self._wait_timer is not None:
             self._wait_timer.cancel()
         self._ready = True
-        self.announce_ready(self.pub, 1, self.frames)  # hardware_bridge/hydraulic_controller
+        # hardware_bridge/hydraulic_controller; with the reference, its first chunk in hand: on
+        # the wall clock frames that come before it are answered late, the first with a step
+        # from 0 that trips the rate check (seen under load with the filter on the target)
+        self.announce_ready(self.pub, 1, self.frames, ready=(
+            lambda: len(self.reference) > 0) if self.params['use_reference'] else None)
 
     def _design(self, delay, location):
         """Design for the master's loop, log and publish the controller."""

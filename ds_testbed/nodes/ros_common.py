@@ -408,14 +408,15 @@ class TestbedNode(Node):
         """A loop node's publisher has all its subscribers (the master overrides)."""
 
     # -- start-up ----------------------------------------------------------------------------
-    def announce_ready(self, publisher, subscribers, frames=None):
+    def announce_ready(self, publisher, subscribers, frames=None, ready=None):
         """Until the first frame arrives (`loop_started`), announce ``test_state: ready`` on
         /diagnostics every 0.2 s once `publisher` is matched with `subscribers` readers (its
         consumers, plus the recorder when ``with_recorder``) and the sensor frames' subscription
         `frames` (if any) with the master's publisher: both ends of both
         links, since a match seen by one end can take seconds longer at the other on a loaded
         machine (frames sent meanwhile are lost: a wall-clock controller then joins the test
-        late). On the wall clock the node's set-up is over: the collector is held from now on
+        late); and once `ready()` (if given) holds: what else the node needs before frame 0.
+        On the wall clock the node's set-up is over: the collector is held from now on
         (`hold_collector`)."""
         need = subscribers + (1 if self.params.get('with_recorder') else 0)
         self.loop_started = False
@@ -426,7 +427,8 @@ class TestbedNode(Node):
             if self.loop_started or self.done:
                 timer.cancel()
             elif publisher.get_subscription_count() >= need and \
-                    (frames is None or frames.get_publisher_count() >= 1):
+                    (frames is None or frames.get_publisher_count() >= 1) and \
+                    (ready is None or ready()):
                 self.report(DiagnosticStatus.OK, 'ready', {'test_state': 'ready'})
         timer = self.create_timer(0.2, tick)
 
