@@ -494,6 +494,7 @@ class AMDNonlinear:
         self._spring_force, self._spring_d = np.zeros(len(k)), np.zeros(len(k))
         self._spring_kt = np.array(k, dtype=float)
         self._check_step()
+        self._hydraulics, self._first_order, self._output_map = self._kernel_constants()
         self.reset()
 
     # -- public API ---------------------------------------------------------------------------
@@ -516,8 +517,15 @@ class AMDNonlinear:
         z = self.equilibrium() if state is None else self._check_state(state)
         self._springs = MasingSprings(len(self._spring_force))
         self._spring_kt[:] = self._spring_k
-        self._kernel = self._kernel_arguments()
-        amd_springs(z, self._kernel[2], MasingSprings.MEMORY, True)
+        masing = self._springs
+        springs = (self._minv_rt, self._spring_r, self._spring_force, self._spring_kt,
+                   self._spring_d, self._spring_k, self._spring_ref, masing.state,
+                   masing.reversals, masing.memory)
+        # `ds_sim.kernels.amd_substeps`' arguments after (z, uc, w, h, steps); the springs'
+        # arrays are this block's, which the kernels change in place
+        self._kernel = (self._hydraulics, self._first_order, springs, MasingSprings.MEMORY,
+                        self._output_map)
+        amd_springs(z, springs, MasingSprings.MEMORY, True)
         self._z = np.array(z, dtype=float)
         self.time = 0.0
         self.saturated = 0
@@ -655,9 +663,8 @@ class AMDNonlinear:
                 f'>= {need} at fs = {self.fs} Hz: the fastest mode of the model, |lambda| = '
                 f'{lam:.4g} rad/s, needs |lambda| h <= {_RK4_LIMIT} for the fixed-step RK4')
 
-    def _kernel_arguments(self):
-        """`ds_sim.kernels.amd_substeps`' arguments after (z, uc, w, h, steps): hyd, mech,
-        springs (this block's arrays, which the kernels change in place), limit, outputs."""
+    def _kernel_constants(self):
+        """The kernels' constant arguments (`ds_sim.kernels`): hyd, mech and outputs."""
         p, hc, mech, n = self.params, self.coefficients, self.mechanics, self.n
         hyd = dict(
             piston_area=p.piston_area, bulk_modulus=hc.bulk_modulus, leakage=hc.leakage,
@@ -684,9 +691,4 @@ class AMDNonlinear:
         Y[0, :n], Y[1, 3 * n], Y[3, 3 * n] = mech.e_stroke, 1.0, -p.piston_area
         Y[2, 2 * n:3 * n], y_w[2] = mech.accel_row, mech.accel_w
         Y[4:, :3 * n], y_w[4:] = mech.output_matrix, mech.output_w
-        masing = self._springs
-        springs = (self._minv_rt, self._spring_r, self._spring_force, self._spring_kt,
-                   self._spring_d, self._spring_k, self._spring_ref, masing.state,
-                   masing.reversals, masing.memory)
-        return hyd, (A, b, g, np.array(mech.e_stroke, dtype=float)), springs, \
-            MasingSprings.MEMORY, (Y, y_w)
+        return hyd, (A, b, g, np.array(mech.e_stroke, dtype=float)), (Y, y_w)
