@@ -4,11 +4,11 @@
 # Both lanes run over pytest-xdist workers (--dist loadgroup: the tests that share a run go to
 # one worker, test/conftest.py). The full suite: DS_TEST_WORKERS workers (default five per two
 # cores: its ROS and process tests spend much of their time waiting for the graphs and the
-# processes they start; on this 2-core machine 4 workers left the CPU 45 % idle and took 479-511
-# s, 5 took 422 s, 6 saturated it in 440 s, 2026-12-22). --fast (first): only the tests marked neither ros, process nor slow (setup.cfg),
-# one worker per core, e.g. scripts/test.sh --fast -x; with no test left to run that is a
-# pass, not pytest's exit 5. Both end with the 20 slowest tests (pytest --durations), so CI's
-# log shows where time goes.
+# processes they start; on this 2-core machine 4 workers left the CPU 45 % idle and took
+# 479-511 s, 5 took 422 s, 6 saturated it in 440 s, 2026-12-22). --fast (first): only the
+# tests marked neither ros, process nor slow (setup.cfg), one worker per core, e.g.
+# scripts/test.sh --fast -x; with no test left to run that is a pass, not pytest's exit 5.
+# Both end with the 20 slowest tests (pytest --durations), so CI's log shows where time goes.
 source "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/_setup.sh"
 cd "$REPO"
 # numpy's BLAS on one thread: the suite's matrices are small, and two BLAS threads on this

@@ -5,11 +5,14 @@ The markers (registered in setup.cfg; `scripts/test.sh --fast` leaves their test
 `slow` for one that takes over 5 s here, with the shared runs it needs. The first two are
 enforced: a test that starts rclpy or a process without its marker fails, naming the marker.
 """
+import collections
+import contextlib
 import json
 import multiprocessing.process
 import os
 import signal
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -223,7 +226,14 @@ _NOT_SHARED_RUNS = {'no_process_left',                        # autouse: every t
                     'sine', 'sine_on_target', 'fig334', 'example'}     # a file, a signal
 if not os.environ.get('PYTEST_XDIST_WORKER'):                         # the controller
     os.environ['DS_TESTBED_XDIST_GROUPS'] = os.path.join(
-        __import__('tempfile').gettempdir(), f'ds_testbed_groups_{os.getpid()}.json')
+        tempfile.gettempdir(), f'ds_testbed_groups_{os.getpid()}.json')
+
+
+def pytest_unconfigure(config):
+    """The controller removes the groups' file the workers wrote."""
+    if not os.environ.get('PYTEST_XDIST_WORKER'):
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(os.environ['DS_TESTBED_XDIST_GROUPS'])
 
 
 def _shared_run_groups(items):
@@ -260,7 +270,7 @@ def pytest_collection_modifyitems(config, items):
     if not (os.environ.get('PYTEST_XDIST_WORKER') and path):
         return
     groups = _shared_run_groups(items)
-    size = {group: list(groups.values()).count(group) for group in set(groups.values())}
+    size = collections.Counter(groups.values())
     items.sort(key=lambda item: (0, -size[groups[item.nodeid]], groups[item.nodeid])
                if item.nodeid in groups else (1 if item.get_closest_marker('slow') else 2,))
     scratch = f"{path}.{os.environ['PYTEST_XDIST_WORKER']}"
