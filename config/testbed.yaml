@@ -85,3 +85,4 @@ pile:                             # pile group and cap of chapter 5 (ds_sim.lami
   group_factor: 1.0               # -         p-multiplier of the group (1: no shadowing)
   poisson_ratio: 0.3              # -         for the radiation dashpots (Gazetas and Dobry 1984)
   radiation_damping: 1.0          # -         factor on the radiation dashpots (0: none)
+  gap_drag: 1.0                   # -         share of the p-y resistance left in a gap behind the pile, C_d (Boulanger et al. 1999); 1: no gap (the SFSI scenarios set 0.3)

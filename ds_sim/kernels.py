@@ -24,7 +24,7 @@ _jit = numba.njit(cache=True, nogil=True)
 _X, _F, _DIRECTION, _DISSIPATED, _HYSTERESIS, _K, _X_REF = range(7)   # MasingSprings.state
 _LENGTH, _G_MAX, _GAMMA_REF, _SIGMA, _DAMPING = range(5)     # per spring of the column
 _AREA, _N_EXP, _ALPHA, _BETA, _RU_MAX, _FRICTION, _V_EPS = range(7)   # the column's scalars
-_PY_K, _PY_REF, _PY_C = range(3)                             # per p-y spring
+_PY_K, _PY_REF, _PY_C, _PY_FACE_K = range(4)                 # per p-y spring
 _INPUT, _VISCOUS, _SOIL, _PY = range(4)                      # energies [J]
 
 
@@ -149,12 +149,32 @@ def _spread(force, p, nodes, soil_at, n):
 
 
 @_jit
+def _face(i, side, y, k, x_ref, state, count, memory, limit):
+    """The force on pile node i of the soil on one side of it (side +1: the soil the pile
+    pushes at positive y, -1: at negative y), a Masing spring (tanh) that can push but not
+    pull. When its force would change sign the pile leaves it: the spring stops at its
+    branch's deformation of zero force, the gap's face, and stays there, carrying nothing,
+    until the pile comes back past it (then it reloads from the face by the Masing rules)."""
+    if not side * (y - state[_X, i]) > 0.0 and not side * state[_F, i] > 0.0:
+        return 0.0                                           # in the gap
+    p = _advance(i, y, k, x_ref, state, count, memory, limit, 1)
+    if side * p >= 0.0:
+        return p
+    c = count[i]                         # the branch's zero: the backbone's 0, or from the
+    face = 0.0 if c == 0 else memory[0, i, c - 1] + 2.0 * x_ref * math.atanh(   # reversal
+        -0.5 * memory[1, i, c - 1] / (k * x_ref))
+    state[_X, i], state[_F, i] = face, 0.0
+    return 0.0
+
+
+@_jit
 def elastic_forces(q, force, column, piles, limit, nonlinear, energy):
     """Forces on the DOFs (the soil layers top first, then the pile nodes) of the soil
     springs, the pile beam and the p-y springs at displacements q, the hysteretic states and
     r_u advanced to q (`SoilColumn`, `ds_sim.laminar_box.LaminarBox`)."""
     soil, props, ru, springs, count, memory = column
-    pile_k, soil_at, springs_at, nodes, ties, py, py_count, py_memory = piles
+    pile_k, soil_at, springs_at, nodes, ties, py, py_count, py_memory, faces, py_force = \
+        piles
     n, area, work = ru.size, props[_AREA], 0.0
     for j in range(n):                   # gamma = (u_above - u_below) / h, the base 0
         gamma = (q[j] - (q[j + 1] if j + 1 < n else 0.0)) / soil[_LENGTH, j]
@@ -182,19 +202,27 @@ def elastic_forces(q, force, column, piles, limit, nonlinear, energy):
             bending += pile_k[i, j] * q[n + j]
         force[n + i] = -bending
     work = 0.0
+    front, front_count, front_memory, back, back_count, back_memory = faces
     for i in range(nodes.size):          # y = pile - soil at the node
         y = q[nodes[i]] - _at(soil_at, i, q)
-        y_before, p_before = py[_X, i], py[_F, i]
+        y_before, p_before = py[_X, i], py_force[i]
         if nonlinear:                    # k degraded by the local (1 - r_u)
             effective = 1.0 - _at(springs_at, i, ru)
             p = _advance(i, y, ties[_PY_K, i] * effective, ties[_PY_REF, i], py, py_count,
                          py_memory, limit, 1)
+            if ties[_PY_FACE_K, i] > 0.0:     # the share that gaps: the soil on each side
+                k_face = ties[_PY_FACE_K, i] * effective
+                p += _face(i, 1.0, y, k_face, ties[_PY_REF, i], front, front_count,
+                           front_memory, limit)
+                p += _face(i, -1.0, y, k_face, ties[_PY_REF, i], back, back_count,
+                           back_memory, limit)
         else:
-            p = ties[_PY_K, i] * y
+            p = (ties[_PY_K, i] + ties[_PY_FACE_K, i]) * y
             py[_X, i], py[_F, i] = y, p
+        py_force[i] = p
         work += 0.5 * (p + p_before) * (y - y_before)
     energy[_PY] += work
-    _spread(force, py[_F], nodes, soil_at, n)
+    _spread(force, py_force, nodes, soil_at, n)
 
 
 @_jit

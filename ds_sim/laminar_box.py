@@ -20,9 +20,14 @@ Pile group (a documented reduced model):
   the layer centres), so the soil's motion loads the pile (kinematic interaction) and the
   cap's inertia loads the soil (inertial interaction); Masing unloading and reloading as the
   soil springs; both k and p_u scale with the local effective stress, (1 - r_u), and a group
-  p-multiplier; a dashpot in parallel stands for the radiation damping, the frequency-
-  independent c = 2 D rho (V_s + V_La) per unit length, V_La = 3.4 V_s / (pi (1 - nu))
-  Lysmer's analogue velocity (Gazetas and Dobry 1984), V_s from the soil's G_max there;
+  p-multiplier; with `gap_drag` C_d < 1, the share 1 - C_d of the spring is the soil in
+  front of and behind the pile, each side a Masing spring that pushes but cannot pull: the
+  soil that yields stays where the pile pushed it (the branch's zero of force), leaving a
+  gap the pile crosses against the drag, the share C_d, a Masing spring of the whole curve
+  scaled (Boulanger et al. 1999's gap and drag, in the API curve's shape); a dashpot in
+  parallel stands for the radiation damping, the frequency-independent
+  c = 2 D rho (V_s + V_La) per unit length, V_La = 3.4 V_s / (pi (1 - nu)) Lysmer's analogue
+  velocity (Gazetas and Dobry 1984), V_s from the soil's G_max there;
 - the AMD (`ds_sim.amd.amd_open_loop`, or `AMDNonlinear` with friction, valve saturation and
   end stops) sits on the cap: its base acceleration is the cap's absolute acceleration and the
   cap carries the reaction of everything that accelerates the proof mass, -M_t a_proof.
@@ -74,6 +79,8 @@ class PileParams(TestbedSection):
     group_factor: float = 1.0                 # p-multiplier for the group [-]
     poisson_ratio: float = 0.3                # nu of the sand, for the radiation dashpots [-]
     radiation_damping: float = 1.0            # factor on the radiation dashpots (0: none) [-]
+    gap_drag: float = 1.0                     # share of the p-y resistance left in a gap (1: no
+                                              # gap; Boulanger et al.'s (1999) C_d) [-]
 
     def __post_init__(self):
         for name in ('length', 'embedment', 'outer_diameter', 'wall_thickness',
@@ -85,6 +92,7 @@ class PileParams(TestbedSection):
         check_range('group_factor', self.group_factor, 0.05, 1.0)
         check_range('poisson_ratio', self.poisson_ratio, 0.0, 0.49)
         check_range('radiation_damping', self.radiation_damping, 0.0, 10.0)
+        check_range('gap_drag', self.gap_drag, 0.0, 1.0)
         if self.count != int(self.count) or self.count < 1:
             raise ParameterError('count', self.count, 'a whole number of piles >= 1')
         if self.embedment > self.length:
@@ -269,15 +277,18 @@ class LaminarBox:
         n = len(self.mass)
         self.q, self.v = np.zeros(n), np.zeros(n)     # relative to the box base [m], [m/s]
         self.column.reset()
-        self.py_springs = MasingSprings(len(self._py_nodes), 'tanh')
+        self.py_springs = MasingSprings(len(self._py_nodes), 'tanh')     # the drag, or all
+        self.gap_faces = (MasingSprings(len(self._py_nodes), 'tanh'),    # in front, behind
+                          MasingSprings(len(self._py_nodes), 'tanh'))
         # [J]: the work of -m a_g and of the AMD on the cap, the dissipation of the soil's and
         # the p-y dashpots, the work done on the soil and on the p-y springs
         self.energies = np.zeros(4)
         self._elastic = np.zeros(n)
         self._accel = np.zeros(n)                     # absolute accelerations [m/s^2]
         piles = kernel_piles(self._pile_k, self._soil_at_py, self._springs_at_py,
-                             self._py_nodes, self._py_k, self._py_ref, self._py_c,
-                             self.py_springs)
+                             self._py_nodes, self._py_k * self.pile.gap_drag,
+                             self._py_ref, self._py_c, self.py_springs,
+                             self._py_k * (1.0 - self.pile.gap_drag), self.gap_faces)
         self._amd_y = self.amd.reset()
         actuator = kernel_actuator(self.cap, self.amd_params.proof_mass, self.amd if isinstance(
             self.amd, LinearPlant) else None, self._amd_accel)
@@ -310,6 +321,12 @@ class LaminarBox:
                float(self._moment_row @ self.q[self._piles])]
         return np.concatenate([self._amd_y[self._amd_frame], cap, self._accel[soil], self.q[soil],
                                self.column.springs.f, self.column.ru])
+
+    def gap_width(self):
+        """The gap [m] at each p-y node (depths `pile_depth[pile_depth > 0]`): the distance
+        between the soil's faces in front of and behind the pile (0 without `gap_drag` < 1)."""
+        front, back = self.gap_faces
+        return front.x - back.x
 
     def energy(self):
         """(input, kinetic, spring work, viscous) [J] since `reset`: the work of -m a_g and of

@@ -166,8 +166,10 @@ def ru_alpha_for(params, csr, cycles, depth=None):
     (e.g. the chapter 5 sand's onset of liquefaction at CSR 0.2, section 5.4)."""
     check_range('cycles', cycles, 1.0, 100.0)
     check_range('csr', csr, 0.01, 1.0)
-    gap = lambda log_alpha: math.log(cycles_to_liquefaction(
-        params, csr, depth, math.exp(log_alpha), max_cycles=10 * cycles) / cycles)
+    def gap(log_alpha):
+        return math.log(cycles_to_liquefaction(
+            params, csr, depth, math.exp(log_alpha), max_cycles=10 * cycles) / cycles)
+
     low, high = math.log(1e-3), math.log(1e3)
     if gap(high) > 0.0 or gap(low) < 0.0:
         raise ParameterError('csr', csr, f'a stress this soil liquefies in {cycles:g} cycles '
@@ -223,14 +225,22 @@ def kernel_actuator(cap=-1, proof_mass=0.0, plant=None, output=0):
             cap, proof_mass)
 
 
-def kernel_piles(stiffness, soil_at, springs_at, nodes, k, x_ref, c, springs):
+def kernel_piles(stiffness, soil_at, springs_at, nodes, k, x_ref, c, springs, k_face=None,
+                 faces=None):
     """The kernels' `piles`: a beam of `stiffness` [N/m] on the DOFs after the column's, tied
     at the DOFs `nodes` to the soil by p-y `springs` (`MasingSprings`) of initial stiffness k
-    [N/m], reference deformation x_ref [m] and dashpots c [N s/m]; `soil_at` @ x gives the
+    [N/m], reference deformation x_ref [m] and dashpots c [N s/m], and beside them, of
+    stiffness `k_face` [N/m] (default none), the springs that leave a gap: the soil in front
+    of and behind each node, the two `faces` (`MasingSprings`); `soil_at` @ x gives the
     soil's x at the springs, `springs_at` @ r_u the column's r_u there."""
+    n = len(nodes)
+    k_face = np.zeros(n) if k_face is None else k_face
+    front, back = faces or (MasingSprings(n, 'tanh'), MasingSprings(n, 'tanh'))
     return (np.ascontiguousarray(stiffness), _sparse(soil_at), _sparse(springs_at),
-            np.asarray(nodes, dtype=np.int64), np.array([k, x_ref, c], dtype=float),
-            springs.state, springs.reversals, springs.memory)
+            np.asarray(nodes, dtype=np.int64), np.array([k, x_ref, c, k_face], dtype=float),
+            springs.state, springs.reversals, springs.memory,
+            (front.state, front.reversals, front.memory, back.state, back.reversals,
+             back.memory), np.zeros(n))
 
 
 def _sparse(matrix):
