@@ -10,6 +10,7 @@ plant_sim:
     plant: laminar_box
     fidelity: linear            # the AMD; soil and p-y springs are always nonlinear
     substeps: 12                # the pile's bending modes need >= 12 at 1024 Hz
+    pile.gap_drag: 0.3          # a pile-soil gap, 30 % drag in it (docs/sfsi.md)
 hydraulic_controller:
   ros__parameters: {}
 ds_controller:

@@ -1,6 +1,6 @@
 """Laminar box (issue 6): the pile group against closed forms, the small-strain limit, the
-energy balance with the AMD on the cap, the system's softening after shaking, and the plant
-as plant_sim runs it."""
+energy balance with the AMD on the cap, the system's softening after shaking, the pile-soil
+gap, and the plant as plant_sim runs it."""
 import csv
 import math
 from pathlib import Path
@@ -12,13 +12,14 @@ import yaml
 from ds_sim.amd import AMDParams
 from ds_sim.laminar_box import LaminarBox, PileParams, api_sand_coefficients
 from ds_sim.params import ParameterError
-from ds_sim.soil import G, SoilParams
+from ds_sim.soil import G, SoilParams, elastic_forces
 from ds_sim.channels import PLANT_CHANNELS
 from ds_sim.testbed import TestbedPlant as Plant
 from ds_testbed.build import build_plant, sensor_channels
 from ds_testbed.bag import check_bag, read_bag
 from ds_testbed.report import ds_metrics
 from ds_testbed.runner import run_scenario
+from ds_testbed import sfsi
 from helpers import ds_test, short_free_vibration, uncompiled
 
 FS = 1024.0
@@ -69,18 +70,66 @@ def test_tiny_input_nonlinear_equals_linear():
     assert np.max(np.abs(y_non[:, cap] - y_lin[:, cap])) <= 1e-3 * np.max(np.abs(y_lin[:, cap]))
 
 
-@pytest.mark.parametrize('amd_fidelity', ['linear', 'nonlinear'])
-def test_energy_balance_with_the_amd_driving_the_cap(amd_fidelity):
+@pytest.mark.parametrize('amd_fidelity, gap_drag', [('linear', 1.0), ('nonlinear', 1.0),
+                                                     ('linear', 0.3)],
+                         ids=['linear', 'nonlinear', 'linear-gap'])
+def test_energy_balance_with_the_amd_driving_the_cap(amd_fidelity, gap_drag):
     """0.1 g at 3 Hz under the box and the AMD driven by a 4 Hz valve command: the work of the
     base's inertial load and of the AMD on the cap equals the kinetic energy plus the work on
-    the soil springs, the piles and the p-y springs plus the viscous dissipation."""
-    box = LaminarBox(SoilParams(), PileParams(), AMDParams(), FS, 12,
+    the soil springs, the piles and the p-y springs plus the viscous dissipation; with the
+    pile-soil gap too, once it has opened."""
+    box = LaminarBox(SoilParams(), PileParams(gap_drag=gap_drag), AMDParams(), FS, 12,
                      amd_fidelity=amd_fidelity)
     t = np.arange(int(4 * FS)) / FS
     _run(box, 0.5 * np.sin(2 * math.pi * 4.0 * t), 0.1 * G * np.sin(2 * math.pi * 3.0 * t))
     supplied, kinetic, spring, viscous = box.energy()
     assert supplied > 0.0 and viscous > 0.0 and box.py_springs.dissipated.sum() > 0.0
+    assert (box.gap_width().max() > 1e-4) == (gap_drag < 1.0)
     assert kinetic + spring + viscous == pytest.approx(supplied, rel=1e-3)
+
+
+def test_a_gap_opens_where_the_soil_yields_and_the_pile_crosses_it_against_the_drag():
+    """One p-y node's soil held still: the pile pushed to +y_1 and back to 0 leaves a gap
+    behind it from 0 to its face, the Masing branch's zero (the plastic deformation of the
+    soil in front); inside the gap the spring's force is the drag's alone, C_d of the curve
+    without a gap (the same path through the box without a gap), the two faces pushing only
+    away from the gap; past the face the force is again the whole curve's."""
+    curves = {}
+    for drag in (1.0, 0.3):
+        box = _box(gap_drag=drag)
+        node = 4                                          # the 5th p-y node, 0.6 m deep
+        force = np.zeros(len(box.mass))
+        path = np.concatenate([np.linspace(0.0, 3e-3, 301), np.linspace(3e-3, 0.0, 301)[1:],
+                               np.linspace(0.0, 4e-3, 401)[1:]])
+        piles, p = box._state[7], []       # the kernels' piles, the p-y forces their last
+        for y in path:
+            box.q[:] = 0.0
+            box.q[box._py_nodes[node]] = y
+            elastic_forces(box.q, force, box.column.kernel_column, piles,
+                           box.py_springs.MEMORY, True, box.energies)
+            p.append(piles[-1][node])
+            if drag < 1.0 and y == 0.0 and len(p) == 601:
+                gap = box.gap_width()[node]
+        curves[drag] = np.array(p)
+    with_gap, without = curves[0.3], curves[1.0]
+    k, x_ref = box._py_k[node], box._py_ref[node]
+    # the face: where the branch from (3 mm, p_1) of the whole spring falls to zero
+    p_1 = without[300]
+    face = 3e-3 + 2.0 * x_ref * math.atanh(-0.5 * p_1 / (k * x_ref))
+    assert 0.2e-3 < face < 3e-3 and gap == pytest.approx(face, rel=1e-6)
+    back = slice(301, 601)                               # 3 mm back to 0
+    in_gap = back.start + np.flatnonzero(path[back] < face - 1e-5)
+    np.testing.assert_allclose(with_gap[in_gap], 0.3 * without[in_gap], rtol=1e-9,
+                               atol=1e-12 * p_1)
+    assert np.all(without[in_gap] < 0.0)                 # no gap: the soil behind pulls
+    reloaded = 601 + np.flatnonzero(path[601:] > 3e-3)   # past the outer curve's reversal
+    np.testing.assert_allclose(with_gap[reloaded], without[reloaded], rtol=1e-9)
+
+
+def test_gap_drag_out_of_range_is_refused_by_name():
+    for drag in (-0.1, 1.5, math.nan):
+        with pytest.raises(ParameterError, match="'gap_drag'"):
+            PileParams(gap_drag=drag)
 
 
 def test_twelve_substeps_are_accurate():
@@ -120,27 +169,50 @@ def test_system_frequency_drops_after_strong_shaking():
     assert 0.5 * box.natural_frequencies()[0] < before < 1.5 * box.natural_frequencies()[0]
 
 
+def test_a_gap_that_opens_in_strong_shaking_lowers_the_system_frequency_much_more():
+    """config/sfsi_free_vibration.yaml shortened to one shaking of 2 s at 0.2 g between two
+    kicks of the cap, in process, with the pile-soil gap of the scenario (C_d 0.3) and
+    without: the first mode of the cap's ring-down (`sfsi.run_free_vibrations`, two modes
+    fitted) falls by more than 8 % with the gap, by less than 5 % without, and at least three
+    times as much with it (measured: 11.6 % and 1.9 %); before the shaking the two agree
+    within 1 %."""
+    frequencies = {}
+    for drag in (1.0, 0.3):
+        data = short_free_vibration(2.0, 1.5, 2.0, ((0.3, 3.375), (0.0, 1.575)), 3e-4)
+        data['plant_sim']['ros__parameters']['pile.gap_drag'] = drag
+        result = run_scenario(data)
+        assert result.status == 'finished', result.reason
+        rings = sfsi.run_free_vibrations(sfsi.sfsi_run(result, f'gap_drag {drag}'))
+        frequencies[drag] = [ring.fit.frequency_hz for ring in rings]
+    (before, after), (gap_before, gap_after) = frequencies[1.0], frequencies[0.3]
+    assert gap_before == pytest.approx(before, rel=0.01)
+    assert after / before > 0.95 and gap_after / gap_before < 0.92
+    assert 1.0 - gap_after / gap_before > 3.0 * (1.0 - after / before)
+
+
 UNCOMPILED = """
 import sys
 import numpy as np
 from ds_sim.amd import AMDParams
 from ds_sim.laminar_box import LaminarBox, PileParams
 from ds_sim.soil import SoilParams
-box = LaminarBox(SoilParams(), PileParams(), AMDParams(), 1024.0, 12)
+box = LaminarBox(SoilParams(), PileParams(gap_drag={gap_drag}), AMDParams(), 1024.0, 12)
 np.save(sys.argv[2], np.array([box.step(u) for u in np.load(sys.argv[1])]))
 """
 
 
 @pytest.mark.process
-def test_the_kernels_uncompiled_compute_the_same_numbers(tmp_path):
+@pytest.mark.parametrize('gap_drag', [1.0, 0.3], ids=['no-gap', 'gap'])
+def test_the_kernels_uncompiled_compute_the_same_numbers(tmp_path, gap_drag):
     """The compiled kernels are their Python source: run uncompiled (NUMBA_DISABLE_JIT=1, in
     a process of its own), 48 samples of 1 g at 50 Hz under the box and the AMD driven at
-    40 Hz (reversals in every spring) give the compiled kernels' outputs."""
+    40 Hz (reversals in every spring) give the compiled kernels' outputs, without and with
+    the pile-soil gap."""
     t = np.arange(48) / FS
     inputs = np.column_stack([2.0 * np.sin(2 * math.pi * 40.0 * t),
                               G * np.sin(2 * math.pi * 50.0 * t)])
-    np.testing.assert_array_equal(uncompiled(UNCOMPILED, inputs, tmp_path),
-                                  _run(_box(), *inputs.T))
+    np.testing.assert_array_equal(uncompiled(UNCOMPILED.format(gap_drag=gap_drag), inputs,
+                                             tmp_path), _run(_box(gap_drag=gap_drag), *inputs.T))
 
 
 def test_plant_sim_frame_names_every_channel_by_depth():
@@ -240,7 +312,8 @@ def _reference_scenarios():
     3 Hz, 0.1 g under the box, the AMD driven at 0.8 in in phase with the base acceleration,
     the scenario's phase when the reference was recorded), free vibration
     (config/sfsi_free_vibration.yaml: a kick at 0.3 s, 1.5 s of 3 Hz at 0.2 g, a kick at
-    2.8 s) and the closed-loop DS (config/sfsi_ds_2dof.yaml)."""
+    2.8 s) and the closed-loop DS (config/sfsi_ds_2dof.yaml); without the pile-soil gap the
+    first two scenarios have since had (`pile.gap_drag` 1, the default)."""
     short = {'duration': 2.0, 'fade_in': 0.5, 'fade_out': 0.5, 'pre_roll': 0.5,
              'post_roll': 0.5}
     open_loop = yaml.safe_load((REPO / 'config' / 'sfsi_superstructure1.yaml').read_text())
@@ -251,8 +324,10 @@ def _reference_scenarios():
     closed = yaml.safe_load((REPO / 'config' / 'sfsi_ds_2dof.yaml').read_text())
     closed['signal_generator']['ros__parameters'].update(
         {f'table.{k}': v for k, v in short.items()})
-    return {'open_loop': open_loop, 'free_vibration': short_free_vibration(
-        1.5, 1.0, 1.0, ((0.3, 2.375), (0.0, 0.575)), 3e-4), 'closed_loop_ds': closed}
+    free_vibration = short_free_vibration(1.5, 1.0, 1.0, ((0.3, 2.375), (0.0, 0.575)), 3e-4)
+    for scenario in (open_loop, free_vibration):         # recorded before the gap
+        scenario['plant_sim']['ros__parameters']['pile.gap_drag'] = 1.0
+    return {'open_loop': open_loop, 'free_vibration': free_vibration, 'closed_loop_ds': closed}
 
 
 def _reference_run(scenario):
