@@ -4,7 +4,8 @@
 # last, the base rests 4 s; 1.5 s into the rest, when the shaking's own ring has died out, the
 # AMD kicks the pile cap with one 8 Hz cycle of 0.3 mm, small enough for the ring-down to give
 # the small-strain frequency and damping. Rigid superstructure otherwise (no AMD command
-# between the kicks). Run: scripts/ds_test.sh config/sfsi_free_vibration.yaml
+# between the kicks). The p-y springs leave a gap where the soil yields (pile.gap_drag,
+# docs/sfsi.md). Run: scripts/ds_test.sh config/sfsi_free_vibration.yaml
 /**:
   ros__parameters:
     fs: 1024.0

@@ -92,7 +92,7 @@ class PileParams(TestbedSection):
         check_range('group_factor', self.group_factor, 0.05, 1.0)
         check_range('poisson_ratio', self.poisson_ratio, 0.0, 0.49)
         check_range('radiation_damping', self.radiation_damping, 0.0, 10.0)
-        check_range('gap_drag', self.gap_drag, 0.0, 1.0)
+        check_range('gap_drag', self.gap_drag, 0.01, 1.0)       # the drag: a spring, k > 0
         if self.count != int(self.count) or self.count < 1:
             raise ParameterError('count', self.count, 'a whole number of piles >= 1')
         if self.embedment > self.length:

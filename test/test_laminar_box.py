@@ -127,7 +127,7 @@ def test_a_gap_opens_where_the_soil_yields_and_the_pile_crosses_it_against_the_d
 
 
 def test_gap_drag_out_of_range_is_refused_by_name():
-    for drag in (-0.1, 1.5, math.nan):
+    for drag in (0.0, 1.5, math.nan):
         with pytest.raises(ParameterError, match="'gap_drag'"):
             PileParams(gap_drag=drag)
 

@@ -411,6 +411,8 @@ def test_a_laminar_box_run_analysed_in_process_and_from_its_bag(laminar_box_run,
     for ring, kick_end in zip(rings, KICK_ENDS):
         assert kick_end < ring.fit_start_s < kick_end + 1.0 / ring.spectral_peak_hz
         assert 1.0 < ring.fit.frequency_hz < 20.0 and 0.0 < ring.fit.damping_ratio < 0.5
+    # the scenario's pile-soil gap: the frequency falls after the shaking (measured 6.2 %)
+    assert rings[1].fit.frequency_hz < 0.96 * rings[0].fit.frequency_hz
 
     _write_bag(tmp_path / 'e2e' / 'bag', result)
     assert analyze.main([str(tmp_path / 'e2e'), '--frequencies']) == 0
