@@ -7,7 +7,8 @@
 # the cap's own steady 3 Hz acceleration by 26 deg, the phase of a 2.7 Hz, 5 % structure's
 # relative displacement (`stroke_phase_deg`, config/sweeps/sfsi_phase.yaml: the cap lags the
 # base by about 100 deg, so an offset to the base of 0 is not a structure below 3 Hz;
-# docs/sfsi.md)
+# docs/sfsi.md). Those phases were measured without the pile-soil gap; with the gap below
+# the stroke leads the cap by 161 deg (at this stroke no offset leads by less than 139)
 /**:
   ros__parameters:
     fs: 1024.0
