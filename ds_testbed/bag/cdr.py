@@ -42,34 +42,37 @@ class JointStateDecoder:
     def __call__(self, raw):
         if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
             raise ValueError('not little-endian CDR')
-        buf = memoryview(raw)[4:]             # alignment counts from after the encapsulation
-        sec, nanosec, n = struct.unpack_from('<iII', buf, 0)
+        raw = bytes(raw)
+        # offsets count from after the 4-byte encapsulation, as CDR's alignment does; the bytes
+        # are read in place (a memoryview slice compared with bytes goes item by item: 25 us
+        # for the laminar box's names block, against 1 us for bytes.startswith)
+        sec, nanosec, n = struct.unpack_from('<iII', raw, 4)
         start = 12 + n                        # past frame_id
         start += -start % 4
         block = self._block
-        if start == self._start and buf[start:start + len(block)] == block:
+        if start == self._start and raw.startswith(block, 4 + start):
             names, pos = self._names, start + len(block)
         else:
-            (count,) = struct.unpack_from('<I', buf, start)
+            (count,) = struct.unpack_from('<I', raw, 4 + start)
             pos = start + 4
             names = []
             for _ in range(count):
                 pos += -pos % 4
-                (n,) = struct.unpack_from('<I', buf, pos)
-                if n == 0 or pos + 4 + n > len(buf):
+                (n,) = struct.unpack_from('<I', raw, 4 + pos)
+                if n == 0 or pos + 4 + n > len(raw) - 4:
                     raise ValueError('bad string')
-                names.append(bytes(buf[pos + 4:pos + 3 + n]).decode())
+                names.append(raw[8 + pos:7 + pos + n].decode())
                 pos += 4 + n
             names = tuple(names)
-            self._start, self._block, self._names = start, bytes(buf[start:pos]), names
+            self._start, self._block, self._names = start, raw[4 + start:4 + pos], names
         pos += -pos % 4
-        (count,) = struct.unpack_from('<I', buf, pos)
+        (count,) = struct.unpack_from('<I', raw, 4 + pos)
         pos += 4
         if count:
             pos += -pos % 8
-        if pos + 8 * count > len(buf):
+        if pos + 8 * count > len(raw) - 4:
             raise ValueError('short position array')
-        values = np.frombuffer(buf, dtype='<f8', count=count, offset=pos)
+        values = np.frombuffer(raw, dtype='<f8', count=count, offset=4 + pos)
         return stamp_ns(sec, nanosec), names, values
 
 
