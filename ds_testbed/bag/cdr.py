@@ -42,10 +42,12 @@ class JointStateDecoder:
     def __call__(self, raw):
         if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
             raise ValueError('not little-endian CDR')
-        raw = bytes(raw)
+        if not isinstance(raw, (bytes, bytearray)):
+            raw = bytes(raw)
         # offsets count from after the 4-byte encapsulation, as CDR's alignment does; the bytes
-        # are read in place (a memoryview slice compared with bytes goes item by item: 25 us
-        # for the laminar box's names block, against 1 us for bytes.startswith)
+        # are read in place, the positions a view into them (a memoryview slice compared with
+        # bytes goes item by item: 25 us for the laminar box's names block, against 1 us for
+        # bytes.startswith)
         sec, nanosec, n = struct.unpack_from('<iII', raw, 4)
         start = 12 + n                        # past frame_id
         start += -start % 4
