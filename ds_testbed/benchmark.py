@@ -88,10 +88,15 @@ def _stop(proc):
 
 
 def _start_recorder(scenario, bag, run_id):
-    """The recorder in its own process (as in the lab), of the run `run_id` (``run_id:=ID``)."""
-    return subprocess.Popen([str(Path(sys.executable).parent / 'recorder'), '--ros-args',
-                             '--params-file', str(scenario), '-p', f'output:={bag}', '-p',
-                             run_id], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    """The recorder in its own process (as in the lab), of the run `run_id` (``run_id:=ID``);
+    at normal priority even when this process runs at real-time priority, as
+    scripts/ds_test.sh runs it (only the loop's processes at SCHED_FIFO)."""
+    normal = ['chrt', '-o', '0'] if os.sched_getscheduler(0) in (os.SCHED_FIFO,
+                                                                 os.SCHED_RR) else []
+    return subprocess.Popen(normal + [str(Path(sys.executable).parent / 'recorder'),
+                                      '--ros-args', '--params-file', str(scenario), '-p',
+                                      f'output:={bag}', '-p', run_id],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def wall_clock(scenario, bag, overrides=()):
@@ -249,16 +254,22 @@ def _box_on_the_wall_clock(tmp):
     return path
 
 
-def wall_pair(tmp):
-    """The AMD on the PS, then the laminar box, 60 s each on the wall clock (`wall_clock`,
-    misses counted, not tripped: BOX_MEASURE): [(plant, scenario, stats, samples, exit)]."""
+WALL_PAIRS = 3         # pairs of wall-clock runs per priority: the misses vary 2-3x run to run
+
+
+def wall_pair(tmp, pairs=WALL_PAIRS):
+    """The AMD on the PS and the laminar box, 60 s each on the wall clock (`wall_clock`,
+    misses counted, not tripped: BOX_MEASURE), `pairs` times, the order alternating (AMD first,
+    then box first, ...): [(pair, plant, scenario, stats, samples, exit)]."""
+    plants = [('AMD on the PS', REPO / 'config' / 'ds_realtime.yaml'),
+              ('laminar box', _box_on_the_wall_clock(tmp))]
     rows = []
-    for plant, scenario in (('AMD on the PS', REPO / 'config' / 'ds_realtime.yaml'),
-                            ('laminar box', _box_on_the_wall_clock(tmp))):
-        code, result, _ = wall_clock(scenario, Path(tmp) / plant.replace(' ', '_'),
-                                     BOX_MEASURE)
-        rows.append((plant, str(scenario), result.statistics, len(result.frames),
-                     _status_cell(result, code)))
+    for pair in range(1, pairs + 1):
+        for plant, scenario in plants if pair % 2 else plants[::-1]:
+            code, result, _ = wall_clock(scenario, Path(tmp) / f"{plant.replace(' ', '_')}{pair}",
+                                         BOX_MEASURE)
+            rows.append((pair, plant, str(scenario), result.statistics, len(result.frames),
+                         _status_cell(result, code)))
     return rows
 
 
@@ -266,8 +277,9 @@ RT_PRIORITY = 20       # as scripts/ds_test.sh runs the loop's processes on the 
 
 
 def wall_pair_at_real_time(tmp):
-    """`wall_pair` in a process at real-time priority (SCHED_FIFO RT_PRIORITY, its recorder
-    too; one BLAS thread, as ds_test.sh), or [] where this user may not set it."""
+    """`wall_pair` in a process at real-time priority (SCHED_FIFO RT_PRIORITY, one BLAS
+    thread, the recorder at normal priority: as ds_test.sh), or [] where this user may not
+    set it."""
     if subprocess.run(['chrt', '-f', str(RT_PRIORITY), 'true'],
                       capture_output=True).returncode != 0:
         return []
@@ -275,10 +287,21 @@ def wall_pair_at_real_time(tmp):
                MKL_NUM_THREADS='1')
     out = subprocess.run(['chrt', '-f', str(RT_PRIORITY), sys.executable, '-m',
                           'ds_testbed.benchmark', '--wall-pair', str(Path(tmp) / 'rt')],
-                         capture_output=True, text=True, timeout=900, env=env)
+                         capture_output=True, text=True, timeout=300 * WALL_PAIRS, env=env)
     if out.returncode != 0:
-        raise RuntimeError(f'the wall-clock pair at real-time priority failed: {out.stderr}')
+        raise RuntimeError(f'the wall-clock pairs at real-time priority failed: {out.stderr}')
     return json.loads(out.stdout.splitlines()[-1])
+
+
+def _pairs_summary(priority, rows):
+    """'<priority>: box <= AMD in i of n pairs, misses box / AMD: a / b' of `wall_pair`'s rows."""
+    missed = {}
+    for pair, plant, _, st, _, _ in rows:
+        missed.setdefault(plant, {})[pair] = int(st.get('missed', 0))
+    box, amd = missed['laminar box'], missed['AMD on the PS']
+    held = sum(box[p] <= amd[p] for p in box)
+    return (f'{priority}: box <= AMD in {held} of {len(box)} pairs, misses box / AMD '
+            f'{sum(box.values())} / {sum(amd.values())}')
 
 
 def box_cost(layers=LAYERS, piles=PILES, seconds=2.0):
@@ -362,19 +385,24 @@ def box_section(tmp, when=''):
         f"start-up{'' if code == 0 else f' (exit {code})'} | – | >= 1x |",
         f"| `scripts/sfsi.sh`: six tests (ds-graph) and ds-analyze | – | {sfsi_wall:.0f} s"
         f"{'' if sfsi.returncode == 0 else f' (exit {sfsi.returncode})'} | – | <= 180 s |", '',
-        'On the wall clock at 1024 Hz, one after the other in this run: plant_sim, DS '
-        'controller, hydraulic controller and generator in one process, the recorder in its '
-        'own (as above), `max_missed` and the DS interlock\'s rate and force limits lifted to '
-        'count every miss (bench mode); the laminar box under '
+        f'On the wall clock at 1024 Hz, {WALL_PAIRS} pairs per priority in this run, the order '
+        'alternating: plant_sim, DS controller, hydraulic controller and generator in one '
+        'process, the recorder in its own at normal priority (as scripts/ds_test.sh), '
+        '`max_missed` and the DS interlock\'s rate and force limits lifted to count every miss '
+        '(bench mode); the laminar box under '
         '`config/sfsi_ds_2dof.yaml` (the DS of a 2-DOF superstructure on the cap) with '
         '`clock: wall` and 58.5 s of shaking.', '',
-        '| plant | priority | status | frame -> valve command latency p50 / p99 / max | '
-        'missed ticks | samples |', '|---|---|---|---|---|---|']
+        '| pair | plant | priority | status | frame -> valve command latency p50 / p99 / max | '
+        'missed ticks | samples |', '|---|---|---|---|---|---|---|']
     for priority, rows in (('normal', clocked), (f'SCHED_FIFO {RT_PRIORITY}', at_rt)):
-        for plant, scenario, st, samples, status in rows:
+        for pair, plant, scenario, st, samples, status in rows:
             lines.append(
-                f"| {plant} (`{Path(scenario).name}`) | {priority} | {status} | "
+                f"| {pair} | {plant} (`{Path(scenario).name}`) | {priority} | {status} | "
                 f"{_tail_cell(st)} | {st.get('missed', '?')} | {samples} |")
+    lines += ['', 'Per priority, the pairs in which the box missed no more ticks than the AMD on '
+              'the PS, and the misses of all its runs: ' + '; '.join(
+                  _pairs_summary(priority, rows) for priority, rows in
+                  (('normal', clocked), (f'SCHED_FIFO {RT_PRIORITY}', at_rt)) if rows) + '.']
     lines += [
         '', 'The box alone (`LaminarBox.step`, fastest of 3 runs of 2 s of 3 Hz, 0.1 g) as the '
         'model grows: the same 4.72 m of soil in more or fewer layers, more or fewer piles (the '
