@@ -43,16 +43,16 @@ class JointStateDecoder:
         if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
             raise ValueError('not little-endian CDR')
         if not isinstance(raw, (bytes, bytearray)):
-            raw = bytes(raw)
-        # offsets count from after the 4-byte encapsulation, as CDR's alignment does; the bytes
-        # are read in place, the positions a view into them (a memoryview slice compared with
-        # bytes goes item by item: 25 us for the laminar box's names block, against 1 us for
-        # bytes.startswith)
+            raw = memoryview(raw).cast('B')
+        # offsets count from after the 4-byte encapsulation, as CDR's alignment does; the
+        # positions are a view into `raw`; the names block is compared as bytes (a memoryview
+        # slice compared with bytes goes item by item: 25 us for the laminar box's 133 names,
+        # against 1 us)
         sec, nanosec, n = struct.unpack_from('<iII', raw, 4)
         start = 12 + n                        # past frame_id
         start += -start % 4
         block = self._block
-        if start == self._start and raw.startswith(block, 4 + start):
+        if start == self._start and bytes(raw[4 + start:4 + start + len(block)]) == block:
             names, pos = self._names, start + len(block)
         else:
             (count,) = struct.unpack_from('<I', raw, 4 + start)
@@ -63,10 +63,10 @@ class JointStateDecoder:
                 (n,) = struct.unpack_from('<I', raw, 4 + pos)
                 if n == 0 or pos + 4 + n > len(raw) - 4:
                     raise ValueError('bad string')
-                names.append(raw[8 + pos:7 + pos + n].decode())
+                names.append(bytes(raw[8 + pos:7 + pos + n]).decode())
                 pos += 4 + n
             names = tuple(names)
-            self._start, self._block, self._names = start, raw[4 + start:4 + pos], names
+            self._start, self._block, self._names = start, bytes(raw[4 + start:4 + pos]), names
         pos += -pos % 4
         (count,) = struct.unpack_from('<I', raw, 4 + pos)
         pos += 4
