@@ -471,8 +471,8 @@ class LoopController(TestbedNode):
 
     def create_frame_subscription(self, callback):
         """The sensor frames of this run, each as a `SensorFrame` to `callback`, decoded
-        straight from their CDR bytes (`bag.cdr.JointStateDecoder`: 4-6 against rclpy's 54-105 us
-        for the laminar box's 133 channels, 4 against 27 us for the AMD's 7, here, loaded); a
+        straight from their CDR bytes (`bag.cdr.JointStateDecoder`: 3-6 against rclpy's 54-105 us
+        for the laminar box's 133 channels, 2-4 against 27 us for the AMD's 7, here, loaded); a
         frame the fast decoder does not take (not little-endian) goes through rclpy's."""
         decode = JointStateDecoder()
 
