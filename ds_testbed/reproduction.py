@@ -583,10 +583,11 @@ def _model_runs(case, rig):
     without friction (eq. 3.4 with the servovalve, as the paper's: 3.2.2.1).
 
     Per run m: its status (``m_status``), the oil-column peak of its delta_p response
-    (``m_oil_hz``, ``m_oil``) and on the PS its mode in the ps_accel one (``m_ps_hz``); per
-    model m and output o: the rms of 20 log10 |H_m / H_rig| over `FAMILY9_BANDS`
-    (``m_o_err_db``, ``m_o_low_db``, ``m_o_high_db``) and the J2 [%] of its lvdt, delta_p and
-    valve command against the rig's (``m_o_j2``); the FRFs (``frf``)."""
+    (``m_oil_hz``, ``m_oil``; nan in every run where eq. 3.14 has none) and on the PS its
+    mode in the ps_accel one (``m_ps_hz``); per model m and output o: the rms of
+    20 log10 |H_m / H_rig| over `FAMILY9_BANDS` (``m_o_err_db``, ``m_o_low_db``,
+    ``m_o_high_db``) and the J2 [%] of its lvdt, delta_p and valve command against the rig's
+    (``m_o_j2``); the FRFs (``frf``)."""
     overrides = {'rig': case.overrides, 'eq_3_14': case.twin,
                  'eq_3_13': case.twin + (('plant_sim.servovalve', False),)}
     plant = rig.resolved['plant_sim'][0]['plant']
@@ -604,9 +605,14 @@ def _model_runs(case, rig):
     out['input'] = frf['rig'][0]
     out['frf'] = {m: (freq, H) for m, (_, freq, H) in frf.items()}
     freq, rig_H = out['frf']['rig']
+    # the oil column is a pole pair of eq. 3.14: where its ΔP response has no peak in the
+    # band (the resting test), a run's ΔP peak there is not one and none is reported
+    column = 'eq_3_14' not in done or not math.isnan(
+        parabolic_peak(freq, out['frf']['eq_3_14'][1]['delta_p'], OIL_COLUMN_SEARCH)[0])
     for m, (_, H) in out['frf'].items():
-        out[f'{m}_oil_hz'], out[f'{m}_oil'] = parabolic_peak(freq, H['delta_p'],
-                                                              OIL_COLUMN_SEARCH)
+        out[f'{m}_oil_hz'], out[f'{m}_oil'] = (
+            parabolic_peak(freq, H['delta_p'], OIL_COLUMN_SEARCH) if column else
+            (math.nan, math.nan))
         if 'ps_accel' in H:
             out[f'{m}_ps_hz'] = parabolic_peak(freq, H['ps_accel'], PS_PEAK_BAND)[0]
         if m == 'rig':
@@ -2055,8 +2061,8 @@ TITLES = {1: 'AMD alone, 1-DOF VS 5-40 Hz (Figs. 4.7-4.9)',
               '3.52)'}
 
 
-def _number(x, spec):
-    return '' if math.isnan(x) else format(x, spec)
+def _number(x, spec, none=''):
+    return none if math.isnan(x) else format(x, spec)
 
 
 def _pct(x):
@@ -2225,8 +2231,10 @@ def _section(family, results, out_dir, sweep_rows):
                  'eq. 3.14 and eq. 3.13 are the linear plant with and without the servovalve. '
                  'Errors: the rms over the lines of 20 log10 |H_model / H_rig|; peaks: the '
                  'oil-column peak of u -> ΔP (a_g -> ΔP when u = 0) and the PS mode of the '
-                 'ps_accel response (for the resting test, whose models have no ΔP peak in '
-                 'the band, the rig\'s ΔP peak is not an oil column). The paper\'s 0.2 in '
+                 f'ps_accel response; "–": no oil-column peak in {OIL_COLUMN_SEARCH[0]:g}-'
+                 f'{OIL_COLUMN_SEARCH[1]:g} Hz (the resting test: eq. 3.14\'s ΔP response '
+                 'has none there, so the rig\'s largest ΔP line in the band is not an oil '
+                 'column and is not shown). The paper\'s 0.2 in '
                  'trips every setting on the program-command rate (2 m/s; a one-off run, not a '
                  'case of the family): the tests run at the scenario\'s 0.1 in, and at 0.025 '
                  'in for the amplitude dependence.', '',
@@ -2234,8 +2242,8 @@ def _section(family, results, out_dir, sweep_rows):
                          'PS mode [Hz]', 'rms |H| err, whole band: lvdt, ΔP, accel (, PS) [dB]',
                          '1-10 Hz', 'from 20 Hz', 'J2 ΔP'],
                         [[r['case'].label if i == 0 else '', MODEL_LABELS[m],
-                          _number(r[f'{m}_oil_hz'], '.2f'),
-                          '' if m == 'rig' else _number(_height_db(r, m), '+.2f'),
+                          _number(r[f'{m}_oil_hz'], '.2f', '–'),
+                          '' if m == 'rig' else _number(_height_db(r, m), '+.2f', '–'),
                           _number(r.get(f'{m}_ps_hz', math.nan), '.2f')]
                          + (['', '', '', ''] if m == 'rig' else [
                              ', '.join(f"{r[f'{m}_{o}_{k}_db']:.1f}" for o in r['frf']['rig'][1])

@@ -503,6 +503,21 @@ def test_nonlinear_model_meets_the_linear_one_at_small_amplitude_and_loses_peak_
 
 @pytest.mark.slow
 @pytest.mark.process          # the shared run: ds-reproduce, over a process pool
+def test_the_resting_test_reports_no_oil_column_where_the_linear_model_has_none(reproduced):
+    """Family 9, Fig. 3.52 (u = 0, the AMD resting on the PS): eq. 3.14's a_g -> ΔP has no
+    peak in 15-60 Hz, so no run's ΔP peak is reported as an oil column (the table shows "–"),
+    while the PS mode is; the table-driven AMD alone keeps its oil column."""
+    label = 'AMD resting on the PS, knobs (1, 0), table 0.5 g'
+    resting = _case(reproduced, 9, label)
+    assert not [k for k in resting if k.endswith(('_oil_hz', '_oil'))]
+    assert 3.5 < resting['rig_ps_hz'] < 4.5
+    assert f'| {label} | {reproduction.MODEL_LABELS["rig"]} | – |' in reproduced.report
+    alone = _case(reproduced, 9, 'AMD alone, knobs (1, 0), table 0.5 g')
+    assert 20.0 < alone['rig_oil_hz'] < 35.0 and 20.0 < alone['eq_3_14_oil_hz'] < 35.0
+
+
+@pytest.mark.slow
+@pytest.mark.process          # the shared run: ds-reproduce, over a process pool
 def test_the_table_rotation_gives_the_extra_peak_and_leaves_the_ps_mode(reproduced):
     """Family 10 (3.5.3, Fig. 3.42): with the table extension rotating, the locked test's PS
     and proof-mass accelerations over a_g peak between 35 and 55 Hz, at least 10 dB over the
