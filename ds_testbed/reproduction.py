@@ -1208,7 +1208,9 @@ def _verdict(height_db, freq_rel, band_db):
 # --------------------------------------------------------------------------- family 10
 # The rotating table extension (ds_sim.table; issue 18, 3.3): each test of
 # config/ps_characterisation_table.yaml (f_e fitted to the paper's 45 Hz, the rest assumed)
-# and its twin without rotation (the paper's model), 3 periods of 4 s (the first discarded)
+# and its twin without rotation (the paper's model), 3 periods of 4 s, the FRFs of the last:
+# with one discarded, the resting test's a_g -> LVDT over 20-100 Hz was 2.9 dB rms off the
+# settled estimate (a 4th period's), with two 0.05 dB (as family 9 found on the PS)
 TABLE_SCENARIO = 'ps_characterisation_table.yaml'
 TABLE_TESTS = (('AMD locked (Fig. 3.42)', 'amd_ps_locked', ('ps_accel', 'amd_accel')),
                ('AMD resting, hydraulics on, K_p knob 0 (Fig. 3.52)', 'amd_ps',
@@ -1235,8 +1237,9 @@ def table_cases():
 
 
 def _table_frf(result, outputs):
-    """a_g (the frame's table_accel, at the PS base) -> `outputs`, period-synchronous."""
-    est = _period_frf(result, 'table', result.channel('table_accel'), outputs)
+    """a_g (the frame's table_accel, at the PS base) -> `outputs`, period-synchronous, of
+    the last whole period."""
+    est = _period_frf(result, 'table', result.channel('table_accel'), outputs, skip=None)
     return est.freq, np.asarray(est.H).reshape(est.freq.size, len(outputs))
 
 
@@ -1431,8 +1434,8 @@ def table_section(runs, fig_dir):
     text = ['Each test of `config/ps_characterisation_table.yaml` (the table extension rocking '
             'at f_e = 45 Hz, fitted; ζ_e, r and H assumed: `ps.table_*` of '
             '`config/testbed.yaml`, `ds_sim.table`) and its twin without rotation (the '
-            "paper's model), 3 periods of the 0.5 g multisine; a_g is the acceleration at "
-            'the PS base.', '',
+            "paper's model), 3 periods of the 0.5 g multisine, the FRFs of the last (the first "
+            'two hold the transient); a_g is the acceleration at the PS base.', '',
             _table(['test', 'output / a_g', f'peak in {EXTRA_PEAK_BAND[0]:g}-'
                     f'{EXTRA_PEAK_BAND[1]:g} Hz [Hz]', 'height [dB]',
                     'over no rotation [dB]', 'no rotation: its peak in the band',
