@@ -1221,7 +1221,14 @@ EXTRA_PEAK_DB = 10.0              # dB over the test without rotation: a peak of
 # Hz: a band below Fig. 3.52's discrepancy, and its "high frequencies"
 LOW_BAND, HIGH_BAND = (0.25, 10.0), (20.0, 100.0)
 SLIGHT_DIFFERENCE = 0.2           # "slightly different" accelerations: rms(a_g - a_t) <= 20 %
-VERY_GOOD_J2 = 5.0                # %: "very good agreement" of two accelerations
+LOW_PASS_HZ = 25.0                # the paper's 6-pole zero-phase low-pass (3.5.3, Fig. 3.44)
+VERY_GOOD_J2 = 5.0                # %: "very good agreement" of the two low-passed accelerations
+# "high frequency components are present" (Fig. 3.43): in each acceleration the rms of what the
+# low-pass removes (the signal high-passed at LOW_PASS_HZ) at least a tenth of the signal's
+# rms (-20 dB), a ripple a plot of the time history shows; the multisine's own lines above
+# 25 Hz give the test without rotation 1.3-2.6 % (the bound was set with these known)
+HIGH_FREQUENCY_SHARE = 0.1
+LEVELS = ('amd_accel', 'ps_accel')    # the two accelerations of Figs. 3.43-3.44
 CHANNEL_LABELS = {'ps_accel': 'PS accel', 'amd_accel': 'proof-mass accel', 'lvdt': 'LVDT',
                   'delta_p': 'ΔP'}
 
@@ -1252,8 +1259,9 @@ def _table_test(result, twin):
     largest peak in `EXTRA_PEAK_BAND` of each and the excess 20 log10 |H / H_twin| there, its
     rms over `LOW_BAND` and `HIGH_BAND`; the PS mode of each; the rotation itself (alpha_g by
     the plant's own block from the platform's a_t, and a_g - a_t at the PS base); the
-    proof-mass against the PS acceleration (J2), raw and 6-pole 25 Hz zero-phase low-passed
-    (Figs. 3.43-3.44); for the locked test, the twin against eq. 3.19 (ZOH) in the band."""
+    proof-mass against the PS acceleration (J2), raw and 6-pole 25 Hz zero-phase low-passed,
+    and each one's rms above 25 Hz (high-passed alike) over its rms (Figs. 3.43-3.44); for
+    the locked test, the twin against eq. 3.19 (ZOH) in the band."""
     if result.status != 'finished' or twin.status != 'finished':
         return {'reason': result.reason or twin.reason}
     plant_p, plant_g = result.resolved['plant_sim']
@@ -1283,10 +1291,14 @@ def _table_test(result, twin):
     out['base_difference'] = float(np.std(result.channel('table_accel') - a_t) / np.std(a_t))
     out['ps_accel_j2_twin'] = nrmse_j2(result.channel('ps_accel'), twin.channel('ps_accel'))
     for run, tag in ((result, ''), (twin, '_twin')):
-        a, p = run.channel('amd_accel'), run.channel('ps_accel')
+        a, p = (run.channel(c) for c in LEVELS)
         out['levels_j2' + tag] = nrmse_j2(a, p)
-        out['levels_j2_25hz' + tag] = nrmse_j2(butter_filtfilt(a, 25.0, run.fs),
-                                               butter_filtfilt(p, 25.0, run.fs))
+        out['levels_j2_25hz' + tag] = nrmse_j2(butter_filtfilt(a, LOW_PASS_HZ, run.fs),
+                                               butter_filtfilt(p, LOW_PASS_HZ, run.fs))
+        for c in LEVELS:
+            x = run.channel(c)
+            high = butter_filtfilt(x, LOW_PASS_HZ, run.fs, btype='high')
+            out[f'{c}_above_25hz{tag}'] = float(np.sqrt(np.mean(high ** 2) / np.mean(x ** 2)))
     if plant_p['plant'] == 'amd_ps_locked':
         z = np.exp(2j * math.pi * freq / result.fs)
         model = np.squeeze(control.c2d(amd_ps_locked(ps, amd), 1.0 / result.fs, 'zoh')[:, 0](z))
@@ -1350,14 +1362,23 @@ def table_verdicts(results):
             'by construction: f_e is fitted to the paper\'s 45 Hz' if near and own else
             '' if not own else f"not established (f_e = {r['rotation_hz']:g} Hz; "
             'without rotation the largest response there: ' + _twin_peak(r, 'ps_accel') + ')'))
-        raw, low = r['levels_j2'], r['levels_j2_25hz']
-        rows.append((TABLE_STATEMENTS[2], f'proof-mass against PS acceleration: J2 {raw:.1f} % '
-                     f'raw, {low:.2f} % low-passed (without rotation {r["levels_j2_twin"]:.1f} '
-                     f'%, {r["levels_j2_25hz_twin"]:.2f} %)',
-                     AGREES if low <= VERY_GOOD_J2 < raw else QUALITATIVELY if low < raw
-                     else DISAGREES, '' if low <= VERY_GOOD_J2 < raw else
-                     'the raw accelerations already agree within the bound' if low < raw
-                     else 'not established'))
+        shares = {CHANNEL_LABELS[c]: (r[f'{c}_above_25hz'], r[f'{c}_above_25hz_twin'])
+                  for c in LEVELS}
+        low = r['levels_j2_25hz']
+        few = [n for n, (x, _) in shares.items() if x < HIGH_FREQUENCY_SHARE]
+        rising = all(x > x0 for x, x0 in shares.values())
+        shortfall = ([f'above {LOW_PASS_HZ:g} Hz below {100 * HIGH_FREQUENCY_SHARE:g} %: '
+                      + ', '.join(few)] if few else []) + (
+            [f'low-passed J2 over {VERY_GOOD_J2:g} %'] if low > VERY_GOOD_J2 else [])
+        rows.append((TABLE_STATEMENTS[2], f'rms above {LOW_PASS_HZ:g} Hz over the rms: '
+                     + ', '.join(f'{n} {100 * x:.1f} % ({100 * x0:.1f} % without rotation)'
+                                 for n, (x, x0) in shares.items())
+                     + f'; proof-mass against PS acceleration low-passed at {LOW_PASS_HZ:g} Hz: '
+                     f'J2 {low:.2f} % ({r["levels_j2_25hz_twin"]:.2f} % without rotation; raw '
+                     f'{r["levels_j2"]:.1f} %, {r["levels_j2_twin"]:.1f} %)',
+                     AGREES if not shortfall else QUALITATIVELY if low <= VERY_GOOD_J2 and rising
+                     else DISAGREES, '; '.join(shortfall) and
+                     f"not established ({'; '.join(shortfall)})"))
         slight = r['base_difference'] <= SLIGHT_DIFFERENCE
         rows.append((TABLE_STATEMENTS[3], f"a_g at the PS base and the platform's a_t differ by "
                      f"{100 * r['base_difference']:.1f} % rms; alpha_g {r['alpha_g_rms']:.2f} "
@@ -2357,14 +2378,16 @@ VERDICT_BOUNDS = {
     10: f'The PS mode within {100 * PEAK_REL:g} % of the test without rotation (qualitatively '
         f'3 times that); the extra peak: the largest in {EXTRA_PEAK_BAND[0]:g}-'
         f'{EXTRA_PEAK_BAND[1]:g} Hz, at least {EXTRA_PEAK_DB:g} dB over the test without '
-        f'rotation, within {100 * PEAK_REL:g} % of {EXTRA_PEAK_HZ:g} Hz; "very good agreement": '
-        f'J2 at most {VERY_GOOD_J2:g} % low-passed, with the high-frequency components the raw '
-        f'J2 above it; "slightly different": rms(a_g - a_t) at most '
-        f'{100 * SLIGHT_DIFFERENCE:g} % of rms(a_t); a rotation "of significant amplitude": one '
-        f'that gives the extra peak its {EXTRA_PEAK_DB:g} dB; a "discrepancy at high '
-        'frequencies": the rms '
-        f'|H| change over {HIGH_BAND[0]:g}-{HIGH_BAND[1]:g} Hz at least {DEVIATION_DB:g} dB '
-        f'for every output, under 1 dB over {LOW_BAND[0]:g}-{LOW_BAND[1]:g} Hz.'}
+        f'rotation, within {100 * PEAK_REL:g} % of {EXTRA_PEAK_HZ:g} Hz; "high frequency '
+        f'components": in each acceleration the rms above {LOW_PASS_HZ:g} Hz (high-passed, '
+        f'6-pole zero-phase) at least {100 * HIGH_FREQUENCY_SHARE:g} % of its rms, '
+        f'qualitatively: less, but more than without rotation; "very good agreement": J2 at '
+        f'most {VERY_GOOD_J2:g} % low-passed at {LOW_PASS_HZ:g} Hz; "slightly different": '
+        f'rms(a_g - a_t) at most {100 * SLIGHT_DIFFERENCE:g} % of rms(a_t); a rotation "of '
+        f'significant amplitude": one that gives the extra peak its {EXTRA_PEAK_DB:g} dB; a '
+        f'"discrepancy at high frequencies": the rms |H| change over {HIGH_BAND[0]:g}-'
+        f'{HIGH_BAND[1]:g} Hz at least {DEVIATION_DB:g} dB for every output, under 1 dB over '
+        f'{LOW_BAND[0]:g}-{LOW_BAND[1]:g} Hz.'}
 
 
 def _json_value(value):

@@ -442,10 +442,14 @@ def test_hysteretic_bearings_shift_the_ps_peak_down_and_linear_bearings_do_not(r
     assert table['peak_ratio'] < 1.0
 
 
-def _table_results(peak_hz=45.0, excess_db=30.0, mode_hz=3.95, high_db=8.0):
-    """Family-10 results as the paper describes its tests (3.5.3-3.5.4)."""
+def _table_results(peak_hz=45.0, excess_db=30.0, mode_hz=3.95, high_db=8.0, above=0.2,
+                   filtered_j2=0.5):
+    """Family-10 results as the paper describes its tests (3.5.3-3.5.4); `above`: the PS
+    acceleration's rms above 25 Hz over its rms (the proof mass's twice that)."""
     locked = {'outputs': ('ps_accel', 'amd_accel'), 'ps_mode_hz': mode_hz,
-              'ps_mode_hz_twin': 3.95, 'levels_j2': 40.0, 'levels_j2_25hz': 0.5,
+              'ps_mode_hz_twin': 3.95, 'levels_j2': 40.0, 'levels_j2_25hz': filtered_j2,
+              'ps_accel_above_25hz': above, 'amd_accel_above_25hz': 2 * above,
+              'ps_accel_above_25hz_twin': 0.015, 'amd_accel_above_25hz_twin': 0.02,
               'levels_j2_twin': 2.0, 'levels_j2_25hz_twin': 0.5, 'base_difference': 0.04,
               'alpha_g_rms': 0.5, 'ps_accel_j2_twin': 15.0, 'twin_model_db': 0.1,
               'rotation_hz': 45.0}
@@ -470,6 +474,14 @@ def test_table_verdicts_follow_the_evidence():
     # the PS mode moved by 10 %; no high-frequency discrepancy on the resting AMD
     assert verdicts(mode_hz=4.35)[0] == QUALITATIVELY
     assert verdicts(high_db=1.0)[4] == QUALITATIVELY
+    # Figs. 3.43-3.44: the PS acceleration's content above 25 Hz under the 10 % bound, but
+    # above the test without rotation: qualitatively; not above it, or the low-passed
+    # accelerations apart: disagrees
+    assert verdicts(above=0.099)[2] == QUALITATIVELY
+    assert verdicts(above=0.01)[2] == DISAGREES
+    assert verdicts(filtered_j2=5.1)[2] == DISAGREES
+    row = reproduction.table_verdicts(_table_results(above=0.05))[2]
+    assert 'PS accel 5.0 % (1.5 % without rotation)' in row[1] and 'PS accel' in row[3]
 
 
 def _db(a, b):
@@ -522,8 +534,10 @@ def test_the_table_rotation_gives_the_extra_peak_and_leaves_the_ps_mode(reproduc
     """Family 10 (3.5.3, Fig. 3.42): with the table extension rotating, the locked test's PS
     and proof-mass accelerations over a_g peak between 35 and 55 Hz, at least 10 dB over the
     same test without rotation and 20 dB over its own largest response there, which is
-    eq. 3.19's (no extra peak); the PS mode does not move. On the resting AMD (Fig. 3.52)
-    every output changes above 20 Hz and not below 10 Hz."""
+    eq. 3.19's (no extra peak); the PS mode does not move. Figs. 3.43-3.44: the rotation puts
+    at least 10 % of each acceleration's rms above 25 Hz (under 5 % without it), and the two
+    low-passed at 25 Hz agree within J2 5 %. On the resting AMD (Fig. 3.52) every output
+    changes above 20 Hz and not below 10 Hz."""
     locked = _case(reproduced, 10, 'AMD locked (Fig. 3.42)')
     assert locked['status'] == 'finished', locked['reason']
     for c in ('ps_accel', 'amd_accel'):
@@ -532,6 +546,11 @@ def test_the_table_rotation_gives_the_extra_peak_and_leaves_the_ps_mode(reproduc
         assert 20 * np.log10(locked[f'{c}_peak'] / locked[f'{c}_peak_twin']) > 20.0
     assert locked['twin_model_db'] < 0.5
     assert locked['ps_mode_hz'] == pytest.approx(locked['ps_mode_hz_twin'], rel=1e-3)
+    for c in reproduction.LEVELS:
+        assert locked[f'{c}_above_25hz'] >= reproduction.HIGH_FREQUENCY_SHARE
+        assert locked[f'{c}_above_25hz_twin'] < 0.05
+    assert locked['levels_j2_25hz'] < reproduction.VERY_GOOD_J2
+    assert reproduced.results['verdicts']['10'][2]['verdict'] == AGREES
     resting = _case(reproduced, 10, 'AMD resting, hydraulics on, K_p knob 0 (Fig. 3.52)')
     assert resting['status'] == 'finished', resting['reason']
     for c in ('ps_accel', 'amd_accel', 'lvdt', 'delta_p'):
