@@ -11,6 +11,7 @@ plant_sim:
     plant: laminar_box
     fidelity: linear
     substeps: 12
+    pile.gap_drag: 0.3          # a pile-soil gap, 30 % drag in it (docs/sfsi.md)
 hydraulic_controller:
   ros__parameters: {}
 ds_controller:

@@ -265,8 +265,8 @@ def test_designed_for_the_sampled_loop_with_the_cap_moving_the_ds_force_is_close
     """config/sfsi_ds_2dof.yaml shortened to 4 s, in process: the z design for the loop
     plant_sim runs (hydraulics closed at fs) with w, the cap's acceleration, moving between
     samples ('sampled_continuous_w', the scenario's) follows the VS force better than the
-    design for the rig's analog loop and than the one for w held (measured over the full test:
-    1.1 % against 5.1 % and 8.3 %; docs/sfsi.md)."""
+    design for the rig's analog loop and than the one for w held (over the full test, gap
+    and all: 1.1 % against 5.1 % and 8.2 %; config/sweeps/sfsi_ds_2dof_design.yaml)."""
     data = _short_sfsi_2dof(4.0)
     nrmse = {}
     for loop in ('sampled_continuous_w', 'analog', 'sampled'):
@@ -313,7 +313,7 @@ def _reference_scenarios():
     the scenario's phase when the reference was recorded), free vibration
     (config/sfsi_free_vibration.yaml: a kick at 0.3 s, 1.5 s of 3 Hz at 0.2 g, a kick at
     2.8 s) and the closed-loop DS (config/sfsi_ds_2dof.yaml); without the pile-soil gap the
-    first two scenarios have since had (`pile.gap_drag` 1, the default)."""
+    three scenarios have since had (`pile.gap_drag` 1, the default)."""
     short = {'duration': 2.0, 'fade_in': 0.5, 'fade_out': 0.5, 'pre_roll': 0.5,
              'post_roll': 0.5}
     open_loop = yaml.safe_load((REPO / 'config' / 'sfsi_superstructure1.yaml').read_text())
@@ -325,7 +325,7 @@ def _reference_scenarios():
     closed['signal_generator']['ros__parameters'].update(
         {f'table.{k}': v for k, v in short.items()})
     free_vibration = short_free_vibration(1.5, 1.0, 1.0, ((0.3, 2.375), (0.0, 0.575)), 3e-4)
-    for scenario in (open_loop, free_vibration):         # recorded before the gap
+    for scenario in (open_loop, free_vibration, closed):  # recorded before the gap
         scenario['plant_sim']['ros__parameters']['pile.gap_drag'] = 1.0
     return {'open_loop': open_loop, 'free_vibration': free_vibration, 'closed_loop_ds': closed}
 
