@@ -9,8 +9,11 @@
 # Cases: the open-loop protocol of section 5.3.3 at 3 Hz, 0.1 g (rigid superstructure,
 # superstructure 1 below 3 Hz, superstructure 2 above), the free-vibration series (Fig.
 # 5.10b) and the closed-loop DS with a 1-DOF (El Centro) and a 2-DOF (harmonic) superstructure.
-# The open-loop protocol over the AMD's phase offset is a sweep of its own (docs/sfsi.md):
+# The open-loop protocol over the AMD's phase offset and the closed-loop DS over the DS
+# controller's designs are sweeps of their own, in process (docs/sfsi.md):
 #   ds-sweep config/sweeps/sfsi_phase.yaml --out docs/sfsi/phase_offset
+#   ds-sweep config/sweeps/sfsi_ds_1dof_design.yaml --out docs/sfsi/design_1dof
+#   ds-sweep config/sweeps/sfsi_ds_2dof_design.yaml --out docs/sfsi/design_2dof
 # Runs go to runs/<timestamp>_<case>/ (scenario.yaml, bag/ with summary.md, ds-graph.log).
 # Exit status: 0 if every test and analysis succeeded, 1 otherwise, 2 on bad arguments, 130
 # interrupted (the running test's bag closed).
@@ -20,7 +23,7 @@ while [ $# -gt 0 ]; do
     case "$1" in
         --out) OUT="${2:-}"
                shift 2 || { echo "sfsi.sh: error: --out needs a directory" >&2; exit 2; } ;;
-        -h|--help) sed -n '7,14p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '7,17p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "sfsi.sh: error: unknown argument '$1'" >&2; exit 2 ;;
     esac
 done
