@@ -48,9 +48,10 @@ def build_scenario(source, resolved=None):
     return resolved, plant, hydraulic, ds, excitation, inputs
 
 
-def run_scenario(source, resolved=None):
+def run_scenario(source, resolved=None, probe=None):
     """Run a scenario (a file, or its content as a mapping) in process; returns a
-    `RunResult`."""
+    `RunResult`. `probe(k, plant)`, if given, is called at each sample k with the plant in its
+    state at t_k (the frame of k just read), to look at model state no channel records."""
     resolved, plant, hydraulic, ds, excitation, inputs = build_scenario(source, resolved)
     plant_p, _ = resolved['plant_sim']
     ds_p, _ = resolved['ds_controller']
@@ -66,6 +67,8 @@ def run_scenario(source, resolved=None):
     ds_inputs, hydraulic_inputs = inputs.ds, inputs.hydraulic
     for k in range(n):
         frames[k] = frame
+        if probe is not None:
+            probe(k, plant)
         u = step_ds(*ds_inputs(frame, reference[k] if use_reference else 0.0))
         commands[k] = u
         if ds.interlock.tripped and u == 0.0:

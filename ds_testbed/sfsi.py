@@ -39,7 +39,7 @@ __all__ = ['PLANT', 'ONSET_CSR', 'DEPTH_3FT', 'RU_DEPTHS', 'QUIET_ACCEL', 'MIN_Q
            'depth_channels', 'nearest_channel', 'CSRProfile', 'csr_profile', 'quiet_windows',
            'DampedSine', 'fit_damped_sine', 'fit_damped_sines', 'RingDown', 'free_vibrations',
            'SFSIRun', 'is_sfsi', 'sfsi_run', 'run_csr', 'open_loop_metrics',
-           'run_free_vibrations', 'write_sfsi']
+           'run_free_vibrations', 'gaps_at_kicks', 'write_sfsi']
 
 PLANT = 'laminar_box'
 ONSET_CSR = 0.2                 # onset of liquefaction for the paper's sand and cycles (5.4)
@@ -356,6 +356,38 @@ def run_free_vibrations(run, **options):
                            r.program_command, **options)
 
 
+def gaps_at_kicks(source, quiet_s=0.1):
+    """The pile-soil gap each free-vibration kick rings down in: a ``laminar_box`` scenario (a
+    file, or its content as a mapping) run in process, and `LaminarBox.gap_width()` at the
+    first sample of each kick, the first non-zero sample of the AMD's program command
+    (``reference.*``) after at least `quiet_s` [s] of zeros, before the kick has moved
+    anything. Returns (the kicks' times [s], the p-y nodes' depths [m], the gaps [m], one row
+    per kick). No channel records the gap: it is the state of the soil's faces."""
+    from .excitation import build_excitation
+    from .runner import resolve_scenario, run_scenario
+    resolved = resolve_scenario(source)
+    if resolved['plant_sim'][0]['plant'] != PLANT:
+        raise ParameterError('plant_sim.plant', resolved['plant_sim'][0]['plant'],
+                             f"'{PLANT}' (the gap is the laminar box's)")
+    excitation = build_excitation(*resolved['signal_generator'])
+    live = np.flatnonzero(excitation.reference != 0.0)
+    gaps = np.diff(live, prepend=-np.inf) > quiet_s * excitation.fs
+    kicks = live[gaps]
+    widths, depths = {}, []
+
+    def probe(k, plant):
+        if k in kicks_set:
+            box = plant.model
+            widths[k] = box.gap_width().copy()
+            if not depths:
+                depths.append(box.pile_depth[box.pile_depth > 0.0].copy())
+
+    kicks_set = set(int(k) for k in kicks)
+    run_scenario(source, resolved, probe=probe)
+    rows = np.array([widths[int(k)] for k in kicks if int(k) in widths])
+    return kicks[:len(rows)] / excitation.fs, depths[0] if depths else np.empty(0), rows
+
+
 def _pyplot():
     import matplotlib
     matplotlib.use('Agg')
@@ -497,7 +529,12 @@ def _summary(run, p, ring, names):
             f'{len(ring)}: first mode f_d ' + ', '.join(f'{f:.3f}' for f in f_d) +
             ' Hz (spectral peak ' + ', '.join(f'{f:.3f}' for f in peak) + ' Hz), zeta ' +
             ', '.join(f'{z:.1f}' for z in zeta) +
-            f' %, R^2 >= {min(x.fit.r_squared for x in ring):.3f}' if ring else 'none')
+            f' %, R^2 >= {_floor3(min(x.fit.r_squared for x in ring)):.3f}' if ring else 'none')
+
+
+def _floor3(x):
+    """x rounded down to 3 decimals: a lower bound printed stays one."""
+    return math.floor(1000.0 * x) / 1000.0
 
 
 def write_sfsi(runs, out_dir, frequencies=None, ru_depths=RU_DEPTHS, **free_vibration):

@@ -422,3 +422,27 @@ def test_a_laminar_box_run_analysed_in_process_and_from_its_bag(laminar_box_run,
         pytest.approx([r.fit.frequency_hz for r in rings], rel=1e-7)
     csr = [float(r[4]) for r in _rows(tmp_path / 'e2e' / 'sfsi_csr.csv')[1:] if r[4]]
     np.testing.assert_allclose(csr, profile.csr, rtol=1e-7)
+
+
+@pytest.mark.parametrize('gap_drag', [0.3, 1.0], ids=['gap', 'no-gap'])
+def test_the_gap_is_read_at_the_first_sample_of_each_kick(gap_drag):
+    """`gaps_at_kicks` on the shortened free-vibration series (kicks at 0.3 and 3.8 s, 2 s of
+    0.2 g between): the kicks found at their first non-zero command sample; before the
+    shaking no gap, after it one at the top p-y node that narrows with depth; none with
+    C_d = 1."""
+    data = short_free_vibration(2.0, 1.5, 2.0, ((0.3, 3.375), (0.0, 1.575)), 1e-3)
+    data['plant_sim']['ros__parameters']['pile.gap_drag'] = gap_drag
+    times, depths, gaps = sfsi.gaps_at_kicks(data)
+    np.testing.assert_allclose(times, (0.3, 3.8), atol=1.5 / FS)
+    assert gaps.shape == (2, depths.size) and depths[0] == pytest.approx(0.1524)
+    assert np.all(gaps[0] == 0.0)
+    if gap_drag < 1.0:
+        assert gaps[1, 0] > 1e-4 and gaps[1, 0] > 2.0 * gaps[1, 1] and np.all(gaps[1] >= 0.0)
+    else:
+        assert np.all(gaps[1] == 0.0)
+
+
+def test_the_summary_floors_the_least_r_squared():
+    """A lower bound printed to 3 decimals is rounded down: 0.99754 is '>= 0.997'."""
+    assert f'{sfsi._floor3(0.99754):.3f}' == '0.997'
+    assert f'{sfsi._floor3(0.998):.3f}' == '0.998'
