@@ -8,7 +8,8 @@
 # relative displacement (`stroke_phase_deg`, config/sweeps/sfsi_phase.yaml: the cap lags the
 # base by about 100 deg, so an offset to the base of 0 is not a structure below 3 Hz;
 # docs/sfsi.md). Those phases were measured without the pile-soil gap; with the gap below
-# the stroke leads the cap by 161 deg (at this stroke no offset leads by less than 139)
+# the stroke leads the cap by 161 deg, the phase of a 5 % structure of about 3.5 Hz, not of one
+# below 3 Hz (at this stroke no offset leads by less than about 140 deg, 139.6 at 340)
 /**:
   ros__parameters:
     fs: 1024.0

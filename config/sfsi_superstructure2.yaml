@@ -3,12 +3,14 @@
 # driven open loop at the same frequency with an amplitude and a phase offset that stand for
 # a superstructure above 3 Hz: 0.8 in commanded (section 5.4; about 18.3 mm achieved, the
 # relative displacement of a 5 % structure of about 3.3 Hz at the rigid case's 3 Hz cap
-# acceleration), at a phase offset to the base acceleration of 27 deg, where the stroke leads
-# the cap's own steady 3 Hz acceleration by 158 deg, the phase of a 3.4 Hz, 5 % structure's
+# acceleration, 0.143 g without the gap: the estimate by amplitude; by phase 3.4 Hz, below),
+# at a phase offset to the base acceleration of 27 deg, where the stroke leads the cap's own
+# steady 3 Hz acceleration by 158 deg, the phase of a 3.4 Hz, 5 % structure's
 # relative displacement (`stroke_phase_deg`, config/sweeps/sfsi_phase.yaml: the cap lags the
 # base by about 100 deg, so an offset to the base of 180 is not a structure above 3 Hz;
 # docs/sfsi.md). Those phases were measured without the pile-soil gap; with the gap below
-# the stroke leads the cap by 168 deg (at this stroke no offset leads by less than 139)
+# the stroke leads the cap by 168 deg, a 5 % structure of about 3.8 Hz (at this stroke no
+# offset leads by less than about 140 deg, 139.6 at 340)
 /**:
   ros__parameters:
     fs: 1024.0

@@ -50,9 +50,9 @@ sensors:                          # calibration factors, Table 3.2 (engineering 
   delta_p: 3.439105e+6             # Pa/V      498.8 psi/V
   load_cell: 4448.222             # N/V       1000 lb/V
 
-soil:                             # laminar box of chapter 5 (ds_sim.soil.SoilParams); geometry from 5.2
+soil:                             # laminar box of chapter 5 (ds_sim.soil.SoilParams); geometry from 5.1, 5.3.1 (plan: 3.2.3)
   depth: 4.7244                   # m         15.5 ft of saturated sand
-  layer_thickness: 0.1524         # m         6-in laminates (one mass each)
+  layer_thickness: 0.1524         # m         6-in layers, one mass each: 31 in 15.5 ft (the paper: "40 six inch wide laminates", 5.3.1)
   plan_length: 5.0292             # m         16.5 ft inner plan
   plan_width: 2.7432              # m         9 ft
   saturated_density: 1950.0       # kg/m^3    typical loose-medium saturated clean sand (not in the paper)
@@ -66,10 +66,10 @@ soil:                             # laminar box of chapter 5 (ds_sim.soil.SoilPa
   laminate_friction: 0.0          # N         friction of the ball bearings between laminates (per interface): the box's own
   friction_velocity: 1.0e-3       # m/s       its tanh regularisation
   viscous_damping: 0.01           # -         stiffness-proportional, at the first mode
-  ru_alpha: 1.24                  # -         r_u = alpha (W/sigma'_v0)^beta: liquefies at CSR 0.2 in 15 cycles (5.4; ds_sim.soil.ru_alpha_for)
+  ru_alpha: 1.24                  # -         r_u = alpha (W/sigma'_v0)^beta: liquefies at CSR 0.2 (5.4) in 15 cycles (assumed; ds_sim.soil.ru_alpha_for)
   ru_beta: 0.5                    # -
   ru_max: 0.98                    # -         r_u limit (liquefied)
-pile:                             # pile group and cap of chapter 5 (ds_sim.laminar_box.PileParams); geometry from 5.2
+pile:                             # pile group and cap of chapter 5 (ds_sim.laminar_box.PileParams); geometry from 5.1, 5.3.1
   count: 6                        # -         six piles under one cap
   length: 3.2004                  # m         10.5 ft
   embedment: 3.048                # m         10 ft in the sand ("10-ft deep pile-group foundation")
@@ -85,4 +85,4 @@ pile:                             # pile group and cap of chapter 5 (ds_sim.lami
   group_factor: 1.0               # -         p-multiplier of the group (1: no shadowing)
   poisson_ratio: 0.3              # -         for the radiation dashpots (Gazetas and Dobry 1984)
   radiation_damping: 1.0          # -         factor on the radiation dashpots (0: none)
-  gap_drag: 1.0                   # -         share of the p-y resistance left in a gap behind the pile, C_d (Boulanger et al. 1999); 1: no gap (the SFSI scenarios set 0.3)
+  gap_drag: 1.0                   # -         share of the p-y resistance left in a gap in front of and behind the pile, C_d (Boulanger et al. 1999); 1: no gap (the SFSI scenarios set 0.3)

@@ -7,8 +7,9 @@
 #   scripts/sfsi.sh [--out DIR]       default DIR: docs/sfsi
 #
 # Cases: the open-loop protocol of section 5.3.3 at 3 Hz, 0.1 g (rigid superstructure,
-# superstructure 1 below 3 Hz, superstructure 2 above), the free-vibration series (Fig.
-# 5.10b) and the closed-loop DS with a 1-DOF (El Centro) and a 2-DOF (harmonic) superstructure.
+# superstructures 1 and 2, the paper's below and above 3 Hz: with the pile-soil gap both
+# strokes lead the cap as structures above 3 Hz would, docs/sfsi.md), the free-vibration
+# series (Fig. 5.10b) and the closed-loop DS with a 1-DOF (El Centro) and a 2-DOF (harmonic) superstructure.
 # The open-loop protocol over the AMD's phase offset and the closed-loop DS over the DS
 # controller's designs are sweeps of their own, in process (docs/sfsi.md):
 #   ds-sweep config/sweeps/sfsi_phase.yaml --out docs/sfsi/phase_offset
@@ -23,7 +24,7 @@ while [ $# -gt 0 ]; do
     case "$1" in
         --out) OUT="${2:-}"
                shift 2 || { echo "sfsi.sh: error: --out needs a directory" >&2; exit 2; } ;;
-        -h|--help) sed -n '7,17p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '7,18p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "sfsi.sh: error: unknown argument '$1'" >&2; exit 2 ;;
     esac
 done
@@ -78,7 +79,7 @@ done
 
 mkdir -p "$OUT"
 ds-analyze "${RUN[sfsi_rigid]}" "${RUN[sfsi_superstructure1]}" "${RUN[sfsi_superstructure2]}" \
-    --labels rigid "superstructure 1 (< 3 Hz)" "superstructure 2 (> 3 Hz)" \
+    --labels rigid "superstructure 1 (offset 329 deg)" "superstructure 2 (offset 27 deg)" \
     --no-frequencies --out "$OUT/open_loop"
 ds-analyze "${RUN[sfsi_free_vibration]}" --labels "free-vibration series" --frequencies \
     --out "$OUT/free_vibration"
