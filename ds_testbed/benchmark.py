@@ -375,9 +375,10 @@ def box_section(tmp, when=''):
         BOX_HEADING, '',
         when + 'A pure-Python loop of 10^7 additions took {:.2f} s before and {:.2f} s after, '
         'the load average {:.1f} and {:.1f}. '.format(*(x for pair in zip(*speed) for x in pair)) +
-        f'`config/{BOX.name}`: {test_s:.1f} s of test, soil (31 layers), six piles and '
-        'the cap at 12 sub-steps per sample, the AMD, the MTS loop and the DS controller (off); '
-        'the sub-steps in compiled kernels (numba, `ds_sim/kernels.py`).', '',
+        f'`config/{BOX.name}`: {test_s:.1f} s of test, soil (31 layers), six piles with the '
+        'pile-soil gap (C_d 0.3) and the cap at 12 sub-steps per sample, the AMD, the MTS loop '
+        'and the DS controller (off); the sub-steps in compiled kernels (numba, '
+        '`ds_sim/kernels.py`).', '',
         '| how | real-time factor | wall time | per sample | target |', '|---|---|---|---|---|',
         f'| in-process runner (no ROS), fastest of 3 | {rtf:.2f}x | {wall:.2f} s | '
         f'{wall / (test_s * 1024) * 1e6:.0f} us | >= 4x |',
@@ -390,7 +391,8 @@ def box_section(tmp, when=''):
         'process, the recorder in its own at normal priority (as scripts/ds_test.sh), '
         '`max_missed` and the DS interlock\'s rate and force limits lifted to count every miss '
         '(bench mode); the laminar box under '
-        '`config/sfsi_ds_2dof.yaml` (the DS of a 2-DOF superstructure on the cap) with '
+        '`config/sfsi_ds_2dof.yaml` (the DS of a 2-DOF superstructure on the cap, the gap in '
+        'the piles) with '
         '`clock: wall` and 58.5 s of shaking.', '',
         '| pair | plant | priority | status | frame -> valve command latency p50 / p99 / max | '
         'missed ticks | samples |', '|---|---|---|---|---|---|---|']
