@@ -160,9 +160,9 @@ def _face(i, side, y, k, x_ref, state, count, memory, limit):
     p = _advance(i, y, k, x_ref, state, count, memory, limit, 1)
     if side * p >= 0.0:
         return p
-    c = count[i]                         # the branch's zero: the backbone's 0, or from the
-    face = 0.0 if c == 0 else memory[0, i, c - 1] + 2.0 * x_ref * math.atanh(   # reversal
-        -0.5 * memory[1, i, c - 1] / (k * x_ref))
+    c = count[i]                  # the branch's zero: the backbone's 0, or from the reversal
+    face = 0.0 if c == 0 else memory[0, i, c - 1] + 2.0 * x_ref * _inverse(
+        -0.5 * memory[1, i, c - 1] / (k * x_ref), 1)
     state[_X, i], state[_F, i] = face, 0.0
     return 0.0
 

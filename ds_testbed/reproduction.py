@@ -1295,8 +1295,7 @@ def _table_test(result, twin):
         out['levels_j2' + tag] = nrmse_j2(a, p)
         out['levels_j2_25hz' + tag] = nrmse_j2(butter_filtfilt(a, LOW_PASS_HZ, run.fs),
                                                butter_filtfilt(p, LOW_PASS_HZ, run.fs))
-        for c in LEVELS:
-            x = run.channel(c)
+        for c, x in zip(LEVELS, (a, p)):
             high = butter_filtfilt(x, LOW_PASS_HZ, run.fs, btype='high')
             out[f'{c}_above_25hz{tag}'] = float(np.sqrt(np.mean(high ** 2) / np.mean(x ** 2)))
     if plant_p['plant'] == 'amd_ps_locked':

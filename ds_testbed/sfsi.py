@@ -373,19 +373,17 @@ def gaps_at_kicks(source, quiet_s=0.1):
     live = np.flatnonzero(excitation.reference != 0.0)
     gaps = np.diff(live, prepend=-np.inf) > quiet_s * excitation.fs
     kicks = live[gaps]
-    widths, depths = {}, []
+    at_kicks, widths, boxes = set(kicks.tolist()), {}, []
 
     def probe(k, plant):
-        if k in kicks_set:
-            box = plant.model
-            widths[k] = box.gap_width().copy()
-            if not depths:
-                depths.append(box.pile_depth[box.pile_depth > 0.0].copy())
+        if k in at_kicks:
+            widths[k] = plant.model.gap_width()
+            boxes[:] = [plant.model]
 
-    kicks_set = set(int(k) for k in kicks)
     run_scenario(source, resolved, probe=probe)
-    rows = np.array([widths[int(k)] for k in kicks if int(k) in widths])
-    return kicks[:len(rows)] / excitation.fs, depths[0] if depths else np.empty(0), rows
+    rows = np.array([widths[k] for k in kicks.tolist() if k in widths])
+    depths = boxes[0].pile_depth[boxes[0].pile_depth > 0.0] if boxes else np.empty(0)
+    return kicks[:len(rows)] / excitation.fs, depths, rows
 
 
 def _pyplot():
